@@ -1,0 +1,30 @@
+# capturelab: two commands for a fresh clone.
+#   make serve  - set up .venv, then run the playground on its default settings
+#   make test   - set up .venv, then run the whole test suite
+PY      := .venv/bin/python
+PIP     := .venv/bin/pip
+STAMP   := .venv/.capturelab-installed
+
+.PHONY: serve test setup bench clean-venv
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || python3 -m venv .venv
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q torch==2.13.0
+	$(PIP) install -q -e '.[test]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+serve: $(STAMP)
+	.venv/bin/capturelab serve
+
+test: $(STAMP)
+	bash .ci/ensure-chromium
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) bench/env_throughput.py
+
+clean-venv:
+	rm -rf .venv

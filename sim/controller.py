@@ -1,0 +1,37 @@
+"""The feed-forward controller that turns the policy's desired accelerations into effort.
+
+Exactly as the original code flew it (``original-system.md`` section 4):
+
+1. velocity gate: a component whose |velocity| exceeds its limit has its acceleration
+   command zeroed when the command would speed it up further (same sign);
+2. ``u = M(q) a + C(q, qd) (qd + a dt)`` with M and C at the current measured state
+   (the integral term of the original has all gains zero and is omitted);
+3. per-axis clipping to :data:`sim.params.EFFORT_LIMITS`.
+
+Shapes: q, qd, action, returned effort are (N, 6); units as in :mod:`sim.dynamics`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import params as P
+from .dynamics import coriolis_times, mass_matrix
+
+
+def gate_action(qd: np.ndarray, action: np.ndarray) -> np.ndarray:
+    """The velocity-limit gate; returns a new array (the caller's action is not modified)."""
+    over = (np.abs(qd) > P.VELOCITY_LIMITS) & (np.sign(action) == np.sign(qd))
+    return np.where(over, 0.0, action)
+
+
+def feedforward_effort(q: np.ndarray, qd: np.ndarray, action: np.ndarray, dt: float = P.CONTROL_DT) -> np.ndarray:
+    """Unclipped effort u = M a + C (qd + a dt) for an already-gated action (N, 6)."""
+    m = mass_matrix(q)
+    return np.einsum("nij,nj->ni", m, action) + coriolis_times(q, qd, qd + action * dt)
+
+
+def control_effort(q: np.ndarray, qd: np.ndarray, action: np.ndarray, dt: float = P.CONTROL_DT) -> np.ndarray:
+    """The full controller: gate, feed-forward, per-axis saturation. Returns u (N, 6)."""
+    u = feedforward_effort(q, qd, gate_action(qd, action), dt)
+    return np.clip(u, -P.EFFORT_LIMITS, P.EFFORT_LIMITS)

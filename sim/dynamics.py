@@ -1,0 +1,107 @@
+"""Batched equations of motion of the free-floating chaser with its 3-link arm.
+
+``M(q) qdd + C(q, qd) qd = u`` with ``u = [F_x, F_y, tau_c, tau_1, tau_2, tau_3]`` (N, N m):
+inertial forces on the base centre of mass, the external base torque and the joint motor
+torques. No gravity, friction or orbital terms (air-bearing table). The target is a
+separate free body that the chaser never touches before capture.
+
+M is ``sum_k m_k Jv_k^T Jv_k + I_k Jw_k^T Jw_k``; with the lever-table kinematics it
+reduces to closed forms in the segment angles. C is the Christoffel-symbol form
+``C = sum_k m_k Jv_k^T dJv_k/dt`` (for M = sum m J^T J this equals the Christoffel matrix
+element by element, so ``dM/dt - 2C`` is skew-symmetric). The controller multiplies C by a
+velocity other than qd, so the factorisation matters.
+
+Shapes: q, qd, u are (N, 6); M and C are (N, 6, 6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import params as P
+from .kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, segment_angles, unit, unit_perp
+
+_D_ANG = SEGMENT_RATE_MATRIX[:, 2:]  # (4 segments, 4 angular coordinates)
+_LEVER_MASS = BODY_LEVERS.T @ P.BODY_MASSES  # w_p = sum_k m_k l_kp, (4,)
+_LEVER_GRAM = np.einsum("k,kp,kq->pq", P.BODY_MASSES, BODY_LEVERS, BODY_LEVERS)  # W_pq, (4, 4)
+_ROTATIONAL_BLOCK = np.einsum("k,kp,kq->pq", P.BODY_INERTIAS, _D_ANG, _D_ANG)  # (4, 4)
+
+
+def mass_matrix(q: np.ndarray) -> np.ndarray:
+    """Generalised mass matrix M(q) [kg, kg m, kg m^2], shape (N, 6, 6)."""
+    beta = segment_angles(q)
+    n = q.shape[0]
+    m = np.zeros((n, 6, 6))
+    m[:, 0, 0] = m[:, 1, 1] = P.CHASER_ARM_MASS
+    coupling = np.einsum("p,npi,pj->nij", _LEVER_MASS, unit_perp(beta), _D_ANG)  # (N, 2, 4)
+    m[:, :2, 2:] = coupling
+    m[:, 2:, :2] = coupling.transpose(0, 2, 1)
+    cos_diff = np.cos(beta[:, :, None] - beta[:, None, :])  # (N, 4, 4)
+    m[:, 2:, 2:] = np.einsum("pa,npq,qb->nab", _D_ANG, _LEVER_GRAM * cos_diff, _D_ANG) + _ROTATIONAL_BLOCK
+    return m
+
+
+def coriolis_times(q: np.ndarray, qd: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """C(q, qd) @ w for the Christoffel-form C, without forming C [N, N m], shape (N, 6).
+
+    With w = qd this is the Coriolis/centrifugal vector of the Lagrangian.
+    """
+    beta = segment_angles(q)
+    prod = (qd @ SEGMENT_RATE_MATRIX.T) * (w @ SEGMENT_RATE_MATRIX.T)  # beta_dot * gamma, (N, 4)
+    out = np.empty_like(w, dtype=float)
+    out[:, :2] = -np.einsum("p,npi,np->ni", _LEVER_MASS, unit(beta), prod)
+    sin_qp = np.sin(beta[:, None, :] - beta[:, :, None])  # S_pq = sin(beta_q - beta_p)
+    out[:, 2:] = -np.einsum("pa,npq,nq->na", _D_ANG, _LEVER_GRAM * sin_qp, prod)
+    return out
+
+
+def coriolis_matrix(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """The Christoffel-form Coriolis matrix C(q, qd), shape (N, 6, 6) (for tests and analysis)."""
+    n = q.shape[0]
+    cols = [coriolis_times(q, qd, np.broadcast_to(np.eye(6)[j], (n, 6))) for j in range(6)]
+    return np.stack(cols, axis=-1)
+
+
+def accelerations(q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """qdd = M(q)^-1 (u - C(q, qd) qd), shape (N, 6)."""
+    rhs = u - coriolis_times(q, qd, qd)
+    return np.linalg.solve(mass_matrix(q), rhs[..., None])[..., 0]
+
+
+def rk4_step(q: np.ndarray, qd: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One classical RK4 step of length ``dt`` [s] with u held constant (zero-order hold)."""
+    k1v = accelerations(q, qd, u)
+    k1x = qd
+    k2x = qd + 0.5 * dt * k1v
+    k2v = accelerations(q + 0.5 * dt * k1x, k2x, u)
+    k3x = qd + 0.5 * dt * k2v
+    k3v = accelerations(q + 0.5 * dt * k2x, k3x, u)
+    k4x = qd + dt * k3v
+    k4v = accelerations(q + dt * k3x, k4x, u)
+    q_new = q + dt / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x)
+    qd_new = qd + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return q_new, qd_new
+
+
+def integrate(q: np.ndarray, qd: np.ndarray, u: np.ndarray, duration: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate the free dynamics over ``duration`` [s] in ``substeps`` RK4 steps, u held."""
+    h = duration / substeps
+    for _ in range(substeps):
+        q, qd = rk4_step(q, qd, u, h)
+    return q, qd
+
+
+def clamp_joints(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """The original's joint-limit handling, in place: a joint with |q_i| > pi/2 is set to
+    +/-pi/2 and its rate to zero. Returns the (N, 3) boolean mask of clamped joints.
+
+    This is *not* momentum-conserving: the joint's rate is simply discarded, with no
+    exchange with the base, so linear and angular momentum change whenever it fires.
+    It is kept for fidelity with the system the authors trained.
+    """
+    joints = q[:, 3:6]
+    clamped = np.abs(joints) > P.JOINT_LIMIT
+    if clamped.any():
+        np.clip(joints, -P.JOINT_LIMIT, P.JOINT_LIMIT, out=joints)
+        qd[:, 3:6][clamped] = 0.0
+    return clamped

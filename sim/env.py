@@ -1,0 +1,195 @@
+"""``CaptureEnv``: the batched analytic training environment of the capture task.
+
+N independent episodes are stepped together in numpy, with no per-environment Python loop.
+
+Spaces (per environment)
+------------------------
+* Action: 6 desired accelerations ``[x'', y'', q_c'', q1'', q2'', q3'']`` within
+  ``+/-ACTION_BOUNDS`` (m/s^2, rad/s^2); inertial for the base, relative for the joints.
+  Finite actions beyond the bounds are clipped to them (as the original actor did); NaN or
+  infinite actions and wrong shapes raise ``ValueError``.
+* Observation: 16 normalised floats, :data:`sim.params.OBSERVATION_NAMES`.
+
+Dynamics per 0.2 s step: controller effort held over the step (zero-order hold), RK4
+with ``substeps`` sub-steps, then the original's joint clamp, then the target's constant
+spin. Reward: paper Eq. 5 in the chosen :class:`~sim.params.TaskVariant`.
+
+Termination (``terminated``): captured, collided, off_table; truncation: timeout at 300
+steps. ``info`` holds, per environment: ``outcome`` (:class:`~sim.task.Outcome` codes,
+0 while running), ``collision``, ``h_cmt`` [N m s] and ``post_capture_rate`` [rad/s] at the
+post-step state (at capture: the combined body's spin), ``docking_distance`` [m],
+``target_spin`` [rad/s], ``episode_return`` and ``episode_length`` (for finished envs),
+``task_reward`` (the unshaped reward) and, with ``auto_reset``, ``final_observation``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import params as P
+from .controller import control_effort
+from .dynamics import clamp_joints, integrate
+from .initial_conditions import InitialConditions, sample
+from .task import Outcome, evaluate, observe
+
+
+class CaptureEnv:
+    """Batched capture environment over ``num_envs`` episodes.
+
+    Parameters
+    ----------
+    num_envs: N.
+    variant: task variant name or :class:`~sim.params.TaskVariant` (default ``"code"``).
+    seed: seed of the reset draws (``None``: fresh entropy).
+    auto_reset: reset finished environments inside :meth:`step` (vectorised use).
+    substeps: RK4 sub-steps per 0.2 s step (2 reproduces the reference to every digit).
+    original_momentum_bugs: compute h_cmt with the original's three bugs (comparison only).
+    reject_zone_starts: redraw starts already inside the mid-way disc.
+    collision_penalty: training-only shaping [reward] subtracted on collision; the
+        returned ``reward`` includes it, ``info['task_reward']`` and episode returns do not.
+    spin_half_range: half range of the target spin draw [rad/s] (paper: 10 deg/s).
+    ic_sampler: optional ``f(rng, n) -> InitialConditions`` replacing the Table 3 draw
+        (curricula); explicit initial conditions given to :meth:`reset` always win.
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        variant: str | P.TaskVariant = P.DEFAULT_VARIANT,
+        seed: int | None = None,
+        auto_reset: bool = False,
+        substeps: int = 2,
+        original_momentum_bugs: bool = False,
+        reject_zone_starts: bool = True,
+        collision_penalty: float = 0.0,
+        spin_half_range: float = P.RESET_HALF_RANGE["qd_t"],
+        ic_sampler=None,
+    ):
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if not np.isfinite(collision_penalty):
+            raise ValueError(f"collision_penalty must be finite, got {collision_penalty!r}")
+        self.num_envs = int(num_envs)
+        self.variant = P.get_variant(variant)
+        self.auto_reset = auto_reset
+        self.substeps = int(substeps)
+        self.original_momentum_bugs = original_momentum_bugs
+        self.reject_zone_starts = reject_zone_starts
+        self.collision_penalty = float(collision_penalty)
+        self.spin_half_range = float(spin_half_range)
+        self.ic_sampler = ic_sampler
+        self.rng = np.random.default_rng(seed)
+        n = self.num_envs
+        self.q = np.zeros((n, 6))
+        self.qd = np.zeros((n, 6))
+        self.target_pose = np.zeros((n, 3))
+        self.target_vel = np.zeros((n, 3))
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.midway_armed = np.ones(n, dtype=bool)
+        self.episode_return = np.zeros(n)
+        self.needs_reset = np.ones(n, dtype=bool)
+
+    # ----------------------------------------------------------------------------------
+    def sample_initial_conditions(self, n: int) -> InitialConditions:
+        """n starts from the configured sampler (Table 3 by default)."""
+        if self.ic_sampler is not None:
+            return self.ic_sampler(self.rng, n)
+        return sample(self.rng, n, self.variant, self.reject_zone_starts, self.spin_half_range)
+
+    def reset(self, seed: int | None = None, initial_conditions: InitialConditions | None = None) -> np.ndarray:
+        """Start new episodes in every environment; returns observations (N, 16).
+
+        ``initial_conditions`` with N starts (or 1, broadcast) are validated and used as
+        given; otherwise starts are drawn. ``seed`` reseeds the draw.
+        """
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        if initial_conditions is not None:
+            initial_conditions.validate()
+            if len(initial_conditions) not in (1, self.num_envs):
+                raise ValueError(
+                    f"initial_conditions holds {len(initial_conditions)} starts, expected 1 or {self.num_envs}"
+                )
+        self._reset_where(np.ones(self.num_envs, dtype=bool), initial_conditions)
+        return self.observation()
+
+    def _reset_where(self, mask: np.ndarray, ic: InitialConditions | None = None) -> None:
+        k = int(mask.sum())
+        if k == 0:
+            return
+        if ic is None:
+            ic = self.sample_initial_conditions(k)
+        idx = np.arange(k) if len(ic) == k else np.zeros(k, dtype=int)
+        self.q[mask] = ic.q[idx]
+        self.qd[mask] = ic.qd[idx]
+        self.target_pose[mask] = ic.target_pose[idx]
+        self.target_vel[mask] = 0.0
+        self.target_vel[mask, 2] = ic.target_spin[idx]
+        self.steps[mask] = 0
+        self.midway_armed[mask] = True
+        self.episode_return[mask] = 0.0
+        self.needs_reset[mask] = False
+
+    def observation(self) -> np.ndarray:
+        """Current normalised observations (N, 16) float32."""
+        return observe(self.q, self.qd, self.target_pose, self.target_vel)
+
+    def check_action(self, actions) -> np.ndarray:
+        """Validate and clip a batch of actions; returns a float64 (N, 6) copy."""
+        a = np.asarray(actions, dtype=float)
+        if a.shape != (self.num_envs, 6):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 6), got {a.shape}")
+        if not np.isfinite(a).all():
+            bad = np.argwhere(~np.isfinite(a))[0]
+            raise ValueError(f"action[{bad[0]}, {bad[1]}] = {a[tuple(bad)]} is not finite")
+        return np.clip(a, -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
+
+    def step(self, actions):
+        """Advance every environment by one 0.2 s guidance step.
+
+        Returns ``(obs (N,16), reward (N,), terminated (N,), truncated (N,), info)``.
+        Without ``auto_reset``, stepping a finished environment raises ``ValueError``.
+        """
+        a = self.check_action(actions)
+        if self.needs_reset.any():
+            if not self.auto_reset:
+                raise ValueError(f"environments {np.flatnonzero(self.needs_reset)[:8].tolist()} need reset() first")
+            self._reset_where(self.needs_reset)
+        u = control_effort(self.q, self.qd, a)
+        self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps)
+        clamped = clamp_joints(self.q, self.qd)
+        self.target_pose += self.target_vel * P.CONTROL_DT
+        self.steps += 1
+
+        result = evaluate(
+            self.q, self.qd, self.target_pose, self.target_vel, clamped.sum(axis=1), self.midway_armed,
+            self.steps, self.variant, self.original_momentum_bugs,
+        )
+        self.midway_armed = result.midway_armed
+        self.episode_return += result.reward
+        terminated = np.isin(result.outcome, (Outcome.CAPTURED, Outcome.COLLIDED, Outcome.OFF_TABLE))
+        truncated = result.outcome == Outcome.TIMEOUT
+        done = terminated | truncated
+        reward = result.reward - np.where(result.outcome == Outcome.COLLIDED, self.collision_penalty, 0.0)
+        info = {
+            "outcome": result.outcome.astype(np.int8),
+            "collision": result.collision.astype(np.int8),
+            "h_cmt": result.h_cmt,
+            "post_capture_rate": result.post_capture_rate,
+            "docking_distance": result.docking_distance,
+            "target_spin": self.target_vel[:, 2].copy(),
+            "episode_return": self.episode_return.copy(),
+            "episode_length": self.steps.copy(),
+            "task_reward": result.reward,
+            "joints_clamped": clamped,
+        }
+        self.needs_reset |= done
+        obs = self.observation()
+        if self.auto_reset and done.any():
+            info["final_observation"] = obs.copy()
+            self._reset_where(done)
+            obs = self.observation()
+        return obs, reward, terminated, truncated, info

@@ -1,0 +1,107 @@
+"""Linear and angular momentum of the chaser-target system (paper Eq. 6, computed correctly).
+
+Bodies: the chaser base and links 1..3 (from the generalised state) and the target.
+Planar cross product ``r x v = r_x v_y - r_y v_x``. All arrays are batched over N.
+
+``h_cmt`` is the total angular momentum about the combined centre of mass; if the two
+spacecraft were joined rigidly now, the combined body would spin at ``h_cmt / I_total``
+(:func:`post_capture_rate`).
+
+``original_bugs=True`` reproduces the three bugs of the original code's momentum function
+(link 1's inertia used for links 2 and 3; link 1's mass used for the linear momentum of
+links 2 and 3; link 3's Jacobian built with phi instead of pi/2), for comparison only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import params as P
+from .dynamics import mass_matrix
+from .kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, body_positions, body_rates, body_velocities, unit_perp
+
+
+def cross2(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Planar cross product of (..., 2) arrays, shape (...)."""
+    return r[..., 0] * v[..., 1] - r[..., 1] * v[..., 0]
+
+
+def _buggy_link3_velocity(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Link 3 COM velocity as the original computed it (phi in place of pi/2 in the link angles)."""
+    offsets = np.array([P.SHOULDER_ANGLE] * 4)
+    beta = q @ SEGMENT_RATE_MATRIX.T + offsets
+    rates = qd @ SEGMENT_RATE_MATRIX.T
+    return qd[:, :2] + np.einsum("p,npi->ni", BODY_LEVERS[3], unit_perp(beta) * rates[..., None])
+
+
+def system_bodies(q, qd, target_pose, target_vel, original_bugs: bool = False):
+    """Stack the five bodies (base, links 1..3, target).
+
+    Returns ``(m, I, p, v, w)``: momentum masses (N, 5) [kg], inertias (N, 5) [kg m^2],
+    positions (N, 5, 2) [m], velocities (N, 5, 2) [m/s] and rates (N, 5) [rad/s].
+    With ``original_bugs`` the masses/inertias/velocities carry the original's errors.
+    """
+    n = q.shape[0]
+    p = np.concatenate([body_positions(q), target_pose[:, None, :2]], axis=1)
+    v = np.concatenate([body_velocities(q, qd), target_vel[:, None, :2]], axis=1)
+    w = np.concatenate([body_rates(qd), target_vel[:, 2:3]], axis=1)
+    m = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
+    inertia = np.concatenate([P.BODY_INERTIAS, [P.TARGET_INERTIA]])
+    if original_bugs:
+        m = m.copy()
+        inertia = inertia.copy()
+        m[2:4] = P.LINK_MASS[0]
+        inertia[2:4] = P.LINK_INERTIA[0]
+        v[:, 3] = _buggy_link3_velocity(q, qd)
+    return np.broadcast_to(m, (n, 5)), np.broadcast_to(inertia, (n, 5)), p, v, w
+
+
+def combined_centre_of_mass(q: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
+    """Centre of mass of chaser + arm + target [m], shape (N, 2)."""
+    m = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
+    p = np.concatenate([body_positions(q), target_pose[:, None, :2]], axis=1)
+    return np.einsum("k,nki->ni", m, p) / m.sum()
+
+
+def linear_momentum(q, qd, target_vel) -> dict[str, np.ndarray]:
+    """Linear momentum [kg m/s] of the chaser (base + arm), the target and the total, each (N, 2)."""
+    chaser = np.einsum("k,nki->ni", P.BODY_MASSES, body_velocities(q, qd))
+    target = P.TARGET_MASS * target_vel[:, :2]
+    return {"chaser": chaser, "target": target, "total": chaser + target}
+
+
+def angular_momentum(q, qd, target_pose, target_vel, original_bugs: bool = False) -> dict[str, np.ndarray]:
+    """Angular momentum about the combined centre of mass [N m s], each (N,).
+
+    Keys: ``chaser`` (base + arm), ``target``, ``total`` (= h_cmt), and ``inertia_total``
+    [kg m^2], the combined body's moment of inertia about that point with the joints locked.
+    The centre of mass and I_total always use the true masses.
+    """
+    m, inertia, p, v, w = system_bodies(q, qd, target_pose, target_vel, original_bugs)
+    m_true = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
+    p_cmt = np.einsum("k,nki->ni", m_true, p) / m_true.sum()
+    r = p - p_cmt[:, None, :]
+    per_body = inertia * w + m * cross2(r, v)
+    inertia_total = (np.concatenate([P.BODY_INERTIAS, [P.TARGET_INERTIA]]) + m_true * (r**2).sum(-1)).sum(-1)
+    chaser = per_body[:, :4].sum(-1)
+    target = per_body[:, 4]
+    return {"chaser": chaser, "target": target, "total": chaser + target, "inertia_total": inertia_total}
+
+
+def h_cmt(q, qd, target_pose, target_vel, original_bugs: bool = False) -> np.ndarray:
+    """Combined angular momentum about the combined centre of mass [N m s], (N,)."""
+    return angular_momentum(q, qd, target_pose, target_vel, original_bugs)["total"]
+
+
+def post_capture_rate(q, qd, target_pose, target_vel, original_bugs: bool = False) -> np.ndarray:
+    """Spin of the combined rigid body if captured now: h_cmt / I_total [rad/s], (N,)."""
+    h = angular_momentum(q, qd, target_pose, target_vel, original_bugs)
+    return h["total"] / h["inertia_total"]
+
+
+def kinetic_energy(q, qd, target_vel) -> np.ndarray:
+    """Total kinetic energy of chaser and target [J], (N,). Uses 1/2 qd^T M qd for the chaser."""
+    chaser = 0.5 * np.einsum("ni,nij,nj->n", qd, mass_matrix(q), qd)
+    target = 0.5 * (P.TARGET_MASS * (target_vel[:, :2] ** 2).sum(-1) + P.TARGET_INERTIA * target_vel[:, 2] ** 2)
+    return chaser + target
+
