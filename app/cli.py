@@ -1,0 +1,44 @@
+"""The ``capturelab`` command line.
+
+Subcommands are registered by the layer that owns them: ``policies.cli`` adds
+``train``, ``report`` and ``evaluate``; ``app.serve`` adds ``serve``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMAND_MODULES = ("policies.cli", "app.serve")
+"""Modules exposing ``register(subparsers)``; each parser sets ``func(args) -> int``."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="capturelab",
+        description="Learned spacecraft robotic capture: train, evaluate and explore in the browser.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

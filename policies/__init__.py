@@ -1,0 +1,1 @@
+"""Learned guidance: D4PG training, the shipped policy and its evaluation."""
