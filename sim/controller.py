@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import params as P
-from .dynamics import coriolis_times, mass_matrix
+from .dynamics import coriolis_times, mass_times
 
 
 def gate_action(qd: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -27,8 +27,7 @@ def gate_action(qd: np.ndarray, action: np.ndarray) -> np.ndarray:
 
 def feedforward_effort(q: np.ndarray, qd: np.ndarray, action: np.ndarray, dt: float = P.CONTROL_DT) -> np.ndarray:
     """Unclipped effort u = M a + C (qd + a dt) for an already-gated action (N, 6)."""
-    m = mass_matrix(q)
-    return np.einsum("nij,nj->ni", m, action) + coriolis_times(q, qd, qd + action * dt)
+    return mass_times(q, action) + coriolis_times(q, qd, qd + action * dt)
 
 
 def control_effort(q: np.ndarray, qd: np.ndarray, action: np.ndarray, dt: float = P.CONTROL_DT) -> np.ndarray:

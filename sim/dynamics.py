@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import params as P
-from .kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, segment_angles, unit, unit_perp
+from .kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, segment_angles
 
 _D_ANG = SEGMENT_RATE_MATRIX[:, 2:]  # (4 segments, 4 angular coordinates)
 _LEVER_MASS = BODY_LEVERS.T @ P.BODY_MASSES  # w_p = sum_k m_k l_kp, (4,)
@@ -27,18 +27,51 @@ _LEVER_GRAM = np.einsum("k,kp,kq->pq", P.BODY_MASSES, BODY_LEVERS, BODY_LEVERS) 
 _ROTATIONAL_BLOCK = np.einsum("k,kp,kq->pq", P.BODY_INERTIAS, _D_ANG, _D_ANG)  # (4, 4)
 
 
+def _segment_trig(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of the segment angles beta, each (N, 4)."""
+    beta = segment_angles(q)
+    return np.cos(beta), np.sin(beta)
+
+
+def _mass_blocks(c: np.ndarray, s: np.ndarray):
+    """Blocks of M = [[m_tot I2, B], [B^T, A]]: the rows of B (b_x, b_y, each (N, 4)) and A (N, 4, 4)."""
+    b_x = (-s * _LEVER_MASS) @ _D_ANG
+    b_y = (c * _LEVER_MASS) @ _D_ANG
+    cos_diff = c[:, :, None] * c[:, None, :] + s[:, :, None] * s[:, None, :]
+    a = _D_ANG.T @ (_LEVER_GRAM * cos_diff) @ _D_ANG + _ROTATIONAL_BLOCK
+    return b_x, b_y, a
+
+
 def mass_matrix(q: np.ndarray) -> np.ndarray:
     """Generalised mass matrix M(q) [kg, kg m, kg m^2], shape (N, 6, 6)."""
-    beta = segment_angles(q)
-    n = q.shape[0]
-    m = np.zeros((n, 6, 6))
+    b_x, b_y, a = _mass_blocks(*_segment_trig(q))
+    m = np.zeros((q.shape[0], 6, 6))
     m[:, 0, 0] = m[:, 1, 1] = P.CHASER_ARM_MASS
-    coupling = np.einsum("p,npi,pj->nij", _LEVER_MASS, unit_perp(beta), _D_ANG)  # (N, 2, 4)
-    m[:, :2, 2:] = coupling
-    m[:, 2:, :2] = coupling.transpose(0, 2, 1)
-    cos_diff = np.cos(beta[:, :, None] - beta[:, None, :])  # (N, 4, 4)
-    m[:, 2:, 2:] = np.einsum("pa,npq,qb->nab", _D_ANG, _LEVER_GRAM * cos_diff, _D_ANG) + _ROTATIONAL_BLOCK
+    m[:, 0, 2:] = m[:, 2:, 0] = b_x
+    m[:, 1, 2:] = m[:, 2:, 1] = b_y
+    m[:, 2:, 2:] = a
     return m
+
+
+def mass_times(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """M(q) @ v without forming M, shape (N, 6)."""
+    b_x, b_y, a = _mass_blocks(*_segment_trig(q))
+    out = np.empty_like(v, dtype=float)
+    out[:, 0] = P.CHASER_ARM_MASS * v[:, 0] + (b_x * v[:, 2:]).sum(-1)
+    out[:, 1] = P.CHASER_ARM_MASS * v[:, 1] + (b_y * v[:, 2:]).sum(-1)
+    out[:, 2:] = b_x * v[:, 0:1] + b_y * v[:, 1:2] + (a @ v[:, 2:, None])[..., 0]
+    return out
+
+
+def _coriolis_times(c, s, qd, w):
+    prod = (qd @ SEGMENT_RATE_MATRIX.T) * (w @ SEGMENT_RATE_MATRIX.T)  # beta_dot * gamma, (N, 4)
+    out = np.empty_like(w, dtype=float)
+    out[:, 0] = -(_LEVER_MASS * c * prod).sum(-1)
+    out[:, 1] = -(_LEVER_MASS * s * prod).sum(-1)
+    # sum_q W_pq sin(beta_q - beta_p) prod_q, expanded in products of cos and sin
+    lever_sin = c * ((s * prod) @ _LEVER_GRAM) - s * ((c * prod) @ _LEVER_GRAM)
+    out[:, 2:] = -lever_sin @ _D_ANG
+    return out
 
 
 def coriolis_times(q: np.ndarray, qd: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -46,13 +79,7 @@ def coriolis_times(q: np.ndarray, qd: np.ndarray, w: np.ndarray) -> np.ndarray:
 
     With w = qd this is the Coriolis/centrifugal vector of the Lagrangian.
     """
-    beta = segment_angles(q)
-    prod = (qd @ SEGMENT_RATE_MATRIX.T) * (w @ SEGMENT_RATE_MATRIX.T)  # beta_dot * gamma, (N, 4)
-    out = np.empty_like(w, dtype=float)
-    out[:, :2] = -np.einsum("p,npi,np->ni", _LEVER_MASS, unit(beta), prod)
-    sin_qp = np.sin(beta[:, None, :] - beta[:, :, None])  # S_pq = sin(beta_q - beta_p)
-    out[:, 2:] = -np.einsum("pa,npq,nq->na", _D_ANG, _LEVER_GRAM * sin_qp, prod)
-    return out
+    return _coriolis_times(*_segment_trig(q), qd, w)
 
 
 def coriolis_matrix(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -63,9 +90,22 @@ def coriolis_matrix(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
 
 
 def accelerations(q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """qdd = M(q)^-1 (u - C(q, qd) qd), shape (N, 6)."""
-    rhs = u - coriolis_times(q, qd, qd)
-    return np.linalg.solve(mass_matrix(q), rhs[..., None])[..., 0]
+    """qdd = M(q)^-1 (u - C(q, qd) qd), shape (N, 6).
+
+    Solved by the Schur complement of the translational block (M_xy = m_tot I), which
+    leaves one 4x4 solve per environment.
+    """
+    c, s = _segment_trig(q)
+    r = u - _coriolis_times(c, s, qd, qd)
+    b_x, b_y, a = _mass_blocks(c, s)
+    m = P.CHASER_ARM_MASS
+    schur = a - (b_x[:, :, None] * b_x[:, None, :] + b_y[:, :, None] * b_y[:, None, :]) / m
+    rhs = r[:, 2:] - (b_x * r[:, 0:1] + b_y * r[:, 1:2]) / m
+    qdd = np.empty_like(r)
+    qdd[:, 2:] = np.linalg.solve(schur, rhs[..., None])[..., 0]
+    qdd[:, 0] = (r[:, 0] - (b_x * qdd[:, 2:]).sum(-1)) / m
+    qdd[:, 1] = (r[:, 1] - (b_y * qdd[:, 2:]).sum(-1)) / m
+    return qdd
 
 
 def rk4_step(q: np.ndarray, qd: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -81,8 +81,7 @@ def point_position(q: np.ndarray, lever: np.ndarray) -> np.ndarray:
 
     Returns (N, 2) for one lever row, (N, K, 2) for K rows [m].
     """
-    u = unit(segment_angles(q))  # (N, 4, 2)
-    offset = np.einsum("...p,npi->n...i", lever, u)
+    offset = np.matmul(lever, unit(segment_angles(q)))  # (N, 2) or (N, K, 2)
     if lever.ndim == 1:
         return q[:, :2] + offset
     return q[:, None, :2] + offset
@@ -93,8 +92,7 @@ def point_velocity(q: np.ndarray, qd: np.ndarray, lever: np.ndarray) -> np.ndarr
     :func:`point_position`."""
     beta = segment_angles(q)
     beta_rate = qd @ SEGMENT_RATE_MATRIX.T  # (N, 4)
-    up = unit_perp(beta) * beta_rate[..., None]
-    offset = np.einsum("...p,npi->n...i", lever, up)
+    offset = np.matmul(lever, unit_perp(beta) * beta_rate[..., None])
     if lever.ndim == 1:
         return qd[:, :2] + offset
     return qd[:, None, :2] + offset
