@@ -1,0 +1,415 @@
+"""The playground's control panel: controls, readouts, live plots, episode history and the
+Learn tab, bound to a :class:`app.live.LiveSession`.
+
+The panel is shared by every browser tab (viser replays it to late joiners). Controls call
+the session; :meth:`PlaygroundGui.refresh` writes the session's state back into the panel, so
+a change made elsewhere (another tab, the web API) shows up everywhere. Degrees are used only
+here, where a person reads or types an angle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import viser
+import viser.uplot
+
+from policies.experiments import PUSH_DELTA_V, TARGET_TURN
+from sim import params as P
+
+from .live import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, LiveSession
+from .scene import COLOURS
+
+IC_LABELS = {
+    "random": "Random (Table 3 draw)",
+    "ic1": "Table 4 IC 1",
+    "ic2": "Table 4 IC 2",
+    "ic3": "Table 4 IC 3",
+}
+"""Dropdown labels of :data:`app.live.INITIAL_CONDITIONS`."""
+IC_BY_LABEL = {label: key for key, label in IC_LABELS.items()}
+LEARN_TEXT = Path(__file__).with_name("learn.md")
+"""The Learn tab's plain-language explanation (Markdown)."""
+PLOT_WINDOW = 400
+"""Control steps kept in the live plots (80 s)."""
+STATUS_LABELS = {
+    "approaching": "approaching",
+    "mid_way": "mid-way (inside 0.1 m)",
+    "captured": "captured",
+    "collided": "collided",
+    "off_table": "off the table",
+    "timeout": "timed out",
+}
+OUTCOME_NOTICES = {
+    "captured": ("Captured", "green"),
+    "collided": ("Collision", "red"),
+    "off_table": ("Off the table", "orange"),
+    "timeout": ("Timeout", "yellow"),
+}
+"""Notification title and colour per episode outcome."""
+GESTURES_HELP = (
+    "**Perturb with the mouse**\n\n"
+    "- **Drag** a platform or an arm link: a spring pulls it (force capped at {force:.0f} N) "
+    "while the policy keeps flying.\n"
+    "- **Shift + drag** a platform: move it rigidly (its arm or a captured target comes along).\n"
+    "- **Ctrl + drag** a platform: rotate it rigidly about its centre.\n"
+    "- Drag empty table to orbit the camera; **Top view** puts it back."
+)
+
+
+def deg(x: float | None) -> float:
+    return float("nan") if x is None else math.degrees(x)
+
+
+def fmt(x: float | None, spec: str = "+.3f") -> str:
+    """A number for the readouts, or an em dash for a missing value."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    return format(x, spec)
+
+
+def joint_gauge(angle: float, limit: float = P.JOINT_LIMIT, width: int = 15) -> str:
+    """A text gauge of a joint angle [rad] between its limits, e.g. ``−90° ├──●───┤ +90°``."""
+    frac = min(max((angle + limit) / (2 * limit), 0.0), 1.0)
+    k = round(frac * (width - 1))
+    bar = "".join("●" if i == k else "─" for i in range(width))
+    return f"`├{bar}┤`"
+
+
+def rgb_hex(rgb: tuple[int, int, int]) -> str:
+    return "#%02x%02x%02x" % rgb
+
+
+def legend_markdown() -> str:
+    """What the colours in the scene mean."""
+    items = [
+        ("chaser", "chaser base"), ("arm", "arm links"), ("end_effector", "end-effector (and its trail)"),
+        ("target", "target"), ("port", "docking port (and its trail); the small ring is the 4 cm capture radius"),
+        ("com", "combined centre of mass"), ("p_chaser", "linear momentum of the chaser"),
+        ("p_target", "linear momentum of the target"), ("p_total", "total linear momentum (from the COM)"),
+        ("pin", "the pin joint, once captured"), ("drag", "the spring force of a drag"),
+    ]
+    rows = "\n".join(f"- <span style='color:{rgb_hex(COLOURS[key])}'>■</span> {text}" for key, text in items)
+    return f"**Legend** (1 m of arrow = 1 kg·m/s)\n\n{rows}"
+
+
+class RollingSeries:
+    """Fixed-length rolling buffers for the live plots, pre-filled with NaN (no line from 0)."""
+
+    def __init__(self, names: tuple[str, ...], length: int = PLOT_WINDOW):
+        self.names = names
+        self.buffers = {n: deque([math.nan] * length, maxlen=length) for n in names}
+
+    def clear(self) -> None:
+        for buf in self.buffers.values():
+            buf.extend([math.nan] * buf.maxlen)
+
+    def append(self, **values: float) -> None:
+        for n in self.names:
+            v = values.get(n)
+            self.buffers[n].append(math.nan if v is None else float(v))
+
+    def data(self) -> tuple[np.ndarray, ...]:
+        return tuple(np.array(self.buffers[n]) for n in self.names)
+
+
+def _series(label: str, colour: tuple[int, int, int], **extra) -> viser.uplot.Series:
+    return viser.uplot.Series(label=label, stroke=rgb_hex(colour), width=2, spanGaps=False, **extra)
+
+
+class PlaygroundGui:
+    """Builds the panel on ``server.gui`` and keeps it in step with ``session``.
+
+    ``can_control(client)`` decides whether a browser tab may steer (always True unless the
+    web layer installs a classroom policy); ``on_top_view(client)`` resets a tab's camera.
+    """
+
+    def __init__(self, server: viser.ViserServer, session: LiveSession,
+                 can_control: Callable[[viser.ClientHandle | None], bool],
+                 on_top_view: Callable[[viser.ClientHandle], None], drag_force_limit: float):
+        self.server = server
+        self.session = session
+        self.can_control = can_control
+        self.on_top_view = on_top_view
+        self._synced: dict[str, object] = {}
+        self._history_ids: tuple = ()
+        self._plot_episode: int | None = None
+        self._plot_dirty = False
+        self.rates = RollingSeries(("t", "target", "chaser", "combined"))
+        self.momentum = RollingSeries(("t", "chaser", "target", "total"))
+        self.distance = RollingSeries(("t", "distance", "capture"))
+        self._build(drag_force_limit)
+
+    # ----------------------------------------------------------------------------------
+    def _act(self, event: viser.GuiEvent, fn: Callable[[], object]) -> None:
+        """Run a control's action for a person's event; show a ValueError to that person."""
+        client = event.client
+        if client is None:  # our own refresh() wrote the value: nothing to do
+            return
+        if not self.can_control(client):
+            client.add_notification("Watching only", "This tab cannot steer the playground.",
+                                    auto_close_seconds=4.0, color="gray")
+            self._synced.clear()  # put the controls back to the session's values
+            return
+        try:
+            fn()
+        except ValueError as exc:
+            client.add_notification("Not applied", str(exc), auto_close_seconds=6.0, color="red")
+            self._synced.clear()
+
+    def _build(self, drag_force_limit: float) -> None:
+        gui = self.server.gui
+        snap = self.session.snapshot()
+        self.status = gui.add_markdown(self._status_line(snap))
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Control"):
+            with gui.add_folder("Run"):
+                self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE,
+                                            hint="Pause or resume the simulation")
+                self.step = gui.add_button("Step 0.2 s", icon=viser.Icon.PLAYER_TRACK_NEXT,
+                                           hint="While paused: advance one guidance step (0.2 s)")
+                self.speed = gui.add_slider("Speed (×)", SPEED_RANGE[0], SPEED_RANGE[1], 0.25, snap["speed"],
+                                            marks=((0.25, "¼"), (1.0, "1"), (2.0, "2"), (5.0, "5"), (10.0, "10")),
+                                            hint="Simulated seconds per wall second")
+            with gui.add_folder("Episode"):
+                self.initial_condition = gui.add_dropdown(
+                    "Start", tuple(IC_LABELS[k] for k in INITIAL_CONDITIONS),
+                    initial_value=IC_LABELS[snap["initial_condition"]],
+                    hint="Initial condition of the next reset")
+                self.seed = gui.add_number("Seed", int(snap["seed"] or 0), min=0, step=1,
+                                           hint="Seed of the Table 3 draw (random start only)")
+                self.reset = gui.add_button("Reset", color="red", icon=viser.Icon.REFRESH)
+                self.auto_restart = gui.add_checkbox("Auto-restart", snap["auto_restart"],
+                                                     hint="Start a new episode after one ends")
+            with gui.add_folder("Guidance"):
+                self.policy = gui.add_dropdown("Policy", tuple(self.session.policy_names()),
+                                               initial_value=snap["policy"])
+                self.policy_notice = gui.add_markdown(self._notice(snap))
+            with gui.add_folder("Target"):
+                limit = math.degrees(TARGET_SPIN_LIMIT)
+                train = math.degrees(P.TARGET_SPIN_TRAINING_RANGE)
+                self.spin = gui.add_slider(
+                    "Spin (°/s)", -limit, limit, 0.5, round(deg(snap["target_spin"]) * 2) / 2,
+                    marks=((-limit, f"{-limit:.0f}"), (-train, f"{-train:.0f} train"), (0.0, "0"),
+                           (train, f"train {train:.0f}"), (limit, f"{limit:.0f}")),
+                    hint=f"Target spin rate; the policy was trained on ±{train:.0f} °/s")
+            with gui.add_folder("Perturb"):
+                self.push = gui.add_button("Push chaser off course", icon=viser.Icon.ARROW_BIG_RIGHT,
+                                           hint=f"Paper experiment 1: kick the base, Δv = {PUSH_DELTA_V.tolist()} m/s")
+                self.stop_target = gui.add_button("Stop target spin", icon=viser.Icon.HAND_STOP,
+                                                  hint=f"Paper experiment 2: stop and turn it {math.degrees(TARGET_TURN):.0f}°")
+                self.release = gui.add_button("Release capture", icon=viser.Icon.UNLINK,
+                                              hint="Open the pin joint after a capture")
+                gui.add_markdown(GESTURES_HELP.format(force=drag_force_limit))
+            self.top_view = gui.add_button("Top view", icon=viser.Icon.CAMERA)
+        with tabs.add_tab("Readouts"):
+            self.readouts = gui.add_markdown(self._readouts(snap))
+            gui.add_markdown(legend_markdown())
+        with tabs.add_tab("Plots"):
+            seconds = viser.uplot.Scale(time=False, auto=True)
+            axes = (viser.uplot.Axis(stroke="#aab", label="t [s]"), viser.uplot.Axis(stroke="#aab"))
+            self.rate_plot = gui.add_uplot(
+                self.rates.data(),
+                (viser.uplot.Series(label="t [s]"), _series("target", COLOURS["target"]),
+                 _series("chaser base", COLOURS["chaser"]),
+                 _series("combined h/I", COLOURS["pin"], dash=[6, 4])),
+                title="Angular rate [°/s] (paper Fig. 6)", scales={"x": seconds}, axes=axes, aspect=1.6)
+            self.momentum_plot = gui.add_uplot(
+                self.momentum.data(),
+                (viser.uplot.Series(label="t [s]"), _series("chaser", COLOURS["p_chaser"]),
+                 _series("target", COLOURS["p_target"]), _series("total", COLOURS["p_total"])),
+                title="Angular momentum about the combined COM [N·m·s]", scales={"x": seconds}, axes=axes,
+                aspect=1.6)
+            self.distance_plot = gui.add_uplot(
+                self.distance.data(),
+                (viser.uplot.Series(label="t [s]"), _series("end-effector to port", COLOURS["end_effector"]),
+                 _series("capture radius", COLOURS["port"], dash=[4, 4])),
+                title="End-effector to docking port [m]", scales={"x": seconds}, axes=axes, aspect=1.6)
+        with tabs.add_tab("Episodes"):
+            self.history = gui.add_markdown(self._history_markdown([]))
+        with tabs.add_tab("Learn"):
+            gui.add_markdown(LEARN_TEXT.read_text(encoding="utf-8"))
+        self._wire()
+
+    def _wire(self) -> None:
+        s = self.session
+
+        @self.pause.on_click
+        def _(event):
+            self._act(event, lambda: s.set_paused(not s.snapshot()["paused"]))
+
+        @self.step.on_click
+        def _(event):
+            self._act(event, s.step_once)
+
+        @self.speed.on_update
+        def _(event):
+            self._act(event, lambda: s.set_speed(self.speed.value))
+
+        @self.reset.on_click
+        def _(event):
+            self._act(event, lambda: s.reset(IC_BY_LABEL[self.initial_condition.value], int(self.seed.value)))
+
+        @self.initial_condition.on_update
+        def _(event):
+            self._act(event, lambda: s.set_initial_condition(IC_BY_LABEL[self.initial_condition.value]))
+
+        @self.auto_restart.on_update
+        def _(event):
+            self._act(event, lambda: s.set_auto_restart(self.auto_restart.value))
+
+        @self.policy.on_update
+        def _(event):
+            self._act(event, lambda: s.set_policy(self.policy.value))
+
+        @self.spin.on_update
+        def _(event):
+            self._act(event, lambda: s.set_target_spin(math.radians(self.spin.value)))
+
+        @self.push.on_click
+        def _(event):
+            self._act(event, s.push_chaser)
+
+        @self.stop_target.on_click
+        def _(event):
+            self._act(event, s.stop_target_spin)
+
+        @self.release.on_click
+        def _(event):
+            self._act(event, s.release_capture)
+
+        @self.top_view.on_click
+        def _(event):
+            if event.client is not None:
+                self.on_top_view(event.client)
+
+    # ----------------------------------------------------------------------------------
+    # text
+    @staticmethod
+    def _status_line(snap: dict) -> str:
+        state = "⏸ paused" if snap["paused"] else f"▶ {snap['speed']:g}×"
+        return (f"**t = {snap['time']:.1f} s** · {STATUS_LABELS.get(snap['status'], snap['status'])} · "
+                f"return {snap['episode_return']:+.1f} · {state} · policy `{snap['policy']}`")
+
+    @staticmethod
+    def _notice(snap: dict) -> str:
+        return f"⚠️ {snap['policy_notice']}" if snap["policy_notice"] else ""
+
+    @staticmethod
+    def _readouts(snap: dict) -> str:
+        h = snap["angular_momentum"]
+        p = snap["linear_momentum"]
+        fuel = snap["fuel"]
+        joints = "<br>".join(
+            f"q{i + 1} {math.degrees(a):+6.1f}° {joint_gauge(a)}" for i, a in enumerate(snap["joints"]))
+
+        def vec(v):
+            return f"({v[0]:+.3f}, {v[1]:+.3f})"
+
+        measured = snap["post_capture_rate_measured"]
+        rows = [
+            ("Time", f"{snap['time']:.1f} s (step {snap['step']} of {P.MAX_EPISODE_STEPS})"),
+            ("Status", STATUS_LABELS.get(snap["status"], snap["status"])),
+            ("Return so far", f"{snap['episode_return']:+.2f} (max {P.RETURN_MAX:.0f})"),
+            ("Angular momentum about combined COM",
+             f"chaser {fmt(h['chaser'], '+.4f')}, target {fmt(h['target'], '+.4f')}, "
+             f"**total {fmt(h['total'], '+.4f')}** N·m·s"),
+            ("Post-capture spin if captured now", f"{fmt(deg(snap['post_capture_rate_predicted']), '+.2f')} °/s"),
+            ("Measured spin after capture", f"{fmt(deg(measured), '+.2f')} °/s" if measured is not None else "—"),
+            ("Target spin", f"{fmt(deg(snap['target_spin']), '+.2f')} °/s"),
+            ("Linear momentum [kg·m/s]",
+             f"chaser {vec(p['chaser'])}, target {vec(p['target'])}, total {vec(p['total'])}"),
+            ("Kinetic energy", f"{snap['kinetic_energy'] * 1000:.2f} mJ"),
+            ("Fuel used", f"∫|F|dt {fuel['force']:.3f} N·s, ∫|τ|dt {fuel['torque']:.4f} N·m·s"),
+            ("End-effector to port", f"{snap['docking_distance']:.3f} m"),
+            ("Joints (limits ±90°)", joints),
+            ("Real time", f"{snap['realtime_factor']:.2f} of requested {snap['speed']:g}×"),
+        ]
+        table = "\n".join(f"| {k} | {v} |" for k, v in rows)
+        return f"| Quantity | Value |\n|---|---|\n{table}"
+
+    @staticmethod
+    def _history_markdown(episodes: list[dict]) -> str:
+        if not episodes:
+            return "No finished episode yet. Each one is listed here with its outcome and figures."
+        lines = ["| # | start | policy | outcome | t [s] | return | spin at capture, predicted / measured [°/s] |",
+                 "|---|---|---|---|---|---|---|"]
+        for e in reversed(episodes):
+            start = IC_LABELS.get(e["initial_condition"], e["initial_condition"])
+            if e["initial_condition"] == "random":
+                start += f", seed {e['seed']}"
+            spin = ("—" if e["outcome"] != "captured" else
+                    f"{fmt(deg(e['post_capture_rate_predicted']), '+.2f')} / "
+                    f"{fmt(deg(e['post_capture_rate_measured']), '+.2f')}")
+            lines.append(f"| {e['id']} | {start} | {e['policy']} | {STATUS_LABELS.get(e['outcome'], e['outcome'])} "
+                         f"| {e['duration']:.1f} | {e['episode_return']:+.1f} | {spin} |")
+        return "\n".join(lines)
+
+    # ----------------------------------------------------------------------------------
+    # session -> panel
+    def _sync(self, key: str, value, apply: Callable[[object], None]) -> None:
+        """Write ``value`` into a control once it changed in the session (not on every refresh)."""
+        if self._synced.get(key, object()) != value:
+            self._synced[key] = value
+            apply(value)
+
+    def refresh(self) -> None:
+        """Bring the readouts, the status line, the controls and the plots up to date."""
+        snap = self.session.snapshot()
+        self.status.content = self._status_line(snap)
+        self.readouts.content = self._readouts(snap)
+        self.policy_notice.content = self._notice(snap)
+
+        def set_pause(paused):
+            self.pause.label = "Resume" if paused else "Pause"
+            self.pause.icon = viser.Icon.PLAYER_PLAY if paused else viser.Icon.PLAYER_PAUSE
+
+        self._sync("paused", snap["paused"], set_pause)
+        self._sync("speed", snap["speed"], lambda v: setattr(self.speed, "value", v))
+        self._sync("policy", snap["policy"], lambda v: setattr(self.policy, "value", v))
+        self._sync("auto_restart", snap["auto_restart"], lambda v: setattr(self.auto_restart, "value", v))
+        self._sync("initial_condition", snap["initial_condition"],
+                   lambda v: setattr(self.initial_condition, "value", IC_LABELS[v]))
+        self._sync("seed", snap["seed"], lambda v: setattr(self.seed, "value", int(v or 0)))
+        spin = min(max(round(deg(snap["target_spin"]) * 2) / 2, self.spin.min), self.spin.max)
+        self._sync("spin", spin, lambda v: setattr(self.spin, "value", v))
+
+        episodes = self.session.episodes()
+        ids = tuple((e["id"], e["post_capture_rate_measured"]) for e in episodes)
+        if ids != self._history_ids:
+            self._history_ids = ids
+            self.history.content = self._history_markdown(episodes)
+        if self._plot_dirty:
+            self._plot_dirty = False
+            self.rate_plot.data = self.rates.data()
+            self.momentum_plot.data = self.momentum.data()
+            self.distance_plot.data = self.distance.data()
+
+    def on_record(self, record: dict) -> None:
+        """Add one control step's telemetry to the plots (drawn at the next refresh)."""
+        if record["episode_id"] != self._plot_episode:
+            self._plot_episode = record["episode_id"]
+            for series in (self.rates, self.momentum, self.distance):
+                series.clear()
+        t = record["time"]
+        self.rates.append(t=t, target=deg(record["qd_t"]), chaser=deg(record["qd_c"]),
+                          combined=deg(record["post_capture_rate"]))
+        self.momentum.append(t=t, chaser=record["h_chaser"], target=record["h_target"], total=record["h_total"])
+        self.distance.append(t=t, distance=record["docking_distance"], capture=P.DOCKING_RADIUS)
+        self._plot_dirty = True
+
+    def notify_episode_end(self, episode: dict) -> None:
+        """Tell every tab how the episode ended."""
+        title, colour = OUTCOME_NOTICES.get(episode["outcome"], (episode["outcome"], "gray"))
+        body = f"Episode {episode['id']} after {episode['duration']:.1f} s, return {episode['episode_return']:+.1f}."
+        if episode["outcome"] == "captured":
+            body += (f" Post-capture spin {fmt(deg(episode['post_capture_rate_predicted']), '+.2f')} °/s "
+                     f"(h_cmt / I_total); the measured spin follows in Readouts.")
+        elif episode.get("detail"):
+            body += f" {episode['detail']}."
+        for client in list(self.server.get_clients().values()):
+            client.add_notification(title, body, auto_close_seconds=8.0, color=colour)

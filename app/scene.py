@@ -1,0 +1,272 @@
+"""The playground's 3-D scene in viser: the table seen from above, the chaser with its arm,
+the target with its docking cone, trails, the combined centre of mass, momentum arrows,
+the capture pin and the drag-force arrow.
+
+Everything is drawn from a :class:`app.live.Frame` (the physical state at one instant), so
+the scene knows nothing about how that state was produced. Positions are in the table
+frame [m]; the scene's z axis only layers things for the top-down camera.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import viser
+
+from sim import params as P
+from sim.kinematics import arm_points, body_angles, body_positions, docking_port
+from sim.momentum import combined_centre_of_mass
+
+from .live import Frame
+
+TABLE_CENTRE = (P.TABLE_X / 2, P.TABLE_Y / 2)
+CAMERA_HEIGHT = 7.6
+"""Height of the top-down camera above the table [m] (with CAMERA_FOV it frames the table)."""
+CAMERA_FOV = math.radians(30.0)
+MOMENTUM_ARROW_SCALE = 1.0
+"""Length of a linear-momentum arrow per unit momentum [m per kg m/s]."""
+MIN_ARROW_LENGTH = 0.01
+"""Arrows shorter than this [m] are hidden (a zero vector has no direction)."""
+TRAIL_POINTS = 600
+"""Points kept in each trail."""
+TRAIL_SPACING = 0.004
+"""A new trail point is added once the tracked point moved this far [m]."""
+
+PLATFORM_HEIGHT = 0.05
+ARM_Z = PLATFORM_HEIGHT + 0.02
+MARKER_Z = PLATFORM_HEIGHT + 0.05
+ARROW_Z = PLATFORM_HEIGHT + 0.08
+
+COLOURS = {
+    "table": (22, 26, 34),
+    "grid_cell": (48, 56, 70),
+    "grid_section": (78, 90, 110),
+    "edge": (240, 196, 60),
+    "chaser": (52, 118, 230),
+    "target": (214, 72, 72),
+    "arm": (226, 230, 236),
+    "joint": (70, 76, 88),
+    "end_effector": (255, 204, 51),
+    "port": (72, 214, 120),
+    "cone": (250, 250, 250),
+    "ee_trail": (200, 160, 40),
+    "port_trail": (50, 150, 90),
+    "com": (250, 250, 250),
+    "p_chaser": (96, 196, 255),
+    "p_target": (255, 150, 120),
+    "p_total": (245, 245, 245),
+    "pin": (255, 72, 200),
+    "drag": (255, 140, 0),
+    "capture_ring": (72, 214, 120),
+    "midway_ring": (110, 130, 150),
+}
+"""Scene colours (RGB 0-255); the GUI legend names them."""
+
+DRAGGABLE_BODIES = ("chaser", "link1", "link2", "link3", "target")
+"""Scene nodes a person can grab, named as the physics bodies."""
+
+
+def yaw_quaternion(angle: float) -> tuple[float, float, float, float]:
+    """wxyz quaternion of a rotation by ``angle`` [rad] about +z."""
+    return (math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2))
+
+
+def circle_segments(radius: float, centre=(0.0, 0.0), z: float = 0.0, n: int = 48) -> np.ndarray:
+    """A circle as line segments, shape (n, 2, 3) [m]."""
+    a = np.linspace(0.0, 2 * math.pi, n + 1)
+    pts = np.stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), np.full_like(a, z)], -1)
+    return np.stack([pts[:-1], pts[1:]], axis=1)
+
+
+def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
+    """Consecutive 2-D points (K, 2) as K-1 segments (K-1, 2, 3); one degenerate segment if K < 2."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        pts = np.zeros((2, 2)) if len(pts) == 0 else np.repeat(pts, 2, axis=0)
+    p3 = np.concatenate([pts, np.full((len(pts), 1), z)], axis=1)
+    return np.stack([p3[:-1], p3[1:]], axis=1)
+
+
+class Trail:
+    """A bounded trail of a moving point, thinned to one point per TRAIL_SPACING."""
+
+    def __init__(self, handle: viser.LineSegmentsHandle, z: float):
+        self.handle = handle
+        self.z = z
+        self.points: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
+
+    def clear(self) -> None:
+        self.points.clear()
+        self.handle.points = polyline_segments(np.zeros((0, 2)), self.z)
+
+    def add(self, point: np.ndarray) -> None:
+        if self.points and np.linalg.norm(point - self.points[-1]) < TRAIL_SPACING:
+            return
+        self.points.append(np.array(point, dtype=float))
+        self.handle.points = polyline_segments(np.array(self.points), self.z)
+
+
+class PlaygroundScene:
+    """Builds the scene once on ``server.scene`` and redraws it from frames.
+
+    ``nodes`` maps each body name of :data:`DRAGGABLE_BODIES` to its clickable scene node,
+    so the viewer can attach drag gestures to them.
+    """
+
+    def __init__(self, server: viser.ViserServer):
+        self.server = server
+        self.scene = server.scene
+        self.nodes: dict[str, viser.SceneNodeHandle] = {}
+        self._episode_id: int | None = None
+        self._build()
+
+    # ----------------------------------------------------------------------------------
+    def _build(self) -> None:
+        s = self.scene
+        s.set_up_direction("+z")
+        s.world_axes.visible = False
+        s.configure_environment_map(None)
+        s.configure_default_lights(enabled=True, cast_shadow=False)
+        cx, cy = TABLE_CENTRE
+        s.add_box("/table/top", color=COLOURS["table"], dimensions=(P.TABLE_X, P.TABLE_Y, 0.02),
+                  position=(cx, cy, -0.011))
+        s.add_grid("/table/grid", width=P.TABLE_X, height=P.TABLE_Y, plane="xy", cell_size=0.1,
+                   section_size=0.5, cell_color=COLOURS["grid_cell"], section_color=COLOURS["grid_section"],
+                   position=(cx, cy, 0.0005), shadow_opacity=0.0, fade_distance=1000.0)
+        corners = np.array([[0, 0], [P.TABLE_X, 0], [P.TABLE_X, P.TABLE_Y], [0, P.TABLE_Y], [0, 0]], dtype=float)
+        s.add_line_segments("/table/edges", polyline_segments(corners, 0.002), COLOURS["edge"], thickness=0.02)
+
+        self.ee_trail = Trail(s.add_line_segments("/trails/end_effector", polyline_segments(np.zeros((0, 2)), 0.003),
+                                                  COLOURS["ee_trail"], thickness=0.008), 0.003)
+        self.port_trail = Trail(s.add_line_segments("/trails/port", polyline_segments(np.zeros((0, 2)), 0.002),
+                                                    COLOURS["port_trail"], thickness=0.008), 0.002)
+
+        side = P.PLATFORM_SIDE
+        self.chaser = s.add_frame("/chaser", show_axes=False)
+        self.nodes["chaser"] = s.add_box("/chaser/body", color=COLOURS["chaser"],
+                                         dimensions=(side, side, PLATFORM_HEIGHT), position=(0, 0, PLATFORM_HEIGHT / 2))
+        # A stripe along body +x shows the base's attitude.
+        s.add_box("/chaser/heading", color=(160, 200, 255), dimensions=(side * 0.42, 0.02, 0.004),
+                  position=(side * 0.25, 0, PLATFORM_HEIGHT + 0.002))
+
+        self.links = []
+        for i, length in enumerate(P.LINK_LENGTH, start=1):
+            node = s.add_box(f"/link{i}", color=COLOURS["arm"], dimensions=(float(length), 0.028, 0.02),
+                             position=(0, 0, ARM_Z))
+            self.nodes[f"link{i}"] = node
+            self.links.append(node)
+        self.joints = [s.add_cylinder(f"/joint{i}", radius=0.02, height=0.024, color=COLOURS["joint"],
+                                      position=(0, 0, ARM_Z + 0.002)) for i in range(3)]
+        self.end_effector = s.add_icosphere("/end_effector", radius=0.018, color=COLOURS["end_effector"],
+                                            position=(0, 0, ARM_Z + 0.01))
+
+        self.target = s.add_frame("/target", show_axes=False)
+        self.nodes["target"] = s.add_box("/target/body", color=COLOURS["target"],
+                                         dimensions=(side, side, PLATFORM_HEIGHT), position=(0, 0, PLATFORM_HEIGHT / 2))
+        cone = np.array([P.DOCKING_CONE_CORNERS[0], P.DOCKING_PORT, P.DOCKING_CONE_CORNERS[1]])
+        s.add_line_segments("/target/cone", polyline_segments(cone, PLATFORM_HEIGHT + 0.004), COLOURS["cone"],
+                            thickness=0.012)
+        mouth = np.array([[P.DOCKING_CONE_CORNERS[0][0], P.PLATFORM_HALF_SIDE], P.DOCKING_CONE_CORNERS[0],
+                          P.DOCKING_CONE_CORNERS[1], [P.DOCKING_CONE_CORNERS[1][0], P.PLATFORM_HALF_SIDE]])
+        s.add_line_segments("/target/cone_mount", polyline_segments(mouth, PLATFORM_HEIGHT + 0.004),
+                            (170, 170, 170), thickness=0.006)
+        s.add_icosphere("/target/port", radius=0.014, color=COLOURS["port"],
+                        position=(*P.DOCKING_PORT, PLATFORM_HEIGHT + 0.01))
+        s.add_line_segments("/target/capture_ring", circle_segments(P.DOCKING_RADIUS, P.DOCKING_PORT,
+                                                                    PLATFORM_HEIGHT + 0.006),
+                            COLOURS["capture_ring"], thickness=0.004)
+        s.add_line_segments("/target/midway_ring", circle_segments(P.MIDWAY_RADIUS, P.DOCKING_PORT, 0.004, 64),
+                            COLOURS["midway_ring"], thickness=0.004)
+
+        self.com = s.add_icosphere("/com", radius=0.022, color=COLOURS["com"], position=(0, 0, MARKER_Z))
+        s.add_line_segments("/com_cross", np.array([[[-0.05, 0, 0], [0.05, 0, 0]], [[0, -0.05, 0], [0, 0.05, 0]]]),
+                            COLOURS["com"], thickness=0.006)
+        self.com_cross = self.scene.get_handle_by_name("/com_cross")
+        self.pin = s.add_cylinder("/pin", radius=0.03, height=0.02, color=COLOURS["pin"],
+                                  position=(0, 0, MARKER_Z + 0.01), visible=False)
+        self.momentum = {
+            key: s.add_arrows(f"/momentum/{key}", np.zeros((1, 2, 3)), COLOURS[f"p_{key}"], shaft_radius=0.008,
+                              head_radius=0.022, head_length=0.045, visible=False)
+            for key in ("chaser", "target", "total")
+        }
+        self.drag_arrow = s.add_arrows("/drag_force", np.zeros((1, 2, 3)), COLOURS["drag"], shaft_radius=0.01,
+                                       head_radius=0.028, head_length=0.05, visible=False)
+
+    # ----------------------------------------------------------------------------------
+    def set_top_view(self, client: viser.ClientHandle | None = None) -> None:
+        """Point ``client``'s camera (or every new client's initial camera) straight down at the table."""
+        cx, cy = TABLE_CENTRE
+        cam = self.server.initial_camera if client is None else client.camera
+        cam.position = (cx, cy - 0.001, CAMERA_HEIGHT)
+        cam.look_at = (cx, cy, 0.0)
+        if client is None:
+            cam.up = (0.0, 1.0, 0.0)
+        else:
+            cam.up_direction = (0.0, 1.0, 0.0)
+        cam.fov = CAMERA_FOV
+
+    @staticmethod
+    def _arrow(handle: viser.ArrowsHandle, start: np.ndarray, vector: np.ndarray, z: float) -> None:
+        if not np.all(np.isfinite(vector)) or np.linalg.norm(vector) < MIN_ARROW_LENGTH:
+            handle.visible = False
+            return
+        handle.points = np.array([[[start[0], start[1], z], [start[0] + vector[0], start[1] + vector[1], z]]])
+        handle.visible = True
+
+    def update(self, frame: Frame) -> None:
+        """Redraw every moving node from ``frame`` (one atomic message batch)."""
+        q = frame.q[None, :]
+        target_pose = frame.target_pose[None, :]
+        points = arm_points(q)
+        joints = np.stack([points["shoulder"][0], points["elbow"][0], points["wrist"][0], points["end_effector"][0]])
+        link_angles = body_angles(q)[0, 1:]
+        port = docking_port(target_pose)[0]
+        com = combined_centre_of_mass(q, target_pose)[0]
+        bodies = body_positions(q)[0]
+        chaser_com = (P.BODY_MASSES[:, None] * bodies).sum(0) / P.BODY_MASSES.sum()
+        with self.server.atomic():
+            if frame.episode_id != self._episode_id:
+                self._episode_id = frame.episode_id
+                self.ee_trail.clear()
+                self.port_trail.clear()
+            self.chaser.position = (frame.q[0], frame.q[1], 0.0)
+            self.chaser.wxyz = yaw_quaternion(frame.q[2])
+            for i, link in enumerate(self.links):
+                mid = 0.5 * (joints[i] + joints[i + 1])
+                link.position = (mid[0], mid[1], ARM_Z)
+                link.wxyz = yaw_quaternion(link_angles[i])
+            for i, joint in enumerate(self.joints):
+                joint.position = (joints[i][0], joints[i][1], ARM_Z + 0.002)
+            ee = joints[3]
+            self.end_effector.position = (ee[0], ee[1], ARM_Z + 0.01)
+            self.target.position = (frame.target_pose[0], frame.target_pose[1], 0.0)
+            self.target.wxyz = yaw_quaternion(frame.target_pose[2])
+            self.com.position = (com[0], com[1], MARKER_Z)
+            self.com_cross.position = (com[0], com[1], MARKER_Z)
+            self.pin.visible = frame.captured
+            if frame.captured:
+                self.pin.position = (ee[0], ee[1], MARKER_Z + 0.01)
+            starts = {"chaser": chaser_com, "target": frame.target_pose[:2], "total": com}
+            for key, handle in self.momentum.items():
+                self._arrow(handle, starts[key], MOMENTUM_ARROW_SCALE * frame.linear_momentum[key], ARROW_Z)
+            if frame.drag is None:
+                self.drag_arrow.visible = False
+            else:
+                anchor, pointer = frame.drag
+                self._arrow(self.drag_arrow, anchor, pointer - anchor, ARROW_Z + 0.01)
+            self.ee_trail.add(ee)
+            self.port_trail.add(port)
+
+
+def clamp_platform_to_table(x: float, y: float, angle: float) -> tuple[float, float]:
+    """The nearest centre to (x, y) [m] that keeps a platform square at ``angle`` on the table."""
+    extent = P.PLATFORM_HALF_SIDE * (abs(math.cos(angle)) + abs(math.sin(angle)))
+    return (min(max(x, extent), P.TABLE_X - extent), min(max(y, extent), P.TABLE_Y - extent))
+
+
+def clamp_to_table(point) -> np.ndarray:
+    """A table-frame point (2,) [m] moved onto the table rectangle."""
+    return np.clip(np.asarray(point, dtype=float)[:2], (0.0, 0.0), (P.TABLE_X, P.TABLE_Y))
+

@@ -1,0 +1,200 @@
+"""The playground viewer: a viser server showing a :class:`app.live.LiveSession` in every
+browser tab, with the mouse gestures that perturb it.
+
+Gestures on a platform or an arm link (the camera looks straight down, so a drag moves in the
+table plane):
+
+* plain drag: pull that body with the twin's force-capped spring while the policy flies;
+* Shift + drag: move the platform's whole assembly rigidly (``LiveSession.set_pose``);
+* Ctrl/Cmd + drag: rotate it rigidly about its centre.
+
+Drags are kept on the table (and a moved platform wholly on it); a rigid move the physics
+refuses (overlap with the other body) is skipped and the next pointer position is tried.
+Gesture events are applied in arrival order by one worker thread, so viser's event loop never
+waits for the simulation lock.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+import viser
+
+from .gui import PlaygroundGui
+from .live import LiveSession
+from .scene import DRAGGABLE_BODIES, PlaygroundScene, clamp_platform_to_table, clamp_to_table
+
+log = logging.getLogger(__name__)
+
+RENDER_RATE = 45.0
+"""Scene redraws per second [Hz] (viser sends at most 60 message batches per second)."""
+PANEL_RATE = 5.0
+"""Readout, control and plot refreshes per second [Hz]."""
+ASSEMBLY_OF = {"chaser": "chaser", "link1": "chaser", "link2": "chaser", "link3": "chaser", "target": "target"}
+"""Which rigid assembly a Shift/Ctrl drag on a body moves."""
+
+
+def always_allowed(client: viser.ClientHandle | None) -> bool:
+    """The default control policy: every tab may steer (loopback use)."""
+    return True
+
+
+class Playground:
+    """A viser server bound to ``host:port`` showing ``session`` (started by :meth:`start`).
+
+    ``can_control(client) -> bool`` decides whether a tab's controls and drags act; the web
+    layer replaces it for classroom (token) mode. ``port`` is the bound port (viser moves to
+    the next free one when the requested port is busy; 0 asks the OS).
+    """
+
+    def __init__(self, session: LiveSession, *, host: str = "127.0.0.1", port: int = 8080,
+                 can_control: Callable[[viser.ClientHandle | None], bool] = always_allowed):
+        self.session = session
+        self.can_control = can_control
+        with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own URL banner; serve prints one URL
+            self.server = viser.ViserServer(host=host, port=port, label="capturelab", verbose=False)
+        try:
+            self.server.gui.configure_theme(dark_mode=True, show_logo=False, show_share_button=False,
+                                            brand_color=(52, 118, 230), control_width="large")
+            self.server.gui.main_panel.dock_right()
+            self.scene = PlaygroundScene(self.server)
+            self.scene.set_top_view()
+            self.gui = PlaygroundGui(self.server, session, lambda c: self.can_control(c), self.scene.set_top_view,
+                                     drag_force_limit=session.drag_force_limit)
+        except BaseException:
+            self.server.stop()
+            raise
+        self._gestures: queue.Queue = queue.Queue()
+        self._rigid: dict[int, dict] = {}
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._unsubscribe = session.subscribe(self._on_event)
+        self._bind_gestures()
+
+        @self.server.on_client_connect
+        def _(client: viser.ClientHandle) -> None:
+            self.scene.set_top_view(client)
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    # ----------------------------------------------------------------------------------
+    def start(self) -> "Playground":
+        """Start the render and gesture threads (the session's loop is started separately)."""
+        for target, name in ((self._render_loop, "capturelab-render"), (self._gesture_loop, "capturelab-gestures")):
+            thread = threading.Thread(target=target, name=name, daemon=True)
+            thread.start()
+            self._threads.append(thread)
+        return self
+
+    def stop(self) -> None:
+        """Stop the threads and the viser server (stop the session's loop first)."""
+        self._stop.set()
+        self._gestures.put(None)
+        for thread in self._threads:
+            thread.join(5.0)
+        self._unsubscribe()
+        self.server.stop()
+
+    # ----------------------------------------------------------------------------------
+    def _on_event(self, event: dict) -> None:
+        if event["type"] == "step":
+            self.gui.on_record(event["record"])
+        elif event["type"] == "episode_end":
+            self.gui.notify_episode_end(event["episode"])
+
+    def _render_loop(self) -> None:
+        period, panel_every = 1.0 / RENDER_RATE, max(1, round(RENDER_RATE / PANEL_RATE))
+        k = 0
+        next_time = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                self.scene.update(self.session.frame())
+                if k % panel_every == 0:
+                    self.gui.refresh()
+            except Exception:  # drawing must never take the server down
+                log.exception("playground redraw failed")
+            k += 1
+            next_time += period
+            self._stop.wait(max(0.0, next_time - time.monotonic()))
+            next_time = max(next_time, time.monotonic() - period)
+
+    # ----------------------------------------------------------------------------------
+    # gestures
+    def _bind_gestures(self) -> None:
+        for body, node in self.scene.nodes.items():
+            for modifier, kind in ((None, "pull"), ("shift", "move"), ("cmd/ctrl", "rotate")):
+                node.on_drag("left", modifier=modifier)(self._gesture_handler(body, kind))
+
+    def _gesture_handler(self, body: str, kind: str):
+        async def handler(event: viser.SceneNodeDragEvent) -> None:
+            self._gestures.put((body, kind, event.phase, event.client, event.client_id,
+                                np.array(event.start_position[:2]), np.array(event.end_position[:2])))
+
+        return handler
+
+    def _gesture_loop(self) -> None:
+        while not self._stop.is_set():
+            item = self._gestures.get()
+            if item is None:
+                return
+            body, kind, phase, client, client_id, start, pointer = item
+            try:
+                if not self.can_control(client):
+                    if phase == "start" and client is not None:
+                        client.add_notification("Watching only", "This tab cannot move the platforms.",
+                                                auto_close_seconds=4.0, color="gray")
+                    continue
+                if kind == "pull":
+                    self._pull(body, phase, start, pointer)
+                else:
+                    self._rigid_gesture(ASSEMBLY_OF[body], kind, phase, client_id, start, pointer)
+            except ValueError as exc:
+                log.debug("gesture %s %s %s refused: %s", kind, body, phase, exc)
+                if phase == "start" and client is not None:
+                    client.add_notification("Not applied", str(exc), auto_close_seconds=5.0, color="red")
+            except Exception:
+                log.exception("gesture %s on %s failed", kind, body)
+
+    def _pull(self, body: str, phase: str, start: np.ndarray, pointer: np.ndarray) -> None:
+        if phase == "start":
+            self.session.grab(body, start)
+            self.session.drag_to(clamp_to_table(pointer))
+        elif phase == "update":
+            self.session.drag_to(clamp_to_table(pointer))
+        else:
+            self.session.release_grab()
+
+    def _rigid_gesture(self, assembly: str, kind: str, phase: str, client_id: int, start: np.ndarray,
+                       pointer: np.ndarray) -> None:
+        """Shift-drag moves, Ctrl-drag rotates the assembly, relative to the pose at drag start."""
+        if phase == "start":
+            snap = self.session.snapshot()[assembly]
+            self._rigid[client_id] = {"pose": np.array([snap["x"], snap["y"], snap["angle"]]), "grab": start}
+        state = self._rigid.get(client_id)
+        if state is None:
+            return
+        if phase == "end":
+            self._rigid.pop(client_id, None)
+        x0, y0, a0 = state["pose"]
+        if kind == "move":
+            x, y, angle = x0 + pointer[0] - state["grab"][0], y0 + pointer[1] - state["grab"][1], a0
+        else:
+            before = math.atan2(state["grab"][1] - y0, state["grab"][0] - x0)
+            after = math.atan2(pointer[1] - y0, pointer[0] - x0)
+            x, y, angle = x0, y0, a0 + (after - before)
+        x, y = clamp_platform_to_table(x, y, angle)
+        try:
+            self.session.set_pose(assembly, x, y, angle)
+        except ValueError:
+            if phase == "start":
+                raise
