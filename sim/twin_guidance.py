@@ -1,0 +1,84 @@
+"""A simple PD guidance on the generalised coordinates, for exercising the simulators.
+
+It is not a task policy: tests and benchmarks use it to fly the same closed loop in the
+analytic model and the pymunk twin. It reads only the 16-D observation, so it runs in either
+simulator unchanged, and returns desired accelerations within :data:`sim.params.ACTION_BOUNDS`:
+
+``a = clip(qdd_goal + kp * wrap(q_goal - q) + kd * (qd_goal - qd))``.
+
+Two goals: a fixed configuration (:meth:`PDGuidance.hold`), or the docked pose that follows
+the spinning target (:meth:`PDGuidance.dock`): the chaser pose rigidly attached to the target
+that puts the end-effector on the docking port, pointing into the cone, with the joints at 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import params as P
+from .kinematics import end_effector, rotate
+from .task import wrap_angle
+
+DEFAULT_KP = np.array([0.1, 0.1, 0.2, 0.25, 0.25, 0.25])
+"""Proportional gains [1/s^2] on (x_c, y_c, q_c, q1, q2, q3)."""
+DEFAULT_KD = np.array([0.6, 0.6, 0.9, 1.0, 1.0, 1.0])
+"""Derivative gains [1/s] (close to critical damping for DEFAULT_KP)."""
+END_EFFECTOR_AT_ZERO = end_effector(np.zeros((1, 6)))[0]
+"""The end-effector in the chaser frame with the joints at 0 [m]."""
+
+
+def observed_state(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Undo the observation's normalisation: ``(q (6,), qd (6,), target_pose (3,), target_spin)``.
+
+    ``q_c`` comes back wrapped to [0, 2 pi), as observed.
+    """
+    raw = np.asarray(obs, dtype=float) * P.OBSERVATION_HALF_RANGE + P.OBSERVATION_MEAN
+    q = np.concatenate([raw[0:3], raw[6:9]])
+    qd = np.concatenate([raw[3:6], raw[9:12]])
+    target_pose = np.array([raw[0] + raw[13], raw[1] + raw[14], raw[2] + raw[15]])
+    return q, qd, target_pose, float(raw[12])
+
+
+def docked_goal(target_pose: np.ndarray, target_spin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The docked chaser state ``(q, qd, qdd)`` (each (6,)) for a target pose (3,) and spin
+    [rad/s]: the chaser rides on the target's frame, so its centre circles the target's."""
+    offset = rotate(np.array([target_pose[2]]), P.DOCKING_PORT + END_EFFECTOR_AT_ZERO)[0]
+    position = target_pose[:2] + offset
+    velocity = target_spin * np.array([-offset[1], offset[0]])
+    q = np.array([position[0], position[1], target_pose[2] - math.pi, 0.0, 0.0, 0.0])
+    qd = np.array([velocity[0], velocity[1], target_spin, 0.0, 0.0, 0.0])
+    qdd = np.concatenate([-target_spin**2 * offset, np.zeros(4)])
+    return q, qd, qdd
+
+
+@dataclass
+class PDGuidance:
+    """PD law from observation to action. ``goal`` (6,) holds a fixed configuration; ``None``
+    tracks the docked pose of :func:`docked_goal`."""
+
+    goal: np.ndarray | None = None
+    kp: np.ndarray = field(default_factory=lambda: DEFAULT_KP.copy())
+    kd: np.ndarray = field(default_factory=lambda: DEFAULT_KD.copy())
+
+    @classmethod
+    def hold(cls, goal: np.ndarray, **gains) -> "PDGuidance":
+        """Drive to and hold the configuration ``goal`` = (x_c, y_c, q_c, q1, q2, q3)."""
+        return cls(np.asarray(goal, dtype=float), **gains)
+
+    @classmethod
+    def dock(cls, **gains) -> "PDGuidance":
+        """Track the docked pose of the spinning target."""
+        return cls(None, **gains)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        q, qd, target_pose, spin = observed_state(obs)
+        if self.goal is None:
+            q_goal, qd_goal, qdd_goal = docked_goal(target_pose, spin)
+        else:
+            q_goal, qd_goal, qdd_goal = self.goal, np.zeros(6), np.zeros(6)
+        error = q_goal - q
+        error[2:] = wrap_angle(error[2:])
+        return np.clip(qdd_goal + self.kp * error + self.kd * (qd_goal - qd), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
