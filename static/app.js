@@ -1,0 +1,80 @@
+// capturelab landing page: embeds the live viser scene, shows who may steer, streams readouts.
+// Plain ES2017, no dependencies, nothing fetched from outside this server.
+"use strict";
+
+const TOKEN_KEY = "capturelab-token";
+
+function takeToken() {
+  // A token in the address bar is kept for this tab only (sessionStorage) and removed from the URL.
+  const url = new URL(window.location.href);
+  const fromUrl = url.searchParams.get("token");
+  if (fromUrl) {
+    sessionStorage.setItem(TOKEN_KEY, fromUrl);
+    url.searchParams.delete("token");
+    window.history.replaceState(null, "", url.pathname + url.search + url.hash);
+  }
+  return sessionStorage.getItem(TOKEN_KEY);
+}
+
+function viewerUrl(viser, token) {
+  const base = viser.path
+    ? new URL(viser.path, window.location.href)
+    : new URL(`${window.location.protocol}//${window.location.hostname}:${viser.port}/`);
+  if (!token) return base.href;
+  const ws = new URL(base.href);
+  ws.protocol = base.protocol === "https:" ? "wss:" : "ws:";
+  ws.searchParams.set("token", token);
+  return `${base.href}?websocket=${encodeURIComponent(ws.href)}`;
+}
+
+async function showAccess(info, token) {
+  const badge = document.getElementById("access");
+  if (!info.token_required) {
+    badge.textContent = "open: every tab may steer";
+    badge.className = "badge open";
+    return;
+  }
+  if (!token) {
+    badge.textContent = "watching (read-only)";
+    badge.className = "badge watch";
+    return;
+  }
+  const reply = await fetch("/api/access", { headers: { Authorization: `Bearer ${token}` } });
+  const access = await reply.json();
+  badge.textContent = access.control ? "instructor control" : "watching (the token was not accepted)";
+  badge.className = access.control ? "badge control" : "badge watch";
+}
+
+function fmt(x, digits) {
+  return typeof x === "number" && isFinite(x) ? x.toFixed(digits) : "–";
+}
+
+function showReadouts(snapshot) {
+  document.getElementById("r-time").textContent = `${fmt(snapshot.time, 1)} s`;
+  document.getElementById("r-status").textContent = String(snapshot.status || "–").replace("_", " ");
+  if (snapshot.policy) document.getElementById("r-policy").textContent = snapshot.policy;
+  if (snapshot.episode_id !== undefined) document.getElementById("r-episode").textContent = `#${snapshot.episode_id}`;
+}
+
+function stream() {
+  const proto = window.location.protocol === "https:" ? "wss:" : "ws:";
+  const ws = new WebSocket(`${proto}//${window.location.host}/api/stream`);
+  ws.onmessage = (ev) => {
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "snapshot") showReadouts(msg.state);
+    else if (msg.type === "step") showReadouts(msg.record);
+  };
+  ws.onclose = () => window.setTimeout(stream, 2000);
+}
+
+async function main() {
+  const token = takeToken();
+  const info = await (await fetch("/api/info")).json();
+  document.getElementById("viewer").src = viewerUrl(info.viser, token);
+  const card = document.getElementById("model-card");
+  card.textContent = `Model card of the loaded policy (${info.policy})`;
+  await showAccess(info, token);
+  stream();
+}
+
+main();
