@@ -33,7 +33,8 @@ Differences from the analytic model (by design)
 * The target is a free body: contacts and perturbations can move it.
 * Capture is checked at every sub-step: when the end-effector is within the docking radius
   of the port, a ``PivotJoint`` at the current end-effector point and a ``GearJoint`` weld
-  link 3 to the target, and three more ``GearJoint``s lock the arm. After
+  link 3 to the target, and three more ``GearJoint``s lock the arm; the solver then runs
+  ``capture_iterations`` sweeps for ``capture_settle_time`` so the capture shock settles quickly. After
   :meth:`TwinWorld.release_capture` capture re-arms once the end-effector has left the radius.
 
 Units are SI and radians throughout (angles in degrees appear only in error messages).
@@ -80,6 +81,10 @@ class TwinConfig:
     substep: physics sub-step [s]; must divide the 0.2 s guidance step (default 1 ms: about
         0.3 mm end-effector error over 60 s in closed loop; the error is first order in it).
     iterations: solver iterations (a capture with locked joints needs >= 20 at 1 ms).
+    capture_iterations, capture_settle_time: solver iterations for the first
+        ``capture_settle_time`` [s] after a capture. The capture shock rings through the locked
+        chain (link 3 is 0.11 kg between two 12 kg bodies) for ~1.5 s at 30 iterations and
+        ~0.3 s at 100; afterwards 30 iterations hold the rigid body at a third of the cost.
     collision_slop: allowed overlap [m] (pymunk's default 0.1 assumes pixels).
     link_radius: half thickness of the arm links' capsules [m] (a modelling choice; the
         original has no arm geometry).
@@ -96,6 +101,8 @@ class TwinConfig:
 
     substep: float = 1.0 / 1000.0
     iterations: int = 30
+    capture_iterations: int = 100
+    capture_settle_time: float = 1.0
     collision_slop: float = 0.001
     link_radius: float = 0.005
     friction: float = 0.5
@@ -113,7 +120,9 @@ class TwinConfig:
         for name, value in asdict(self).items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"TwinConfig.{name} must be a finite non-negative number, got {value!r}")
-        for name in ("substep", "iterations", "drag_max_force", "drag_speed", "max_advance", "contact_event_limit"):
+        positive = ("substep", "iterations", "capture_iterations", "drag_max_force", "drag_speed", "max_advance",
+                    "contact_event_limit")
+        for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"TwinConfig.{name} must be positive, got {getattr(self, name)!r}")
         ratio = P.CONTROL_DT / self.substep
@@ -240,6 +249,7 @@ class TwinWorld:
         self._capture: Capture | None = None
         self._capture_armed = True
         self._dock_pending = False
+        self._settled_at = -1
         self._grab: Grab | None = None
         self._slice_debt = 0.0
         self._contacts: deque = deque(maxlen=int(self.config.contact_event_limit))
@@ -368,19 +378,22 @@ class TwinWorld:
         return self._finish_step()
 
     def _finish_step(self):
+        """The task's verdict on the state at a guidance-step boundary (the episode's last step
+        included); after the episode, a transition with no reward whose h_cmt, post-capture
+        rate and docking distance are measured from the bodies."""
         self._period_left = 0
         q, qd, tp, tv = self.generalised_state()
         at_limit = np.abs(q[3:]) >= P.JOINT_LIMIT - self.config.limit_tolerance
-        running = not self._episode_over
-        if running:
+        outcome, reward, collision = Outcome.RUNNING, 0.0, 0
+        if not self._episode_over:
             self._steps += 1
-        result = evaluate(q[None], qd[None], tp[None], tv[None], np.array([at_limit.sum()]),
-                          np.array([self._midway_armed]), np.array([self._steps]), self.variant,
-                          self.original_momentum_bugs)
-        outcome, reward = Outcome.RUNNING, 0.0
-        if running:
-            outcome = Outcome(int(result.outcome[0]))
-            reward = float(result.reward[0])
+            result = evaluate(q[None], qd[None], tp[None], tv[None], np.array([at_limit.sum()]),
+                              np.array([self._midway_armed]), np.array([self._steps]), self.variant,
+                              self.original_momentum_bugs)
+            outcome, reward = Outcome(int(result.outcome[0])), float(result.reward[0])
+            collision = int(result.collision[0])
+            h, rate = float(result.h_cmt[0]), float(result.post_capture_rate[0])
+            distance = float(result.docking_distance[0])
             if self._midway_armed and not result.midway_armed[0]:
                 self._set_status(MID_WAY)
             self._midway_armed = bool(result.midway_armed[0])
@@ -389,14 +402,17 @@ class TwinWorld:
                 self._episode_over = True
                 self._set_status(outcome.label)
                 self._hold(np.zeros(6))
+        else:
+            momenta = body_momenta(self._scene)
+            h, rate = momenta.angular["total"], momenta.angular["total"] / momenta.inertia_total
+            distance = float((end_effector_point(self._scene) - docking_port_point(self._scene)).length)
         new = self._contact_count - self._step_contacts_from
-        contacts = list(self._contacts)[-new:] if new else []
         info = {
             "outcome": int(outcome),
-            "collision": int(result.collision[0]) if running else 0,
-            "h_cmt": float(result.h_cmt[0]),
-            "post_capture_rate": float(result.post_capture_rate[0]),
-            "docking_distance": float(result.docking_distance[0]),
+            "collision": collision,
+            "h_cmt": h,
+            "post_capture_rate": rate,
+            "docking_distance": distance,
             "target_spin": float(tv[2]),
             "episode_return": self._episode_return,
             "episode_length": self._steps,
@@ -407,7 +423,7 @@ class TwinWorld:
             "captured": self.captured,
             "episode_over": self._episode_over,
             "effort": self._effort.copy(),
-            "contacts": contacts,
+            "contacts": list(self._contacts)[-new:] if new else [],
         }
         terminated = outcome in (Outcome.CAPTURED, Outcome.COLLIDED, Outcome.OFF_TABLE)
         truncated = outcome == Outcome.TIMEOUT
@@ -441,6 +457,8 @@ class TwinWorld:
             self._substeps += 1
             if self._dock_pending:
                 self._attach()
+            elif self._substeps == self._settled_at:
+                space.iterations = int(self.config.iterations)
 
     def _attach(self) -> None:
         """Pin the end-effector to the target where it is now, and lock the arm."""
@@ -456,6 +474,8 @@ class TwinWorld:
         chain = [b[n] for n in CHASER_BODY_NAMES]
         locks = [pymunk.GearJoint(p, c, c.angle - p.angle, 1.0) for p, c in zip(chain[:-1], chain[1:])]
         scene.space.add(pin, weld, *locks)
+        scene.space.iterations = int(self.config.capture_iterations)
+        self._settled_at = self._substeps + int(round(self.config.capture_settle_time / self.config.substep))
         self._dock_pending = False
         self._capture = Capture(self.time, (float(ee.x), float(ee.y)), predicted, (pin, weld, *locks))
         self._hold(np.zeros(6))
@@ -467,6 +487,7 @@ class TwinWorld:
         if self._capture is None:
             raise ValueError("release_capture(): the target is not captured")
         self._scene.space.remove(*self._capture.joints)
+        self._scene.space.iterations = int(self.config.iterations)
         self._capture = None
         self._capture_armed = False
 
