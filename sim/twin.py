@@ -90,7 +90,9 @@ class TwinConfig:
         original has no arm geometry).
     friction, elasticity: contact coefficients of every shape.
     drag_max_force: force cap of the grab joint [N].
-    drag_speed: fastest the grab point moves towards its goal [m/s].
+    drag_speed: fastest the grab point moves towards its goal [m/s]. A joint separates by
+        about (relative speed x substep) when a limit is hit, so a whipped light link 3 at
+        1 m/s reaches ~1 mm; 0.5 m/s keeps every drag under 0.5 mm.
     grab_tolerance: how far from a body's shapes a grab or impulse point may be [m].
     limit_tolerance: a joint within this of +/-90 deg counts as at its limit [rad].
     max_impulse: largest accepted impulse [N s].
@@ -108,7 +110,7 @@ class TwinConfig:
     friction: float = 0.5
     elasticity: float = 0.0
     drag_max_force: float = 10.0
-    drag_speed: float = 1.0
+    drag_speed: float = 0.5
     grab_tolerance: float = 0.05
     limit_tolerance: float = 1e-3
     max_impulse: float = 1.0

@@ -213,6 +213,13 @@ def test_drag_and_teleport_never_tear_the_arm_apart():
         world.advance(0.01)
         separation = max(separation, world.telemetry()["joint_separation"])
     assert np.linalg.norm(np.subtract(world.state()["end_effector"], (ee[0] + 0.25, ee[1] - 0.15))) < 0.05
+    # the harshest pull: link 1 yanked sideways swings the light wrist into its limits
+    elbow = world.state()["bodies"]["link1"]["position"]
+    world.grab("link1", elbow)
+    world.drag_to((elbow[0] - 0.5, elbow[1] - 0.5))
+    for _ in range(250):
+        world.advance(0.01)
+        separation = max(separation, world.telemetry()["joint_separation"])
     assert world.release_grab() and not world.release_grab()
     world.advance(0.5)
     assert separation < 1e-3
