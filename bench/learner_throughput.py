@@ -1,0 +1,61 @@
+"""Learner throughput of the D4PG presets: updates/s and samples/s (batch x updates/s).
+
+    .venv/bin/python bench/learner_throughput.py [--updates 300] [--threads 2] [--repeats 3]
+
+Each preset's learner is fed uniform batches from a replay of random transitions; the
+median of ``--repeats`` timings of ``--updates`` updates is reported (after 20 warm-up
+updates). Figures depend on what else the machine runs: compare rows of one run only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from policies.d4pg import Learner
+from policies.presets import PRESETS
+from policies.replay import ReplayBuffer
+
+
+def random_replay(n: int, seed: int = 0) -> ReplayBuffer:
+    rng = np.random.default_rng(seed)
+    buf = ReplayBuffer(n)
+    buf.add({"obs": rng.uniform(-1, 1, (n, 16)), "action": rng.uniform(-1, 1, (n, 6)),
+             "ret": rng.uniform(-100, 125, n), "next_obs": rng.uniform(-1, 1, (n, 16)),
+             "done": rng.uniform(size=n) < 0.05, "discount": np.full(n, 0.95)})
+    return buf
+
+
+def time_updates(learner: Learner, replay: ReplayBuffer, updates: int) -> float:
+    """Updates per second over ``updates`` sampled updates."""
+    start = time.perf_counter()
+    for _ in range(updates):
+        learner.update(replay.sample(learner.preset.batch_size))
+    return updates / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--updates", type=int, default=300)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    replay = random_replay(100_000)
+    variants = [(name, p) for name, p in PRESETS.items()]
+    variants.append(("fast, fp32", PRESETS["fast"].with_changes(bf16=False)))
+    print(f"torch {torch.__version__}, {args.threads} thread(s), median of {args.repeats} x {args.updates} updates")
+    print(f"{'preset':<12} {'batch':>5} {'bf16':>5} {'updates/s':>10} {'samples/s':>10}")
+    for name, preset in variants:
+        learner = Learner(preset)
+        time_updates(learner, replay, 20)
+        rate = statistics.median(time_updates(learner, replay, args.updates) for _ in range(args.repeats))
+        print(f"{name:<12} {preset.batch_size:>5} {str(preset.bf16):>5} {rate:>10.1f} {rate * preset.batch_size:>10.0f}")
+
+
+if __name__ == "__main__":
+    main()

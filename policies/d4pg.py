@@ -1,0 +1,169 @@
+"""D4PG networks and learner (original-system.md section 9).
+
+* :class:`Actor`: obs (B, 16) -> action (B, 6) in SI units, ``tanh`` scaled to
+  :data:`sim.params.ACTION_BOUNDS`.
+* :class:`Critic`: the original's split form; obs (B, 16) and *normalised* action
+  (B, 6) in [-1, 1] (action / bound) -> logits (B, atoms) over a fixed return support.
+* :func:`categorical_projection`: the C51 / trfl ``l2_project`` of a shifted distribution.
+* :class:`Learner`: one critic step (cross-entropy to the projected N-step target), one
+  actor step (ascend the freshly updated critic's mean), soft target updates by tau.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from torch import nn
+
+from sim import params as P
+
+from .presets import Preset
+
+ACTION_BOUNDS = torch.tensor(P.ACTION_BOUNDS, dtype=torch.float32)
+"""Action bounds [m/s^2, rad/s^2] as a tensor (6,)."""
+
+
+def _glorot(layer: nn.Linear) -> nn.Linear:
+    nn.init.xavier_uniform_(layer.weight)
+    nn.init.zeros_(layer.bias)
+    return layer
+
+
+class Actor(nn.Module):
+    """Deterministic policy 16 -> h1 ReLU -> h2 ReLU -> 6 tanh, times the action bounds."""
+
+    def __init__(self, hidden: tuple[int, int] = (400, 300)):
+        super().__init__()
+        h1, h2 = hidden
+        self.net = nn.Sequential(
+            _glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1)), nn.ReLU(),
+            _glorot(nn.Linear(h1, h2)), nn.ReLU(),
+            _glorot(nn.Linear(h2, len(P.ACTION_BOUNDS))), nn.Tanh(),
+        )
+        self.register_buffer("bounds", ACTION_BOUNDS.clone(), persistent=False)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Actions (B, 6) in SI units."""
+        return self.net(obs) * self.bounds
+
+    def normalised(self, obs: torch.Tensor) -> torch.Tensor:
+        """Actions divided by the bounds, (B, 6) in [-1, 1]."""
+        return self.net(obs)
+
+
+class Critic(nn.Module):
+    """Distributional critic: state 16 -> h1 ReLU -> h2 (linear); action 6 -> h2 (linear);
+    sum, ReLU, -> ``num_atoms`` logits."""
+
+    def __init__(self, hidden: tuple[int, int] = (400, 300), num_atoms: int = 51):
+        super().__init__()
+        h1, h2 = hidden
+        self.state = nn.Sequential(_glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1)), nn.ReLU(), _glorot(nn.Linear(h1, h2)))
+        self.action = _glorot(nn.Linear(len(P.ACTION_BOUNDS), h2))
+        self.head = _glorot(nn.Linear(h2, num_atoms))
+
+    def forward(self, obs: torch.Tensor, action_normalised: torch.Tensor) -> torch.Tensor:
+        """Logits (B, atoms)."""
+        return self.head(torch.relu(self.state(obs) + self.action(action_normalised)))
+
+
+def categorical_projection(probs: torch.Tensor, atoms: torch.Tensor, support: torch.Tensor) -> torch.Tensor:
+    """Project a distribution with probabilities ``probs`` (B, A) on atoms ``atoms`` (B, A)
+    onto the evenly spaced ``support`` (A,): each atom, clipped to the support's range,
+    gives its mass to its two neighbouring support atoms in proportion
+    (1 - |z - z_i| / dz)_+. Returns (B, A) probabilities."""
+    v_min, v_max = float(support[0]), float(support[-1])
+    n = support.shape[0]
+    dz = (v_max - v_min) / (n - 1)
+    b = (atoms.clamp(v_min, v_max) - v_min) / dz
+    lower = b.floor().clamp(0, n - 1)
+    upper = (lower + 1).clamp(max=n - 1)
+    w_upper = b - lower
+    w_lower = 1.0 - w_upper
+    out = torch.zeros_like(probs)
+    out.scatter_add_(1, lower.long(), probs * w_lower)
+    out.scatter_add_(1, upper.long(), probs * w_upper)
+    return out
+
+
+def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """theta' <- tau * theta + (1 - tau) * theta' for every parameter."""
+    with torch.no_grad():
+        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+
+
+class Learner:
+    """Actor, critic, their targets and optimisers for one preset.
+
+    :meth:`update` takes a batch dict of tensors: ``obs`` (B, 16), ``action`` (B, 6)
+    normalised to [-1, 1], ``ret`` (B,) N-step discounted reward, ``next_obs`` (B, 16),
+    ``done`` (B,) 1.0 where the episode ended inside the window, ``discount`` (B,) gamma^k.
+    """
+
+    def __init__(self, preset: Preset):
+        self.preset = preset
+        self.actor = Actor(preset.hidden)
+        self.critic = Critic(preset.hidden, preset.num_atoms)
+        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
+        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        self.support = torch.linspace(preset.v_min, preset.v_max, preset.num_atoms)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=preset.actor_lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=preset.critic_lr, fused=True)
+        self.updates = 0
+
+    def _autocast(self):
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.preset.bf16)
+
+    def critic_target(self, batch: dict) -> torch.Tensor:
+        """Projected N-step target distribution (B, atoms), no gradient."""
+        with torch.no_grad():
+            with self._autocast():
+                logits = self.target_critic(batch["next_obs"], self.target_actor.normalised(batch["next_obs"]))
+            probs = torch.softmax(logits.float(), dim=-1)
+            bootstrap = (1.0 - batch["done"]) * batch["discount"]
+            atoms = batch["ret"][:, None] + bootstrap[:, None] * self.support[None, :]
+            return categorical_projection(probs, atoms, self.support)
+
+    def critic_loss(self, batch: dict, target: torch.Tensor) -> torch.Tensor:
+        with self._autocast():
+            logits = self.critic(batch["obs"], batch["action"])
+        return -(target * torch.log_softmax(logits.float(), dim=-1)).sum(-1).mean()
+
+    def update(self, batch: dict) -> float:
+        """One learner iteration; returns the critic loss (cross-entropy, nats)."""
+        target = self.critic_target(batch)
+        loss = self.critic_loss(batch, target)
+        self.critic_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.critic_opt.step()
+
+        actor_params = list(self.actor.parameters())
+        with self._autocast():
+            logits = self.critic(batch["obs"], self.actor.normalised(batch["obs"]))
+        value = (torch.softmax(logits.float(), dim=-1) * self.support).sum(-1)
+        actor_loss = -value.mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward(inputs=actor_params)
+        self.actor_opt.step()
+
+        soft_update(self.target_actor, self.actor, self.preset.tau)
+        soft_update(self.target_critic, self.critic, self.preset.tau)
+        self.updates += 1
+        return float(loss.detach())
+
+    def state_dict(self) -> dict:
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "target_actor": self.target_actor.state_dict(),
+            "target_critic": self.target_critic.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "updates": self.updates,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        for key in ("actor", "critic", "target_actor", "target_critic", "actor_opt", "critic_opt"):
+            getattr(self, key).load_state_dict(state[key])
+        self.updates = int(state["updates"])

@@ -1,0 +1,124 @@
+"""Training presets: the original's hyperparameters (``paper``) and the one tuned for this
+2-core machine (``fast``).
+
+Every field is a plain number or flag so a preset can be written into checkpoints and
+model cards as a dict. The task itself is the paper's (``variant``) unless a preset names
+a training-only change: ``collision_penalty`` is such a change (shaping subtracted from
+the training reward on collision; logged returns and every evaluation stay unshaped).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+from sim import params as P
+
+
+@dataclass(frozen=True)
+class Preset:
+    """D4PG hyperparameters.
+
+    Attributes
+    ----------
+    name: preset name.
+    num_envs: K, environments stepped together in one batched ``CaptureEnv``.
+    hidden: actor and critic widths (first, second layer).
+    batch_size: learner batch.
+    actor_lr, critic_lr: Adam learning rates.
+    tau: soft target update rate per learner update.
+    n_step: N of the N-step return.
+    gamma: per-step discount (0.95^(1/5) in the original).
+    num_atoms, v_min, v_max: categorical support of the critic [reward].
+    replay_capacity: transitions held (FIFO).
+    warmup: transitions collected before the first update.
+    updates_per_step: learner updates per batched env step (K transitions).
+    noise_max, noise_min: per-environment exploration noise, as multiples of the original
+        sigma = (2/3)|bound|; env i gets a geometric spread from ``noise_max`` (i = 0) to
+        ``noise_min`` (i = K-1).
+    bf16: bfloat16 autocast for the learner's forward passes (losses in fp32).
+    collision_penalty: training-only shaping [reward] subtracted on collision (0 = paper).
+    penalty_start_steps, penalty_ramp_steps: the collision penalty is phased in: zero until
+        ``penalty_start_steps`` env steps, then linear up to ``collision_penalty`` over
+        ``penalty_ramp_steps`` (a penalty from the start makes the early policy hover and
+        time out, measured).
+    variant: task variant trained on (:data:`sim.params.TASK_VARIANTS`).
+    eval_episodes, eval_every_s: greedy evaluation on a fixed seeded set kept out of replay.
+    checkpoint_every_s: checkpoint period [s].
+    """
+
+    name: str
+    num_envs: int
+    hidden: tuple[int, int] = (400, 300)
+    batch_size: int = 256
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-4
+    tau: float = 1e-3
+    n_step: int = 5
+    gamma: float = 0.95 ** (1 / 5)
+    num_atoms: int = 51
+    v_min: float = -100.0
+    v_max: float = P.RETURN_MAX
+    replay_capacity: int = 1_000_000
+    warmup: int = 256
+    updates_per_step: int = 1
+    noise_max: float = 1.0
+    noise_min: float = 1.0
+    bf16: bool = False
+    collision_penalty: float = P.COLLISION_PENALTY
+    penalty_start_steps: int = 0
+    penalty_ramp_steps: int = 0
+    variant: str = P.DEFAULT_VARIANT
+    eval_episodes: int = 512
+    eval_every_s: float = 180.0
+    checkpoint_every_s: float = 240.0
+
+    def collision_penalty_at(self, env_steps: int) -> float:
+        """The training collision penalty after ``env_steps`` env steps [reward]."""
+        if env_steps < self.penalty_start_steps:
+            return 0.0
+        if self.penalty_ramp_steps <= 0:
+            return self.collision_penalty
+        return self.collision_penalty * min(1.0, (env_steps - self.penalty_start_steps) / self.penalty_ramp_steps)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def with_changes(self, **changes) -> "Preset":
+        return replace(self, **changes)
+
+
+PRESETS = {
+    # The original system's hyperparameters (original-system.md section 9). Its 10 actors
+    # become 10 batched envs; its learner-to-actor ratio was uncontrolled, one update per
+    # batched step is our choice.
+    "paper": Preset(name="paper", num_envs=10, updates_per_step=1, warmup=256),
+    # The first prototype's configuration (training-notes.md section 2): the original's
+    # hyperparameters in the batched loop, 128 envs, 4 updates per batched step, bf16.
+    "prototype": Preset(name="prototype", num_envs=128, updates_per_step=4, warmup=20_000, bf16=True),
+    # Tuned for 2 CPU cores (training-notes section 6; measurements in MODEL_CARD.md): the
+    # prototype loop plus a faster critic, per-env noise from the original sigma down to a
+    # tenth of it, and a collision penalty equal to the mid-way bonus, phased in once the
+    # policy reaches the target, so that "take +25, then collide" stops paying.
+    "fast": Preset(
+        name="fast",
+        num_envs=128,
+        updates_per_step=4,
+        warmup=20_000,
+        critic_lr=3e-4,
+        noise_max=1.0,
+        noise_min=0.1,
+        bf16=True,
+        collision_penalty=P.MIDWAY_REWARD,
+        penalty_start_steps=4_000_000,
+        penalty_ramp_steps=2_000_000,
+    ),
+}
+
+
+def get_preset(name: str) -> Preset:
+    """Look up a preset by name; unknown names raise ValueError."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; expected one of {sorted(PRESETS)}") from None
+

@@ -1,0 +1,119 @@
+"""Policies by name: the shipped D4PG actor, the two baselines, or a weights file.
+
+``load_policy(name_or_path)`` returns a :class:`Policy`: a callable mapping observations
+(N, 16) float32 to actions (N, 6) in SI units [m/s^2, rad/s^2], within the action bounds.
+
+* ``"d4pg"``: the shipped actor, ``policies/trained/d4pg.pt``;
+* ``"zero"``: no guidance (all-zero desired accelerations);
+* ``"random"``: the original's exploration noise around zero, N(0, (2/3)|bound|) clipped;
+* a path to an actor state dict (``.pt``) or a training checkpoint (its ``actor`` entry).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sim import params as P
+
+from .d4pg import Actor
+
+TRAINED_DIR = Path(__file__).resolve().parent / "trained"
+SHIPPED_WEIGHTS = TRAINED_DIR / "d4pg.pt"
+NOISE_SIGMA = (2.0 / 3.0) * P.ACTION_BOUNDS
+"""The original's exploration noise std per action [m/s^2, rad/s^2]."""
+
+
+class Policy:
+    """A named guidance policy: ``policy(obs (N,16)) -> actions (N,6)`` [SI]."""
+
+    name: str = "policy"
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class ZeroPolicy(Policy):
+    name = "zero"
+
+    def __call__(self, obs):
+        return np.zeros((np.shape(obs)[0], len(P.ACTION_BOUNDS)))
+
+
+class RandomPolicy(Policy):
+    """The exploration noise alone (seeded)."""
+
+    name = "random"
+
+    def __init__(self, seed: int | None = None):
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, obs):
+        noise = self.rng.normal(size=(np.shape(obs)[0], len(P.ACTION_BOUNDS))) * NOISE_SIGMA
+        return np.clip(noise, -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
+
+
+class ActorPolicy(Policy):
+    """A trained deterministic actor (greedy, fp32)."""
+
+    def __init__(self, actor: Actor, name: str):
+        self.actor = actor.eval()
+        self.name = name
+
+    def __call__(self, obs):
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.ndim != 2 or obs.shape[1] != len(P.OBSERVATION_NAMES):
+            raise ValueError(f"observations must have shape (N, {len(P.OBSERVATION_NAMES)}), got {obs.shape}")
+        if not np.isfinite(obs).all():
+            raise ValueError("observations contain NaN or infinite values")
+        with torch.no_grad():
+            return self.actor(torch.from_numpy(obs)).double().numpy()
+
+
+def load_actor(path: str | Path) -> Actor:
+    """An :class:`Actor` from a state-dict file (or a checkpoint's ``actor`` entry).
+
+    Missing, unreadable or mismatched files raise ``ValueError`` naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"policy weights file {path} does not exist")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for corrupt files
+        raise ValueError(f"policy weights file {path} is not a readable torch state dict: {exc}") from None
+    if isinstance(state, dict) and "actor" in state and isinstance(state["actor"], dict):
+        state = state["actor"]
+    if not isinstance(state, dict) or "net.0.weight" not in state:
+        raise ValueError(f"policy weights file {path} does not hold an actor state dict")
+    hidden = (state["net.0.weight"].shape[0], state["net.2.weight"].shape[0])
+    actor = Actor(hidden)
+    try:
+        actor.load_state_dict(state)
+    except RuntimeError as exc:
+        raise ValueError(f"policy weights file {path} does not match the actor network: {exc}") from None
+    return actor
+
+
+def available_policies() -> list[str]:
+    """Names accepted by :func:`load_policy` (``d4pg`` only once its weights are shipped)."""
+    names = ["zero", "random"]
+    if SHIPPED_WEIGHTS.is_file():
+        names.insert(0, "d4pg")
+    return names
+
+
+def load_policy(name_or_path: str | Path, seed: int | None = None) -> Policy:
+    """Resolve a policy name or weights path (``seed`` seeds the ``random`` baseline)."""
+    key = str(name_or_path)
+    if key == "zero":
+        return ZeroPolicy()
+    if key == "random":
+        return RandomPolicy(seed)
+    if key == "d4pg":
+        return ActorPolicy(load_actor(SHIPPED_WEIGHTS), "d4pg")
+    path = Path(key)
+    if path.suffix != ".pt" and not path.exists():
+        raise ValueError(f"unknown policy {key!r}; expected one of {available_policies()} or a .pt weights file")
+    return ActorPolicy(load_actor(path), path.stem)

@@ -1,0 +1,153 @@
+"""``capturelab report runs/NAME``: figures like the paper's Fig. 3 from a run's CSV logs.
+
+* ``fig3a_learning_curve.png``: training episode return (unshaped), exponentially smoothed
+  with factor 0.95, with the greedy evaluations on a second panel;
+* ``fig3b_post_capture_rate.png``: post-capture combined angular rate of captured episodes,
+  smoothed mean +/- 1 sigma;
+* ``fig3c_capture_vs_spin.png``: capture rate (return > 25, the paper's definition, and
+  actual capture) of the last 10,000 episodes against the target spin rate;
+* ``critic_loss.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sim import params as P
+
+SMOOTHING = 0.95
+"""Exponential smoothing factor of the learning curves (paper Fig. 3)."""
+LAST_EPISODES = 10_000
+SUCCESS_RETURN = P.MIDWAY_REWARD
+"""The paper's Fig. 3c success criterion: episode return above 25."""
+
+
+def smooth(values: np.ndarray, factor: float = SMOOTHING) -> np.ndarray:
+    """Exponential moving average, y_i = factor y_{i-1} + (1 - factor) x_i, started at x_0."""
+    out = np.empty(len(values))
+    acc = values[0] if len(values) else 0.0
+    for i, v in enumerate(values):
+        acc = factor * acc + (1 - factor) * v
+        out[i] = acc
+    return out
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """Columns of a CSV as float arrays (empty cells -> NaN; text columns kept as str)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{path} holds no rows")
+    cols = {}
+    for key in rows[0]:
+        raw = [r[key] for r in rows]
+        try:
+            cols[key] = np.array([float(x) if x != "" else np.nan for x in raw])
+        except ValueError:
+            cols[key] = np.array(raw)
+    return cols
+
+
+def make_report(run: str | Path) -> list[Path]:
+    """Write the figures into the run folder; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run = Path(run)
+    episodes_csv = run / "episodes.csv"
+    if not episodes_csv.is_file():
+        raise ValueError(f"{run} is not a training run: {episodes_csv} does not exist")
+    ep = read_csv(episodes_csv)
+    written = []
+
+    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=False)
+    axes[0].plot(ep["episode"], ep["return"], color="0.85", lw=0.3, label="episode return")
+    axes[0].plot(ep["episode"], smooth(ep["return"]), color="C0", label="smoothed (0.95)")
+    axes[0].axhline(P.RETURN_MAX, color="k", ls=":", lw=0.8, label="maximum 125")
+    axes[0].set_ylim(max(-300, np.nanmin(smooth(ep["return"])) - 20), P.RETURN_MAX + 10)
+    axes[0].set_xlabel("training episode")
+    axes[0].set_ylabel("return (unshaped)")
+    axes[0].legend(fontsize=7)
+    axes[0].grid(alpha=0.3)
+    if (run / "eval.csv").is_file():
+        ev = read_csv(run / "eval.csv")
+        axes[1].plot(ev["wall_time"] / 60, 100 * ev["capture_rate"], "o-", ms=3, label="greedy capture [%]")
+        axes[1].plot(ev["wall_time"] / 60, ev["mean_return"], "s-", ms=3, label="greedy mean return")
+        axes[1].set_ylim(-50, 130)
+        axes[1].set_xlabel("wall time [min]")
+        axes[1].legend(fontsize=7)
+        axes[1].grid(alpha=0.3)
+    fig.suptitle("Fig. 3a: learning curve")
+    fig.tight_layout()
+    written.append(_save(fig, run / "fig3a_learning_curve.png", plt))
+
+    captured = ep["captured"] == 1
+    rate = ep["post_capture_rate_deg_s"][captured]
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    if len(rate):
+        mean = smooth(rate)
+        std = np.sqrt(np.maximum(smooth(rate ** 2) - mean ** 2, 0))
+        x = ep["episode"][captured]
+        ax.fill_between(x, mean - std, mean + std, color="C1", alpha=0.3, label="+/- 1 sigma")
+        ax.plot(x, mean, color="C1", label="smoothed mean")
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xlabel("training episode (captured only)")
+    ax.set_ylabel("post-capture rate [deg/s]")
+    ax.set_title("Fig. 3b: post-capture angular rate of the combined system")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    written.append(_save(fig, run / "fig3b_post_capture_rate.png", plt))
+
+    last = slice(-LAST_EPISODES, None)
+    spin, ret, cap = ep["target_spin_deg_s"][last], ep["return"][last], captured[last]
+    half = np.degrees(P.RESET_HALF_RANGE["qd_t"])
+    edges = np.linspace(-half, half, 21)
+    centres = (edges[:-1] + edges[1:]) / 2
+    which = np.clip(np.digitize(spin, edges) - 1, 0, len(centres) - 1)
+    success = [np.mean(ret[which == b] > SUCCESS_RETURN) if (which == b).any() else np.nan for b in range(len(centres))]
+    capture = [np.mean(cap[which == b]) if (which == b).any() else np.nan for b in range(len(centres))]
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(centres, 100 * np.array(success), "o-", label="return > 25 (paper's criterion)")
+    ax.plot(centres, 100 * np.array(capture), "s-", label="captured")
+    ax.set_ylim(0, 100)
+    ax.set_xlabel("target spin rate [deg/s]")
+    ax.set_ylabel(f"success over the last {min(LAST_EPISODES, len(ret))} episodes [%]")
+    ax.set_title("Fig. 3c: capture rate against target spin")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    written.append(_save(fig, run / "fig3c_capture_vs_spin.png", plt))
+
+    if (run / "critic_loss.csv").is_file():
+        loss = read_csv(run / "critic_loss.csv")
+        fig, ax = plt.subplots(figsize=(7, 3.2))
+        ax.plot(loss["updates"], loss["critic_loss"], lw=0.5)
+        ax.set_xlabel("learner updates")
+        ax.set_ylabel("critic cross-entropy [nats]")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        written.append(_save(fig, run / "critic_loss.png", plt))
+    return written
+
+
+def _save(fig, path: Path, plt) -> Path:
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(args) -> int:
+    try:
+        for path in make_report(args.run):
+            print(path)
+    except ValueError as exc:
+        print(f"capturelab report: error: {exc}", file=sys.stderr)
+        return 2
+    return 0

@@ -1,0 +1,95 @@
+"""Policy registry, ``capturelab evaluate`` and the experiments, with real envs and real files."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from policies.d4pg import Actor
+from policies.evaluate import evaluate, summarise
+from policies.experiments import AnalyticEpisode, TwinEpisode, jittered, run_episode
+from policies.registry import available_policies, load_policy
+from policies.rollout import run_greedy_episodes
+from sim import params as P
+
+
+def test_baselines_map_observations_to_bounded_actions():
+    obs = np.zeros((5, 16), dtype=np.float32)
+    assert np.array_equal(load_policy("zero")(obs), np.zeros((5, 6)))
+    a = load_policy("random", seed=0)(obs)
+    assert a.shape == (5, 6) and np.all(np.abs(a) <= P.ACTION_BOUNDS)
+    assert {"zero", "random"} <= set(available_policies())
+
+
+def test_actor_file_roundtrip_and_bad_files(tmp_path):
+    actor = Actor()
+    torch.save(actor.state_dict(), tmp_path / "a.pt")
+    policy = load_policy(tmp_path / "a.pt")
+    obs = np.random.default_rng(0).uniform(-1, 1, (4, 16)).astype(np.float32)
+    with torch.no_grad():
+        want = actor(torch.from_numpy(obs)).numpy()
+    np.testing.assert_allclose(policy(obs), want, rtol=1e-6)
+    assert np.all(np.abs(policy(obs)) <= P.ACTION_BOUNDS + 1e-9)
+
+    with pytest.raises(ValueError, match="missing.pt"):
+        load_policy(tmp_path / "missing.pt")
+    (tmp_path / "corrupt.pt").write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="corrupt.pt"):
+        load_policy(tmp_path / "corrupt.pt")
+    torch.save({"something": torch.zeros(2)}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="other.pt"):
+        load_policy(tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="unknown policy"):
+        load_policy("no-such-policy")
+    with pytest.raises(ValueError, match="shape"):
+        policy(np.zeros((4, 15), dtype=np.float32))
+
+
+def test_summary_counts_and_spin_bins():
+    res = run_greedy_episodes(load_policy("zero"), 40, seed=5)
+    s = summarise(res)
+    assert s["episodes"] == 40 and sum(s["outcomes"].values()) == 40
+    assert sum(b["episodes"] for b in s["capture_rate_by_spin_bin"]) == 40
+    assert len(s["capture_rate_by_spin_bin"]) == 10
+    assert s["capture_rate"] == s["outcomes"]["captured"] / 40
+
+
+def test_evaluate_json_is_alone_on_stdout():
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "evaluate", "--policy", "random", "--episodes", "24", "--seed", "2", "--json"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    for key in ("episodes", "capture_rate", "mean_return", "capture_rate_by_spin_bin", "outcomes"):
+        assert key in summary
+    assert {"mean", "std"} <= set(summary["post_capture_rate_deg_s"])
+    assert summary["episodes"] == 24
+    bad = subprocess.run([sys.executable, "-m", "app.cli", "evaluate", "--policy", "nope.pt", "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "nope.pt" in bad.stderr and bad.stdout == ""
+
+
+def test_perturbations_change_the_analytic_state():
+    episode = AnalyticEpisode()
+    episode.reset(jittered("ic2", 0))
+    before = episode.env.qd[0, :2].copy(), episode.env.target_pose[0, 2]
+    episode.push_chaser(np.array([0.0, -0.05]))
+    episode.stop_and_turn_target(math.radians(60))
+    np.testing.assert_allclose(episode.env.qd[0, :2] - before[0], [0.0, -0.05])
+    assert episode.env.target_vel[0, 2] == 0.0
+    assert episode.env.target_pose[0, 2] - before[1] == pytest.approx(math.radians(60))
+
+
+def test_jittered_trials_stay_valid_and_differ():
+    exact = jittered("ic3", 0)
+    np.testing.assert_allclose(exact.q[0, 3:], np.radians([90, 90, 0]))
+    others = [jittered("ic3", k) for k in range(1, 5)]
+    for ic in others:
+        ic.validate()
+        assert 0 < np.abs(ic.q - exact.q).max() <= math.radians(2) + 1e-12
+    assert not np.allclose(others[0].q, others[1].q)

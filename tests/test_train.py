@@ -1,0 +1,47 @@
+"""``capturelab train`` end to end: a tiny real run writes a resumable checkpoint and
+metrics, and ``--resume`` continues it."""
+
+import csv
+
+import torch
+
+from app.cli import main
+from policies.registry import load_policy
+from policies.train import EPISODE_COLUMNS
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["train", "--preset", "paper", "--out", str(out), "--seed", "3", "--threads", "1", "--eval-episodes", "8"]
+    assert main(args + ["--minutes", "0.15"]) == 0
+    for name in ("checkpoint.pt", "replay.npz", "episodes.csv", "critic_loss.csv", "eval.csv", "best_actor.pt",
+                 "config.json"):
+        assert (out / name).is_file(), name
+    first = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert first["env_steps"] > 0 and first["wall_time"] >= 9.0
+    episodes = _rows(out / "episodes.csv")
+    with open(out / "episodes.csv") as f:
+        assert tuple(f.readline().strip().split(",")) == EPISODE_COLUMNS
+    policy = load_policy(out / "best_actor.pt")
+    assert policy(torch.zeros(3, 16).numpy()).shape == (3, 6)
+
+    # A second run into the same folder without --resume is refused, not overwritten.
+    assert main(args + ["--minutes", "0.1"]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+    assert main(args + ["--minutes", "0.35", "--resume"]) == 0
+    second = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert second["learner"]["updates"] > first["learner"]["updates"]
+    assert second["env_steps"] > first["env_steps"] and second["wall_time"] >= 21.0
+    assert second["learner"]["updates"] > 0
+    more = _rows(out / "episodes.csv")
+    numbers = [int(r["episode"]) for r in more]
+    assert len(more) >= len(episodes) and numbers == list(range(1, len(more) + 1))
+    assert second["episodes"] == len(more)
+    assert len(_rows(out / "eval.csv")) >= 3
+    assert len(_rows(out / "critic_loss.csv")) > 0
