@@ -129,7 +129,9 @@ class TwinConfig:
                 raise ValueError(f"TwinConfig.{name} must be positive, got {getattr(self, name)!r}")
         ratio = P.CONTROL_DT / self.substep
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ValueError(f"TwinConfig.substep = {self.substep!r} s does not divide the {P.CONTROL_DT} s guidance step")
+            raise ValueError(
+                f"TwinConfig.substep = {self.substep!r} s does not divide the {P.CONTROL_DT} s guidance step"
+            )
 
     @property
     def substeps_per_step(self) -> int:
@@ -283,6 +285,7 @@ class TwinWorld:
 
     @property
     def episode_over(self) -> bool:
+        """The episode has an outcome; guidance has stopped, the physics goes on."""
         return self._episode_over
 
     @property
@@ -703,17 +706,21 @@ class TwinWorld:
         """Everything the playground shows, as plain data (SI units, radians).
 
         Momentum, energy and the combined centre of mass are measured from the bodies
-        (:func:`sim.twin_scene.body_momenta`). Keys: ``state`` (see :meth:`state`); ``linear_momentum`` {chaser, target, total} (2,)
-        [kg m/s]; ``angular_momentum`` {chaser, target, total} about the combined centre of mass
-        [N m s]; ``inertia_total`` [kg m^2]; ``kinetic_energy`` [J]; ``combined_com`` [m];
-        ``post_capture_rate`` {predicted (h_cmt / I_total now), at_capture, measured (the target's
-        spin once captured, else None)} [rad/s]; ``fuel`` {force (integral of |F| dt) [N s],
-        base_torque (integral of |tau_c| dt), joint_torque (integral of sum |tau_i| dt) [N m s]};
-        ``effort`` (6,); ``status``, ``status_times`` {status: first time [s]}; ``episode``
-        {steps, return, midway_armed, over}; ``capture`` (None or {time, pin, predicted_rate});
-        ``grab`` (None or {body, goal, point}); ``docking_distance`` [m]; ``joints_at_limit`` (3,);
-        ``joint_separation`` [m] (largest pivot-anchor gap); ``contacts`` (events:
-        {time, event begin|end, bodies, point}).
+        (:func:`sim.twin_scene.body_momenta`). Keys:
+
+        * ``state`` (see :meth:`state`);
+        * ``linear_momentum`` {chaser, target, total} (2,) [kg m/s]; ``angular_momentum``
+          {chaser, target, total} about the combined centre of mass [N m s]; ``inertia_total``
+          [kg m^2]; ``kinetic_energy`` [J]; ``combined_com`` (2,) [m];
+        * ``post_capture_rate`` {predicted (h_cmt / I_total now), at_capture, measured (the
+          target's spin once captured, else None)} [rad/s];
+        * ``fuel`` {force: integral of |F| dt [N s], base_torque: integral of |tau_c| dt,
+          joint_torque: integral of sum |tau_i| dt [N m s]}; ``effort`` (6,);
+        * ``status``, ``status_times`` {status: first time [s]}; ``episode`` {steps, return,
+          midway_armed, over}; ``capture`` (None or {time, pin, predicted_rate});
+        * ``grab`` (None or {body, goal, point}); ``docking_distance`` [m]; ``joints_at_limit``
+          (3,); ``joint_separation`` [m] (largest pivot-anchor gap); ``contacts`` (events
+          {time, event begin|end, bodies, point}).
         """
         scene = self._require_scene()
         self._flush_fuel()

@@ -246,7 +246,8 @@ def test_captured_target_moves_with_the_chaser_and_release_lets_go():
     offset = np.subtract(before["state"]["target_pose"][:2], before["state"]["q"][:2])
     world.set_pose("chaser", 1.3, 1.0, before["state"]["q"][2])
     after = world.telemetry()
-    np.testing.assert_allclose(np.subtract(after["state"]["target_pose"][:2], after["state"]["q"][:2]), offset, atol=1e-12)
+    moved_offset = np.subtract(after["state"]["target_pose"][:2], after["state"]["q"][:2])
+    np.testing.assert_allclose(moved_offset, offset, atol=1e-12)
     assert after["joint_separation"] == pytest.approx(before["joint_separation"], abs=1e-12)
     world.advance(0.5)
     assert world.telemetry()["joint_separation"] < 1e-3
@@ -299,7 +300,8 @@ def test_bad_input_is_rejected_and_leaves_the_world_unchanged():
     world.release_grab()
     np.testing.assert_array_equal(trajectory_snapshot(world), snapshot)
     assert world.time == telemetry["state"]["time"]
-    beyond = InitialConditions.from_fields(x_c=1.17, y_c=1.2, q_c=0, q1=2.0, q2=0, q3=0, x_t=2.33, y_t=1.2, q_t=0, qd_t=0)
+    beyond = InitialConditions.from_fields(x_c=1.17, y_c=1.2, q_c=0, q1=2.0, q2=0, q3=0,
+                                           x_t=2.33, y_t=1.2, q_t=0, qd_t=0)
     with pytest.raises(ValueError, match="q1"):
         world.reset(beyond)
     np.testing.assert_array_equal(trajectory_snapshot(world), snapshot)
