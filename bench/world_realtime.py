@@ -22,27 +22,18 @@ import time
 import numpy as np
 
 from sim import params as P
-from sim.initial_conditions import InitialConditions
 from sim.twin import TwinConfig, TwinWorld
-from sim.twin_guidance import PDGuidance, docked_goal
+from sim.twin_guidance import PDGuidance, approach_start
 
-TARGET_POSE = np.array([2.33, 1.2, 1.69])
 SPIN = math.radians(1.0)
+"""Target spin of the benchmark episode [rad/s]."""
 APPROACH_BACK_OFF = 0.2
-
-
-def approach_start() -> InitialConditions:
-    q_goal, _, _ = docked_goal(TARGET_POSE, SPIN)
-    axis = q_goal[:2] - TARGET_POSE[:2]
-    q = q_goal.copy()
-    q[:2] += APPROACH_BACK_OFF * axis / np.linalg.norm(axis)
-    q += np.array([0.0, 0.0, 0.1, 0.2, -0.2, 0.1])
-    return InitialConditions(q=q, target_pose=TARGET_POSE, target_spin=SPIN)
+"""Start this far short of the docked pose [m]."""
 
 
 def one_episode(config: TwinConfig) -> dict[str, float]:
     world = TwinWorld(config=config)
-    obs = world.reset(approach_start())
+    obs = world.reset(approach_start(SPIN, APPROACH_BACK_OFF))
     guidance = PDGuidance.dock()
     wall_start, start = time.perf_counter(), time.process_time()
     for _ in range(P.MAX_EPISODE_STEPS):

@@ -9,6 +9,9 @@ simulator unchanged, and returns desired accelerations within :data:`sim.params.
 Two goals: a fixed configuration (:meth:`PDGuidance.hold`), or the docked pose that follows
 the spinning target (:meth:`PDGuidance.dock`): the chaser pose rigidly attached to the target
 that puts the end-effector on the docking port, pointing into the cone, with the joints at 0.
+
+Two reference starts go with it: :data:`FREE_FLIGHT_START` (joints well inside their limits,
+far from the target) and :func:`approach_start` (on the docking axis, short of the docked pose).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import params as P
+from .initial_conditions import InitialConditions
 from .kinematics import end_effector, rotate
 from .task import wrap_angle
 
@@ -82,3 +86,32 @@ class PDGuidance:
         error = q_goal - q
         error[2:] = wrap_angle(error[2:])
         return np.clip(qdd_goal + self.kp * error + self.kd * (qd_goal - qd), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
+
+
+FREE_FLIGHT_START = InitialConditions.from_fields(x_c=1.17, y_c=1.2, q_c=0.3, q1=0.4, q2=-0.5, q3=0.3,
+                                                  x_t=2.33, y_t=1.2, q_t=0.5, qd_t=0.1)
+"""A start whose arm is well inside its limits and far from the target: the analytic model's
+joint clamp and its missing arm-target contacts stay out of play."""
+DOCKING_TARGET_POSE = np.array([2.33, 1.2, 1.69])
+"""A target pose (x, y, q_t) whose cone faces the chaser's side of the table [m, m, rad]."""
+APPROACH_ARM_OFFSET = np.array([0.0, 0.0, 0.1, 0.2, -0.2, 0.1])
+"""Offset of a guided approach's start from the docked configuration [rad]."""
+
+
+def approach_start(spin: float, back_off: float, speed: float = 0.0,
+                   target_pose: np.ndarray = DOCKING_TARGET_POSE) -> InitialConditions:
+    """The chaser on the docking axis, ``back_off`` [m] short of the docked pose for a target
+    spinning at ``spin`` [rad/s]. With ``speed`` = 0 the arm starts bent by
+    :data:`APPROACH_ARM_OFFSET` (for guided runs); with ``speed`` > 0 [m/s] the arm is straight
+    and the chaser coasts towards the port."""
+    q_goal, _, _ = docked_goal(target_pose, spin)
+    axis = q_goal[:2] - target_pose[:2]
+    axis = axis / np.linalg.norm(axis)
+    q = q_goal.copy()
+    q[:2] += back_off * axis
+    qd = np.zeros(6)
+    if speed > 0.0:
+        qd[:2] = -speed * axis
+    else:
+        q += APPROACH_ARM_OFFSET
+    return InitialConditions(q=q, target_pose=target_pose, target_spin=spin, qd=qd)

@@ -16,27 +16,7 @@ from sim.kinematics import end_effector
 from sim.momentum import post_capture_rate
 from sim.task import Outcome
 from sim.twin import TwinConfig, TwinWorld
-from sim.twin_guidance import PDGuidance, docked_goal
-
-# A start well inside the joint limits, far from the target (the analytic model clamps joints
-# non-physically and ignores arm-target contact, so the comparison stays clear of both).
-FREE_START = InitialConditions.from_fields(x_c=1.17, y_c=1.2, q_c=0.3, q1=0.4, q2=-0.5, q3=0.3,
-                                           x_t=2.33, y_t=1.2, q_t=0.5, qd_t=0.1)
-DOCKING_TARGET = np.array([2.33, 1.2, 1.69])
-"""A target pose whose cone faces the chaser's side of the table."""
-
-
-def approach_start(spin: float, back: float, qd_scale: float = 0.0) -> InitialConditions:
-    """The chaser on the docking axis, ``back`` metres short of the docked pose, arm slightly bent;
-    with ``qd_scale`` it coasts towards the port at that speed [m/s]."""
-    q_goal, _, _ = docked_goal(DOCKING_TARGET, spin)
-    axis = (q_goal[:2] - DOCKING_TARGET[:2]) / np.linalg.norm(q_goal[:2] - DOCKING_TARGET[:2])
-    q = q_goal.copy()
-    q[:2] += back * axis
-    q += np.array([0.0, 0.0, 0.1, 0.2, -0.2, 0.1]) * (qd_scale == 0.0)
-    qd = np.zeros(6)
-    qd[:2] = -qd_scale * axis
-    return InitialConditions(q=q, target_pose=DOCKING_TARGET, target_spin=spin, qd=qd)
+from sim.twin_guidance import FREE_FLIGHT_START, PDGuidance, approach_start
 
 
 def trajectory_snapshot(world: TwinWorld) -> np.ndarray:
@@ -71,9 +51,10 @@ def test_twin_and_analytic_model_fly_the_same_60s_closed_loop():
     """Same start, same seeded PD guidance on each simulator's own observation, 300 steps.
     Tolerance (1 ms sub-steps): end-effector 5 mm, base 1 mm, every angle 0.1 deg."""
     rng = np.random.default_rng(7)
-    guidance = PDGuidance.hold(FREE_START.q[0] + rng.uniform(-1, 1, 6) * np.array([0.05, 0.05, 0.15, 0.3, 0.3, 0.3]))
+    goal_offset = rng.uniform(-1, 1, 6) * np.array([0.05, 0.05, 0.15, 0.3, 0.3, 0.3])
+    guidance = PDGuidance.hold(FREE_FLIGHT_START.q[0] + goal_offset)
     twin, env = TwinWorld(), CaptureEnv(1)
-    twin_obs, env_obs = twin.reset(FREE_START), env.reset(initial_conditions=FREE_START)[0]
+    twin_obs, env_obs = twin.reset(FREE_FLIGHT_START), env.reset(initial_conditions=FREE_FLIGHT_START)[0]
     ee_err = base_err = angle_err = joint_max = 0.0
     for _ in range(P.MAX_EPISODE_STEPS):
         twin_obs, _, _, twin_trunc, twin_info = twin.step(guidance(twin_obs))
@@ -92,7 +73,7 @@ def test_twin_and_analytic_model_fly_the_same_60s_closed_loop():
 def test_internal_torques_conserve_momentum_over_60s():
     """Joint motors only (no base force or torque), 60 s: P and L about the combined COM are
     conserved to 1e-4 relative, and the joints stay together."""
-    start = InitialConditions(q=FREE_START.q, target_pose=FREE_START.target_pose, target_spin=0.15,
+    start = InitialConditions(q=FREE_FLIGHT_START.q, target_pose=FREE_FLIGHT_START.target_pose, target_spin=0.15,
                               qd=np.array([[0.02, -0.01, 0.05, 0.1, -0.1, 0.05]]))
     world = TwinWorld()
     world.reset(start)
@@ -116,7 +97,7 @@ def test_capture_conserves_momentum_and_spins_at_the_predicted_rate():
     momentum is the same across the capture sub-step, and the combined body then spins at
     h_cmt / I_total of the pre-capture state (sim.momentum) within 1 %."""
     world = TwinWorld()
-    world.reset(approach_start(spin=math.radians(4), back=0.06, qd_scale=0.03))
+    world.reset(approach_start(math.radians(4), 0.06, speed=0.03))
     dt = world.config.substep
     before = None
     while not world.captured:
@@ -144,7 +125,7 @@ def test_capture_conserves_momentum_and_spins_at_the_predicted_rate():
 
 def test_guided_episode_captures_reports_once_then_keeps_spinning():
     world = TwinWorld()
-    obs = world.reset(approach_start(spin=math.radians(1), back=0.2))
+    obs = world.reset(approach_start(math.radians(1), 0.2))
     guidance = PDGuidance.dock()
     for _ in range(150):
         obs, reward, terminated, truncated, info = world.step(guidance(obs))
@@ -204,7 +185,7 @@ def test_joint_limits_are_physical_and_counted():
 
 def test_drag_and_teleport_never_tear_the_arm_apart():
     world = TwinWorld()
-    world.reset(FREE_START)
+    world.reset(FREE_FLIGHT_START)
     ee = world.state()["end_effector"]
     world.grab("link3", ee)
     world.drag_to((ee[0] + 0.25, ee[1] - 0.15))
@@ -238,7 +219,7 @@ def test_drag_and_teleport_never_tear_the_arm_apart():
 
 def test_captured_target_moves_with_the_chaser_and_release_lets_go():
     world = TwinWorld()
-    world.reset(approach_start(spin=math.radians(2), back=0.06, qd_scale=0.03))
+    world.reset(approach_start(math.radians(2), 0.06, speed=0.03))
     while not world.captured:
         world.advance(0.01)
     world.advance(0.2)
@@ -265,7 +246,7 @@ def test_bad_input_is_rejected_and_leaves_the_world_unchanged():
     world = TwinWorld()
     with pytest.raises(ValueError, match="reset"):
         world.step(np.zeros(6))
-    world.reset(FREE_START)
+    world.reset(FREE_FLIGHT_START)
     world.advance(0.3)
     snapshot, telemetry = trajectory_snapshot(world), world.telemetry()
     target = world.state()["target_pose"]
