@@ -78,8 +78,9 @@ APPROACHING = "approaching"
 class TwinConfig:
     """Settings of the twin (see ``shared/reference/pymunk-notes.md`` for why these defaults).
 
-    substep: physics sub-step [s]; must divide the 0.2 s guidance step (default 1 ms: about
-        0.3 mm end-effector error over 60 s in closed loop; the error is first order in it).
+    substep: physics sub-step [s]; must divide the 0.2 s guidance step. pymunk integrates to
+        first order in it; at 1 ms the twin and CaptureEnv fly a 60 s closed loop within
+        0.01 mm at the end-effector (``bench/twin_accuracy.py``).
     iterations: solver iterations (a capture with locked joints needs >= 20 at 1 ms).
     capture_iterations, capture_settle_time: solver iterations for the first
         ``capture_settle_time`` [s] after a capture. The capture shock rings through the locked
