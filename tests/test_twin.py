@@ -331,3 +331,38 @@ def test_same_inputs_give_bit_identical_trajectories():
         return np.array(frames)
 
     np.testing.assert_array_equal(run(), run())
+
+
+def test_impulses_spin_and_stop_change_the_bodies_as_physics_says():
+    world = TwinWorld()
+    world.reset(FREE_FLIGHT_START)
+    p0, l0 = momentum(world)
+    com = np.array(world.telemetry()["combined_com"])
+    port = np.array(world.state()["docking_port"])
+    impulse = np.array([0.02, -0.01])
+    world.apply_impulse("target", impulse, port)
+    p1, l1 = momentum(world)
+    np.testing.assert_allclose(p1 - p0, impulse, atol=1e-12)
+    r = port - com
+    assert l1 - l0 == pytest.approx(r[0] * impulse[1] - r[1] * impulse[0], abs=1e-12)
+    world.set_target_spin(0.2)
+    assert world.state()["target_velocity"][2] == 0.2
+    assert world.observation()[12] == pytest.approx(0.2 / P.OBSERVATION_HALF_RANGE[12], rel=1e-6)
+    world.stop_target()
+    assert world.state()["target_velocity"] == [0.0, 0.0, 0.0]
+
+
+def test_fuel_counts_the_controller_effort_until_capture():
+    world = TwinWorld()
+    obs = world.reset(approach_start(math.radians(1), 0.2))
+    guidance = PDGuidance.dock()
+    history = []
+    while not world.episode_over:
+        obs, *_ = world.step(guidance(obs))
+        history.append(world.telemetry()["fuel"])
+    fuel = world.telemetry()["fuel"]
+    assert fuel["force"] > 0 and fuel["base_torque"] > 0 and fuel["joint_torque"] > 0
+    assert fuel["force"] <= math.hypot(*P.EFFORT_LIMITS[:2]) * world.time
+    assert all(a["force"] <= b["force"] for a, b in zip(history, history[1:]))
+    world.step(np.full(6, 0.01))
+    assert world.telemetry()["fuel"] == fuel, "no effort once the episode is over"
