@@ -35,7 +35,7 @@ IC_BY_LABEL = {label: key for key, label in IC_LABELS.items()}
 LEARN_TEXT = Path(__file__).with_name("learn.md")
 """The Learn tab's plain-language explanation (Markdown)."""
 PLOT_WINDOW = 400
-"""Control steps kept in the live plots (80 s)."""
+"""Control steps kept in the live plots (80 s of simulated time)."""
 STATUS_LABELS = {
     "approaching": "approaching",
     "mid_way": "mid-way (inside 0.1 m)",
@@ -98,15 +98,15 @@ def legend_markdown() -> str:
 
 
 class RollingSeries:
-    """Fixed-length rolling buffers for the live plots, pre-filled with NaN (no line from 0)."""
+    """Rolling buffers of the live plots: an x column ``t`` and y columns, at most ``length`` rows."""
 
     def __init__(self, names: tuple[str, ...], length: int = PLOT_WINDOW):
         self.names = names
-        self.buffers = {n: deque([math.nan] * length, maxlen=length) for n in names}
+        self.buffers = {n: deque(maxlen=length) for n in names}
 
     def clear(self) -> None:
         for buf in self.buffers.values():
-            buf.extend([math.nan] * buf.maxlen)
+            buf.clear()
 
     def append(self, **values: float) -> None:
         for n in self.names:
@@ -114,6 +114,9 @@ class RollingSeries:
             self.buffers[n].append(math.nan if v is None else float(v))
 
     def data(self) -> tuple[np.ndarray, ...]:
+        """The columns for uPlot; before two rows exist, an empty 1 s span (uPlot needs a finite x range)."""
+        if len(self.buffers[self.names[0]]) < 2:
+            return (np.array([0.0, 1.0]),) + tuple(np.full(2, math.nan) for _ in self.names[1:])
         return tuple(np.array(self.buffers[n]) for n in self.names)
 
 
@@ -293,7 +296,7 @@ class PlaygroundGui:
     def _status_line(snap: dict) -> str:
         state = "⏸ paused" if snap["paused"] else f"▶ {snap['speed']:g}×"
         return (f"**t = {snap['time']:.1f} s** · {STATUS_LABELS.get(snap['status'], snap['status'])} · "
-                f"return {snap['episode_return']:+.1f} · {state} · policy `{snap['policy']}`")
+                f"return {snap['episode_return']:+.1f} · {state} · `{snap['policy']}`")
 
     @staticmethod
     def _notice(snap: dict) -> str:

@@ -22,9 +22,12 @@ from sim.momentum import combined_centre_of_mass
 from .live import Frame
 
 TABLE_CENTRE = (P.TABLE_X / 2, P.TABLE_Y / 2)
-CAMERA_HEIGHT = 7.6
-"""Height of the top-down camera above the table [m] (with CAMERA_FOV it frames the table)."""
 CAMERA_FOV = math.radians(30.0)
+"""Vertical field of view of the top-down camera [rad] (viser has no orthographic camera)."""
+VIEW_MARGIN = 0.15
+"""Table margin kept visible around the table in the top view [m]."""
+DEFAULT_ASPECT = 1.0
+"""Canvas width / height assumed before a browser has reported its size."""
 MOMENTUM_ARROW_SCALE = 1.0
 """Length of a linear-momentum arrow per unit momentum [m per kg m/s]."""
 MIN_ARROW_LENGTH = 0.01
@@ -41,8 +44,8 @@ ARROW_Z = PLATFORM_HEIGHT + 0.08
 
 COLOURS = {
     "table": (22, 26, 34),
-    "grid_cell": (48, 56, 70),
-    "grid_section": (78, 90, 110),
+    "grid_cell": (44, 52, 66),
+    "grid_section": (84, 98, 122),
     "edge": (240, 196, 60),
     "chaser": (52, 118, 230),
     "target": (214, 72, 72),
@@ -196,10 +199,12 @@ class PlaygroundScene:
 
     # ----------------------------------------------------------------------------------
     def set_top_view(self, client: viser.ClientHandle | None = None) -> None:
-        """Point ``client``'s camera (or every new client's initial camera) straight down at the table."""
+        """Point ``client``'s camera (or every new client's initial camera) straight down at the
+        table, high enough that the whole table fits that client's canvas."""
         cx, cy = TABLE_CENTRE
         cam = self.server.initial_camera if client is None else client.camera
-        cam.position = (cx, cy - 0.001, CAMERA_HEIGHT)
+        height = top_view_height(DEFAULT_ASPECT if client is None else canvas_aspect(client))
+        cam.position = (cx, cy - 0.001, height)
         cam.look_at = (cx, cy, 0.0)
         if client is None:
             cam.up = (0.0, 1.0, 0.0)
@@ -258,6 +263,22 @@ class PlaygroundScene:
                 self._arrow(self.drag_arrow, anchor, pointer - anchor, ARROW_Z + 0.01)
             self.ee_trail.add(ee)
             self.port_trail.add(port)
+
+
+def top_view_height(aspect: float) -> float:
+    """Camera height [m] at which the table plus VIEW_MARGIN fills a canvas of ``aspect`` (width / height)."""
+    half_tan = math.tan(CAMERA_FOV / 2)
+    vertical = (P.TABLE_Y / 2 + VIEW_MARGIN) / half_tan
+    horizontal = (P.TABLE_X / 2 + VIEW_MARGIN) / (half_tan * max(aspect, 0.2))
+    return max(vertical, horizontal)
+
+
+def canvas_aspect(client: viser.ClientHandle) -> float:
+    """Width / height of the client's scene canvas, or DEFAULT_ASPECT before it has reported one."""
+    try:
+        return client.camera.aspect
+    except (AssertionError, ZeroDivisionError):
+        return DEFAULT_ASPECT
 
 
 def clamp_platform_to_table(x: float, y: float, angle: float) -> tuple[float, float]:

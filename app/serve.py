@@ -11,6 +11,7 @@ Port layout
 The seam for the web layer (``app/api.py``, optional):
 
 * ``add_arguments(parser)``: extra ``serve`` flags (called when the parser is built);
+* ``session_options(args) -> dict``: extra :class:`LiveSession` keyword arguments from them;
 * ``create_app(session, playground, args) -> fastapi.FastAPI``: the web app for the running
   :class:`app.live.LiveSession` and :class:`app.viewer.Playground` (whose ``can_control``
   it may replace, and whose ``port`` it may proxy).
@@ -108,12 +109,13 @@ def serve(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         print(f"capturelab serve: --port {args.port} is not a port number", file=sys.stderr)
         return 2
+    api = web_api()
+    options = api.session_options(args) if api is not None and hasattr(api, "session_options") else {}
     try:
-        session = LiveSession(args.policy, initial_condition=args.initial_condition, speed=args.speed)
+        session = LiveSession(args.policy, initial_condition=args.initial_condition, speed=args.speed, **options)
     except ValueError as exc:
         print(f"capturelab serve: {exc}", file=sys.stderr)
         return 2
-    api = web_api()
     viewer_host, viewer_port = (args.host, args.port) if api is None else ("127.0.0.1", args.port + 1)
     playground = Playground(session, host=viewer_host, port=viewer_port)
     session.start()

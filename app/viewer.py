@@ -30,7 +30,7 @@ import viser
 
 from .gui import PlaygroundGui
 from .live import LiveSession
-from .scene import DRAGGABLE_BODIES, PlaygroundScene, clamp_platform_to_table, clamp_to_table
+from .scene import DRAGGABLE_BODIES, PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +38,8 @@ RENDER_RATE = 45.0
 """Scene redraws per second [Hz] (viser sends at most 60 message batches per second)."""
 PANEL_RATE = 5.0
 """Readout, control and plot refreshes per second [Hz]."""
+PANEL_WIDTH = 420
+"""Width of the docked control panel [px]; the scene's canvas is the rest of the window."""
 ASSEMBLY_OF = {"chaser": "chaser", "link1": "chaser", "link2": "chaser", "link3": "chaser", "target": "target"}
 """Which rigid assembly a Shift/Ctrl drag on a body moves."""
 
@@ -65,6 +67,7 @@ class Playground:
             self.server.gui.configure_theme(dark_mode=True, show_logo=False, show_share_button=False,
                                             brand_color=(52, 118, 230), control_width="large")
             self.server.gui.main_panel.dock_right()
+            self.server.gui.main_panel.set_width(PANEL_WIDTH)
             self.scene = PlaygroundScene(self.server)
             self.scene.set_top_view()
             self.gui = PlaygroundGui(self.server, session, lambda c: self.can_control(c), self.scene.set_top_view,
@@ -81,7 +84,14 @@ class Playground:
 
         @self.server.on_client_connect
         def _(client: viser.ClientHandle) -> None:
-            self.scene.set_top_view(client)
+            fitted_aspect = []
+
+            @client.camera.on_update
+            def _(camera) -> None:  # fit the table to the canvas whenever its shape changes (panel, resize)
+                aspect = canvas_aspect(client)
+                if not fitted_aspect or abs(aspect - fitted_aspect[-1]) > 0.02:
+                    fitted_aspect.append(aspect)
+                    self.scene.set_top_view(client)
 
     @property
     def port(self) -> int:
