@@ -21,9 +21,33 @@ from .dynamics import mass_matrix
 from .kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, body_positions, body_rates, body_velocities, unit_perp
 
 
+SYSTEM_MASSES = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
+"""Masses of base, links 1..3 and target [kg], shape (5,)."""
+SYSTEM_INERTIAS = np.concatenate([P.BODY_INERTIAS, [P.TARGET_INERTIA]])
+"""Inertias of base, links 1..3 and target about their centres of mass [kg m^2], shape (5,)."""
+
+
 def cross2(r: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Planar cross product of (..., 2) arrays, shape (...)."""
     return r[..., 0] * v[..., 1] - r[..., 1] * v[..., 0]
+
+
+def centre_of_mass(m: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Centre of mass of K bodies: masses m (K,) [kg], positions p (..., K, 2) [m] -> (..., 2)."""
+    return np.einsum("k,...ki->...i", m, p) / m.sum()
+
+
+def body_angular_momenta(m, inertia, p, v, w, about: np.ndarray) -> np.ndarray:
+    """Each rigid body's angular momentum ``I w + m (p - about) x v`` [N m s], shape (..., K).
+
+    m, inertia (K,) or (..., K); p, v (..., K, 2); w (..., K); about (..., 2).
+    """
+    return inertia * w + m * cross2(p - about[..., None, :], v)
+
+
+def inertia_about(m, inertia, p, about: np.ndarray) -> np.ndarray:
+    """Moment of inertia of K rigidly joined bodies about the point ``about`` [kg m^2], (...)."""
+    return (inertia + m * ((p - about[..., None, :]) ** 2).sum(-1)).sum(-1)
 
 
 def _buggy_link3_velocity(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -45,8 +69,7 @@ def system_bodies(q, qd, target_pose, target_vel, original_bugs: bool = False):
     p = np.concatenate([body_positions(q), target_pose[:, None, :2]], axis=1)
     v = np.concatenate([body_velocities(q, qd), target_vel[:, None, :2]], axis=1)
     w = np.concatenate([body_rates(qd), target_vel[:, 2:3]], axis=1)
-    m = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
-    inertia = np.concatenate([P.BODY_INERTIAS, [P.TARGET_INERTIA]])
+    m, inertia = SYSTEM_MASSES, SYSTEM_INERTIAS
     if original_bugs:
         m = m.copy()
         inertia = inertia.copy()
@@ -58,9 +81,8 @@ def system_bodies(q, qd, target_pose, target_vel, original_bugs: bool = False):
 
 def combined_centre_of_mass(q: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
     """Centre of mass of chaser + arm + target [m], shape (N, 2)."""
-    m = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
     p = np.concatenate([body_positions(q), target_pose[:, None, :2]], axis=1)
-    return np.einsum("k,nki->ni", m, p) / m.sum()
+    return centre_of_mass(SYSTEM_MASSES, p)
 
 
 def linear_momentum(q, qd, target_vel) -> dict[str, np.ndarray]:
@@ -78,11 +100,9 @@ def angular_momentum(q, qd, target_pose, target_vel, original_bugs: bool = False
     The centre of mass and I_total always use the true masses.
     """
     m, inertia, p, v, w = system_bodies(q, qd, target_pose, target_vel, original_bugs)
-    m_true = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
-    p_cmt = np.einsum("k,nki->ni", m_true, p) / m_true.sum()
-    r = p - p_cmt[:, None, :]
-    per_body = inertia * w + m * cross2(r, v)
-    inertia_total = (np.concatenate([P.BODY_INERTIAS, [P.TARGET_INERTIA]]) + m_true * (r**2).sum(-1)).sum(-1)
+    p_cmt = centre_of_mass(SYSTEM_MASSES, p)
+    per_body = body_angular_momenta(m, inertia, p, v, w, p_cmt)
+    inertia_total = inertia_about(SYSTEM_MASSES, SYSTEM_INERTIAS, p, p_cmt)
     chaser = per_body[:, :4].sum(-1)
     target = per_body[:, 4]
     return {"chaser": chaser, "target": target, "total": chaser + target, "inertia_total": inertia_total}

@@ -36,7 +36,7 @@ import pymunk
 
 from . import params as P
 from .kinematics import body_angles, body_positions, body_rates, body_velocities
-from .momentum import cross2
+from .momentum import body_angular_momenta, centre_of_mass, inertia_about
 
 BODY_NAMES = ("chaser", "link1", "link2", "link3", "target")
 """Names of the five bodies, in the order of :data:`sim.params.BODY_MASSES` then the target."""
@@ -212,14 +212,13 @@ def body_momenta(scene: Scene) -> Momenta:
     p = np.array([tuple(b.position) for b in bodies])
     v = np.array([tuple(b.velocity) for b in bodies])
     w = np.array([b.angular_velocity for b in bodies])
-    com = m @ p / m.sum()
-    r = p - com
+    com = centre_of_mass(m, p)
     linear = m[:, None] * v
-    angular = inertia * w + m * cross2(r, v)
+    angular = body_angular_momenta(m, inertia, p, v, w, com)
     return Momenta(
         linear={"chaser": linear[:4].sum(0), "target": linear[4], "total": linear.sum(0)},
         angular={"chaser": float(angular[:4].sum()), "target": float(angular[4]), "total": float(angular.sum())},
-        inertia_total=float((inertia + m * (r**2).sum(-1)).sum()),
+        inertia_total=float(inertia_about(m, inertia, p, com)),
         kinetic_energy=float(0.5 * (m * (v**2).sum(-1) + inertia * w**2).sum()),
         combined_com=com,
     )
