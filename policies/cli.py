@@ -39,6 +39,8 @@ def register(subparsers) -> None:
     train.add_argument("--resume", action="store_true", help="continue the run in --out")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--threads", type=_positive(int), default=2, help="torch threads")
+    train.add_argument("--collision-penalty", type=float, default=None,
+                       help="training-only collision penalty [reward] (default: the preset's; returns stay unshaped)")
     train.add_argument("--eval-episodes", type=_positive(int), default=None,
                        help="greedy evaluation episodes (default: the preset's)")
     train.set_defaults(func=_train)

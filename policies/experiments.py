@@ -17,7 +17,8 @@ Experiments (:func:`run_experiments`)
 * ``stop_and_turn``: IC 2, at t = 8 s the target's spin is stopped and its attitude turned
   by +60 deg about its centre.
 Each run reports captured, outcome, capture time, post-capture rate and return, and can
-draw a Fig. 6-style plot of the angular rates against time.
+draw a Fig. 6-style plot of the angular rates against time (in pymunk the captured
+assembly then coasts for 5 s without guidance, so the plot shows the combined spin).
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ PUSH_DELTA_V = np.array([0.0, -0.05])
 TARGET_TURN = math.radians(60.0)
 """Attitude change of the target in the stop-and-turn experiment [rad]."""
 TRIALS = 5
+POST_CAPTURE_COAST = 5.0
+"""pymunk: simulated time kept after capture for the rate plots [s] (no guidance)."""
 PLACEMENT_ERROR = {"position": 0.01, "angle": math.radians(2.0)}
 """Half ranges of the trials' placement error [m, rad]."""
 
@@ -143,6 +146,10 @@ def run_episode(episode, policy, ic: InitialConditions, name: str, ic_name: str,
             perturb(episode)
     outcome = Outcome(int(info["outcome"]))
     captured = outcome == Outcome.CAPTURED
+    if captured and episode.sim == "pymunk":  # the combined body coasts on, as in Fig. 6
+        for k in range(1, round(POST_CAPTURE_COAST / P.CONTROL_DT) + 1):
+            episode.step(np.zeros(len(P.ACTION_BOUNDS)))
+            history.append((t + k * P.CONTROL_DT, *episode.rates()))
     return Run(name, ic_name, trial, captured, outcome.label, round(t, 2) if captured else None,
                round(math.degrees(float(info["post_capture_rate"])), 4) if captured else None,
                round(reward_sum, 3), np.array(history))
@@ -194,7 +201,8 @@ def plot_rates(run: Run, path: Path, sim: str) -> Path:
     ax.plot(h[:, 0], np.degrees(h[:, 2]), label="end-effector")
     ax.plot(h[:, 0], np.degrees(h[:, 3]), "k--", label="target")
     if run.capture_time_s is not None:
-        ax.axvline(run.capture_time_s, color="g", lw=0.8)
+        ax.axvline(run.capture_time_s, color="g", lw=0.8, label="capture")
+        ax.axhline(run.post_capture_rate_deg_s, color="g", lw=0.8, ls="--", label="post-capture rate (h / I)")
         ax.set_title(f"{run.name} ({sim}): captured at {run.capture_time_s:.1f} s, "
                      f"post-capture {run.post_capture_rate_deg_s:+.2f} deg/s", fontsize=9)
     else:

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -56,10 +57,11 @@ class RandomPolicy(Policy):
 
 
 class ActorPolicy(Policy):
-    """A trained deterministic actor (greedy, fp32)."""
+    """A trained deterministic actor (greedy), run in float64 on a private copy so that
+    results do not depend on torch's thread count or on later training of ``actor``."""
 
     def __init__(self, actor: Actor, name: str):
-        self.actor = actor.eval()
+        self.actor = copy.deepcopy(actor).double().eval()
         self.name = name
 
     def __call__(self, obs):
@@ -69,7 +71,7 @@ class ActorPolicy(Policy):
         if not np.isfinite(obs).all():
             raise ValueError("observations contain NaN or infinite values")
         with torch.no_grad():
-            return self.actor(torch.from_numpy(obs)).double().numpy()
+            return self.actor(torch.from_numpy(obs).double()).numpy()
 
 
 def load_actor(path: str | Path) -> Actor:

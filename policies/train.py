@@ -162,7 +162,6 @@ class Trainer:
         actor = self.learner.actor
         res = run_greedy_episodes(ActorPolicy(actor, "eval"), self.preset.eval_episodes, seed=EVAL_SEED,
                                   variant=self.preset.variant)
-        actor.train()
         post = np.degrees(res.post_capture_rate[res.captured])
         row = {
             "episodes": self.episodes, "env_steps": self.env_steps, "updates": self.learner.updates,
@@ -272,6 +271,12 @@ def main(args) -> int:
     preset = get_preset(args.preset)
     if args.eval_episodes:
         preset = preset.with_changes(eval_episodes=args.eval_episodes)
+    if args.collision_penalty is not None:
+        if not math.isfinite(args.collision_penalty) or args.collision_penalty < 0:
+            print(f"capturelab train: error: --collision-penalty must be finite and >= 0, got {args.collision_penalty}",
+                  file=sys.stderr)
+            return 2
+        preset = preset.with_changes(collision_penalty=args.collision_penalty)
     try:
         trainer = Trainer(preset, args.out, seed=args.seed, resume=args.resume, threads=args.threads)
     except ValueError as exc:

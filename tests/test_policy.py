@@ -32,7 +32,7 @@ def test_actor_file_roundtrip_and_bad_files(tmp_path):
     obs = np.random.default_rng(0).uniform(-1, 1, (4, 16)).astype(np.float32)
     with torch.no_grad():
         want = actor(torch.from_numpy(obs)).numpy()
-    np.testing.assert_allclose(policy(obs), want, rtol=1e-6)
+    np.testing.assert_allclose(policy(obs), want, rtol=1e-5, atol=1e-9)
     assert np.all(np.abs(policy(obs)) <= P.ACTION_BOUNDS + 1e-9)
 
     with pytest.raises(ValueError, match="missing.pt"):
