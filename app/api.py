@@ -79,13 +79,21 @@ DEFAULT_HISTORY = 50
 # options (the serve seam)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The web layer's ``capturelab serve`` flags."""
-    parser.add_argument("--token", default=None,
+    parser.add_argument("--token", default=None, type=checked_token,
                         help="control token for classroom mode (default: a random one when --host is not "
                              "loopback; open on loopback unless given)")
     parser.add_argument("--record", metavar="DIR", default=None,
                         help="also write every finished episode's telemetry to DIR as CSV")
     parser.add_argument("--history", metavar="N", type=int, default=DEFAULT_HISTORY,
                         help=f"finished episodes kept for download, oldest dropped (default {DEFAULT_HISTORY})")
+
+
+def checked_token(value: str) -> str:
+    """``--token``'s argparse type: a usable token, else the reason."""
+    try:
+        return ControlToken.for_host("0.0.0.0", value).value
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def session_options(args: argparse.Namespace) -> dict:
@@ -99,6 +107,7 @@ class ApiOptions:
     and the ``record_dir`` for ``--record``."""
 
     host: str = "127.0.0.1"
+    port: int = 8000
     token: str | None = None
     record_dir: str | None = None
 
@@ -106,7 +115,14 @@ class ApiOptions:
     def from_args(cls, args: argparse.Namespace | None) -> "ApiOptions":
         if args is None:
             return cls()
-        return cls(host=args.host, token=getattr(args, "token", None), record_dir=getattr(args, "record", None))
+        return cls(host=args.host, port=args.port, token=getattr(args, "token", None),
+                   record_dir=getattr(args, "record", None))
+
+    @property
+    def page_url(self) -> str:
+        """The landing page's URL as another machine would open it."""
+        host = socket.gethostname() if self.host in ("0.0.0.0", "::", "") else self.host
+        return f"http://{host}:{self.port}/"
 
 
 # --------------------------------------------------------------------------------------
@@ -249,6 +265,10 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
                                    swagger_js_url="/docs-assets/swagger-ui-bundle.js",
                                    swagger_css_url="/docs-assets/swagger-ui.css",
                                    swagger_favicon_url="/docs-assets/favicon.png")
+
+    @app.get("/favicon.ico", include_in_schema=False)
+    def favicon():
+        return FileResponse(DOCS_ASSETS / "favicon.png")
 
     @app.get("/viser/", include_in_schema=False)
     def viser_client():
@@ -469,9 +489,10 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
 
     if token.required:
         print(f"capturelab classroom mode: control token {token.value}\n"
-              f"  steer from  http://<this machine>:<port>/?token={token.value}\n"
+              f"  steer from  {options.page_url}?token={token.value}\n"
               f"  API calls:  Authorization: Bearer {token.value}\n"
-              "  every other tab watches read-only. The token is not shown again.", flush=True)
+              f"  every other tab ({options.page_url}) watches read-only. The token is not shown again.",
+              flush=True)
     return app
 
 

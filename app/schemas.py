@@ -59,12 +59,16 @@ class PolicyRequest(Request):
                       min_length=1, max_length=100)
 
 
+MAX_STEPS_PER_REQUEST = 50
+"""Most guidance steps one /api/step request runs (10 s simulated), so a request holds the world briefly."""
+
+
 class StepRequest(Request):
     """Advance a paused world by whole guidance steps."""
 
-    steps: int = Field(1, ge=1, le=P.MAX_EPISODE_STEPS,
+    steps: int = Field(1, ge=1, le=MAX_STEPS_PER_REQUEST,
                        description=f"Guidance steps of {P.CONTROL_DT} s to run. Allowed range 1 to "
-                                   f"{P.MAX_EPISODE_STEPS}.")
+                                   f"{MAX_STEPS_PER_REQUEST}.")
 
 
 class InitialConditionFields(Request):

@@ -23,6 +23,7 @@ function viewerUrl(viser, token) {
   if (!token) return base.href;
   const ws = new URL(base.href);
   ws.protocol = base.protocol === "https:" ? "wss:" : "ws:";
+  ws.pathname = ws.pathname.replace(/\/$/, "") || "/"; // the viser client's own choice: no trailing slash
   ws.searchParams.set("token", token);
   return `${base.href}?websocket=${encodeURIComponent(ws.href)}`;
 }

@@ -16,6 +16,7 @@ import pytest
 import websockets.sync.client
 
 from app.api import ApiOptions, LiveWebServer
+from app.schemas import MAX_STEPS_PER_REQUEST
 from sim import params as P
 from tests.conftest import wait_until
 
@@ -185,7 +186,7 @@ def test_gui_changes_are_seen_by_the_api(live, api):
     ("/api/reset", {"preset": "ic9"}, "preset", ["ic1"]),
     ("/api/reset", {"preset": "random", "seed": -1}, "seed", ["0", str(2**32 - 1)]),
     ("/api/reset", {"initial_conditions": {"x_c": 1}}, "initial_conditions.y_c", ["required"]),
-    ("/api/step", {"steps": 0}, "steps", ["1", "300"]),
+    ("/api/step", {"steps": 0}, "steps", ["1", str(MAX_STEPS_PER_REQUEST)]),
     ("/api/perturb", {"kind": "impulse", "body": "chaser", "impulse_x": 5, "impulse_y": 0}, "impulse_x", ["N s"]),
     ("/api/perturb", {"kind": "move", "body": "moon", "x": 1, "y": 1, "angle_deg": 0}, "body", ["chaser"]),
     ("/api/perturb", {"kind": "teleport"}, "body", ["impulse", "move", "stop_target"]),
@@ -242,8 +243,8 @@ def finish_an_episode(api) -> dict:
     assert api.post("/api/reset", json={"initial_conditions": NEAR_THE_EDGE}).status_code == 200
     push = {"kind": "impulse", "body": "chaser", "impulse_x": -1.0, "impulse_y": 0.0}
     assert api.post("/api/perturb", json=push).status_code == 200
-    reply = api.post("/api/step", json={"steps": P.MAX_EPISODE_STEPS})
-    assert reply.status_code == 200
+    reply = api.post("/api/step", json={"steps": MAX_STEPS_PER_REQUEST})
+    assert reply.status_code == 200 and reply.json()["state"]["outcome"] is not None
     episode_id = reply.json()["state"]["episode_id"]
     return api.get(f"/api/episodes/{episode_id}").json()
 
