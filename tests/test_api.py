@@ -166,17 +166,6 @@ def test_the_two_paper_experiments_and_release(live, api):
     assert reply.status_code == 409 and "captur" in reply.json()["detail"]
 
 
-def test_gui_changes_are_seen_by_the_api(live, api):
-    """The GUI's handlers call the session as a tab would (viser's own dispatch, a real client id)."""
-    gui = live.playground.gui
-    assert api.get("/api/state").json()["paused"] is False
-    live.session.set_paused(True)  # what the Pause button's handler runs
-    assert api.get("/api/state").json()["paused"] is True
-    assert wait_until(lambda: gui.pause.label == "Resume", timeout=3)
-    live.session.set_speed(2.5)
-    assert api.get("/api/state").json()["speed"] == 2.5
-
-
 @pytest.mark.parametrize("path, body, field, words", [
     ("/api/spin", {"deg_per_s": 25}, "deg_per_s", ["-20", "20", "deg/s"]),
     ("/api/spin", {"deg_per_s": "fast"}, "deg_per_s", ["number"]),

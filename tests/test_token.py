@@ -122,6 +122,7 @@ def chaser_pose(classroom) -> np.ndarray:
 
 @pytest.mark.browser
 def test_a_read_only_tab_cannot_steer_and_the_token_tab_can(classroom, open_page):
+    """Also: the GUI (a real tab) and the API see each other's changes."""
     session, access = classroom.session, classroom.app.state.access
     session.reset("ic1")
     session.resume()
@@ -145,8 +146,17 @@ def test_a_read_only_tab_cannot_steer_and_the_token_tab_can(classroom, open_page
     assert TOKEN in teacher.locator("#viewer").get_attribute("src")
     assert wait_until(lambda: teacher.locator("#access").inner_text() == "instructor control", timeout=10)
     assert len(access._controllers) == 1
-    frame.get_by_role("button", name="Pause").click()
-    assert wait_until(lambda: session.snapshot()["paused"], timeout=10)
+    good = {"Authorization": f"Bearer {TOKEN}"}
+    with httpx.Client(base_url=classroom.url, headers=good, timeout=30.0) as api:
+        # The GUI and the API see each other's changes: a GUI click shows in the API ...
+        frame.get_by_role("button", name="Pause").click()
+        assert wait_until(lambda: api.get("/api/state").json()["paused"], timeout=10)
+        # ... and an API call shows in this tab's panel.
+        assert api.post("/api/spin", json={"deg_per_s": 12.5}).status_code == 200
+        spin_box = (frame.get_by_text("Spin (°/s)", exact=True)
+                    .locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
+                    .locator("input:not([type='hidden'])").first)
+        assert wait_until(lambda: spin_box.input_value() == "12.5", timeout=10)
     pose = chaser_pose(classroom)
     shift_drag_chaser(teacher, frame)
     assert wait_until(lambda: np.linalg.norm(chaser_pose(classroom)[:2] - pose[:2]) > 0.1, timeout=10)
