@@ -10,6 +10,7 @@ here, where a person reads or types an angle.
 from __future__ import annotations
 
 import math
+import threading
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -98,26 +99,32 @@ def legend_markdown() -> str:
 
 
 class RollingSeries:
-    """Rolling buffers of the live plots: an x column ``t`` and y columns, at most ``length`` rows."""
+    """Rolling buffers of the live plots: an x column ``t`` and y columns, at most ``length`` rows.
+
+    Appended from the live loop's thread and read from the render thread, hence the lock."""
 
     def __init__(self, names: tuple[str, ...], length: int = PLOT_WINDOW):
         self.names = names
         self.buffers = {n: deque(maxlen=length) for n in names}
+        self._lock = threading.Lock()
 
     def clear(self) -> None:
-        for buf in self.buffers.values():
-            buf.clear()
+        with self._lock:
+            for buf in self.buffers.values():
+                buf.clear()
 
     def append(self, **values: float) -> None:
-        for n in self.names:
-            v = values.get(n)
-            self.buffers[n].append(math.nan if v is None else float(v))
+        with self._lock:
+            for n in self.names:
+                v = values.get(n)
+                self.buffers[n].append(math.nan if v is None else float(v))
 
     def data(self) -> tuple[np.ndarray, ...]:
         """The columns for uPlot; before two rows exist, an empty 1 s span (uPlot needs a finite x range)."""
-        if len(self.buffers[self.names[0]]) < 2:
-            return (np.array([0.0, 1.0]),) + tuple(np.full(2, math.nan) for _ in self.names[1:])
-        return tuple(np.array(self.buffers[n]) for n in self.names)
+        with self._lock:
+            if len(self.buffers[self.names[0]]) < 2:
+                return (np.array([0.0, 1.0]),) + tuple(np.full(2, math.nan) for _ in self.names[1:])
+            return tuple(np.array(self.buffers[n]) for n in self.names)
 
 
 def _series(label: str, colour: tuple[int, int, int], **extra) -> viser.uplot.Series:
@@ -184,7 +191,7 @@ class PlaygroundGui:
                     initial_value=IC_LABELS[snap["initial_condition"]],
                     hint="Initial condition of the next reset")
                 self.seed = gui.add_number("Seed", int(snap["seed"] or 0), min=0, step=1,
-                                           hint="Seed of the Table 3 draw (random start only)")
+                                           hint="Random start only: Reset uses a seed you typed, else draws a new one")
                 self.reset = gui.add_button("Reset", color="red", icon=viser.Icon.REFRESH)
                 self.auto_restart = gui.add_checkbox("Auto-restart", snap["auto_restart"],
                                                      hint="Start a new episode after one ends")
@@ -255,7 +262,7 @@ class PlaygroundGui:
 
         @self.reset.on_click
         def _(event):
-            self._act(event, lambda: s.reset(IC_BY_LABEL[self.initial_condition.value], int(self.seed.value)))
+            self._act(event, lambda: s.reset(IC_BY_LABEL[self.initial_condition.value], self._seed_for_reset()))
 
         @self.initial_condition.on_update
         def _(event):
@@ -289,6 +296,11 @@ class PlaygroundGui:
         def _(event):
             if event.client is not None:
                 self.on_top_view(event.client)
+
+    def _seed_for_reset(self) -> int | None:
+        """The seed box's value if a person typed one, else None (a fresh Table 3 draw)."""
+        typed = int(self.seed.value)
+        return None if typed == self._synced.get("seed") else typed
 
     # ----------------------------------------------------------------------------------
     # text
@@ -327,7 +339,7 @@ class PlaygroundGui:
             ("Linear momentum [kg·m/s]",
              f"chaser {vec(p['chaser'])}, target {vec(p['target'])}, total {vec(p['total'])}"),
             ("Kinetic energy", f"{snap['kinetic_energy'] * 1000:.2f} mJ"),
-            ("Fuel used", f"∫|F|dt {fuel['force']:.3f} N·s, ∫|τ|dt {fuel['torque']:.4f} N·m·s"),
+            ("Fuel used (impulse)", f"thrust {fuel['force']:.3f} N·s, torques {fuel['torque']:.4f} N·m·s"),
             ("End-effector to port", f"{snap['docking_distance']:.3f} m"),
             ("Joints (limits ±90°)", joints),
             ("Real time", f"{snap['realtime_factor']:.2f} of requested {snap['speed']:g}×"),
@@ -377,7 +389,7 @@ class PlaygroundGui:
         self._sync("auto_restart", snap["auto_restart"], lambda v: setattr(self.auto_restart, "value", v))
         self._sync("initial_condition", snap["initial_condition"],
                    lambda v: setattr(self.initial_condition, "value", IC_LABELS[v]))
-        self._sync("seed", snap["seed"], lambda v: setattr(self.seed, "value", int(v or 0)))
+        self._sync("seed", int(snap["seed"] or 0), lambda v: setattr(self.seed, "value", v))
         spin = min(max(round(deg(snap["target_spin"]) * 2) / 2, self.spin.min), self.spin.max)
         self._sync("spin", spin, lambda v: setattr(self.spin, "value", v))
 

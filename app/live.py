@@ -12,8 +12,9 @@ loop advances the physics in slices of whole physics sub-steps so the picture mo
 
 Episode phases: ``"running"`` (guidance on), ``"post_capture"`` (captured: no guidance, the
 combined body keeps the spin the physics gives it, for ``post_capture_s`` simulated seconds),
-``"finished"`` (collided, off table or timed out: frozen). With ``auto_restart`` a new
-episode starts after the post-capture time or ``restart_delay_s`` wall seconds.
+``"finished"`` (collided, off table, timed out, or the post-capture time is over: frozen).
+With ``auto_restart`` a new episode starts after the post-capture time or ``restart_delay_s``
+wall seconds.
 
 Listeners (:meth:`LiveSession.subscribe`) receive plain dicts, called in the thread that
 caused them, after the lock is released:
@@ -263,20 +264,23 @@ class LiveSession:
 
     def _tick(self, wall_dt: float, now: float) -> None:
         """One loop iteration: advance ``speed * wall_dt`` simulated seconds, restart if due."""
+        if self._paused:
+            return
         if self._phase == "finished":
             if self._auto_restart and now >= self._restart_at:
                 self._reset_locked(None, None)
-            return
-        if self._paused:
             return
         self._substep_debt += wall_dt * self._speed / self._substep
         n = int(self._substep_debt)
         self._substep_debt -= n
         simulated = self._advance_substeps(n)
         self._measure_realtime(wall_dt, simulated)
-        if (self._phase == "post_capture" and self._auto_restart
-                and self._world.time - self._summary["capture_time"] >= self._post_capture_s):
-            self._reset_locked(None, None)
+        if self._phase == "post_capture" and self._world.time - self._summary["capture_time"] >= self._post_capture_s:
+            if self._auto_restart:
+                self._reset_locked(None, None)
+            else:
+                self._phase = "finished"  # hold the picture; the twin is not meant for long post-capture runs
+                self._restart_at = now
 
     def _measure_realtime(self, wall_dt: float, simulated: float) -> None:
         """Achieved / requested speed over about the last second of unpaused running."""

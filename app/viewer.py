@@ -113,7 +113,8 @@ class Playground:
         for thread in self._threads:
             thread.join(5.0)
         self._unsubscribe()
-        self.server.stop()
+        with contextlib.redirect_stdout(io.StringIO()):  # viser announces its stop on stdout
+            self.server.stop()
 
     # ----------------------------------------------------------------------------------
     def _on_event(self, event: dict) -> None:

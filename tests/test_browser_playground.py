@@ -135,10 +135,14 @@ def test_trained_policy_captures_from_ic1_at_10x_and_shows_the_spin(playground, 
     assert wait_until(lambda: session.snapshot()["phase"] != "running", timeout=30.0)
     assert session.snapshot()["status"] == "captured"
     page.get_by_text("Captured", exact=True).wait_for(timeout=10_000)
-    assert page.get_by_text("Post-capture spin").count() >= 1
+    predicted = session.episodes()[-1]["post_capture_rate_predicted"]
+    page.get_by_text(f"Post-capture spin {math.degrees(predicted):+.2f} °/s").wait_for(timeout=5_000)
+    assert abs(math.degrees(predicted)) < 5.0  # the policy brought the pair nearly to rest
+    assert wait_until(lambda: session.snapshot()["phase"] == "finished", timeout=10.0)  # post-capture time over
     page.get_by_role("tab", name="Readouts").click()
     measured = session.snapshot()["post_capture_rate_measured"]
-    page.get_by_text(f"{math.degrees(measured):+.2f} °/s", exact=False).first.wait_for(timeout=5_000)
+    row = page.locator("tr", has_text="Measured spin after capture")
+    row.get_by_text(f"{math.degrees(measured):+.2f} °/s").wait_for(timeout=5_000)
     page.screenshot(path=str(tmp_path / "capture.png"))
     shutil.copy(tmp_path / "capture.png", out_dir / "playground-capture.png")
 

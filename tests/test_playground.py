@@ -123,7 +123,10 @@ def test_timeout_is_recorded_in_history_and_auto_restart_starts_the_next_episode
         with pytest.raises(KeyError):
             s.episode(99)
         s.start()
-        assert wait_until(lambda: s.snapshot()["episode_id"] == 2, timeout=5.0)  # restarted while paused
+        time.sleep(0.5)
+        assert s.snapshot()["episode_id"] == 1  # no restart while paused: a person may be looking at it
+        s.resume()
+        assert wait_until(lambda: s.snapshot()["episode_id"] == 2, timeout=5.0)
         assert s.snapshot()["phase"] == "running"
     finally:
         s.stop()
