@@ -33,6 +33,7 @@ IC_LABELS = {
 }
 """Dropdown labels of :data:`app.live.INITIAL_CONDITIONS`."""
 IC_BY_LABEL = {label: key for key, label in IC_LABELS.items()}
+SHORT_IC_LABELS = {"ic1": "IC 1", "ic2": "IC 2", "ic3": "IC 3", "custom": "custom"}
 LEARN_TEXT = Path(__file__).with_name("learn.md")
 """The Learn tab's plain-language explanation (Markdown)."""
 PLOT_WINDOW = 400
@@ -149,10 +150,12 @@ class PlaygroundGui:
         self._history_ids: tuple = ()
         self._plot_episode: int | None = None
         self._plot_dirty = False
+        self._episode_notices: dict[int, viser.NotificationHandle] = {}
         self.rates = RollingSeries(("t", "target", "chaser", "combined"))
         self.momentum = RollingSeries(("t", "chaser", "target", "total"))
         self.distance = RollingSeries(("t", "distance", "capture"))
         self._build(drag_force_limit)
+        server.on_client_disconnect(lambda client: self._episode_notices.pop(client.client_id, None))
 
     # ----------------------------------------------------------------------------------
     def _act(self, event: viser.GuiEvent, fn: Callable[[], object]) -> None:
@@ -351,17 +354,18 @@ class PlaygroundGui:
     def _history_markdown(episodes: list[dict]) -> str:
         if not episodes:
             return "No finished episode yet. Each one is listed here with its outcome and figures."
-        lines = ["| # | start | policy | outcome | t [s] | return | spin at capture, predicted / measured [°/s] |",
-                 "|---|---|---|---|---|---|---|"]
+        lines = ["| # | start | policy | outcome | t [s] | return | spin [°/s] |", "|---|---|---|---|---|---|---|"]
         for e in reversed(episodes):
-            start = IC_LABELS.get(e["initial_condition"], e["initial_condition"])
+            start = SHORT_IC_LABELS.get(e["initial_condition"], e["initial_condition"])
             if e["initial_condition"] == "random":
-                start += f", seed {e['seed']}"
+                start = f"seed {e['seed']}"
             spin = ("—" if e["outcome"] != "captured" else
                     f"{fmt(deg(e['post_capture_rate_predicted']), '+.2f')} / "
                     f"{fmt(deg(e['post_capture_rate_measured']), '+.2f')}")
             lines.append(f"| {e['id']} | {start} | {e['policy']} | {STATUS_LABELS.get(e['outcome'], e['outcome'])} "
                          f"| {e['duration']:.1f} | {e['episode_return']:+.1f} | {spin} |")
+        lines.append("\nSpin: the combined body's rate at capture, predicted (h_cmt / I_total) / measured "
+                     "(mean after capture).")
         return "\n".join(lines)
 
     # ----------------------------------------------------------------------------------
@@ -426,5 +430,9 @@ class PlaygroundGui:
                      f"(h_cmt / I_total); the measured spin follows in Readouts.")
         elif episode.get("detail"):
             body += f" {episode['detail']}."
-        for client in list(self.server.get_clients().values()):
-            client.add_notification(title, body, auto_close_seconds=8.0, color=colour)
+        for client_id, client in list(self.server.get_clients().items()):
+            previous = self._episode_notices.pop(client_id, None)
+            if previous is not None:  # one episode notice at a time, even at 10x with auto-restart
+                previous.remove()
+            self._episode_notices[client_id] = client.add_notification(title, body, auto_close_seconds=8.0,
+                                                                       color=colour)

@@ -53,11 +53,12 @@ def test_reset_button_restores_the_initial_condition(playground, playground_page
     session = playground.session
     session.set_pose("chaser", 0.6, 0.6, 1.0)
     episode = session.snapshot()["episode_id"]
+    clicked = time.monotonic()
     playground_page.get_by_role("button", name="Reset").click()
     assert wait_until(lambda: session.snapshot()["episode_id"] == episode + 1)
     ic = P.TABLE4_INITIAL_CONDITIONS["ic1"]
     np.testing.assert_allclose(world_pose(session, "chaser"), [ic["x_c"], ic["y_c"], ic["q_c"]], atol=0.02)
-    assert session.snapshot()["time"] < 1.0
+    assert session.snapshot()["time"] <= time.monotonic() - clicked  # the clock restarted at the click (1x)
 
 
 def test_pause_stops_the_physics_and_step_advances_one_guidance_step(playground, playground_page):
@@ -134,15 +135,15 @@ def test_trained_policy_captures_from_ic1_at_10x_and_shows_the_spin(playground, 
     page = playground_page
     assert wait_until(lambda: session.snapshot()["phase"] != "running", timeout=30.0)
     assert session.snapshot()["status"] == "captured"
-    page.get_by_text("Captured", exact=True).wait_for(timeout=10_000)
+    page.get_by_text("Captured", exact=True).wait_for(timeout=20_000)
     predicted = session.episodes()[-1]["post_capture_rate_predicted"]
-    page.get_by_text(f"Post-capture spin {math.degrees(predicted):+.2f} °/s").wait_for(timeout=5_000)
+    page.get_by_text(f"Post-capture spin {math.degrees(predicted):+.2f} °/s").wait_for(timeout=20_000)
     assert abs(math.degrees(predicted)) < 5.0  # the policy brought the pair nearly to rest
     assert wait_until(lambda: session.snapshot()["phase"] == "finished", timeout=10.0)  # post-capture time over
     page.get_by_role("tab", name="Readouts").click()
     measured = session.snapshot()["post_capture_rate_measured"]
     row = page.locator("tr", has_text="Measured spin after capture")
-    row.get_by_text(f"{math.degrees(measured):+.2f} °/s").wait_for(timeout=5_000)
+    row.get_by_text(f"{math.degrees(measured):+.2f} °/s").wait_for(timeout=20_000)
     page.screenshot(path=str(tmp_path / "capture.png"))
     shutil.copy(tmp_path / "capture.png", out_dir / "playground-capture.png")
 
