@@ -127,6 +127,21 @@ def test_dragging_the_chaser_pulls_it_while_the_policy_flies(playground, playgro
     assert wait_until(lambda: session.snapshot()["grabbed"] is None)
 
 
+def test_shift_drag_moves_and_ctrl_drag_turns_a_platform_rigidly(playground, playground_page):
+    session = playground.session
+    page = playground_page
+    start = node_screen_point(page, "/chaser/body")
+    drag_mouse(page, start, node_screen_point(page, "/chaser/body", offset=(-0.3, -0.3)), steps=10,
+               modifier="Shift")
+    assert wait_until(lambda: np.allclose(world_pose(session, "chaser"), [0.9, 0.9, 0.0], atol=0.03))
+    assert session.snapshot()["chaser"]["vx"] == pytest.approx(0.0, abs=1e-9)  # teleported, not pushed
+    session.set_target_spin(0.0)
+    before = world_pose(session, "target")[2]
+    drag_mouse(page, node_screen_point(page, "/target/body", offset=(0.12, 0.0)),
+               node_screen_point(page, "/target/body", offset=(0.0, 0.12)), steps=10, modifier="Control")
+    assert wait_until(lambda: abs(world_pose(session, "target")[2] - before - math.pi / 2) < math.radians(4))
+
+
 @pytest.mark.playground(policy="d4pg", initial_condition="ic1", speed=10.0)
 def test_trained_policy_captures_from_ic1_at_10x_and_shows_the_spin(playground, playground_page, out_dir, tmp_path):
     session = playground.session
