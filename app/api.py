@@ -27,17 +27,18 @@ import logging
 import math
 import socket
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import fastapi_offline
 import uvicorn
 import viser
 import websockets
+from markdown_it import MarkdownIt
 from fastapi import Body, Depends, FastAPI, HTTPException, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse, Response
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, PlainTextResponse, Response
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from fastapi.staticfiles import StaticFiles
 
@@ -70,6 +71,8 @@ DOCS_ASSETS = Path(fastapi_offline.__file__).parent / "static"
 """Swagger UI's script, style sheet and icon, shipped by the fastapi-offline package."""
 MODEL_CARDS = {"d4pg": TRAINED_DIR / "MODEL_CARD.md"}
 """Model card of each shipped policy; other weights may ship ``policies/trained/<name>.md``."""
+MARKDOWN = MarkdownIt("commonmark", {"html": False}).enable("table")
+"""Renders model cards (raw HTML in them is escaped)."""
 STREAM_QUEUE = 512
 """Events buffered per stream client; a slower client loses the oldest (the loop never waits)."""
 DEFAULT_HISTORY = 50
@@ -320,7 +323,7 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
         """What the landing page needs: where the scene is, whether a token is required, the policy."""
         policy = session.snapshot()["policy"]
         return {"viser": {"path": "/viser/"}, "token_required": token.required, "policy": policy,
-                "model_card": f"/api/model-card" if model_card_path(policy) else None}
+                "model_card": "/model-card/" if model_card_path(policy) else None}
 
     @app.get("/api/access", tags=["server"])
     def check_access(credentials: HTTPAuthorizationCredentials | None = Depends(bearer)):
@@ -347,6 +350,20 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
         if path is None:
             raise HTTPException(404, f"policy {policy!r} has no model card (the zero and random baselines have none)")
         return PlainTextResponse(path.read_text(encoding="utf-8"), media_type="text/markdown; charset=utf-8")
+
+    @app.get("/model-card/", include_in_schema=False)
+    def model_card_page():
+        """The loaded policy's model card as a page (its figures come from ``policies/trained/``)."""
+        policy = session.snapshot()["policy"]
+        path = model_card_path(policy)
+        if path is None:
+            raise HTTPException(404, f"policy {policy!r} has no model card (the zero and random baselines have none)")
+        body = MARKDOWN.render(path.read_text(encoding="utf-8"))
+        return HTMLResponse(f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Model card: {policy}"
+                            f"</title><link rel='stylesheet' href='/static/style.css'></head>"
+                            f"<body class='document'><p><a href='/'>capturelab</a></p>{body}</body></html>")
+
+    app.mount("/model-card", StaticFiles(directory=TRAINED_DIR, check_dir=False), name="model-card-files")
 
     @app.get("/api/episodes", tags=["episodes"])
     def episodes():
@@ -505,14 +522,21 @@ def model_card_path(policy: str) -> Path | None:
 
 
 # --------------------------------------------------------------------------------------
+def bound_socket(host: str = "127.0.0.1", port: int = 0) -> socket.socket:
+    """A TCP socket bound to ``host:port`` (0: a free port), for uvicorn to serve on."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.bind((host, port))
+    return sock
+
+
 class WebServer:
     """uvicorn serving ``app`` on ``host:port`` from a thread (``port=0``: a free one), for tests
     and benchmarks; ``url`` is its base URL. ``capturelab serve`` runs uvicorn in the main thread."""
 
-    def __init__(self, app: FastAPI, host: str = "127.0.0.1", port: int = 0, timeout: float = 20.0):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.sock.bind((host, port))
+    def __init__(self, app: FastAPI, host: str = "127.0.0.1", port: int = 0, timeout: float = 20.0,
+                 sock: socket.socket | None = None):
+        self.sock = sock or bound_socket(host, port)
         self.host, self.port = self.sock.getsockname()[:2]
         self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=2**26))
         self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]},
@@ -548,8 +572,10 @@ class LiveWebServer:
         self.session = self.playground_server.session
         self.playground = self.playground_server.playground
         try:
-            self.app = create_app(self.session, self.playground, options=options or ApiOptions())
-            self.web = WebServer(self.app)
+            sock = bound_socket()
+            options = replace(options or ApiOptions(), host="127.0.0.1", port=sock.getsockname()[1])
+            self.app = create_app(self.session, self.playground, options=options)
+            self.web = WebServer(self.app, sock=sock)
         except BaseException:
             self.playground_server.stop()
             raise

@@ -73,7 +73,13 @@ async function main() {
   const info = await (await fetch("/api/info")).json();
   document.getElementById("viewer").src = viewerUrl(info.viser, token);
   const card = document.getElementById("model-card");
-  card.textContent = `Model card of the loaded policy (${info.policy})`;
+  if (info.model_card) {
+    card.href = info.model_card;
+    card.textContent = `Model card of the loaded policy (${info.policy})`;
+  } else {
+    card.removeAttribute("href");
+    card.textContent = `The loaded policy (${info.policy}) is a baseline without a model card`;
+  }
   await showAccess(info, token);
   stream();
 }

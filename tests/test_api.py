@@ -8,6 +8,7 @@ import csv
 import io
 import json
 import math
+import re
 import time
 
 import httpx
@@ -301,3 +302,20 @@ def test_landing_page_and_docs_are_served_without_external_links(live, api):
     assert spin["minimum"] == -20 and spin["maximum"] == 20 and spin["x-unit"] == "deg/s"
     info = api.get("/api/info").json()
     assert info["viser"]["path"] == "/viser/" and info["token_required"] is False
+
+
+def test_the_model_card_of_the_loaded_policy(live, api):
+    from app.api import model_card_path
+
+    assert api.get("/api/info").json()["model_card"] is None  # the zero baseline has none
+    assert api.get("/model-card/").status_code == 404 and api.get("/api/model-card").status_code == 404
+    if model_card_path("d4pg") is None or "d4pg" not in api.get("/api/policies").json()["available"]:
+        pytest.skip("no trained policy with a model card is shipped yet")
+    api.post("/api/policy", json={"name": "d4pg"})
+    assert api.get("/api/info").json()["model_card"] == "/model-card/"
+    page = api.get("/model-card/")
+    assert page.status_code == 200 and "<h1" in page.text
+    for src in re.findall(r'<img src="([^"]+)"', page.text):
+        assert src.startswith("http") is False
+        assert api.get(f"/model-card/{src}").status_code == 200, src
+    assert api.get("/api/model-card").text == model_card_path("d4pg").read_text(encoding="utf-8")
