@@ -2,10 +2,13 @@
 
     .venv/bin/python -m policies.ship --run runs/NAME [--candidates 4] [--pymunk-episodes 200]
 
-1. Selection: the ``--candidates`` actors with the best greedy evaluations in the run's
-   ``eval.csv`` (plus ``best_actor.pt``) are re-evaluated on 1000 analytic episodes with
-   :data:`SELECTION_SEED`; the best capture rate (then mean return) wins. The reported
-   figures below use other seeds, so they are not inflated by this choice.
+1. Selection: candidates are the ``--candidates`` snapshots with the best greedy
+   evaluations in the run's ``eval.csv`` and weight averages of k consecutive snapshots
+   (``--windows``, ending at each of the last ``--ends`` snapshots; a snapshot is taken at
+   every evaluation, i.e. every 3 min). Each is
+   evaluated on 1000 analytic episodes with :data:`SELECTION_SEED`; the best capture rate
+   (then mean return) wins. The reported figures use another seed, so they are not
+   inflated by this choice.
 2. Evaluation of the chosen actor (the figures of the model card): analytic, 1000 episodes,
    seed 0; the 200-episode analytic check the artifact test repeats; pymunk, 200 episodes,
    seed 0; the Table 4 and perturbation experiments in both simulators (figures under
@@ -28,7 +31,8 @@ import torch
 
 from .evaluate import evaluate, summarise
 from .experiments import run_experiments
-from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, load_actor, load_policy
+from .d4pg import Actor
+from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, load_actor, load_policy
 from .rollout import run_greedy_episodes
 
 SELECTION_SEED = 777
@@ -42,22 +46,48 @@ def log(msg: str) -> None:
     print(f"[ship {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
 
 
-def candidates(run: Path, count: int) -> list[Path]:
+def snapshots(run: Path) -> list[Path]:
+    """The run's evaluation snapshots (one actor every evaluation), oldest first."""
+    return sorted((run / "actors").glob("actor_*.pt"))
+
+
+def average_actor(paths: list[Path]) -> Actor:
+    """An actor whose weights are the mean of the given snapshots' weights."""
+    actors = [load_actor(p) for p in paths]
+    mean = {k: sum(a.state_dict()[k] for a in actors) / len(actors) for k in actors[0].state_dict()}
+    out = load_actor(paths[0])
+    out.load_state_dict(mean)
+    return out
+
+
+def candidates(run: Path, count: int, windows: tuple[int, ...], ends: int) -> dict[str, list[Path]]:
+    """Candidates as lists of snapshots to average: the ``count`` best single snapshots by the
+    run's own greedy evaluations, and the means of k consecutive snapshots for k in
+    ``windows``, ending at each of the last ``ends`` snapshots."""
     with open(run / "eval.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     rows.sort(key=lambda r: (float(r["capture_rate"]), float(r["mean_return"])), reverse=True)
-    paths = [run / "actors" / f"actor_{int(r['updates']):08d}.pt" for r in rows[:count]]
-    return [p for p in paths if p.is_file()]
+    singles = [run / "actors" / f"actor_{int(r['updates']):08d}.pt" for r in rows[:count]]
+    out = {p.stem: [p] for p in singles if p.is_file()}
+    snaps = snapshots(run)
+    for end in range(len(snaps), max(len(snaps) - ends, 0), -1):
+        for k in windows:
+            if 1 < k <= end:
+                out[f"mean of {k} snapshots {snaps[end - k].stem} .. {snaps[end - 1].stem}"] = snaps[end - k:end]
+    return out
 
 
-def select(run: Path, count: int) -> tuple[Path, list[dict]]:
-    table = []
-    for path in candidates(run, count):
-        s = summarise(run_greedy_episodes(load_policy(path), 1000, seed=SELECTION_SEED))
-        table.append({"actor": str(path), "capture_rate": s["capture_rate"], "mean_return": s["mean_return"]})
-        log(f"selection {path.name}: capture {s['capture_rate']:.1%} return {s['mean_return']:.1f}")
+def select(run: Path, count: int, windows: tuple[int, ...], ends: int) -> tuple[str, Actor, list[dict]]:
+    """Evaluate every candidate on the selection set; return the best (name, actor, table)."""
+    table, actors = [], {}
+    for name, paths in candidates(run, count, windows, ends).items():
+        actors[name] = average_actor(paths)
+        s = summarise(run_greedy_episodes(ActorPolicy(actors[name], name), 1000, seed=SELECTION_SEED))
+        table.append({"candidate": name, "snapshots": [p.name for p in paths],
+                      "capture_rate": s["capture_rate"], "mean_return": s["mean_return"]})
+        log(f"selection {name}: capture {s['capture_rate']:.1%} return {s['mean_return']:.1f}")
     best = max(table, key=lambda r: (r["capture_rate"], r["mean_return"]))
-    return Path(best["actor"]), table
+    return best["candidate"], actors[best["candidate"]], table
 
 
 def machine() -> str:
@@ -73,15 +103,17 @@ def main() -> int:
     parser.add_argument("--run", required=True)
     parser.add_argument("--candidates", type=int, default=4)
     parser.add_argument("--pymunk-episodes", type=int, default=200)
-    parser.add_argument("--actor", default=None, help="skip selection and ship this actor file")
+    parser.add_argument("--windows", default="2,3,4,5,6", help="snapshot-average sizes to try")
+    parser.add_argument("--ends", type=int, default=4, help="averages end at each of the last N snapshots")
     args = parser.parse_args()
     run = Path(args.run)
     torch.set_num_threads(1)
 
-    chosen, table = (Path(args.actor), []) if args.actor else select(run, args.candidates)
+    windows = tuple(int(k) for k in args.windows.split(","))
+    chosen, actor, table = select(run, args.candidates, windows, args.ends)
     log(f"chosen {chosen}")
     TRAINED_DIR.mkdir(exist_ok=True)
-    torch.save(load_actor(chosen).state_dict(), SHIPPED_WEIGHTS)
+    torch.save(actor.state_dict(), SHIPPED_WEIGHTS)
 
     analytic = evaluate("d4pg", 1000, REPORT_SEED, "analytic")
     log(f"analytic 1000: capture {analytic['capture_rate']:.1%}")
@@ -98,18 +130,20 @@ def main() -> int:
 
     checkpoint = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
     config = json.loads((run / "config.json").read_text())
-    step = int(chosen.stem.split("_")[-1]) if chosen.stem.startswith("actor_") else None
+    chosen_snapshots = next(r["snapshots"] for r in table if r["candidate"] == chosen)
+    last_step = int(chosen_snapshots[-1].split("_")[-1].split(".")[0])
     with open(run / "eval.csv", newline="") as f:
-        at_choice = next((r for r in csv.DictReader(f) if step is not None and int(r["updates"]) == step), None)
+        at_choice = next((r for r in csv.DictReader(f) if int(r["updates"]) == last_step), None)
     card = {
         "policy": "d4pg",
         "weights": "d4pg.pt",
         "preset": config["preset"],
         "seed": config["seed"],
         "run": str(run),
-        "chosen_actor": chosen.name,
+        "chosen_actor": chosen,
+        "chosen_snapshots": chosen_snapshots,
         "training": {
-            "at_chosen_actor": at_choice,
+            "at_last_chosen_snapshot": at_choice,
             "whole_run": {"wall_time_s": checkpoint["wall_time"], "env_steps": checkpoint["env_steps"],
                           "updates": checkpoint["learner"]["updates"], "episodes": checkpoint["episodes"]},
         },
@@ -124,8 +158,81 @@ def main() -> int:
         "paper": PAPER,
     }
     (TRAINED_DIR / "model_card.json").write_text(json.dumps(card, indent=2) + "\n")
-    log("wrote model_card.json; write MODEL_CARD.md from it")
+    (TRAINED_DIR / "MODEL_CARD.md").write_text(markdown(card))
+    log("wrote d4pg.pt, model_card.json and MODEL_CARD.md")
     return 0
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def _num(x, fmt="{:.2f}") -> str:
+    return "-" if x is None else fmt.format(x)
+
+
+def markdown(card: dict) -> str:
+    """The human-readable model card, generated from ``model_card.json``."""
+    ev, paper, p = card["evaluation"], card["paper"], card["preset"]
+    whole = card["training"]["whole_run"]
+    at = card["training"]["at_last_chosen_snapshot"] or {}
+    lines = [
+        "# Model card: `d4pg` (shipped guidance policy)",
+        "",
+        "Generated by `python -m policies.ship` from `model_card.json` (all figures are measured; see that file for",
+        "every number). Weights: `d4pg.pt`, an actor state dict (16-400-300-6, tanh scaled to the action bounds),",
+        "loaded with `torch.load(..., weights_only=True)` by `policies.registry.load_policy(\"d4pg\")`.",
+        "",
+        "## Training",
+        "",
+        f"* Preset `{p['name']}`, seed {card['seed']}, run folder `{card['run']}`; task variant `{p['variant']}` (the paper's",
+        f"  task as the original code trained it). Training-only shaping: collision penalty {p['collision_penalty']:g} phased in",
+        f"  from {p['penalty_start_steps']:,} to {p['penalty_start_steps'] + p['penalty_ramp_steps']:,} env steps"
+        " (every return and evaluation here is the unshaped reward).",
+        f"* {p['num_envs']} batched envs, {p['updates_per_step']} updates per batched step, batch {p['batch_size']}, "
+        f"actor lr {p['actor_lr']:g}, critic lr {p['critic_lr']:g}, tau {p['tau']:g}, bf16 {p['bf16']}, "
+        f"noise {p['noise_max']:g} to {p['noise_min']:g} x the original sigma across envs.",
+        f"* Whole run: {whole['wall_time_s'] / 60:.1f} min wall time, {whole['env_steps']:,} env steps, "
+        f"{whole['updates']:,} learner updates, {whole['episodes']:,} training episodes.",
+        f"* Shipped actor: {card['chosen_actor']}; its last snapshot was taken at "
+        f"{float(at.get('wall_time', 'nan')) / 60:.1f} min, {int(float(at.get('env_steps', 0))):,} env steps, "
+        f"{int(float(at.get('updates', 0))):,} updates.",
+        f"* Machine: {card['machine']}, shared with other work during the run.",
+        "",
+        "## Evaluation (greedy, paper's task, unshaped reward)",
+        "",
+        "| | episodes | capture | mean return | post-capture rate mean ± std [deg/s] | outcomes |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, s in (("analytic, seed 0", ev["analytic"]), ("pymunk twin, seed 0", ev["pymunk"])):
+        pc = s["post_capture_rate_deg_s"]
+        lines.append(f"| {label} | {s['episodes']} | {_pct(s['capture_rate'])} | {s['mean_return']:.1f} | "
+                     f"{_num(pc['mean'])} ± {_num(pc['std'])} | "
+                     + ", ".join(f"{k} {v}" for k, v in s["outcomes"].items()) + " |")
+    lines.append(f"| paper's shipped policy (35 videos) | 35 | {_pct(paper['capture_rate'])} | {paper['mean_return']} | "
+                 f"{paper['post_capture_rate_deg_s']['mean']} ± {paper['post_capture_rate_deg_s']['std']} | |")
+    lines += ["", f"Artifact check (`tests/test_policy_artifact.py`): 200 analytic episodes, seed 0: "
+              f"{_pct(ev['analytic_guard']['capture_rate'])}.", "",
+              "Capture rate per 2 deg/s target-spin bin (analytic, 1000 episodes):", "",
+              "| spin [deg/s] | " + " | ".join(f"{b['spin_deg_s'][0]:+.0f}..{b['spin_deg_s'][1]:+.0f}"
+                                            for b in ev["analytic"]["capture_rate_by_spin_bin"]) + " |",
+              "|---|" + "---|" * len(ev["analytic"]["capture_rate_by_spin_bin"]),
+              "| capture | " + " | ".join(_pct(b["capture_rate"]) for b in ev["analytic"]["capture_rate_by_spin_bin"]) + " |",
+              "", "## Laboratory experiments (Table 4 x 5 trials, perturbations from IC 2)", "",
+              "Trial 0 is the exact Table 4 start; trials 1-4 add up to ±1 cm / ±2 deg placement error. Push: at t = 8 s the",
+              "chaser base gets Δv = 0.05 m/s along -y. Stop-and-turn: at t = 8 s the target stops spinning and turns +60 deg.",
+              "", "| run | analytic | pymunk |", "|---|---|---|"]
+    by_name = {sim: {e["name"]: e for e in ev["experiments"][sim]} for sim in ev["experiments"]}
+
+    def cell(e):
+        if e["captured"]:
+            return f"captured at {e['capture_time_s']:.1f} s, {e['post_capture_rate_deg_s']:+.2f} deg/s"
+        return f"{e['outcome']} (return {e['return']:.0f})"
+
+    for name in by_name["analytic"]:
+        lines.append(f"| {name} | {cell(by_name['analytic'][name])} | {cell(by_name['pymunk'][name])} |")
+    lines += ["", "Fig. 6-style plots of the pymunk runs: `figures/`.", ""]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
