@@ -213,8 +213,9 @@ class PlaygroundGui:
             with gui.add_folder("Perturb"):
                 self.push = gui.add_button("Push chaser off course", icon=viser.Icon.ARROW_BIG_RIGHT,
                                            hint=f"Paper experiment 1: kick the base, Δv = {PUSH_DELTA_V.tolist()} m/s")
-                self.stop_target = gui.add_button("Stop target spin", icon=viser.Icon.HAND_STOP,
-                                                  hint=f"Paper experiment 2: stop and turn it {math.degrees(TARGET_TURN):.0f}°")
+                self.stop_target = gui.add_button(
+                    "Stop target spin", icon=viser.Icon.HAND_STOP,
+                    hint=f"Paper experiment 2: stop and turn it {math.degrees(TARGET_TURN):.0f}°")
                 self.release = gui.add_button("Release capture", icon=viser.Icon.UNLINK,
                                               hint="Open the pin joint after a capture")
                 gui.add_markdown(GESTURES_HELP.format(force=drag_force_limit))

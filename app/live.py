@@ -63,6 +63,11 @@ MAX_FRAME_WALL = 0.1
 """Longest wall interval one loop iteration catches up on [s]; longer stalls slow the sim down."""
 DEFAULT_POLICY = "d4pg"
 
+ACTION_NAMES = ("a_x", "a_y", "a_c", "a_1", "a_2", "a_3")
+"""Record keys of the six desired accelerations [m/s^2, rad/s^2]."""
+EFFORT_NAMES = ("u_x", "u_y", "u_c", "u_1", "u_2", "u_3")
+"""Record keys of the held controller effort [N, N m]."""
+
 Listener = Callable[[dict], None]
 
 
@@ -758,11 +763,6 @@ class LiveSession:
                     return out
         raise KeyError(f"no finished episode {episode_id!r} is kept")
 
-
-ACTION_NAMES = ("a_x", "a_y", "a_c", "a_1", "a_2", "a_3")
-"""Record keys of the six desired accelerations [m/s^2, rad/s^2]."""
-EFFORT_NAMES = ("u_x", "u_y", "u_c", "u_1", "u_2", "u_3")
-"""Record keys of the held controller effort [N, N m]."""
 
 
 

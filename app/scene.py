@@ -10,13 +10,14 @@ frame [m]; the scene's z axis only layers things for the top-down camera.
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
 
 import numpy as np
 import viser
 
 from sim import params as P
-from sim.kinematics import arm_points, body_angles, body_positions, docking_port
+from sim.kinematics import body_positions, docking_port, end_effector
 from sim.momentum import combined_centre_of_mass
 
 from .live import Frame
@@ -36,7 +37,13 @@ TRAIL_POINTS = 600
 """Points kept in each trail."""
 TRAIL_SPACING = 0.004
 """A new trail point is added once the tracked point moved this far [m]."""
+TRAIL_RATE = 8.0
+"""Trail redraws per second at most [Hz]."""
 
+SHOULDER_LOCAL = (P.SHOULDER_DISTANCE * math.cos(P.SHOULDER_ANGLE), P.SHOULDER_DISTANCE * math.sin(P.SHOULDER_ANGLE))
+"""The shoulder in the base frame [m]."""
+JOINT_ZERO_TURNS = np.array([math.pi / 2, 0.0, 0.0])
+"""Turn of each link relative to its parent at q_i = 0 [rad] (the arm points along base +y)."""
 PLATFORM_HEIGHT = 0.05
 ARM_Z = PLATFORM_HEIGHT + 0.02
 MARKER_Z = PLATFORM_HEIGHT + 0.05
@@ -67,8 +74,6 @@ COLOURS = {
 }
 """Scene colours (RGB 0-255); the GUI legend names them."""
 
-DRAGGABLE_BODIES = ("chaser", "link1", "link2", "link3", "target")
-"""Scene nodes a person can grab, named as the physics bodies."""
 
 
 def yaw_quaternion(angle: float) -> tuple[float, float, float, float]:
@@ -93,28 +98,34 @@ def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
 
 
 class Trail:
-    """A bounded trail of a moving point, thinned to one point per TRAIL_SPACING."""
+    """A bounded trail of a moving point, thinned to one point per TRAIL_SPACING and sent to the
+    browsers at most TRAIL_RATE times a second (its segments are the scene's largest message)."""
 
     def __init__(self, handle: viser.LineSegmentsHandle, z: float):
         self.handle = handle
         self.z = z
         self.points: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
+        self._sent_at = -math.inf
+        self._dirty = False
 
     def clear(self) -> None:
         self.points.clear()
         self.handle.points = polyline_segments(np.zeros((0, 2)), self.z)
+        self._dirty = False
 
-    def add(self, point: np.ndarray) -> None:
-        if self.points and np.linalg.norm(point - self.points[-1]) < TRAIL_SPACING:
-            return
-        self.points.append(np.array(point, dtype=float))
-        self.handle.points = polyline_segments(np.array(self.points), self.z)
+    def add(self, point: np.ndarray, now: float) -> None:
+        if not self.points or np.linalg.norm(point - self.points[-1]) >= TRAIL_SPACING:
+            self.points.append(np.array(point, dtype=float))
+            self._dirty = True
+        if self._dirty and now - self._sent_at >= 1.0 / TRAIL_RATE:
+            self.handle.points = polyline_segments(np.array(self.points), self.z)
+            self._sent_at, self._dirty = now, False
 
 
 class PlaygroundScene:
     """Builds the scene once on ``server.scene`` and redraws it from frames.
 
-    ``nodes`` maps each body name of :data:`DRAGGABLE_BODIES` to its clickable scene node,
+    ``nodes`` maps each body name of :data:`sim.twin_scene.BODY_NAMES` to its clickable scene node,
     so the viewer can attach drag gestures to them.
     """
 
@@ -154,16 +165,19 @@ class PlaygroundScene:
         s.add_box("/chaser/heading", color=(160, 200, 255), dimensions=(side * 0.42, 0.02, 0.004),
                   position=(side * 0.25, 0, PLATFORM_HEIGHT + 0.002))
 
-        self.links = []
+        # The arm as a kinematic tree under the base: each joint frame turns by its joint angle, so a
+        # frame costs four small messages (base pose and three joint turns) however many parts it has.
+        self.joint_frames = []
+        parent, origin = "/chaser", (*SHOULDER_LOCAL, ARM_Z)
         for i, length in enumerate(P.LINK_LENGTH, start=1):
-            node = s.add_box(f"/link{i}", color=COLOURS["arm"], dimensions=(float(length), 0.028, 0.02),
-                             position=(0, 0, ARM_Z))
-            self.nodes[f"link{i}"] = node
-            self.links.append(node)
-        self.joints = [s.add_cylinder(f"/joint{i}", radius=0.02, height=0.024, color=COLOURS["joint"],
-                                      position=(0, 0, ARM_Z + 0.002)) for i in range(3)]
-        self.end_effector = s.add_icosphere("/end_effector", radius=0.018, color=COLOURS["end_effector"],
-                                            position=(0, 0, ARM_Z + 0.01))
+            name = f"{parent}/joint{i}"
+            self.joint_frames.append(s.add_frame(name, show_axes=False, position=origin))
+            s.add_cylinder(f"{name}/pin", radius=0.02, height=0.024, color=COLOURS["joint"], position=(0, 0, 0.002))
+            self.nodes[f"link{i}"] = s.add_box(f"{name}/link{i}", color=COLOURS["arm"],
+                                               dimensions=(float(length), 0.028, 0.02), position=(length / 2, 0, 0))
+            parent, origin = name, (float(length), 0.0, 0.0)
+        s.add_icosphere(f"{parent}/end_effector", radius=0.018, color=COLOURS["end_effector"],
+                        position=(origin[0], 0.0, 0.01))
 
         self.target = s.add_frame("/target", show_axes=False)
         self.nodes["target"] = s.add_box("/target/body", color=COLOURS["target"],
@@ -183,10 +197,10 @@ class PlaygroundScene:
         s.add_line_segments("/target/midway_ring", circle_segments(P.MIDWAY_RADIUS, P.DOCKING_PORT, 0.004, 64),
                             COLOURS["midway_ring"], thickness=0.004)
 
-        self.com = s.add_icosphere("/com", radius=0.022, color=COLOURS["com"], position=(0, 0, MARKER_Z))
-        s.add_line_segments("/com_cross", np.array([[[-0.05, 0, 0], [0.05, 0, 0]], [[0, -0.05, 0], [0, 0.05, 0]]]),
+        self.com = s.add_frame("/com", show_axes=False, position=(0, 0, MARKER_Z))
+        s.add_icosphere("/com/dot", radius=0.022, color=COLOURS["com"])
+        s.add_line_segments("/com/cross", np.array([[[-0.05, 0, 0], [0.05, 0, 0]], [[0, -0.05, 0], [0, 0.05, 0]]]),
                             COLOURS["com"], thickness=0.006)
-        self.com_cross = self.scene.get_handle_by_name("/com_cross")
         self.pin = s.add_cylinder("/pin", radius=0.03, height=0.02, color=COLOURS["pin"],
                                   position=(0, 0, MARKER_Z + 0.01), visible=False)
         self.momentum = {
@@ -224,9 +238,7 @@ class PlaygroundScene:
         """Redraw every moving node from ``frame`` (one atomic message batch)."""
         q = frame.q[None, :]
         target_pose = frame.target_pose[None, :]
-        points = arm_points(q)
-        joints = np.stack([points["shoulder"][0], points["elbow"][0], points["wrist"][0], points["end_effector"][0]])
-        link_angles = body_angles(q)[0, 1:]
+        ee = end_effector(q)[0]
         port = docking_port(target_pose)[0]
         com = combined_centre_of_mass(q, target_pose)[0]
         bodies = body_positions(q)[0]
@@ -238,18 +250,11 @@ class PlaygroundScene:
                 self.port_trail.clear()
             self.chaser.position = (frame.q[0], frame.q[1], 0.0)
             self.chaser.wxyz = yaw_quaternion(frame.q[2])
-            for i, link in enumerate(self.links):
-                mid = 0.5 * (joints[i] + joints[i + 1])
-                link.position = (mid[0], mid[1], ARM_Z)
-                link.wxyz = yaw_quaternion(link_angles[i])
-            for i, joint in enumerate(self.joints):
-                joint.position = (joints[i][0], joints[i][1], ARM_Z + 0.002)
-            ee = joints[3]
-            self.end_effector.position = (ee[0], ee[1], ARM_Z + 0.01)
+            for joint, turn in zip(self.joint_frames, frame.q[3:6] + JOINT_ZERO_TURNS):
+                joint.wxyz = yaw_quaternion(turn)
             self.target.position = (frame.target_pose[0], frame.target_pose[1], 0.0)
             self.target.wxyz = yaw_quaternion(frame.target_pose[2])
             self.com.position = (com[0], com[1], MARKER_Z)
-            self.com_cross.position = (com[0], com[1], MARKER_Z)
             self.pin.visible = frame.captured
             if frame.captured:
                 self.pin.position = (ee[0], ee[1], MARKER_Z + 0.01)
@@ -261,8 +266,9 @@ class PlaygroundScene:
             else:
                 anchor, pointer = frame.drag
                 self._arrow(self.drag_arrow, anchor, pointer - anchor, ARROW_Z + 0.01)
-            self.ee_trail.add(ee)
-            self.port_trail.add(port)
+            now = time.monotonic()
+            self.ee_trail.add(ee, now)
+            self.port_trail.add(port, now)
 
 
 def top_view_height(aspect: float) -> float:

@@ -30,7 +30,7 @@ import viser
 
 from .gui import PlaygroundGui
 from .live import LiveSession
-from .scene import DRAGGABLE_BODIES, PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table
+from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table
 
 log = logging.getLogger(__name__)
 

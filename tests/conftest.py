@@ -59,7 +59,10 @@ def node_screen_point(page, name: str, offset=(0.0, 0.0)) -> tuple[float, float]
     return page.evaluate(JS_NODE_SCREEN_POINT, [name, list(offset)])
 
 
-JS_CAMERA_POSITION = "() => { const c = window.__viserMutable?.camera; return c ? [c.position.x, c.position.y, c.position.z] : null; }"
+JS_CAMERA_POSITION = """() => {
+  const c = window.__viserMutable?.camera;
+  return c ? [c.position.x, c.position.y, c.position.z] : null;
+}"""
 
 
 def wait_for_still_camera(page, timeout: float = 30.0) -> None:

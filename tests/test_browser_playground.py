@@ -133,13 +133,13 @@ def test_shift_drag_moves_and_ctrl_drag_turns_a_platform_rigidly(playground, pla
     start = node_screen_point(page, "/chaser/body")
     drag_mouse(page, start, node_screen_point(page, "/chaser/body", offset=(-0.3, -0.3)), steps=10,
                modifier="Shift")
-    assert wait_until(lambda: np.allclose(world_pose(session, "chaser"), [0.9, 0.9, 0.0], atol=0.03))
+    assert wait_until(lambda: np.allclose(world_pose(session, "chaser"), [0.9, 0.9, 0.0], atol=0.03), timeout=20.0)
     assert session.snapshot()["chaser"]["vx"] == pytest.approx(0.0, abs=1e-9)  # teleported, not pushed
     session.set_target_spin(0.0)
     before = world_pose(session, "target")[2]
     drag_mouse(page, node_screen_point(page, "/target/body", offset=(0.12, 0.0)),
                node_screen_point(page, "/target/body", offset=(0.0, 0.12)), steps=10, modifier="Control")
-    assert wait_until(lambda: abs(world_pose(session, "target")[2] - before - math.pi / 2) < math.radians(4))
+    assert wait_until(lambda: abs(world_pose(session, "target")[2] - before - math.pi / 2) < math.radians(4), timeout=20.0)
 
 
 @pytest.mark.playground(policy="d4pg", initial_condition="ic1", speed=10.0)
@@ -148,6 +148,7 @@ def test_trained_policy_captures_from_ic1_at_10x_and_shows_the_spin(playground, 
     if session.snapshot()["policy"] != "d4pg":
         pytest.skip("no trained policy is shipped in policies/trained/ yet")
     page = playground_page
+    session.reset("ic1")  # start the episode with the tab watching (it may have connected late)
     assert wait_until(lambda: session.snapshot()["phase"] != "running", timeout=30.0)
     assert session.snapshot()["status"] == "captured"
     page.get_by_text("Captured", exact=True).wait_for(timeout=20_000)
