@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import inspect
 import json
 import logging
 import math
@@ -34,13 +35,13 @@ import fastapi_offline
 import uvicorn
 import viser
 import websockets
-from markdown_it import MarkdownIt
 from fastapi import Body, Depends, FastAPI, HTTPException, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, PlainTextResponse, Response
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from fastapi.staticfiles import StaticFiles
+from markdown_it import MarkdownIt
 
 from policies.registry import TRAINED_DIR
 
@@ -63,8 +64,6 @@ from .schemas import (
 )
 from .viewer import Playground
 
-log = logging.getLogger(__name__)
-
 STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
 VISER_CLIENT = Path(viser.__file__).parent / "client" / "build" / "index.html"
 DOCS_ASSETS = Path(fastapi_offline.__file__).parent / "static"
@@ -75,7 +74,8 @@ MARKDOWN = MarkdownIt("commonmark", {"html": False}).enable("table")
 """Renders model cards (raw HTML in them is escaped)."""
 STREAM_QUEUE = 512
 """Events buffered per stream client; a slower client loses the oldest (the loop never waits)."""
-DEFAULT_HISTORY = 50
+DEFAULT_HISTORY = inspect.signature(LiveSession).parameters["history_limit"].default
+"""Finished episodes kept when ``--history`` is not given (the session's own default)."""
 
 
 # --------------------------------------------------------------------------------------
@@ -148,11 +148,10 @@ def describe_error(error: dict) -> dict:
         out["allowed"] = {"min": low, "max": high, "unit": unit}
         out["message"] += f" (allowed range {number(low)} to {number(high)}{' ' + unit if unit else ''})"
     value = error.get("input")
-    if isinstance(value, (int, float, str, bool)) or value is None:
-        if not (isinstance(value, float) and not math.isfinite(value)):
-            out["got"] = value
-        else:
-            out["got"] = str(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        out["got"] = str(value)  # strict JSON has no NaN
+    elif isinstance(value, (int, float, str, bool)) or value is None:
+        out["got"] = value
     return out
 
 
@@ -160,6 +159,11 @@ async def validation_error(request: Request, exc: RequestValidationError) -> JSO
     errors = [describe_error(e) for e in exc.errors()]
     return JSONResponse(status_code=422, content={"detail": "; ".join(e["message"] for e in errors),
                                                   "errors": errors})
+
+
+def authorization(credentials: HTTPAuthorizationCredentials | None) -> str | None:
+    """The ``Authorization`` header value back from FastAPI's parsed bearer credentials."""
+    return None if credentials is None else f"{credentials.scheme} {credentials.credentials}"
 
 
 def refused(exc: ValueError, status: int = 409) -> HTTPException:
@@ -175,7 +179,6 @@ class Broadcaster:
     def __init__(self):
         self.loop: asyncio.AbstractEventLoop | None = None
         self.queues: set[asyncio.Queue] = set()
-        self.dropped = 0
 
     def publish(self, event: dict) -> None:
         """Session listener: serialise once, hand over to the event loop."""
@@ -190,7 +193,6 @@ class Broadcaster:
         for q in self.queues:
             if q.full():
                 q.get_nowait()
-                self.dropped += 1
             q.put_nowait(text)
 
 
@@ -237,14 +239,10 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
     )
     app.add_exception_handler(RequestValidationError, validation_error)
     app.state.access = access
-    app.state.token = token
-    app.state.broadcaster = broadcaster
-    app.state.recorder = lambda: state.get("recorder")
     bearer = HTTPBearer(auto_error=False, description="The control token printed when the server started.")
 
     def require_control(credentials: HTTPAuthorizationCredentials | None = Depends(bearer)) -> None:
-        header = None if credentials is None else f"{credentials.scheme} {credentials.credentials}"
-        status = token.check_bearer(header)
+        status = token.check_bearer(authorization(credentials))
         if status == 401:
             raise HTTPException(401, "this server is in classroom mode: send Authorization: Bearer <token>",
                                 headers={"WWW-Authenticate": "Bearer"})
@@ -292,20 +290,24 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
             return
         await ws.accept(subprotocol=upstream.subprotocol)
 
+        closed = (websockets.ConnectionClosed, WebSocketDisconnect, RuntimeError)
+
         async def downstream():
-            async for message in upstream:
-                if isinstance(message, bytes):
-                    await ws.send_bytes(message)
-                else:
-                    await ws.send_text(message)
+            with contextlib.suppress(*closed):
+                async for message in upstream:
+                    if isinstance(message, bytes):
+                        await ws.send_bytes(message)
+                    else:
+                        await ws.send_text(message)
 
         async def upstream_pump():
-            while True:
-                message = await ws.receive()
-                if message["type"] == "websocket.disconnect":
-                    return
-                data = message.get("bytes")
-                await upstream.send(data if data is not None else message.get("text", ""))
+            with contextlib.suppress(*closed):
+                while True:
+                    message = await ws.receive()
+                    if message["type"] == "websocket.disconnect":
+                        return
+                    data = message.get("bytes")
+                    await upstream.send(data if data is not None else message.get("text", ""))
 
         tasks = [asyncio.create_task(downstream()), asyncio.create_task(upstream_pump())]
         try:
@@ -314,7 +316,7 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
             for task in tasks:
                 task.cancel()
             await upstream.close()
-            with contextlib.suppress(RuntimeError, WebSocketDisconnect):
+            with contextlib.suppress(*closed):
                 await ws.close()
 
     # ----------------------------------------------------------------------------- reading
@@ -328,8 +330,7 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
     @app.get("/api/access", tags=["server"])
     def check_access(credentials: HTTPAuthorizationCredentials | None = Depends(bearer)):
         """Whether these credentials may steer (``control``) and whether a token is required at all."""
-        header = None if credentials is None else f"{credentials.scheme} {credentials.credentials}"
-        return {"token_required": token.required, "control": token.check_bearer(header) is None}
+        return {"token_required": token.required, "control": token.check_bearer(authorization(credentials)) is None}
 
     @app.get("/api/state", tags=["state"])
     def get_state():
