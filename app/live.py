@@ -680,6 +680,17 @@ class LiveSession:
 
     # ----------------------------------------------------------------------------------
     # reading
+    def generalised_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(q (6,), qd (6,), target_pose (3,), target_vel (3,))`` measured from the twin's bodies now."""
+        with self.lock:
+            return self._world.generalised_state()
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the episode's reset [s]."""
+        with self.lock:
+            return self._world.time
+
     def frame(self) -> Frame:
         """The state to draw now (a copy)."""
         with self.lock:

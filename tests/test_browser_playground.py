@@ -33,7 +33,7 @@ def choose(page, label: str, option: str) -> None:
 
 
 def world_pose(session, assembly: str) -> np.ndarray:
-    q, _, target_pose, _ = session._world.generalised_state()
+    q, _, target_pose, _ = session.generalised_state()
     return q[:3].copy() if assembly == "chaser" else target_pose.copy()
 
 
@@ -86,7 +86,7 @@ def test_spin_slider_sets_the_target_spin_in_the_world(playground, playground_pa
     box.fill("-12")
     box.press("Enter")
     target_rate = math.radians(-12.0)
-    assert wait_until(lambda: abs(session._world.generalised_state()[3][2] - target_rate) < 1e-9)
+    assert wait_until(lambda: abs(session.generalised_state()[3][2] - target_rate) < 1e-9)
     a0, t0 = world_pose(session, "target")[2], session.snapshot()["time"]
     time.sleep(0.6)
     a1, t1 = world_pose(session, "target")[2], session.snapshot()["time"]

@@ -16,7 +16,7 @@ from tests.conftest import wait_until
 
 
 def world_is_finite(session: LiveSession) -> bool:
-    return all(np.isfinite(a).all() for a in session._world.generalised_state())
+    return all(np.isfinite(a).all() for a in session.generalised_state())
 
 
 @pytest.fixture()
