@@ -57,21 +57,7 @@ function showReadouts(snapshot) {
   if (snapshot.episode_id !== undefined) document.getElementById("r-episode").textContent = `#${snapshot.episode_id}`;
 }
 
-function stream() {
-  const proto = window.location.protocol === "https:" ? "wss:" : "ws:";
-  const ws = new WebSocket(`${proto}//${window.location.host}/api/stream`);
-  ws.onmessage = (ev) => {
-    const msg = JSON.parse(ev.data);
-    if (msg.type === "snapshot") showReadouts(msg.state);
-    else if (msg.type === "step") showReadouts(msg.record);
-  };
-  ws.onclose = () => window.setTimeout(stream, 2000);
-}
-
-async function main() {
-  const token = takeToken();
-  const info = await (await fetch("/api/info")).json();
-  document.getElementById("viewer").src = viewerUrl(info.viser, token);
+function showModelCard(info) {
   const card = document.getElementById("model-card");
   if (info.model_card) {
     card.href = info.model_card;
@@ -80,6 +66,32 @@ async function main() {
     card.removeAttribute("href");
     card.textContent = `The loaded policy (${info.policy}) is a baseline without a model card`;
   }
+}
+
+async function fetchInfo() {
+  return (await fetch("/api/info")).json();
+}
+
+function stream() {
+  const proto = window.location.protocol === "https:" ? "wss:" : "ws:";
+  const ws = new WebSocket(`${proto}//${window.location.host}/api/stream`);
+  ws.onmessage = async (ev) => {
+    const msg = JSON.parse(ev.data);
+    if (msg.type === "snapshot") showReadouts(msg.state);
+    else if (msg.type === "step") showReadouts(msg.record);
+    else if (msg.type === "settings" && msg.changes.policy) {
+      document.getElementById("r-policy").textContent = msg.changes.policy;
+      showModelCard(await fetchInfo());
+    }
+  };
+  ws.onclose = () => window.setTimeout(stream, 2000);
+}
+
+async function main() {
+  const token = takeToken();
+  const info = await fetchInfo();
+  document.getElementById("viewer").src = viewerUrl(info.viser, token);
+  showModelCard(info);
   await showAccess(info, token);
   stream();
 }

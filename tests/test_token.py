@@ -157,6 +157,9 @@ def test_a_read_only_tab_cannot_steer_and_the_token_tab_can(classroom, open_page
                     .locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
                     .locator("input:not([type='hidden'])").first)
         assert wait_until(lambda: spin_box.input_value() == "12.5", timeout=10)
+        assert api.post("/api/policy", json={"name": "random"}).status_code == 200
+        assert wait_until(lambda: teacher.locator("#r-policy").inner_text() == "random", timeout=10)
+        assert wait_until(lambda: "(random)" in teacher.locator("#model-card").inner_text(), timeout=10)
     pose = chaser_pose(classroom)
     shift_drag_chaser(teacher, frame)
     assert wait_until(lambda: np.linalg.norm(chaser_pose(classroom)[:2] - pose[:2]) > 0.1, timeout=10)
