@@ -7,6 +7,7 @@ Browser fixtures (reusable by every browser test):
   ``page.requests`` (every URL, websockets included), waiting until viser has connected;
 * ``playground``: a started :class:`app.serve.PlaygroundServer` on a free loopback port
   (zero policy, Table 4 IC 1, no auto-restart); ``playground_page``: a tab on it;
+* ``shared_playground``: the same, ``(server, page)``, shared by a module (see :func:`fresh_start`);
 * ``out_dir``: ``out/`` at the repository root (gitignored), for pictures a person looks at.
 
 Helpers: :func:`wait_until`, :func:`wait_for_still_camera`, :func:`node_screen_point`, :func:`drag_mouse`.
@@ -109,13 +110,7 @@ def chromium():
         browser.close()
 
 
-@pytest.fixture()
-def open_page(chromium):
-    """Factory: ``open_page(url, viewport=VIEWPORT, ready_node="/chaser/body")`` -> a connected page.
-
-    ``page.requests`` lists every URL the page asked for (HTTP and websocket)."""
-    contexts = []
-
+def _page_opener(chromium, contexts: list):
     def open_(url: str, viewport: dict = VIEWPORT, ready_node: str | None = "/chaser/body"):
         context = chromium.new_context(viewport=viewport)
         contexts.append(context)
@@ -131,9 +126,50 @@ def open_page(chromium):
         wait_for_still_camera(page)
         return page
 
-    yield open_
+    return open_
+
+
+@pytest.fixture()
+def open_page(chromium):
+    """Factory: ``open_page(url, viewport=VIEWPORT, ready_node="/chaser/body")`` -> a connected page.
+
+    ``page.requests`` lists every URL the page asked for (HTTP and websocket)."""
+    contexts: list = []
+    yield _page_opener(chromium, contexts)
     for context in contexts:
         context.close()
+
+
+@pytest.fixture(scope="module")
+def shared_playground(chromium):
+    """``(server, page)``: one playground (zero policy, Table 4 IC 1, no auto-restart) and one tab on it,
+    shared by a module's tests (opening a tab costs seconds under software WebGL). Tests that use it
+    should start from :func:`fresh_start`."""
+    from app.serve import PlaygroundServer
+
+    server = PlaygroundServer(port=0, policy="zero", initial_condition="ic1", auto_restart=False)
+    contexts: list = []
+    try:
+        page = _page_opener(chromium, contexts)(server.url)
+        yield server, page
+    finally:
+        for context in contexts:
+            context.close()
+        server.stop()
+
+
+def fresh_start(server, page) -> None:
+    """Put a shared playground back to its defaults: running at 1x, zero policy, a new IC 1 episode,
+    the Control tab showing."""
+    session = server.session
+    session.set_policy("zero")
+    session.set_speed(1.0)
+    session.set_auto_restart(False)
+    session.reset("ic1")
+    session.resume()
+    page.get_by_role("tab", name="Control").click()
+    policy = page.get_by_role("combobox", name="Policy")
+    wait_until(lambda: policy.input_value() == "zero", timeout=15.0)  # the panel caught up with the session
 
 
 @pytest.fixture()

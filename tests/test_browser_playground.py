@@ -12,11 +12,19 @@ import numpy as np
 import pytest
 
 from sim import params as P
-from tests.conftest import drag_mouse, node_screen_point, wait_until
+from tests.conftest import drag_mouse, fresh_start, node_screen_point, wait_until
 
 pytestmark = pytest.mark.browser
 
 LOCAL_HOSTS = {"127.0.0.1", "localhost", "::1"}
+
+
+@pytest.fixture()
+def live(shared_playground):
+    """The module's shared playground and tab, back at its defaults; ``(server, page)``."""
+    server, page = shared_playground
+    fresh_start(server, page)
+    return server, page
 
 
 def number_box(page, label: str):
@@ -37,7 +45,8 @@ def world_pose(session, assembly: str) -> np.ndarray:
     return q[:3].copy() if assembly == "chaser" else target_pose.copy()
 
 
-def test_page_loads_connects_and_stays_on_this_machine(playground, playground_page):
+def test_page_loads_connects_and_stays_on_this_machine(live):
+    playground, playground_page = live
     page = playground_page
     assert "capturelab" in page.title() or page.get_by_text("capturelab").count() > 0
     assert page.get_by_role("tab", name="Learn").count() == 1
@@ -49,7 +58,8 @@ def test_page_loads_connects_and_stays_on_this_machine(playground, playground_pa
     assert outside == []
 
 
-def test_reset_button_restores_the_initial_condition(playground, playground_page):
+def test_reset_button_restores_the_initial_condition(live):
+    playground, playground_page = live
     session = playground.session
     session.set_pose("chaser", 0.6, 0.6, 1.0)
     episode = session.snapshot()["episode_id"]
@@ -61,7 +71,8 @@ def test_reset_button_restores_the_initial_condition(playground, playground_page
     assert session.snapshot()["time"] <= time.monotonic() - clicked  # the clock restarted at the click (1x)
 
 
-def test_pause_stops_the_physics_and_step_advances_one_guidance_step(playground, playground_page):
+def test_pause_stops_the_physics_and_step_advances_one_guidance_step(live):
+    playground, playground_page = live
     session = playground.session
     page = playground_page
     page.get_by_role("button", name="Pause").click()
@@ -80,7 +91,8 @@ def test_pause_stops_the_physics_and_step_advances_one_guidance_step(playground,
     assert wait_until(lambda: session.snapshot()["time"] > t1 + 0.2)
 
 
-def test_spin_slider_sets_the_target_spin_in_the_world(playground, playground_page):
+def test_spin_slider_sets_the_target_spin_in_the_world(live):
+    playground, playground_page = live
     session = playground.session
     box = number_box(playground_page, "Spin (°/s)")
     box.fill("-12")
@@ -93,7 +105,8 @@ def test_spin_slider_sets_the_target_spin_in_the_world(playground, playground_pa
     assert (a1 - a0) / (t1 - t0) == pytest.approx(target_rate, rel=0.02)
 
 
-def test_policy_dropdown_switches_the_guidance(playground, playground_page):
+def test_policy_dropdown_switches_the_guidance(live):
+    playground, playground_page = live
     session = playground.session
     assert session.snapshot()["policy"] == "zero"
     time.sleep(0.5)
@@ -109,9 +122,10 @@ def test_policy_dropdown_switches_the_guidance(playground, playground_page):
     assert wait_until(lambda: chaser_speed() > 1e-4, timeout=3.0)
 
 
-@pytest.mark.playground(policy="random")
-def test_dragging_the_chaser_pulls_it_while_the_policy_flies(playground, playground_page):
+def test_dragging_the_chaser_pulls_it_while_the_policy_flies(live):
+    playground, playground_page = live
     session = playground.session
+    session.set_policy("random")
     page = playground_page
     start = node_screen_point(page, "/chaser/body")
     end = node_screen_point(page, "/chaser/body", offset=(0.35, -0.25))
@@ -127,7 +141,8 @@ def test_dragging_the_chaser_pulls_it_while_the_policy_flies(playground, playgro
     assert wait_until(lambda: session.snapshot()["grabbed"] is None)
 
 
-def test_shift_drag_moves_and_ctrl_drag_turns_a_platform_rigidly(playground, playground_page):
+def test_shift_drag_moves_and_ctrl_drag_turns_a_platform_rigidly(live):
+    playground, playground_page = live
     session = playground.session
     page = playground_page
     start = node_screen_point(page, "/chaser/body")
@@ -164,7 +179,8 @@ def test_trained_policy_captures_from_ic1_at_10x_and_shows_the_spin(playground, 
     shutil.copy(tmp_path / "capture.png", out_dir / "playground-capture.png")
 
 
-def test_screenshot_of_the_playground(playground, playground_page, out_dir, tmp_path):
+def test_screenshot_of_the_playground(live, out_dir, tmp_path):
+    playground, playground_page = live
     page = playground_page
     time.sleep(1.5)  # let trails and plots fill in
     page.screenshot(path=str(tmp_path / "playground.png"))
