@@ -141,7 +141,8 @@ def describe_error(error: dict) -> dict:
     if loc[:1] == ["body"]:
         loc = loc[1:]
     field = ".".join(loc) or "body"
-    out = {"field": field, "message": f"{field}: {error.get('msg', 'invalid')}"}
+    message = str(error.get("msg", "invalid")).removeprefix("Value error, ")
+    out = {"field": field, "message": f"{field}: {message}"}
     bounds = FIELD_RANGES.get(loc[-1]) if loc else None
     if bounds is not None:
         low, high, unit = bounds
