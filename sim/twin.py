@@ -34,7 +34,7 @@ Differences from the analytic model (by design)
 * Capture is checked at every sub-step: when the end-effector is within the docking radius
   of the port, a ``PivotJoint`` at the current end-effector point and a ``GearJoint`` weld
   link 3 to the target, and three more ``GearJoint``s lock the arm; the solver then runs
-  ``capture_iterations`` sweeps for ``capture_settle_time`` so the capture shock settles quickly. After
+  ``capture_iterations`` sweeps for as long as the capture lasts. After
   :meth:`TwinWorld.release_capture` capture re-arms once the end-effector has left the radius.
 
 Units are SI and radians throughout (angles in degrees appear only in error messages).
@@ -82,10 +82,11 @@ class TwinConfig:
         first order in it; at 1 ms the twin and CaptureEnv fly a 60 s closed loop within
         0.01 mm at the end-effector (``bench/twin_accuracy.py``).
     iterations: solver iterations (a capture with locked joints needs >= 20 at 1 ms).
-    capture_iterations, capture_settle_time: solver iterations for the first
-        ``capture_settle_time`` [s] after a capture. The capture shock rings through the locked
-        chain (link 3 is 0.11 kg between two 12 kg bodies) for ~1.5 s at 30 iterations and
-        ~0.3 s at 100; afterwards 30 iterations hold the rigid body at a third of the cost.
+    capture_iterations: solver iterations while captured. The locked chain (link 3 is 0.11 kg
+        between two 12 kg bodies) needs them: the capture shock rings for ~1.5 s at 30 iterations
+        and ~0.3 s at 100, and at 30 the welded pair slowly gains energy until it blows up
+        (~20 s after capture, measured: IC 1 with the shipped policy, kinetic energy 1.15 mJ ->
+        58 J), while at 100 it holds 1.153 mJ and h/I to every printed digit over 30 s.
     collision_slop: allowed overlap [m] (pymunk's default 0.1 assumes pixels).
     link_radius: half thickness of the arm links' capsules [m] (a modelling choice; the
         original has no arm geometry).
@@ -105,7 +106,6 @@ class TwinConfig:
     substep: float = 1.0 / 1000.0
     iterations: int = 30
     capture_iterations: int = 100
-    capture_settle_time: float = 1.0
     collision_slop: float = 0.001
     link_radius: float = 0.005
     friction: float = 0.5
@@ -254,7 +254,6 @@ class TwinWorld:
         self._capture: Capture | None = None
         self._capture_armed = True
         self._dock_pending = False
-        self._settled_at = -1
         self._grab: Grab | None = None
         self._slice_debt = 0.0
         self._contacts: deque = deque(maxlen=int(self.config.contact_event_limit))
@@ -463,8 +462,6 @@ class TwinWorld:
             self._substeps += 1
             if self._dock_pending:
                 self._attach()
-            elif self._substeps == self._settled_at:
-                space.iterations = int(self.config.iterations)
 
     def _attach(self) -> None:
         """Pin the end-effector to the target where it is now, and lock the arm."""
@@ -481,7 +478,6 @@ class TwinWorld:
         locks = [pymunk.GearJoint(p, c, c.angle - p.angle, 1.0) for p, c in zip(chain[:-1], chain[1:])]
         scene.space.add(pin, weld, *locks)
         scene.space.iterations = int(self.config.capture_iterations)
-        self._settled_at = self._substeps + int(round(self.config.capture_settle_time / self.config.substep))
         self._dock_pending = False
         self._capture = Capture(self.time, (float(ee.x), float(ee.y)), predicted, (pin, weld, *locks))
         self._hold(np.zeros(6))

@@ -366,3 +366,31 @@ def test_fuel_counts_the_controller_effort_until_capture():
     assert all(a["force"] <= b["force"] for a, b in zip(history, history[1:]))
     world.step(np.full(6, 0.01))
     assert world.telemetry()["fuel"] == fuel, "no effort once the episode is over"
+
+
+# The last guided state before the shipped policy docked from Table 4 IC 1 (recorded once, 2026-12-13):
+# a pose whose locked chain slowly gained energy and blew up ~20 s after capture at 30 solver iterations.
+RINGING_CAPTURE_START = InitialConditions(
+    q=[1.8973436279519484, 2.1047151143889486, -2.5455691589379543, 0.46709114321779577, -0.22000048791073668,
+       -0.9689140715753978],
+    qd=[-0.01350867331938517, 0.00731962105936447, -0.00406028718549358, 0.0213231006883841, -0.04437777734852988,
+        0.04127439220034527],
+    target_pose=[2.3, 1.2, 5.93411945679033],
+    target_spin=0.08726646259971647,
+)
+
+
+def test_captured_pair_stays_rigid_and_keeps_its_energy_for_30s():
+    world = TwinWorld()
+    world.reset(initial_conditions=RINGING_CAPTURE_START)
+    while not world.captured:
+        assert world.time < 1.0, "no capture"
+        world.step(np.zeros(6))
+    world.advance(1.0)
+    energy = world.telemetry()["kinetic_energy"]
+    for _ in range(3):
+        world.advance(10.0)
+    tel = world.telemetry()
+    assert tel["kinetic_energy"] == pytest.approx(energy, rel=1e-3)
+    assert tel["post_capture_rate"]["measured"] == pytest.approx(tel["post_capture_rate"]["at_capture"], rel=1e-2)
+    assert tel["joint_separation"] < 1e-3
