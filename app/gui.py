@@ -423,7 +423,11 @@ class PlaygroundGui:
         self._plot_dirty = True
 
     def notify_episode_end(self, episode: dict) -> None:
-        """Tell every tab how the episode ended."""
+        """Tell every tab how the episode ended (on viser's event loop: replacing a notice from the
+        loop thread raced viser's own message flushing, seen once in a 10-minute soak)."""
+        self.server.get_event_loop().call_soon_threadsafe(self._show_episode_notice, episode)
+
+    def _show_episode_notice(self, episode: dict) -> None:
         title, colour = OUTCOME_NOTICES.get(episode["outcome"], (episode["outcome"], "gray"))
         body = f"Episode {episode['id']} after {episode['duration']:.1f} s, return {episode['episode_return']:+.1f}."
         if episode["outcome"] == "captured":
