@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from policies.experiments import PUSH_DELTA_V, TARGET_TURN
-from policies.registry import TRAINED_DIR, available_policies, load_policy
+from policies.registry import available_policies, load_policy
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import rotate
@@ -525,10 +525,8 @@ class LiveSession:
     # ----------------------------------------------------------------------------------
     # policy
     def policy_names(self) -> list[str]:
-        """Policies the dropdown offers: the registry's names plus any other weights in policies/trained/."""
-        names = available_policies()
-        extra = sorted(p.stem for p in TRAINED_DIR.glob("*.pt") if p.stem not in names)
-        return names + extra
+        """Policies the dropdown offers: the registry's names (the baselines and policies/trained/*.pt)."""
+        return available_policies()
 
     def set_policy(self, name: str) -> None:
         """Fly ``name`` (one of :meth:`policy_names`, or a path to weights) from the next guidance step."""
@@ -537,11 +535,8 @@ class LiveSession:
     def _set_policy_locked(self, name: str, fallback: bool) -> None:
         if not isinstance(name, str) or not name:
             raise ValueError(f"policy must be a non-empty name, got {name!r}")
-        key = name
-        if name not in available_policies() and (TRAINED_DIR / f"{name}.pt").is_file():
-            key = str(TRAINED_DIR / f"{name}.pt")
         try:
-            policy = load_policy(key)
+            policy = load_policy(name)
             notice = ""
         except ValueError as exc:
             if not (fallback and name == DEFAULT_POLICY):

@@ -6,6 +6,7 @@
 * ``"d4pg"``: the shipped actor, ``policies/trained/d4pg.pt``;
 * ``"zero"``: no guidance (all-zero desired accelerations);
 * ``"random"``: the original's exploration noise around zero, N(0, (2/3)|bound|) clipped;
+* the stem of another weights file in ``policies/trained/`` (``"NAME"`` for ``NAME.pt``);
 * a path to an actor state dict (``.pt``) or a training checkpoint (its ``actor`` entry).
 """
 
@@ -99,11 +100,12 @@ def load_actor(path: str | Path) -> Actor:
 
 
 def available_policies() -> list[str]:
-    """Names accepted by :func:`load_policy` (``d4pg`` only once its weights are shipped)."""
+    """Names accepted by :func:`load_policy`: ``d4pg`` (once its weights are shipped), the two
+    baselines, then the stem of every other weights file in ``policies/trained/``."""
     names = ["zero", "random"]
     if SHIPPED_WEIGHTS.is_file():
         names.insert(0, "d4pg")
-    return names
+    return names + sorted(p.stem for p in TRAINED_DIR.glob("*.pt") if p.stem not in names)
 
 
 def load_policy(name_or_path: str | Path, seed: int | None = None) -> Policy:
@@ -115,7 +117,7 @@ def load_policy(name_or_path: str | Path, seed: int | None = None) -> Policy:
         return RandomPolicy(seed)
     if key == "d4pg":
         return ActorPolicy(load_actor(SHIPPED_WEIGHTS), "d4pg")
-    path = Path(key)
+    path = TRAINED_DIR / f"{key}.pt" if key in available_policies() else Path(key)
     if path.suffix != ".pt" and not path.exists():
         raise ValueError(f"unknown policy {key!r}; expected one of {available_policies()} or a .pt weights file")
     return ActorPolicy(load_actor(path), path.stem)
