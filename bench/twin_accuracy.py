@@ -16,11 +16,10 @@ import numpy as np
 
 from sim import params as P
 from sim.env import CaptureEnv
-from sim.initial_conditions import InitialConditions
 from sim.kinematics import end_effector
 from sim.momentum import post_capture_rate
 from sim.twin import TwinWorld
-from sim.twin_guidance import FREE_FLIGHT_START, PDGuidance, approach_start
+from sim.twin_guidance import FREE_FLIGHT_START, PDGuidance, approach_start, internal_torque_drift
 
 
 def momentum(world: TwinWorld) -> tuple[np.ndarray, float]:
@@ -47,20 +46,9 @@ def model_comparison(seed: int = 7) -> None:
 
 
 def internal_torques() -> None:
-    start = InitialConditions(q=FREE_FLIGHT_START.q, target_pose=FREE_FLIGHT_START.target_pose, target_spin=0.15,
-                              qd=np.array([[0.02, -0.01, 0.05, 0.1, -0.1, 0.05]]))
-    world = TwinWorld()
-    world.reset(start)
-    p0, l0 = momentum(world)
-    dp = dl = 0.0
-    for k in range(P.MAX_EPISODE_STEPS):
-        t = k * P.CONTROL_DT
-        world.hold_effort([0, 0, 0, 0.002 * math.sin(0.7 * t), -0.0015 * math.cos(0.5 * t), 5e-5 * math.sin(1.3 * t)])
-        world.advance(P.CONTROL_DT)
-        p, l = momentum(world)
-        dp = max(dp, float(np.linalg.norm(p - p0) / np.linalg.norm(p0)))
-        dl = max(dl, abs(l - l0) / abs(l0))
-    print(f"internal torques only, 60 s: max |dP|/|P0| {dp:.1e}, |dL|/|L0| {dl:.1e} (L0 = {l0:.4f} N m s)")
+    drift = internal_torque_drift(TwinWorld())
+    print(f"internal torques only, 60 s: max |dP|/|P0| {drift['linear']:.1e}, |dL|/|L0| {drift['angular']:.1e} "
+          f"(L0 = {drift['initial_angular']:.4f} N m s)")
 
 
 def capture() -> None:

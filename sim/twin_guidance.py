@@ -92,6 +92,40 @@ FREE_FLIGHT_START = InitialConditions.from_fields(x_c=1.17, y_c=1.2, q_c=0.3, q1
                                                   x_t=2.33, y_t=1.2, q_t=0.5, qd_t=0.1)
 """A start whose arm is well inside its limits and far from the target: the analytic model's
 joint clamp and its missing arm-target contacts stay out of play."""
+INTERNAL_TORQUE_START = InitialConditions(q=FREE_FLIGHT_START.q, target_pose=FREE_FLIGHT_START.target_pose,
+                                          target_spin=0.15, qd=np.array([[0.02, -0.01, 0.05, 0.1, -0.1, 0.05]]))
+"""The free-flight start, moving: the reference case of momentum conservation under joint torques."""
+
+
+def internal_joint_torques(t: float) -> list[float]:
+    """A smooth joint-motor schedule with no base force or torque [N, N m], at time ``t`` [s]."""
+    return [0, 0, 0, 0.002 * math.sin(0.7 * t), -0.0015 * math.cos(0.5 * t), 5e-5 * math.sin(1.3 * t)]
+
+
+def internal_torque_drift(world, seconds: float = 60.0) -> dict[str, float]:
+    """Fly :data:`INTERNAL_TORQUE_START` in a twin ``world`` under :func:`internal_joint_torques`.
+
+    Returns the largest relative drifts of the total linear momentum (``linear``) and of the
+    angular momentum about the combined centre of mass (``angular``), the largest joint
+    separation [m] and the time flown [s].
+    """
+    def momenta():
+        tel = world.telemetry()
+        return np.array(tel["linear_momentum"]["total"]), tel["angular_momentum"]["total"], tel["joint_separation"]
+
+    world.reset(INTERNAL_TORQUE_START)
+    p0, l0, _ = momenta()
+    drift = {"linear": 0.0, "angular": 0.0, "separation": 0.0}
+    for k in range(int(round(seconds / P.CONTROL_DT))):
+        world.hold_effort(internal_joint_torques(k * P.CONTROL_DT))
+        world.advance(P.CONTROL_DT)
+        p, l, separation = momenta()
+        drift["linear"] = max(drift["linear"], float(np.linalg.norm(p - p0) / np.linalg.norm(p0)))
+        drift["angular"] = max(drift["angular"], abs(l - l0) / abs(l0))
+        drift["separation"] = max(drift["separation"], separation)
+    return dict(drift, time=world.time, initial_angular=l0)
+
+
 DOCKING_TARGET_POSE = np.array([2.33, 1.2, 1.69])
 """A target pose (x, y, q_t) whose cone faces the chaser's side of the table [m, m, rad]."""
 APPROACH_ARM_OFFSET = np.array([0.0, 0.0, 0.1, 0.2, -0.2, 0.1])

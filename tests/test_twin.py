@@ -16,7 +16,7 @@ from sim.kinematics import end_effector
 from sim.momentum import post_capture_rate
 from sim.task import Outcome
 from sim.twin import TwinConfig, TwinWorld
-from sim.twin_guidance import FREE_FLIGHT_START, PDGuidance, approach_start
+from sim.twin_guidance import FREE_FLIGHT_START, PDGuidance, approach_start, internal_torque_drift
 
 
 def trajectory_snapshot(world: TwinWorld) -> np.ndarray:
@@ -73,23 +73,10 @@ def test_twin_and_analytic_model_fly_the_same_60s_closed_loop():
 def test_internal_torques_conserve_momentum_over_60s():
     """Joint motors only (no base force or torque), 60 s: P and L about the combined COM are
     conserved to 1e-4 relative, and the joints stay together."""
-    start = InitialConditions(q=FREE_FLIGHT_START.q, target_pose=FREE_FLIGHT_START.target_pose, target_spin=0.15,
-                              qd=np.array([[0.02, -0.01, 0.05, 0.1, -0.1, 0.05]]))
-    world = TwinWorld()
-    world.reset(start)
-    p0, l0 = momentum(world)
-    drift_p = drift_l = separation = 0.0
-    for k in range(P.MAX_EPISODE_STEPS):
-        t = k * P.CONTROL_DT
-        world.hold_effort([0, 0, 0, 0.002 * math.sin(0.7 * t), -0.0015 * math.cos(0.5 * t), 5e-5 * math.sin(1.3 * t)])
-        world.advance(P.CONTROL_DT)
-        p, l = momentum(world)
-        drift_p = max(drift_p, float(np.linalg.norm(p - p0) / np.linalg.norm(p0)))
-        drift_l = max(drift_l, abs(l - l0) / abs(l0))
-        separation = max(separation, world.telemetry()["joint_separation"])
-    assert world.time == pytest.approx(60.0)
-    assert drift_p < 1e-4 and drift_l < 1e-4, (drift_p, drift_l)
-    assert separation < 1e-3
+    drift = internal_torque_drift(TwinWorld())
+    assert drift["time"] == pytest.approx(60.0)
+    assert drift["linear"] < 1e-4 and drift["angular"] < 1e-4, drift
+    assert drift["separation"] < 1e-3
 
 
 def test_capture_conserves_momentum_and_spins_at_the_predicted_rate():
