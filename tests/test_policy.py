@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from policies.d4pg import Actor
-from policies.evaluate import evaluate, summarise
-from policies.experiments import AnalyticEpisode, TwinEpisode, jittered, run_episode
+from policies.evaluate import summarise
+from policies.experiments import AnalyticEpisode, jittered
 from policies.registry import available_policies, load_policy
 from policies.rollout import run_greedy_episodes
 from sim import params as P
