@@ -1,0 +1,33 @@
+"""The shipped policy guards itself against its model card (runs whenever the artifact is
+shipped; it is, so this never skips)."""
+
+import json
+
+from policies.evaluate import evaluate
+from policies.experiments import TwinEpisode, jittered, run_episode
+from policies.registry import TRAINED_DIR, available_policies, load_policy
+
+CARD = json.loads((TRAINED_DIR / "model_card.json").read_text())
+
+
+def test_card_describes_the_shipped_weights():
+    assert "d4pg" in available_policies()
+    assert (TRAINED_DIR / CARD["weights"]).stat().st_size < 5_000_000
+    for key in ("preset", "seed", "machine", "training", "evaluation"):
+        assert key in CARD
+
+
+def test_analytic_capture_rate_matches_the_card():
+    """200 seeded analytic episodes: within 5 points of the card's figure for the same draw."""
+    guard = CARD["evaluation"]["analytic_guard"]
+    summary = evaluate("d4pg", guard["episodes"], guard["seed"], "analytic")
+    assert abs(summary["capture_rate"] - guard["capture_rate"]) <= 0.05, (summary["capture_rate"], guard)
+    assert abs(summary["capture_rate"] - CARD["evaluation"]["analytic"]["capture_rate"]) <= 0.10
+
+
+def test_table4_ic1_pymunk_outcome_matches_the_card():
+    stated = next(e for e in CARD["evaluation"]["experiments"]["pymunk"] if e["name"] == "ic1_trial0")
+    run = run_episode(TwinEpisode(), load_policy("d4pg"), jittered("ic1", 0), "ic1_trial0", "ic1", 0)
+    assert run.outcome == stated["outcome"]
+    if run.captured:
+        assert abs(run.capture_time_s - stated["capture_time_s"]) <= 1.0
