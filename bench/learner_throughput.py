@@ -54,7 +54,7 @@ def main() -> None:
         learner = Learner(preset)
         time_updates(learner, replay, 20)
         rate = statistics.median(time_updates(learner, replay, args.updates) for _ in range(args.repeats))
-        print(f"{name:<12} {preset.batch_size:>5} {str(preset.bf16):>5} {rate:>10.1f} {rate * preset.batch_size:>10.0f}")
+        print(f"{name:<12} {preset.batch_size:>5} {preset.bf16!s:>5} {rate:>10.1f} {rate * preset.batch_size:>10.0f}")
 
 
 if __name__ == "__main__":

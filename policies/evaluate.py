@@ -7,6 +7,7 @@ another (a ``TwinWorld`` seeded with ``--seed`` draws its starts in sequence). W
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import sys
@@ -16,11 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from sim import params as P
+from sim.task import Outcome
 
 from .experiments import EPISODES, run_experiments
 from .registry import load_policy
 from .rollout import EpisodeResults, run_greedy_episodes
-from sim.task import Outcome
 
 SPIN_BIN_DEG_S = 2.0
 """Width of the target-spin bins of the capture-rate breakdown [deg/s]."""
@@ -56,13 +57,13 @@ def summarise(res: EpisodeResults) -> dict:
     half = math.degrees(P.RESET_HALF_RANGE["qd_t"])
     edges = np.arange(-half, half + 1e-9, SPIN_BIN_DEG_S)
     bins = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
+    for lo, hi in itertools.pairwise(edges):
         inside = (spin >= lo) & ((spin < hi) | (hi == edges[-1]) & (spin <= hi))
         bins.append({"spin_deg_s": [round(float(lo), 3), round(float(hi), 3)], "episodes": int(inside.sum()),
                      "capture_rate": float(captured[inside].mean()) if inside.any() else None})
-    rate = lambda a, f: round(float(f(a)), 4) if len(a) else None  # noqa: E731
+    rate = lambda a, f: round(float(f(a)), 4) if len(a) else None
     return {
-        "episodes": int(len(res.ret)),
+        "episodes": len(res.ret),
         "capture_rate": float(captured.mean()),
         "mean_return": float(res.ret.mean()),
         "return_std": float(res.ret.std()),
@@ -108,7 +109,7 @@ def _table(summary: dict) -> str:
 
 
 def main(args) -> int:
-    log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+    log = lambda msg: print(msg, file=sys.stderr, flush=True)
     try:
         summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log)
         if args.experiments:

@@ -83,7 +83,7 @@ class Preset:
     def as_dict(self) -> dict:
         return asdict(self)
 
-    def with_changes(self, **changes) -> "Preset":
+    def with_changes(self, **changes) -> Preset:
         return replace(self, **changes)
 
 

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import copy
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -84,7 +85,7 @@ def load_actor(path: str | Path) -> Actor:
         raise ValueError(f"policy weights file {path} does not exist")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises several types for corrupt files
+    except (RuntimeError, EOFError, OSError, ValueError, pickle.UnpicklingError) as exc:
         raise ValueError(f"policy weights file {path} is not a readable torch state dict: {exc}") from None
     if isinstance(state, dict) and "actor" in state and isinstance(state["actor"], dict):
         state = state["actor"]

@@ -5,8 +5,8 @@ Used by training (periodic evaluation, kept out of replay) and by ``capturelab e
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 

@@ -29,9 +29,9 @@ from pathlib import Path
 
 import torch
 
+from .d4pg import Actor
 from .evaluate import evaluate, summarise
 from .experiments import run_experiments
-from .d4pg import Actor
 from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, load_actor, load_policy
 from .rollout import run_greedy_episodes
 
@@ -91,8 +91,8 @@ def select(run: Path, count: int, windows: tuple[int, ...], ends: int) -> tuple[
 
 
 def machine() -> str:
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
-               platform.processor())
+    with open("/proc/cpuinfo") as f:
+        cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), platform.processor())
     import os
 
     return f"{os.cpu_count()} CPU cores ({cpu}), {platform.system()} {platform.release()}, torch {torch.__version__} CPU"
@@ -187,16 +187,16 @@ def markdown(card: dict) -> str:
         "",
         f"* Preset `{p['name']}`, seed {card['seed']}, run folder `{card['run']}`; task variant `{p['variant']}` (the paper's",
         f"  task as the original code trained it). Training-only shaping: collision penalty {p['collision_penalty']:g} phased in",
-        f"  from {p['penalty_start_steps']:,} to {p['penalty_start_steps'] + p['penalty_ramp_steps']:,} env steps"
-        " (every return and evaluation here is the unshaped reward).",
-        f"* {p['num_envs']} batched envs, {p['updates_per_step']} updates per batched step, batch {p['batch_size']}, "
+        (f"  from {p['penalty_start_steps']:,} to {p['penalty_start_steps'] + p['penalty_ramp_steps']:,} env steps"
+        " (every return and evaluation here is the unshaped reward)."),
+        (f"* {p['num_envs']} batched envs, {p['updates_per_step']} updates per batched step, batch {p['batch_size']}, "
         f"actor lr {p['actor_lr']:g}, critic lr {p['critic_lr']:g}, tau {p['tau']:g}, bf16 {p['bf16']}, "
-        f"noise {p['noise_max']:g} to {p['noise_min']:g} x the original sigma across envs.",
-        f"* Whole run: {whole['wall_time_s'] / 60:.1f} min wall time, {whole['env_steps']:,} env steps, "
-        f"{whole['updates']:,} learner updates, {whole['episodes']:,} training episodes.",
-        f"* Shipped actor: {card['chosen_actor']}; its last snapshot was taken at "
+        f"noise {p['noise_max']:g} to {p['noise_min']:g} x the original sigma across envs."),
+        (f"* Whole run: {whole['wall_time_s'] / 60:.1f} min wall time, {whole['env_steps']:,} env steps, "
+        f"{whole['updates']:,} learner updates, {whole['episodes']:,} training episodes."),
+        (f"* Shipped actor: {card['chosen_actor']}; its last snapshot was taken at "
         f"{float(at.get('wall_time', 'nan')) / 60:.1f} min, {int(float(at.get('env_steps', 0))):,} env steps, "
-        f"{int(float(at.get('updates', 0))):,} updates.",
+        f"{int(float(at.get('updates', 0))):,} updates."),
         f"* Machine: {card['machine']}, shared with other work during the run.",
         "",
         "## Evaluation (greedy, paper's task, unshaped reward)",
@@ -211,8 +211,8 @@ def markdown(card: dict) -> str:
                      + ", ".join(f"{k} {v}" for k, v in s["outcomes"].items()) + " |")
     lines.append(f"| paper's shipped policy (35 videos) | 35 | {_pct(paper['capture_rate'])} | {paper['mean_return']} | "
                  f"{paper['post_capture_rate_deg_s']['mean']} ± {paper['post_capture_rate_deg_s']['std']} | |")
-    lines += ["", f"Artifact check (`tests/test_policy_artifact.py`): 200 analytic episodes, seed 0: "
-              f"{_pct(ev['analytic_guard']['capture_rate'])}.", "",
+    lines += ["", (f"Artifact check (`tests/test_policy_artifact.py`): 200 analytic episodes, seed 0: "
+              f"{_pct(ev['analytic_guard']['capture_rate'])}."), "",
               "Capture rate per 2 deg/s target-spin bin (analytic, 1000 episodes):", "",
               "| spin [deg/s] | " + " | ".join(f"{b['spin_deg_s'][0]:+.0f}..{b['spin_deg_s'][1]:+.0f}"
                                             for b in ev["analytic"]["capture_rate_by_spin_bin"]) + " |",

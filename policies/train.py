@@ -62,7 +62,7 @@ class CsvLog:
 
     def __init__(self, path: Path, columns: tuple[str, ...]):
         new = not path.exists()
-        self.file = open(path, "a", newline="")
+        self.file = open(path, "a", newline="")  # noqa: SIM115 - kept open for the whole run
         self.writer = csv.writer(self.file)
         if new:
             self.writer.writerow(columns)

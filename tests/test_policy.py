@@ -61,7 +61,7 @@ def test_summary_counts_and_spin_bins():
 def test_evaluate_json_is_alone_on_stdout():
     proc = subprocess.run(
         [sys.executable, "-m", "app.cli", "evaluate", "--policy", "random", "--episodes", "24", "--seed", "2", "--json"],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True, text=True, timeout=120, check=False,
     )
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
@@ -70,7 +70,7 @@ def test_evaluate_json_is_alone_on_stdout():
     assert {"mean", "std"} <= set(summary["post_capture_rate_deg_s"])
     assert summary["episodes"] == 24
     bad = subprocess.run([sys.executable, "-m", "app.cli", "evaluate", "--policy", "nope.pt", "--json"],
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=120, check=False)
     assert bad.returncode == 2 and "nope.pt" in bad.stderr and bad.stdout == ""
 
 
