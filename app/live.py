@@ -48,6 +48,7 @@ from sim.momentum import linear_momentum
 from sim.task import Collision, Outcome
 from sim.twin import ASSEMBLIES, TwinWorld
 from sim.twin_scene import BODY_NAMES
+from sim.validation import finite_scalar
 
 log = logging.getLogger(__name__)
 
@@ -92,24 +93,13 @@ class Frame:
     drag: tuple[np.ndarray, np.ndarray] | None
 
 
-def _finite(name: str, value) -> float:
-    """``value`` as a finite float, else ValueError naming ``name``."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return x
-
-
 def _point(name: str, value) -> tuple[float, float]:
     """A finite 2-D point, else ValueError naming ``name``."""
     try:
         x, y = value
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be an (x, y) pair in metres, got {value!r}") from None
-    return _finite(f"{name}[0]", x), _finite(f"{name}[1]", y)
+    return finite_scalar(f"{name}[0]", x), finite_scalar(f"{name}[1]", y)
 
 
 def _to_builtin(value):
@@ -156,8 +146,8 @@ class LiveSession:
         self._dispatch_lock = threading.Lock()
         self._history: deque[dict] = deque(maxlen=int(history_limit))
         self._episode_counter = 0
-        self._post_capture_s = _finite("post_capture_s", post_capture_s)
-        self._restart_delay_s = _finite("restart_delay_s", restart_delay_s)
+        self._post_capture_s = finite_scalar("post_capture_s", post_capture_s)
+        self._restart_delay_s = finite_scalar("restart_delay_s", restart_delay_s)
         self._paused = False
         self._speed = 1.0
         self._auto_restart = bool(auto_restart)
@@ -499,7 +489,7 @@ class LiveSession:
 
     def set_speed(self, speed: float) -> None:
         """Simulated seconds per wall second, within :data:`SPEED_RANGE`."""
-        x = _finite("speed", speed)
+        x = finite_scalar("speed", speed)
         if not SPEED_RANGE[0] <= x <= SPEED_RANGE[1]:
             raise ValueError(f"speed {x} is outside {SPEED_RANGE[0]}..{SPEED_RANGE[1]}")
 
@@ -550,7 +540,7 @@ class LiveSession:
     # the target and the two perturbation experiments
     def set_target_spin(self, rad_s: float) -> None:
         """Set the free target's spin [rad/s], within +/-:data:`TARGET_SPIN_LIMIT`; refused once captured."""
-        rate = _finite("target spin", rad_s)
+        rate = finite_scalar("target spin", rad_s)
         if abs(rate) > TARGET_SPIN_LIMIT:
             raise ValueError(f"target spin {math.degrees(rate):.2f} deg/s is beyond "
                              f"+/-{math.degrees(TARGET_SPIN_LIMIT):.0f} deg/s")
@@ -650,7 +640,7 @@ class LiveSession:
         unchanged) off the table or overlapping the other body."""
         if assembly not in ASSEMBLIES:
             raise ValueError(f"unknown assembly {assembly!r}; expected one of {ASSEMBLIES}")
-        pose = tuple(_finite(n, v) for n, v in (("x", x), ("y", y), ("angle", angle)))
+        pose = tuple(finite_scalar(n, v) for n, v in (("x", x), ("y", y), ("angle", angle)))
 
         def apply():
             self._world.set_pose(assembly, *pose)

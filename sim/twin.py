@@ -67,6 +67,7 @@ from .twin_scene import (
     generalised_state,
     pivot_separation,
 )
+from .validation import finite_scalar, finite_vector
 
 ASSEMBLIES = ("chaser", "target")
 """Names accepted by :meth:`TwinWorld.set_pose`."""
@@ -159,25 +160,6 @@ class Grab:
     mouse: pymunk.Body
     joint: pymunk.PivotJoint
     goal: tuple[float, float]
-
-
-def _finite_vector(name: str, value, size: int) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
-    if v.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {v.shape}")
-    if not np.isfinite(v).all():
-        raise ValueError(f"{name} = {v.tolist()} is not finite")
-    return v
-
-
-def _finite_scalar(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} = {v} is not finite")
-    return v
 
 
 class TwinWorld:
@@ -308,7 +290,7 @@ class TwinWorld:
         output on the measured state, or zeros once the episode is over or the target captured.
         """
         self._require_scene()
-        a = np.clip(_finite_vector("action", action, 6), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
+        a = np.clip(finite_vector("action", action, 6), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
         if self._period_left:
             raise ValueError(
                 f"a guidance step is in progress ({self._period_left * self.config.substep:.3f} s left): "
@@ -329,7 +311,7 @@ class TwinWorld:
         directly, bypassing the controller, until the next act()/hold_effort() or a capture.
         Refused while a guidance step is in progress."""
         self._require_scene()
-        u = _finite_vector("effort", effort, 6)
+        u = finite_vector("effort", effort, 6)
         if self._period_left:
             raise ValueError("a guidance step is in progress: hold_effort() would override the guidance")
         self._hold(u)
@@ -356,7 +338,7 @@ class TwinWorld:
         guidance step in progress completed inside this slice (the task is evaluated exactly at
         its 0.2 s boundary), else ``None``."""
         self._require_scene()
-        d = _finite_scalar("duration", duration)
+        d = finite_scalar("duration", duration)
         if not 0.0 <= d <= self.config.max_advance:
             raise ValueError(f"duration = {d} s is outside [0, {self.config.max_advance}] s")
         total = self._slice_debt + d / self.config.substep
@@ -541,7 +523,7 @@ class TwinWorld:
         """Grab ``body_name`` at ``world_point`` (2,) [m] (on or within grab_tolerance of it) with a
         kinematic mouse body and a pivot of finite max_force; replaces any earlier grab."""
         body = self._body(body_name)
-        p = _finite_vector("grab point", world_point, 2)
+        p = finite_vector("grab point", world_point, 2)
         self._near_body(body, p, "grab point")
         self.release_grab()
         mouse = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
@@ -554,7 +536,7 @@ class TwinWorld:
     def drag_to(self, world_point) -> None:
         """Move the grab point towards ``world_point`` (2,) [m] on the table, at up to drag_speed."""
         self._require_scene()
-        p = _finite_vector("drag point", world_point, 2)
+        p = finite_vector("drag point", world_point, 2)
         if self._grab is None:
             raise ValueError("drag_to(): nothing is grabbed; call grab() first")
         if not point_on_table(p[None])[0]:
@@ -594,7 +576,7 @@ class TwinWorld:
         scene = self._require_scene()
         if assembly not in ASSEMBLIES:
             raise ValueError(f"unknown assembly {assembly!r}; expected one of {ASSEMBLIES}")
-        x, y, angle = (_finite_scalar(n, v) for n, v in (("x", x), ("y", y), ("angle", angle)))
+        x, y, angle = (finite_scalar(n, v) for n, v in (("x", x), ("y", y), ("angle", angle)))
         names = self._assembly(assembly)
         reference = scene.bodies[assembly]
         turn = float(wrap_angle(np.array(angle - reference.angle)))
@@ -645,19 +627,19 @@ class TwinWorld:
         """Apply an impulse (2,) [N s] to ``body_name`` at ``point`` (2,) [m] (default: its centre
         of mass); |impulse| is limited to max_impulse."""
         body = self._body(body_name)
-        j = _finite_vector("impulse", impulse, 2)
+        j = finite_vector("impulse", impulse, 2)
         if np.hypot(*j) > self.config.max_impulse:
             raise ValueError(f"impulse {j.tolist()} N s exceeds max_impulse = {self.config.max_impulse} N s")
         if point is None:
             p = np.array(body.position)
         else:
-            p = _finite_vector("impulse point", point, 2)
+            p = finite_vector("impulse point", point, 2)
             self._near_body(body, p, "impulse point")
         body.apply_impulse_at_world_point((float(j[0]), float(j[1])), (float(p[0]), float(p[1])))
 
     def set_target_spin(self, rad_s: float) -> None:
         """Set the free target's spin rate [rad/s] (|rate| <= max_target_spin); refused once captured."""
-        rate = _finite_scalar("target spin", rad_s)
+        rate = finite_scalar("target spin", rad_s)
         target = self._body("target")
         if abs(rate) > self.config.max_target_spin:
             raise ValueError(f"target spin {rate} rad/s exceeds max_target_spin = {self.config.max_target_spin} rad/s")
