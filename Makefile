@@ -1,11 +1,12 @@
 # capturelab: two commands for a fresh clone.
 #   make serve  - set up .venv, then run the playground on its default settings
-#   make test   - set up .venv, then run the whole test suite
+#   make test   - set up .venv, lint, then run the whole test suite
+#   make lint   - ruff check and ruff format --check on the whole tree
 PY      := .venv/bin/python
 PIP     := .venv/bin/pip
 STAMP   := .venv/.capturelab-installed
 
-.PHONY: serve test setup bench clean-venv
+.PHONY: serve test lint setup bench clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv .venv
@@ -19,7 +20,11 @@ setup: $(STAMP)
 serve: $(STAMP)
 	.venv/bin/capturelab serve
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+test: lint
 	bash .ci/ensure-chromium
 	$(PY) -m pytest -q
 

@@ -82,13 +82,23 @@ DEFAULT_HISTORY = inspect.signature(LiveSession).parameters["history_limit"].def
 # options (the serve seam)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The web layer's ``capturelab serve`` flags."""
-    parser.add_argument("--token", default=None, type=checked_token,
-                        help="control token for classroom mode (default: a random one when --host is not "
-                             "loopback; open on loopback unless given)")
-    parser.add_argument("--record", metavar="DIR", default=None,
-                        help="also write every finished episode's telemetry to DIR as CSV")
-    parser.add_argument("--history", metavar="N", type=int, default=DEFAULT_HISTORY,
-                        help=f"finished episodes kept for download, oldest dropped (default {DEFAULT_HISTORY})")
+    parser.add_argument(
+        "--token",
+        default=None,
+        type=checked_token,
+        help="control token for classroom mode (default: a random one when --host is not "
+        "loopback; open on loopback unless given)",
+    )
+    parser.add_argument(
+        "--record", metavar="DIR", default=None, help="also write every finished episode's telemetry to DIR as CSV"
+    )
+    parser.add_argument(
+        "--history",
+        metavar="N",
+        type=int,
+        default=DEFAULT_HISTORY,
+        help=f"finished episodes kept for download, oldest dropped (default {DEFAULT_HISTORY})",
+    )
 
 
 def checked_token(value: str) -> str:
@@ -115,11 +125,12 @@ class ApiOptions:
     record_dir: str | None = None
 
     @classmethod
-    def from_args(cls, args: argparse.Namespace | None) -> "ApiOptions":
+    def from_args(cls, args: argparse.Namespace | None) -> ApiOptions:
         if args is None:
             return cls()
-        return cls(host=args.host, port=args.port, token=getattr(args, "token", None),
-                   record_dir=getattr(args, "record", None))
+        return cls(
+            host=args.host, port=args.port, token=getattr(args, "token", None), record_dir=getattr(args, "record", None)
+        )
 
     @property
     def page_url(self) -> str:
@@ -158,8 +169,7 @@ def describe_error(error: dict) -> dict:
 
 async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
     errors = [describe_error(e) for e in exc.errors()]
-    return JSONResponse(status_code=422, content={"detail": "; ".join(e["message"] for e in errors),
-                                                  "errors": errors})
+    return JSONResponse(status_code=422, content={"detail": "; ".join(e["message"] for e in errors), "errors": errors})
 
 
 def authorization(credentials: HTTPAuthorizationCredentials | None) -> str | None:
@@ -198,8 +208,13 @@ class Broadcaster:
 
 
 # --------------------------------------------------------------------------------------
-def create_app(session: LiveSession, playground: Playground, args: argparse.Namespace | None = None, *,
-               options: ApiOptions | None = None) -> FastAPI:
+def create_app(
+    session: LiveSession,
+    playground: Playground,
+    args: argparse.Namespace | None = None,
+    *,
+    options: ApiOptions | None = None,
+) -> FastAPI:
     """The web app for a running session and viewer (see the module docstring).
 
     ``options`` (or ``args`` from ``capturelab serve``) choose classroom mode and recording. In
@@ -232,7 +247,8 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
         description=(
             "Script the live capture playground: the same world every browser shows. SI units and radians "
             "in telemetry; degrees where a person types an angle. In classroom mode (served on a non-loopback "
-            "interface, or with --token) every POST needs `Authorization: Bearer <token>`."),
+            "interface, or with --token) every POST needs `Authorization: Bearer <token>`."
+        ),
         version="1",
         lifespan=lifespan,
         docs_url=None,
@@ -245,8 +261,11 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
     def require_control(credentials: HTTPAuthorizationCredentials | None = Depends(bearer)) -> None:
         status = token.check_bearer(authorization(credentials))
         if status == 401:
-            raise HTTPException(401, "this server is in classroom mode: send Authorization: Bearer <token>",
-                                headers={"WWW-Authenticate": "Bearer"})
+            raise HTTPException(
+                401,
+                "this server is in classroom mode: send Authorization: Bearer <token>",
+                headers={"WWW-Authenticate": "Bearer"},
+            )
         if status == 403:
             raise HTTPException(403, "the control token is wrong")
 
@@ -263,10 +282,13 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
     @app.get("/docs", include_in_schema=False)
     def docs():
         """Swagger UI from local files (no CDN: the page works offline)."""
-        return get_swagger_ui_html(openapi_url=app.openapi_url, title=f"{app.title}: docs",
-                                   swagger_js_url="/docs-assets/swagger-ui-bundle.js",
-                                   swagger_css_url="/docs-assets/swagger-ui.css",
-                                   swagger_favicon_url="/docs-assets/favicon.png")
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url,
+            title=f"{app.title}: docs",
+            swagger_js_url="/docs-assets/swagger-ui-bundle.js",
+            swagger_css_url="/docs-assets/swagger-ui.css",
+            swagger_favicon_url="/docs-assets/favicon.png",
+        )
 
     @app.get("/favicon.ico", include_in_schema=False)
     def favicon():
@@ -284,8 +306,9 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
         upstream_url = f"ws://127.0.0.1:{playground.port}/" + (f"?{query}" if query else "")
         protocols = list(ws.scope.get("subprotocols", []))
         try:
-            upstream = await websockets.connect(upstream_url, subprotocols=protocols or None, max_size=None,
-                                                compression=None, open_timeout=10)
+            upstream = await websockets.connect(
+                upstream_url, subprotocols=protocols or None, max_size=None, compression=None, open_timeout=10
+            )
         except (OSError, websockets.WebSocketException):
             await ws.close(code=1011)
             return
@@ -325,8 +348,12 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
     def info():
         """What the landing page needs: where the scene is, whether a token is required, the policy."""
         policy = session.snapshot()["policy"]
-        return {"viser": {"path": "/viser/"}, "token_required": token.required, "policy": policy,
-                "model_card": "/model-card/" if model_card_path(policy) else None}
+        return {
+            "viser": {"path": "/viser/"},
+            "token_required": token.required,
+            "policy": policy,
+            "model_card": "/model-card/" if model_card_path(policy) else None,
+        }
 
     @app.get("/api/access", tags=["server"])
     def check_access(credentials: HTTPAuthorizationCredentials | None = Depends(bearer)):
@@ -361,9 +388,11 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
         if path is None:
             raise HTTPException(404, f"policy {policy!r} has no model card (the zero and random baselines have none)")
         body = MARKDOWN.render(path.read_text(encoding="utf-8"))
-        return HTMLResponse(f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Model card: {policy}"
-                            f"</title><link rel='stylesheet' href='/static/style.css'></head>"
-                            f"<body class='document'><p><a href='/'>capturelab</a></p>{body}</body></html>")
+        return HTMLResponse(
+            f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>Model card: {policy}"
+            f"</title><link rel='stylesheet' href='/static/style.css'></head>"
+            f"<body class='document'><p><a href='/'>capturelab</a></p>{body}</body></html>"
+        )
 
     app.mount("/model-card", StaticFiles(directory=TRAINED_DIR, check_dir=False), name="model-card-files")
 
@@ -379,10 +408,15 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
         summary.pop("records")
         return plain(summary)
 
-    @app.get("/api/episodes/{episode_id}/telemetry", tags=["episodes"],
-             responses={200: {"content": {"text/csv": {}, "application/json": {}}}})
-    def telemetry(episode_id: int, format: str = Query("json", pattern="^(json|csv)$",
-                                                       description="'json' (summary and records) or 'csv'")):
+    @app.get(
+        "/api/episodes/{episode_id}/telemetry",
+        tags=["episodes"],
+        responses={200: {"content": {"text/csv": {}, "application/json": {}}}},
+    )
+    def telemetry(
+        episode_id: int,
+        format: str = Query("json", pattern="^(json|csv)$", description="'json' (summary and records) or 'csv'"),
+    ):
         """Every control step of a finished episode: time, state, action, effort, momentum, status.
 
         JSON: ``{"episode": summary, "records": [...]}``; CSV: one row per step, a header of the
@@ -391,16 +425,20 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
         records = data.pop("records")
         if format == "csv":
             name = f"episode-{episode_id}-{data['outcome']}.csv"
-            return Response(records_csv(records), media_type="text/csv; charset=utf-8",
-                            headers={"Content-Disposition": f'attachment; filename="{name}"'})
+            return Response(
+                records_csv(records),
+                media_type="text/csv; charset=utf-8",
+                headers={"Content-Disposition": f'attachment; filename="{name}"'},
+            )
         return plain({"episode": data, "records": records})
 
     def _episode(episode_id: int) -> dict:
         try:
             return session.episode(episode_id)
         except KeyError:
-            raise HTTPException(404, f"no finished episode {episode_id} is kept; "
-                                     "GET /api/episodes lists them") from None
+            raise HTTPException(
+                404, f"no finished episode {episode_id} is kept; GET /api/episodes lists them"
+            ) from None
 
     @app.websocket("/api/stream")
     async def stream(ws: WebSocket):
@@ -507,11 +545,13 @@ def create_app(session: LiveSession, playground: Playground, args: argparse.Name
         return plain(session.snapshot())
 
     if token.required:
-        print(f"capturelab classroom mode: control token {token.value}\n"
-              f"  steer from  {options.page_url}?token={token.value}\n"
-              f"  API calls:  Authorization: Bearer {token.value}\n"
-              f"  every other tab ({options.page_url}) watches read-only. The token is not shown again.",
-              flush=True)
+        print(
+            f"capturelab classroom mode: control token {token.value}\n"
+            f"  steer from  {options.page_url}?token={token.value}\n"
+            f"  API calls:  Authorization: Bearer {token.value}\n"
+            f"  every other tab ({options.page_url}) watches read-only. The token is not shown again.",
+            flush=True,
+        )
     return app
 
 
@@ -536,13 +576,20 @@ class WebServer:
     """uvicorn serving ``app`` on ``host:port`` from a thread (``port=0``: a free one), for tests
     and benchmarks; ``url`` is its base URL. ``capturelab serve`` runs uvicorn in the main thread."""
 
-    def __init__(self, app: FastAPI, host: str = "127.0.0.1", port: int = 0, timeout: float = 20.0,
-                 sock: socket.socket | None = None):
+    def __init__(
+        self,
+        app: FastAPI,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        timeout: float = 20.0,
+        sock: socket.socket | None = None,
+    ):
         self.sock = sock or bound_socket(host, port)
         self.host, self.port = self.sock.getsockname()[:2]
         self.server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=2**26))
-        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]},
-                                       name="capturelab-web", daemon=True)
+        self.thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [self.sock]}, name="capturelab-web", daemon=True
+        )
         self.thread.start()
         deadline = timeout
         while not self.server.started and deadline > 0 and self.thread.is_alive():
@@ -591,7 +638,7 @@ class LiveWebServer:
         self.web.stop()
         self.playground_server.stop()
 
-    def __enter__(self) -> "LiveWebServer":
+    def __enter__(self) -> LiveWebServer:
         return self
 
     def __exit__(self, *exc) -> None:

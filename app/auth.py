@@ -16,8 +16,8 @@ from __future__ import annotations
 import hmac
 import ipaddress
 import logging
-import re
 import math
+import re
 import secrets
 import time
 from dataclasses import dataclass
@@ -61,15 +61,13 @@ class ControlToken:
     value: str | None
 
     @classmethod
-    def for_host(cls, host: str, token: str | None = None) -> "ControlToken":
+    def for_host(cls, host: str, token: str | None = None) -> ControlToken:
         """Open on loopback unless ``token`` is given; otherwise ``token`` or a fresh random one.
 
         Raises ``ValueError`` for an empty or non-URL-safe ``token``."""
         if token is not None:
             if not re.fullmatch(r"[A-Za-z0-9_\-.~]{8,}", token):
-                raise ValueError(
-                    "--token must be at least 8 URL-safe characters (letters, digits, '-', '_', '.', '~')"
-                )
+                raise ValueError("--token must be at least 8 URL-safe characters (letters, digits, '-', '_', '.', '~')")
             return cls(token)
         if is_loopback(host):
             return cls(None)
@@ -183,8 +181,9 @@ class ViewerAccess:
         request = getattr(connection, "request", None)
         if request is not None and self.token.matches_url(request.path):
             self._controllers.add(client.client_id)
-            client.add_notification("Instructor control", "This tab steers the playground.",
-                                    auto_close_seconds=5.0, color="green")
+            client.add_notification(
+                "Instructor control", "This tab steers the playground.", auto_close_seconds=5.0, color="green"
+            )
         else:
             self._notify_watcher(client)
 
@@ -200,7 +199,9 @@ class ViewerAccess:
         client.add_notification(
             "Watching (read-only)",
             "Controls and drags are off in this tab: open the link with the control token to steer.",
-            auto_close_seconds=6.0, color="gray")
+            auto_close_seconds=6.0,
+            color="gray",
+        )
 
     def _refuse(self, client_id: int, message) -> None:
         """Tell a watcher its input was ignored; put a GUI edit back in that tab alone."""

@@ -83,17 +83,23 @@ def joint_gauge(angle: float, limit: float = P.JOINT_LIMIT, width: int = 15) -> 
 
 
 def rgb_hex(rgb: tuple[int, int, int]) -> str:
-    return "#%02x%02x%02x" % rgb
+    return "#{:02x}{:02x}{:02x}".format(*rgb)
 
 
 def legend_markdown() -> str:
     """What the colours in the scene mean."""
     items = [
-        ("chaser", "chaser base"), ("arm", "arm links"), ("end_effector", "end-effector (and its trail)"),
-        ("target", "target"), ("port", "docking port (and its trail); the small ring is the 4 cm capture radius"),
-        ("com", "combined centre of mass"), ("p_chaser", "linear momentum of the chaser"),
-        ("p_target", "linear momentum of the target"), ("p_total", "total linear momentum (from the COM)"),
-        ("pin", "the pin joint, once captured"), ("drag", "the spring force of a drag"),
+        ("chaser", "chaser base"),
+        ("arm", "arm links"),
+        ("end_effector", "end-effector (and its trail)"),
+        ("target", "target"),
+        ("port", "docking port (and its trail); the small ring is the 4 cm capture radius"),
+        ("com", "combined centre of mass"),
+        ("p_chaser", "linear momentum of the chaser"),
+        ("p_target", "linear momentum of the target"),
+        ("p_total", "total linear momentum (from the COM)"),
+        ("pin", "the pin joint, once captured"),
+        ("drag", "the spring force of a drag"),
     ]
     rows = "\n".join(f"- <span style='color:{rgb_hex(COLOURS[key])}'>■</span> {text}" for key, text in items)
     return f"**Legend** (1 m of arrow = 1 kg·m/s)\n\n{rows}"
@@ -139,9 +145,14 @@ class PlaygroundGui:
     web layer installs a classroom policy); ``on_top_view(client)`` resets a tab's camera.
     """
 
-    def __init__(self, server: viser.ViserServer, session: LiveSession,
-                 can_control: Callable[[viser.ClientHandle | None], bool],
-                 on_top_view: Callable[[viser.ClientHandle], None], drag_force_limit: float):
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        session: LiveSession,
+        can_control: Callable[[viser.ClientHandle | None], bool],
+        on_top_view: Callable[[viser.ClientHandle], None],
+        drag_force_limit: float,
+    ):
         self.server = server
         self.session = session
         self.can_control = can_control
@@ -164,8 +175,9 @@ class PlaygroundGui:
         if client is None:  # our own refresh() wrote the value: nothing to do
             return
         if not self.can_control(client):
-            client.add_notification("Watching only", "This tab cannot steer the playground.",
-                                    auto_close_seconds=4.0, color="gray")
+            client.add_notification(
+                "Watching only", "This tab cannot steer the playground.", auto_close_seconds=4.0, color="gray"
+            )
             self._synced.clear()  # put the controls back to the session's values
             return
         try:
@@ -181,43 +193,78 @@ class PlaygroundGui:
         tabs = gui.add_tab_group()
         with tabs.add_tab("Control"):
             with gui.add_folder("Run"):
-                self.pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE,
-                                            hint="Pause or resume the simulation")
-                self.step = gui.add_button("Step 0.2 s", icon=viser.Icon.PLAYER_TRACK_NEXT,
-                                           hint="While paused: advance one guidance step (0.2 s)")
-                self.speed = gui.add_slider("Speed (×)", SPEED_RANGE[0], SPEED_RANGE[1], 0.25, snap["speed"],
-                                            marks=((0.25, "¼"), (1.0, "1"), (2.0, "2"), (5.0, "5"), (10.0, "10")),
-                                            hint="Simulated seconds per wall second")
+                self.pause = gui.add_button(
+                    "Pause", icon=viser.Icon.PLAYER_PAUSE, hint="Pause or resume the simulation"
+                )
+                self.step = gui.add_button(
+                    "Step 0.2 s",
+                    icon=viser.Icon.PLAYER_TRACK_NEXT,
+                    hint="While paused: advance one guidance step (0.2 s)",
+                )
+                self.speed = gui.add_slider(
+                    "Speed (×)",
+                    SPEED_RANGE[0],
+                    SPEED_RANGE[1],
+                    0.25,
+                    snap["speed"],
+                    marks=((0.25, "¼"), (1.0, "1"), (2.0, "2"), (5.0, "5"), (10.0, "10")),
+                    hint="Simulated seconds per wall second",
+                )
             with gui.add_folder("Episode"):
                 self.initial_condition = gui.add_dropdown(
-                    "Start", tuple(IC_LABELS[k] for k in INITIAL_CONDITIONS),
+                    "Start",
+                    tuple(IC_LABELS[k] for k in INITIAL_CONDITIONS),
                     initial_value=IC_LABELS[snap["initial_condition"]],
-                    hint="Initial condition of the next reset")
-                self.seed = gui.add_number("Seed", int(snap["seed"] or 0), min=0, step=1,
-                                           hint="Random start only: Reset uses a seed you typed, else draws a new one")
+                    hint="Initial condition of the next reset",
+                )
+                self.seed = gui.add_number(
+                    "Seed",
+                    int(snap["seed"] or 0),
+                    min=0,
+                    step=1,
+                    hint="Random start only: Reset uses a seed you typed, else draws a new one",
+                )
                 self.reset = gui.add_button("Reset", color="red", icon=viser.Icon.REFRESH)
-                self.auto_restart = gui.add_checkbox("Auto-restart", snap["auto_restart"],
-                                                     hint="Start a new episode after one ends")
+                self.auto_restart = gui.add_checkbox(
+                    "Auto-restart", snap["auto_restart"], hint="Start a new episode after one ends"
+                )
             with gui.add_folder("Guidance"):
-                self.policy = gui.add_dropdown("Policy", tuple(self.session.policy_names()),
-                                               initial_value=snap["policy"])
+                self.policy = gui.add_dropdown(
+                    "Policy", tuple(self.session.policy_names()), initial_value=snap["policy"]
+                )
                 self.policy_notice = gui.add_markdown(self._notice(snap))
             with gui.add_folder("Target"):
                 limit = math.degrees(TARGET_SPIN_LIMIT)
                 train = math.degrees(P.TARGET_SPIN_TRAINING_RANGE)
                 self.spin = gui.add_slider(
-                    "Spin (°/s)", -limit, limit, 0.5, round(deg(snap["target_spin"]) * 2) / 2,
-                    marks=((-limit, f"{-limit:.0f}"), (-train, f"{-train:.0f} train"), (0.0, "0"),
-                           (train, f"train {train:.0f}"), (limit, f"{limit:.0f}")),
-                    hint=f"Target spin rate; the policy was trained on ±{train:.0f} °/s")
+                    "Spin (°/s)",
+                    -limit,
+                    limit,
+                    0.5,
+                    round(deg(snap["target_spin"]) * 2) / 2,
+                    marks=(
+                        (-limit, f"{-limit:.0f}"),
+                        (-train, f"{-train:.0f} train"),
+                        (0.0, "0"),
+                        (train, f"train {train:.0f}"),
+                        (limit, f"{limit:.0f}"),
+                    ),
+                    hint=f"Target spin rate; the policy was trained on ±{train:.0f} °/s",
+                )
             with gui.add_folder("Perturb"):
-                self.push = gui.add_button("Push chaser off course", icon=viser.Icon.ARROW_BIG_RIGHT,
-                                           hint=f"Paper experiment 1: kick the base, Δv = {PUSH_DELTA_V.tolist()} m/s")
+                self.push = gui.add_button(
+                    "Push chaser off course",
+                    icon=viser.Icon.ARROW_BIG_RIGHT,
+                    hint=f"Paper experiment 1: kick the base, Δv = {PUSH_DELTA_V.tolist()} m/s",
+                )
                 self.stop_target = gui.add_button(
-                    "Stop target spin", icon=viser.Icon.HAND_STOP,
-                    hint=f"Paper experiment 2: stop and turn it {math.degrees(TARGET_TURN):.0f}°")
-                self.release = gui.add_button("Release capture", icon=viser.Icon.UNLINK,
-                                              hint="Open the pin joint after a capture")
+                    "Stop target spin",
+                    icon=viser.Icon.HAND_STOP,
+                    hint=f"Paper experiment 2: stop and turn it {math.degrees(TARGET_TURN):.0f}°",
+                )
+                self.release = gui.add_button(
+                    "Release capture", icon=viser.Icon.UNLINK, hint="Open the pin joint after a capture"
+                )
                 gui.add_markdown(GESTURES_HELP.format(force=drag_force_limit))
             self.top_view = gui.add_button("Top view", icon=viser.Icon.CAMERA)
         with tabs.add_tab("Readouts"):
@@ -228,21 +275,42 @@ class PlaygroundGui:
             axes = (viser.uplot.Axis(stroke="#aab", label="t [s]"), viser.uplot.Axis(stroke="#aab"))
             self.rate_plot = gui.add_uplot(
                 self.rates.data(),
-                (viser.uplot.Series(label="t [s]"), _series("target", COLOURS["target"]),
-                 _series("chaser base", COLOURS["chaser"]),
-                 _series("combined h/I", COLOURS["pin"], dash=[6, 4])),
-                title="Angular rate [°/s] (paper Fig. 6)", scales={"x": seconds}, axes=axes, aspect=1.6)
+                (
+                    viser.uplot.Series(label="t [s]"),
+                    _series("target", COLOURS["target"]),
+                    _series("chaser base", COLOURS["chaser"]),
+                    _series("combined h/I", COLOURS["pin"], dash=[6, 4]),
+                ),
+                title="Angular rate [°/s] (paper Fig. 6)",
+                scales={"x": seconds},
+                axes=axes,
+                aspect=1.6,
+            )
             self.momentum_plot = gui.add_uplot(
                 self.momentum.data(),
-                (viser.uplot.Series(label="t [s]"), _series("chaser", COLOURS["p_chaser"]),
-                 _series("target", COLOURS["p_target"]), _series("total", COLOURS["p_total"])),
-                title="Angular momentum about the combined COM [N·m·s]", scales={"x": seconds}, axes=axes,
-                aspect=1.6)
+                (
+                    viser.uplot.Series(label="t [s]"),
+                    _series("chaser", COLOURS["p_chaser"]),
+                    _series("target", COLOURS["p_target"]),
+                    _series("total", COLOURS["p_total"]),
+                ),
+                title="Angular momentum about the combined COM [N·m·s]",
+                scales={"x": seconds},
+                axes=axes,
+                aspect=1.6,
+            )
             self.distance_plot = gui.add_uplot(
                 self.distance.data(),
-                (viser.uplot.Series(label="t [s]"), _series("end-effector to port", COLOURS["end_effector"]),
-                 _series("capture radius", COLOURS["port"], dash=[4, 4])),
-                title="End-effector to docking port [m]", scales={"x": seconds}, axes=axes, aspect=1.6)
+                (
+                    viser.uplot.Series(label="t [s]"),
+                    _series("end-effector to port", COLOURS["end_effector"]),
+                    _series("capture radius", COLOURS["port"], dash=[4, 4]),
+                ),
+                title="End-effector to docking port [m]",
+                scales={"x": seconds},
+                axes=axes,
+                aspect=1.6,
+            )
         with tabs.add_tab("Episodes"):
             self.history = gui.add_markdown(self._history_markdown([]))
         with tabs.add_tab("Learn"):
@@ -311,8 +379,10 @@ class PlaygroundGui:
     @staticmethod
     def _status_line(snap: dict) -> str:
         state = "⏸ paused" if snap["paused"] else f"▶ {snap['speed']:g}×"
-        return (f"**t = {snap['time']:.1f} s** · {STATUS_LABELS.get(snap['status'], snap['status'])} · "
-                f"return {snap['episode_return']:+.1f} · {state} · `{snap['policy']}`")
+        return (
+            f"**t = {snap['time']:.1f} s** · {STATUS_LABELS.get(snap['status'], snap['status'])} · "
+            f"return {snap['episode_return']:+.1f} · {state} · `{snap['policy']}`"
+        )
 
     @staticmethod
     def _notice(snap: dict) -> str:
@@ -324,7 +394,8 @@ class PlaygroundGui:
         p = snap["linear_momentum"]
         fuel = snap["fuel"]
         joints = "<br>".join(
-            f"q{i + 1} {math.degrees(a):+6.1f}° {joint_gauge(a)}" for i, a in enumerate(snap["joints"]))
+            f"q{i + 1} {math.degrees(a):+6.1f}° {joint_gauge(a)}" for i, a in enumerate(snap["joints"])
+        )
 
         def vec(v):
             return f"({v[0]:+.3f}, {v[1]:+.3f})"
@@ -334,14 +405,18 @@ class PlaygroundGui:
             ("Time", f"{snap['time']:.1f} s (step {snap['step']} of {P.MAX_EPISODE_STEPS})"),
             ("Status", STATUS_LABELS.get(snap["status"], snap["status"])),
             ("Return so far", f"{snap['episode_return']:+.2f} (max {P.RETURN_MAX:.0f})"),
-            ("Angular momentum about combined COM",
-             f"chaser {fmt(h['chaser'], '+.4f')}, target {fmt(h['target'], '+.4f')}, "
-             f"**total {fmt(h['total'], '+.4f')}** N·m·s"),
+            (
+                "Angular momentum about combined COM",
+                f"chaser {fmt(h['chaser'], '+.4f')}, target {fmt(h['target'], '+.4f')}, "
+                f"**total {fmt(h['total'], '+.4f')}** N·m·s",
+            ),
             ("Post-capture spin if captured now", f"{fmt(deg(snap['post_capture_rate_predicted']), '+.2f')} °/s"),
             ("Measured spin after capture", f"{fmt(deg(measured), '+.2f')} °/s" if measured is not None else "—"),
             ("Target spin", f"{fmt(deg(snap['target_spin']), '+.2f')} °/s"),
-            ("Linear momentum [kg·m/s]",
-             f"chaser {vec(p['chaser'])}, target {vec(p['target'])}, total {vec(p['total'])}"),
+            (
+                "Linear momentum [kg·m/s]",
+                f"chaser {vec(p['chaser'])}, target {vec(p['target'])}, total {vec(p['total'])}",
+            ),
             ("Kinetic energy", f"{snap['kinetic_energy'] * 1000:.2f} mJ"),
             ("Fuel used (impulse)", f"thrust {fuel['force']:.3f} N·s, torques {fuel['torque']:.4f} N·m·s"),
             ("End-effector to port", f"{snap['docking_distance']:.3f} m"),
@@ -360,13 +435,19 @@ class PlaygroundGui:
             start = SHORT_IC_LABELS.get(e["initial_condition"], e["initial_condition"])
             if e["initial_condition"] == "random":
                 start = f"seed {e['seed']}"
-            spin = ("—" if e["outcome"] != "captured" else
-                    f"{fmt(deg(e['post_capture_rate_predicted']), '+.2f')} / "
-                    f"{fmt(deg(e['post_capture_rate_measured']), '+.2f')}")
-            lines.append(f"| {e['id']} | {start} | {e['policy']} | {STATUS_LABELS.get(e['outcome'], e['outcome'])} "
-                         f"| {e['duration']:.1f} | {e['episode_return']:+.1f} | {spin} |")
-        lines.append("\nSpin: the combined body's rate at capture, predicted (h_cmt / I_total) / measured "
-                     "(mean after capture).")
+            spin = (
+                "—"
+                if e["outcome"] != "captured"
+                else f"{fmt(deg(e['post_capture_rate_predicted']), '+.2f')} / "
+                f"{fmt(deg(e['post_capture_rate_measured']), '+.2f')}"
+            )
+            lines.append(
+                f"| {e['id']} | {start} | {e['policy']} | {STATUS_LABELS.get(e['outcome'], e['outcome'])} "
+                f"| {e['duration']:.1f} | {e['episode_return']:+.1f} | {spin} |"
+            )
+        lines.append(
+            "\nSpin: the combined body's rate at capture, predicted (h_cmt / I_total) / measured (mean after capture)."
+        )
         return "\n".join(lines)
 
     # ----------------------------------------------------------------------------------
@@ -392,8 +473,11 @@ class PlaygroundGui:
         self._sync("speed", snap["speed"], lambda v: setattr(self.speed, "value", v))
         self._sync("policy", snap["policy"], lambda v: setattr(self.policy, "value", v))
         self._sync("auto_restart", snap["auto_restart"], lambda v: setattr(self.auto_restart, "value", v))
-        self._sync("initial_condition", snap["initial_condition"],
-                   lambda v: setattr(self.initial_condition, "value", IC_LABELS[v]))
+        self._sync(
+            "initial_condition",
+            snap["initial_condition"],
+            lambda v: setattr(self.initial_condition, "value", IC_LABELS[v]),
+        )
         self._sync("seed", int(snap["seed"] or 0), lambda v: setattr(self.seed, "value", v))
         spin = min(max(round(deg(snap["target_spin"]) * 2) / 2, self.spin.min), self.spin.max)
         self._sync("spin", spin, lambda v: setattr(self.spin, "value", v))
@@ -416,8 +500,9 @@ class PlaygroundGui:
             for series in (self.rates, self.momentum, self.distance):
                 series.clear()
         t = record["time"]
-        self.rates.append(t=t, target=deg(record["qd_t"]), chaser=deg(record["qd_c"]),
-                          combined=deg(record["post_capture_rate"]))
+        self.rates.append(
+            t=t, target=deg(record["qd_t"]), chaser=deg(record["qd_c"]), combined=deg(record["post_capture_rate"])
+        )
         self.momentum.append(t=t, chaser=record["h_chaser"], target=record["h_target"], total=record["h_total"])
         self.distance.append(t=t, distance=record["docking_distance"], capture=P.DOCKING_RADIUS)
         self._plot_dirty = True
@@ -431,13 +516,16 @@ class PlaygroundGui:
         title, colour = OUTCOME_NOTICES.get(episode["outcome"], (episode["outcome"], "gray"))
         body = f"Episode {episode['id']} after {episode['duration']:.1f} s, return {episode['episode_return']:+.1f}."
         if episode["outcome"] == "captured":
-            body += (f" Post-capture spin {fmt(deg(episode['post_capture_rate_predicted']), '+.2f')} °/s "
-                     f"(h_cmt / I_total); the measured spin follows in Readouts.")
+            body += (
+                f" Post-capture spin {fmt(deg(episode['post_capture_rate_predicted']), '+.2f')} °/s "
+                f"(h_cmt / I_total); the measured spin follows in Readouts."
+            )
         elif episode.get("detail"):
             body += f" {episode['detail']}."
         for client_id, client in list(self.server.get_clients().items()):
             previous = self._episode_notices.pop(client_id, None)
             if previous is not None:  # one episode notice at a time, even at 10x with auto-restart
                 previous.remove()
-            self._episode_notices[client_id] = client.add_notification(title, body, auto_close_seconds=8.0,
-                                                                       color=colour)
+            self._episode_notices[client_id] = client.add_notification(
+                title, body, auto_close_seconds=8.0, color=colour
+            )

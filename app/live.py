@@ -132,9 +132,19 @@ class LiveSession:
     world_options: keyword arguments for :class:`sim.twin.TwinWorld`.
     """
 
-    def __init__(self, policy: str = DEFAULT_POLICY, *, initial_condition: str = "ic1", seed: int | None = None,
-                 speed: float = 1.0, auto_restart: bool = True, history_limit: int = 50,
-                 post_capture_s: float = 10.0, restart_delay_s: float = 3.0, world_options: Mapping | None = None):
+    def __init__(
+        self,
+        policy: str = DEFAULT_POLICY,
+        *,
+        initial_condition: str = "ic1",
+        seed: int | None = None,
+        speed: float = 1.0,
+        auto_restart: bool = True,
+        history_limit: int = 50,
+        post_capture_s: float = 10.0,
+        restart_delay_s: float = 3.0,
+        world_options: Mapping | None = None,
+    ):
         if int(history_limit) != history_limit or history_limit < 1:
             raise ValueError(f"history_limit must be a positive integer, got {history_limit!r}")
         self.lock = threading.RLock()
@@ -163,7 +173,7 @@ class LiveSession:
 
     # ----------------------------------------------------------------------------------
     # lifecycle
-    def start(self) -> "LiveSession":
+    def start(self) -> LiveSession:
         """Start the real-time thread (idempotent)."""
         with self.lock:
             if self._thread is None or not self._thread.is_alive():
@@ -190,7 +200,7 @@ class LiveSession:
         """The real-time thread is alive."""
         return self._thread is not None and self._thread.is_alive()
 
-    def __enter__(self) -> "LiveSession":
+    def __enter__(self) -> LiveSession:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -339,17 +349,27 @@ class LiveSession:
         h, p = telemetry["angular_momentum"], telemetry["linear_momentum"]
         rates = telemetry["post_capture_rate"]
         record = {
-            "episode_id": self._episode_id, "step": self._control_steps, "time": st["time"],
-            "phase": self._phase, "status": telemetry["status"],
-            **dict(zip(("x_c", "y_c", "q_c", "q1", "q2", "q3"), q)),
-            **dict(zip(("xd_c", "yd_c", "qd_c", "qd1", "qd2", "qd3"), qd)),
-            **dict(zip(("x_t", "y_t", "q_t"), tp)), **dict(zip(("xd_t", "yd_t", "qd_t"), tv)),
-            **dict(zip(ACTION_NAMES, self._action.tolist())),
-            **dict(zip(EFFORT_NAMES, telemetry["effort"])),
-            "reward": float(reward), "episode_return": telemetry["episode"]["return"],
-            "h_chaser": h["chaser"], "h_target": h["target"], "h_total": h["total"],
-            "post_capture_rate": rates["predicted"], "measured_spin": rates["measured"],
-            "p_x": p["total"][0], "p_y": p["total"][1], "kinetic_energy": telemetry["kinetic_energy"],
+            "episode_id": self._episode_id,
+            "step": self._control_steps,
+            "time": st["time"],
+            "phase": self._phase,
+            "status": telemetry["status"],
+            **dict(zip(("x_c", "y_c", "q_c", "q1", "q2", "q3"), q, strict=False)),
+            **dict(zip(("xd_c", "yd_c", "qd_c", "qd1", "qd2", "qd3"), qd, strict=False)),
+            **dict(zip(("x_t", "y_t", "q_t"), tp, strict=False)),
+            **dict(zip(("xd_t", "yd_t", "qd_t"), tv, strict=False)),
+            **dict(zip(ACTION_NAMES, self._action.tolist(), strict=False)),
+            **dict(zip(EFFORT_NAMES, telemetry["effort"], strict=False)),
+            "reward": float(reward),
+            "episode_return": telemetry["episode"]["return"],
+            "h_chaser": h["chaser"],
+            "h_target": h["target"],
+            "h_total": h["total"],
+            "post_capture_rate": rates["predicted"],
+            "measured_spin": rates["measured"],
+            "p_x": p["total"][0],
+            "p_y": p["total"][1],
+            "kinetic_energy": telemetry["kinetic_energy"],
             "docking_distance": telemetry["docking_distance"],
             "fuel_force": telemetry["fuel"]["force"],
             "fuel_torque": telemetry["fuel"]["base_torque"] + telemetry["fuel"]["joint_torque"],
@@ -365,8 +385,12 @@ class LiveSession:
         if info["collision"]:
             detail = Collision(info["collision"]).name.lower().replace("_", " ")
         self._summary.update(
-            outcome=outcome, detail=detail, duration=telemetry["state"]["time"], steps=info["episode_length"],
-            episode_return=info["episode_return"], fuel=telemetry["fuel"],
+            outcome=outcome,
+            detail=detail,
+            duration=telemetry["state"]["time"],
+            steps=info["episode_length"],
+            episode_return=info["episode_return"],
+            fuel=telemetry["fuel"],
             capture_time=capture["time"] if capture else None,
             post_capture_rate_predicted=capture["predicted_rate"] if capture else None,
             post_capture_rate_measured=telemetry["post_capture_rate"]["measured"],
@@ -394,8 +418,10 @@ class LiveSession:
         if isinstance(initial_condition, Mapping):
             return "custom", InitialConditions.from_fields(**initial_condition), None
         if initial_condition not in INITIAL_CONDITIONS:
-            raise ValueError(f"unknown initial condition {initial_condition!r}; expected one of {INITIAL_CONDITIONS}, "
-                             "InitialConditions or a mapping of its fields")
+            raise ValueError(
+                f"unknown initial condition {initial_condition!r}; expected one of {INITIAL_CONDITIONS}, "
+                "InitialConditions or a mapping of its fields"
+            )
         if initial_condition == "random":
             return "random", None, int(self._rng.integers(2**31)) if seed is None else int(seed)
         return initial_condition, InitialConditions.table4(initial_condition), None
@@ -431,10 +457,20 @@ class LiveSession:
         self._drag_anchor: tuple[str, np.ndarray] | None = None
         self._drag_goal: np.ndarray | None = None
         self._summary = {
-            "id": self._episode_id, "initial_condition": label, "seed": seed, "policy": self._policy_name,
+            "id": self._episode_id,
+            "initial_condition": label,
+            "seed": seed,
+            "policy": self._policy_name,
             "initial_fields": (ic.as_fields() if ic is not None else None),
-            "outcome": None, "detail": "", "duration": 0.0, "steps": 0, "episode_return": 0.0, "fuel": None,
-            "capture_time": None, "post_capture_rate_predicted": None, "post_capture_rate_measured": None,
+            "outcome": None,
+            "detail": "",
+            "duration": 0.0,
+            "steps": 0,
+            "episode_return": 0.0,
+            "fuel": None,
+            "capture_time": None,
+            "post_capture_rate_predicted": None,
+            "post_capture_rate_measured": None,
             "perturbations": 0,
         }
         self._emit({"type": "reset", "episode_id": self._episode_id, "initial_condition": label, "seed": seed})
@@ -542,8 +578,9 @@ class LiveSession:
         """Set the free target's spin [rad/s], within +/-:data:`TARGET_SPIN_LIMIT`; refused once captured."""
         rate = finite_scalar("target spin", rad_s)
         if abs(rate) > TARGET_SPIN_LIMIT:
-            raise ValueError(f"target spin {math.degrees(rate):.2f} deg/s is beyond "
-                             f"+/-{math.degrees(TARGET_SPIN_LIMIT):.0f} deg/s")
+            raise ValueError(
+                f"target spin {math.degrees(rate):.2f} deg/s is beyond +/-{math.degrees(TARGET_SPIN_LIMIT):.0f} deg/s"
+            )
 
         def apply():
             self._world.set_target_spin(rate)
@@ -687,8 +724,17 @@ class LiveSession:
                 pose = self._world.state()["bodies"][body]
                 anchor = np.array(pose["position"]) + rotate(np.array([pose["angle"]]), local)[0]
                 drag = (anchor, self._drag_goal.copy())
-            return Frame(self._episode_id, self._world.time, q, qd, tp, tv, {k: v[0] for k, v in p.items()},
-                         self._world.captured, drag)
+            return Frame(
+                self._episode_id,
+                self._world.time,
+                q,
+                qd,
+                tp,
+                tv,
+                {k: v[0] for k, v in p.items()},
+                self._world.captured,
+                drag,
+            )
 
     def snapshot(self) -> dict:
         """Everything the readouts show, as JSON-able plain data (SI units, radians).
@@ -709,24 +755,43 @@ class LiveSession:
             t = self._world.telemetry()
             st = t["state"]
             q, qd, tp, tv = st["q"], st["qd"], st["target_pose"], st["target_velocity"]
-            return _to_builtin({
-                "time": st["time"], "episode_id": self._episode_id, "step": self._control_steps,
-                "phase": self._phase, "status": t["status"], "outcome": self._summary["outcome"],
-                "paused": self._paused, "speed": self._speed, "realtime_factor": self._realtime_factor,
-                "policy": self._policy_name, "policy_notice": self._policy_notice,
-                "auto_restart": self._auto_restart, "initial_condition": self._initial_condition,
-                "seed": self._seed, "episode_return": t["episode"]["return"], "target_spin": tv[2],
-                "angular_momentum": t["angular_momentum"],
-                "post_capture_rate_predicted": t["post_capture_rate"]["predicted"],
-                "post_capture_rate_measured": t["post_capture_rate"]["measured"],
-                "linear_momentum": t["linear_momentum"], "kinetic_energy": t["kinetic_energy"],
-                "fuel": {"force": t["fuel"]["force"], "torque": t["fuel"]["base_torque"] + t["fuel"]["joint_torque"]},
-                "joints": q[3:6], "joint_limit": P.JOINT_LIMIT, "docking_distance": t["docking_distance"],
-                "chaser": {"x": q[0], "y": q[1], "angle": q[2], "vx": qd[0], "vy": qd[1], "omega": qd[2]},
-                "target": {"x": tp[0], "y": tp[1], "angle": tp[2], "vx": tv[0], "vy": tv[1], "omega": tv[2]},
-                "last_action": self._action, "grabbed": t["grab"]["body"] if t["grab"] else None,
-                "contacts": len(t["contacts"]),
-            })
+            return _to_builtin(
+                {
+                    "time": st["time"],
+                    "episode_id": self._episode_id,
+                    "step": self._control_steps,
+                    "phase": self._phase,
+                    "status": t["status"],
+                    "outcome": self._summary["outcome"],
+                    "paused": self._paused,
+                    "speed": self._speed,
+                    "realtime_factor": self._realtime_factor,
+                    "policy": self._policy_name,
+                    "policy_notice": self._policy_notice,
+                    "auto_restart": self._auto_restart,
+                    "initial_condition": self._initial_condition,
+                    "seed": self._seed,
+                    "episode_return": t["episode"]["return"],
+                    "target_spin": tv[2],
+                    "angular_momentum": t["angular_momentum"],
+                    "post_capture_rate_predicted": t["post_capture_rate"]["predicted"],
+                    "post_capture_rate_measured": t["post_capture_rate"]["measured"],
+                    "linear_momentum": t["linear_momentum"],
+                    "kinetic_energy": t["kinetic_energy"],
+                    "fuel": {
+                        "force": t["fuel"]["force"],
+                        "torque": t["fuel"]["base_torque"] + t["fuel"]["joint_torque"],
+                    },
+                    "joints": q[3:6],
+                    "joint_limit": P.JOINT_LIMIT,
+                    "docking_distance": t["docking_distance"],
+                    "chaser": {"x": q[0], "y": q[1], "angle": q[2], "vx": qd[0], "vy": qd[1], "omega": qd[2]},
+                    "target": {"x": tp[0], "y": tp[1], "angle": tp[2], "vx": tv[0], "vy": tv[1], "omega": tv[2]},
+                    "last_action": self._action,
+                    "grabbed": t["grab"]["body"] if t["grab"] else None,
+                    "contacts": len(t["contacts"]),
+                }
+            )
 
     def records(self) -> list[dict]:
         """The current episode's per-control-step records (copies), oldest first.
@@ -758,8 +823,6 @@ class LiveSession:
                     out["records"] = [dict(r) for r in e["_records"]]
                     return out
         raise KeyError(f"no finished episode {episode_id!r} is kept")
-
-
 
 
 def _public(summary: dict) -> dict:

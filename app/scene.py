@@ -75,7 +75,6 @@ COLOURS = {
 """Scene colours (RGB 0-255); the GUI legend names them."""
 
 
-
 def yaw_quaternion(angle: float) -> tuple[float, float, float, float]:
     """wxyz quaternion of a rotation by ``angle`` [rad] about +z."""
     return (math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2))
@@ -144,26 +143,53 @@ class PlaygroundScene:
         s.configure_environment_map(None)
         s.configure_default_lights(enabled=True, cast_shadow=False)
         cx, cy = TABLE_CENTRE
-        s.add_box("/table/top", color=COLOURS["table"], dimensions=(P.TABLE_X, P.TABLE_Y, 0.02),
-                  position=(cx, cy, -0.011))
-        s.add_grid("/table/grid", width=P.TABLE_X, height=P.TABLE_Y, plane="xy", cell_size=0.1,
-                   section_size=0.5, cell_color=COLOURS["grid_cell"], section_color=COLOURS["grid_section"],
-                   position=(cx, cy, 0.0005), shadow_opacity=0.0, fade_distance=1000.0)
+        s.add_box(
+            "/table/top", color=COLOURS["table"], dimensions=(P.TABLE_X, P.TABLE_Y, 0.02), position=(cx, cy, -0.011)
+        )
+        s.add_grid(
+            "/table/grid",
+            width=P.TABLE_X,
+            height=P.TABLE_Y,
+            plane="xy",
+            cell_size=0.1,
+            section_size=0.5,
+            cell_color=COLOURS["grid_cell"],
+            section_color=COLOURS["grid_section"],
+            position=(cx, cy, 0.0005),
+            shadow_opacity=0.0,
+            fade_distance=1000.0,
+        )
         corners = np.array([[0, 0], [P.TABLE_X, 0], [P.TABLE_X, P.TABLE_Y], [0, P.TABLE_Y], [0, 0]], dtype=float)
         s.add_line_segments("/table/edges", polyline_segments(corners, 0.002), COLOURS["edge"], thickness=0.02)
 
-        self.ee_trail = Trail(s.add_line_segments("/trails/end_effector", polyline_segments(np.zeros((0, 2)), 0.003),
-                                                  COLOURS["ee_trail"], thickness=0.008), 0.003)
-        self.port_trail = Trail(s.add_line_segments("/trails/port", polyline_segments(np.zeros((0, 2)), 0.002),
-                                                    COLOURS["port_trail"], thickness=0.008), 0.002)
+        self.ee_trail = Trail(
+            s.add_line_segments(
+                "/trails/end_effector", polyline_segments(np.zeros((0, 2)), 0.003), COLOURS["ee_trail"], thickness=0.008
+            ),
+            0.003,
+        )
+        self.port_trail = Trail(
+            s.add_line_segments(
+                "/trails/port", polyline_segments(np.zeros((0, 2)), 0.002), COLOURS["port_trail"], thickness=0.008
+            ),
+            0.002,
+        )
 
         side = P.PLATFORM_SIDE
         self.chaser = s.add_frame("/chaser", show_axes=False)
-        self.nodes["chaser"] = s.add_box("/chaser/body", color=COLOURS["chaser"],
-                                         dimensions=(side, side, PLATFORM_HEIGHT), position=(0, 0, PLATFORM_HEIGHT / 2))
+        self.nodes["chaser"] = s.add_box(
+            "/chaser/body",
+            color=COLOURS["chaser"],
+            dimensions=(side, side, PLATFORM_HEIGHT),
+            position=(0, 0, PLATFORM_HEIGHT / 2),
+        )
         # A stripe along body +x shows the base's attitude.
-        s.add_box("/chaser/heading", color=(160, 200, 255), dimensions=(side * 0.42, 0.02, 0.004),
-                  position=(side * 0.25, 0, PLATFORM_HEIGHT + 0.002))
+        s.add_box(
+            "/chaser/heading",
+            color=(160, 200, 255),
+            dimensions=(side * 0.42, 0.02, 0.004),
+            position=(side * 0.25, 0, PLATFORM_HEIGHT + 0.002),
+        )
 
         # The arm as a kinematic tree under the base: each joint frame turns by its joint angle, so a
         # frame costs four small messages (base pose and three joint turns) however many parts it has.
@@ -173,43 +199,87 @@ class PlaygroundScene:
             name = f"{parent}/joint{i}"
             self.joint_frames.append(s.add_frame(name, show_axes=False, position=origin))
             s.add_cylinder(f"{name}/pin", radius=0.02, height=0.024, color=COLOURS["joint"], position=(0, 0, 0.002))
-            self.nodes[f"link{i}"] = s.add_box(f"{name}/link{i}", color=COLOURS["arm"],
-                                               dimensions=(float(length), 0.028, 0.02), position=(length / 2, 0, 0))
+            self.nodes[f"link{i}"] = s.add_box(
+                f"{name}/link{i}",
+                color=COLOURS["arm"],
+                dimensions=(float(length), 0.028, 0.02),
+                position=(length / 2, 0, 0),
+            )
             parent, origin = name, (float(length), 0.0, 0.0)
-        s.add_icosphere(f"{parent}/end_effector", radius=0.018, color=COLOURS["end_effector"],
-                        position=(origin[0], 0.0, 0.01))
+        s.add_icosphere(
+            f"{parent}/end_effector", radius=0.018, color=COLOURS["end_effector"], position=(origin[0], 0.0, 0.01)
+        )
 
         self.target = s.add_frame("/target", show_axes=False)
-        self.nodes["target"] = s.add_box("/target/body", color=COLOURS["target"],
-                                         dimensions=(side, side, PLATFORM_HEIGHT), position=(0, 0, PLATFORM_HEIGHT / 2))
+        self.nodes["target"] = s.add_box(
+            "/target/body",
+            color=COLOURS["target"],
+            dimensions=(side, side, PLATFORM_HEIGHT),
+            position=(0, 0, PLATFORM_HEIGHT / 2),
+        )
         cone = np.array([P.DOCKING_CONE_CORNERS[0], P.DOCKING_PORT, P.DOCKING_CONE_CORNERS[1]])
-        s.add_line_segments("/target/cone", polyline_segments(cone, PLATFORM_HEIGHT + 0.004), COLOURS["cone"],
-                            thickness=0.012)
-        mouth = np.array([[P.DOCKING_CONE_CORNERS[0][0], P.PLATFORM_HALF_SIDE], P.DOCKING_CONE_CORNERS[0],
-                          P.DOCKING_CONE_CORNERS[1], [P.DOCKING_CONE_CORNERS[1][0], P.PLATFORM_HALF_SIDE]])
-        s.add_line_segments("/target/cone_mount", polyline_segments(mouth, PLATFORM_HEIGHT + 0.004),
-                            (170, 170, 170), thickness=0.006)
-        s.add_icosphere("/target/port", radius=0.014, color=COLOURS["port"],
-                        position=(*P.DOCKING_PORT, PLATFORM_HEIGHT + 0.01))
-        s.add_line_segments("/target/capture_ring", circle_segments(P.DOCKING_RADIUS, P.DOCKING_PORT,
-                                                                    PLATFORM_HEIGHT + 0.006),
-                            COLOURS["capture_ring"], thickness=0.004)
-        s.add_line_segments("/target/midway_ring", circle_segments(P.MIDWAY_RADIUS, P.DOCKING_PORT, 0.004, 64),
-                            COLOURS["midway_ring"], thickness=0.004)
+        s.add_line_segments(
+            "/target/cone", polyline_segments(cone, PLATFORM_HEIGHT + 0.004), COLOURS["cone"], thickness=0.012
+        )
+        mouth = np.array(
+            [
+                [P.DOCKING_CONE_CORNERS[0][0], P.PLATFORM_HALF_SIDE],
+                P.DOCKING_CONE_CORNERS[0],
+                P.DOCKING_CONE_CORNERS[1],
+                [P.DOCKING_CONE_CORNERS[1][0], P.PLATFORM_HALF_SIDE],
+            ]
+        )
+        s.add_line_segments(
+            "/target/cone_mount", polyline_segments(mouth, PLATFORM_HEIGHT + 0.004), (170, 170, 170), thickness=0.006
+        )
+        s.add_icosphere(
+            "/target/port", radius=0.014, color=COLOURS["port"], position=(*P.DOCKING_PORT, PLATFORM_HEIGHT + 0.01)
+        )
+        s.add_line_segments(
+            "/target/capture_ring",
+            circle_segments(P.DOCKING_RADIUS, P.DOCKING_PORT, PLATFORM_HEIGHT + 0.006),
+            COLOURS["capture_ring"],
+            thickness=0.004,
+        )
+        s.add_line_segments(
+            "/target/midway_ring",
+            circle_segments(P.MIDWAY_RADIUS, P.DOCKING_PORT, 0.004, 64),
+            COLOURS["midway_ring"],
+            thickness=0.004,
+        )
 
         self.com = s.add_frame("/com", show_axes=False, position=(0, 0, MARKER_Z))
         s.add_icosphere("/com/dot", radius=0.022, color=COLOURS["com"])
-        s.add_line_segments("/com/cross", np.array([[[-0.05, 0, 0], [0.05, 0, 0]], [[0, -0.05, 0], [0, 0.05, 0]]]),
-                            COLOURS["com"], thickness=0.006)
-        self.pin = s.add_cylinder("/pin", radius=0.03, height=0.02, color=COLOURS["pin"],
-                                  position=(0, 0, MARKER_Z + 0.01), visible=False)
+        s.add_line_segments(
+            "/com/cross",
+            np.array([[[-0.05, 0, 0], [0.05, 0, 0]], [[0, -0.05, 0], [0, 0.05, 0]]]),
+            COLOURS["com"],
+            thickness=0.006,
+        )
+        self.pin = s.add_cylinder(
+            "/pin", radius=0.03, height=0.02, color=COLOURS["pin"], position=(0, 0, MARKER_Z + 0.01), visible=False
+        )
         self.momentum = {
-            key: s.add_arrows(f"/momentum/{key}", np.zeros((1, 2, 3)), COLOURS[f"p_{key}"], shaft_radius=0.008,
-                              head_radius=0.022, head_length=0.045, visible=False)
+            key: s.add_arrows(
+                f"/momentum/{key}",
+                np.zeros((1, 2, 3)),
+                COLOURS[f"p_{key}"],
+                shaft_radius=0.008,
+                head_radius=0.022,
+                head_length=0.045,
+                visible=False,
+            )
             for key in ("chaser", "target", "total")
         }
-        self.drag_arrow = s.add_arrows("/drag_force", np.zeros((1, 2, 3)), COLOURS["drag"], shaft_radius=0.01,
-                                       head_radius=0.028, head_length=0.05, visible=False)
+        self.drag_arrow = s.add_arrows(
+            "/drag_force",
+            np.zeros((1, 2, 3)),
+            COLOURS["drag"],
+            shaft_radius=0.01,
+            head_radius=0.028,
+            head_length=0.05,
+            visible=False,
+        )
 
     # ----------------------------------------------------------------------------------
     def set_top_view(self, client: viser.ClientHandle | None = None) -> None:
@@ -250,7 +320,7 @@ class PlaygroundScene:
                 self.port_trail.clear()
             self.chaser.position = (frame.q[0], frame.q[1], 0.0)
             self.chaser.wxyz = yaw_quaternion(frame.q[2])
-            for joint, turn in zip(self.joint_frames, frame.q[3:6] + JOINT_ZERO_TURNS):
+            for joint, turn in zip(self.joint_frames, frame.q[3:6] + JOINT_ZERO_TURNS, strict=False):
                 joint.wxyz = yaw_quaternion(turn)
             self.target.position = (frame.target_pose[0], frame.target_pose[1], 0.0)
             self.target.wxyz = yaw_quaternion(frame.target_pose[2])
@@ -296,4 +366,3 @@ def clamp_platform_to_table(x: float, y: float, angle: float) -> tuple[float, fl
 def clamp_to_table(point) -> np.ndarray:
     """A table-frame point (2,) [m] moved onto the table rectangle."""
     return np.clip(np.asarray(point, dtype=float)[:2], (0.0, 0.0), (P.TABLE_X, P.TABLE_Y))
-

@@ -9,7 +9,7 @@ Non-finite numbers (``NaN``, ``Infinity``) and unknown fields are refused.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -29,8 +29,7 @@ MAX_SEED = 2**32 - 1
 def quantity(unit: str, description: str, ge: float | None = None, le: float | None = None, **kw):
     """A float field documented with its unit (``x-unit`` in the schema) and range."""
     bounds = f" Allowed range {ge:g} to {le:g} {unit}." if ge is not None and le is not None else ""
-    return Field(description=f"{description} [{unit}].{bounds}", ge=ge, le=le,
-                 json_schema_extra={"x-unit": unit}, **kw)
+    return Field(description=f"{description} [{unit}].{bounds}", ge=ge, le=le, json_schema_extra={"x-unit": unit}, **kw)
 
 
 class Request(BaseModel):
@@ -42,8 +41,9 @@ class Request(BaseModel):
 class SpinRequest(Request):
     """Set the free target's spin rate."""
 
-    deg_per_s: float = quantity("deg/s", "Target spin rate, counter-clockwise positive",
-                                -MAX_TARGET_SPIN_DEG_S, MAX_TARGET_SPIN_DEG_S)
+    deg_per_s: float = quantity(
+        "deg/s", "Target spin rate, counter-clockwise positive", -MAX_TARGET_SPIN_DEG_S, MAX_TARGET_SPIN_DEG_S
+    )
 
 
 class SpeedRequest(Request):
@@ -55,8 +55,11 @@ class SpeedRequest(Request):
 class PolicyRequest(Request):
     """Switch the guidance policy (takes effect at the next control step)."""
 
-    name: str = Field(description="A policy name listed by GET /api/policies (e.g. 'd4pg', 'zero', 'random').",
-                      min_length=1, max_length=100)
+    name: str = Field(
+        description="A policy name listed by GET /api/policies (e.g. 'd4pg', 'zero', 'random').",
+        min_length=1,
+        max_length=100,
+    )
 
 
 MAX_STEPS_PER_REQUEST = 50
@@ -66,9 +69,12 @@ MAX_STEPS_PER_REQUEST = 50
 class StepRequest(Request):
     """Advance a paused world by whole guidance steps."""
 
-    steps: int = Field(1, ge=1, le=MAX_STEPS_PER_REQUEST,
-                       description=f"Guidance steps of {P.CONTROL_DT} s to run. Allowed range 1 to "
-                                   f"{MAX_STEPS_PER_REQUEST}.")
+    steps: int = Field(
+        1,
+        ge=1,
+        le=MAX_STEPS_PER_REQUEST,
+        description=f"Guidance steps of {P.CONTROL_DT} s to run. Allowed range 1 to {MAX_STEPS_PER_REQUEST}.",
+    )
 
 
 class InitialConditionFields(Request):
@@ -87,9 +93,18 @@ class InitialConditionFields(Request):
 
     def si_fields(self) -> dict[str, float]:
         """The fields of :meth:`sim.initial_conditions.InitialConditions.from_fields` [m, rad, rad/s]."""
-        return dict(x_c=self.x_c, y_c=self.y_c, q_c=math.radians(self.q_c_deg), q1=math.radians(self.q1_deg),
-                    q2=math.radians(self.q2_deg), q3=math.radians(self.q3_deg), x_t=self.x_t, y_t=self.y_t,
-                    q_t=math.radians(self.q_t_deg), qd_t=math.radians(self.qd_t_deg_per_s))
+        return dict(
+            x_c=self.x_c,
+            y_c=self.y_c,
+            q_c=math.radians(self.q_c_deg),
+            q1=math.radians(self.q1_deg),
+            q2=math.radians(self.q2_deg),
+            q3=math.radians(self.q3_deg),
+            x_t=self.x_t,
+            y_t=self.y_t,
+            q_t=math.radians(self.q_t_deg),
+            qd_t=math.radians(self.qd_t_deg_per_s),
+        )
 
 
 class ResetRequest(Request):
@@ -99,9 +114,11 @@ class ResetRequest(Request):
     body repeats the current preset."""
 
     preset: Literal[INITIAL_CONDITIONS] | None = Field(
-        None, description="'random' (a Table 3 draw, see seed) or a paper Table 4 case 'ic1', 'ic2', 'ic3'.")
-    seed: int | None = Field(None, ge=0, le=MAX_SEED,
-                             description=f"Seed of the 'random' draw. Allowed range 0 to {MAX_SEED}.")
+        None, description="'random' (a Table 3 draw, see seed) or a paper Table 4 case 'ic1', 'ic2', 'ic3'."
+    )
+    seed: int | None = Field(
+        None, ge=0, le=MAX_SEED, description=f"Seed of the 'random' draw. Allowed range 0 to {MAX_SEED}."
+    )
     initial_conditions: InitialConditionFields | None = None
 
     @model_validator(mode="after")
@@ -127,8 +144,10 @@ class ImpulsePerturbation(Request):
     @model_validator(mode="after")
     def _bounded_magnitude(self):
         if math.hypot(self.impulse_x, self.impulse_y) > TWIN_LIMITS.max_impulse:
-            raise ValueError(f"impulse magnitude {math.hypot(self.impulse_x, self.impulse_y):.3f} N s exceeds "
-                             f"{TWIN_LIMITS.max_impulse:g} N s")
+            raise ValueError(
+                f"impulse magnitude {math.hypot(self.impulse_x, self.impulse_y):.3f} N s exceeds "
+                f"{TWIN_LIMITS.max_impulse:g} N s"
+            )
         return self
 
 
@@ -162,14 +181,24 @@ class ReleaseCapture(Request):
 
 
 PerturbRequest = Annotated[
-    Union[ImpulsePerturbation, MovePerturbation, StopTargetPerturbation, PushChaserPerturbation, ReleaseCapture],
+    ImpulsePerturbation | MovePerturbation | StopTargetPerturbation | PushChaserPerturbation | ReleaseCapture,
     Field(discriminator="kind"),
 ]
 
 
-REQUEST_MODELS = (SpinRequest, SpeedRequest, PolicyRequest, StepRequest, InitialConditionFields, ResetRequest,
-                  ImpulsePerturbation, MovePerturbation, StopTargetPerturbation, PushChaserPerturbation,
-                  ReleaseCapture)
+REQUEST_MODELS = (
+    SpinRequest,
+    SpeedRequest,
+    PolicyRequest,
+    StepRequest,
+    InitialConditionFields,
+    ResetRequest,
+    ImpulsePerturbation,
+    MovePerturbation,
+    StopTargetPerturbation,
+    PushChaserPerturbation,
+    ReleaseCapture,
+)
 
 
 def _field_ranges() -> dict[str, tuple[float, float, str]]:

@@ -72,7 +72,7 @@ class PlaygroundServer:
         self.session.stop()
         self.playground.stop()
 
-    def __enter__(self) -> "PlaygroundServer":
+    def __enter__(self) -> PlaygroundServer:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -81,15 +81,24 @@ class PlaygroundServer:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``serve`` subcommand to the capturelab command line."""
-    parser = subparsers.add_parser("serve", help="run the live playground in the browser",
-                                   description="Run the live capture playground; prints the URL to open.")
-    parser.add_argument("--host", default=DEFAULT_HOST,
-                        help=f"interface to bind (default {DEFAULT_HOST}, this machine only)")
+    parser = subparsers.add_parser(
+        "serve",
+        help="run the live playground in the browser",
+        description="Run the live capture playground; prints the URL to open.",
+    )
+    parser.add_argument(
+        "--host", default=DEFAULT_HOST, help=f"interface to bind (default {DEFAULT_HOST}, this machine only)"
+    )
     parser.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port of the page (default {DEFAULT_PORT})")
-    parser.add_argument("--policy", default=DEFAULT_POLICY,
-                        help="policy name (d4pg, zero, random) or weights path (default d4pg)")
-    parser.add_argument("--initial-condition", default="ic1", choices=INITIAL_CONDITIONS,
-                        help="start of the first episode (default ic1)")
+    parser.add_argument(
+        "--policy", default=DEFAULT_POLICY, help="policy name (d4pg, zero, random) or weights path (default d4pg)"
+    )
+    parser.add_argument(
+        "--initial-condition",
+        default="ic1",
+        choices=INITIAL_CONDITIONS,
+        help="start of the first episode (default ic1)",
+    )
     parser.add_argument("--speed", type=float, default=1.0, help="simulation speed, 0.25 to 10 (default 1)")
     api = web_api()
     if api is not None and hasattr(api, "add_arguments"):

@@ -57,21 +57,37 @@ class Playground:
     the next free one when the requested port is busy; 0 asks the OS).
     """
 
-    def __init__(self, session: LiveSession, *, host: str = "127.0.0.1", port: int = 8080,
-                 can_control: Callable[[viser.ClientHandle | None], bool] = always_allowed):
+    def __init__(
+        self,
+        session: LiveSession,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        can_control: Callable[[viser.ClientHandle | None], bool] = always_allowed,
+    ):
         self.session = session
         self.can_control = can_control
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own URL banner; serve prints one URL
             self.server = viser.ViserServer(host=host, port=port, label="capturelab", verbose=False)
         try:
-            self.server.gui.configure_theme(dark_mode=True, show_logo=False, show_share_button=False,
-                                            brand_color=(52, 118, 230), control_width="large")
+            self.server.gui.configure_theme(
+                dark_mode=True,
+                show_logo=False,
+                show_share_button=False,
+                brand_color=(52, 118, 230),
+                control_width="large",
+            )
             self.server.gui.main_panel.dock_right()
             self.server.gui.main_panel.set_width(PANEL_WIDTH)
             self.scene = PlaygroundScene(self.server)
             self.scene.set_top_view()
-            self.gui = PlaygroundGui(self.server, session, lambda c: self.can_control(c), self.scene.set_top_view,
-                                     drag_force_limit=session.drag_force_limit)
+            self.gui = PlaygroundGui(
+                self.server,
+                session,
+                lambda c: self.can_control(c),
+                self.scene.set_top_view,
+                drag_force_limit=session.drag_force_limit,
+            )
         except BaseException:
             self.server.stop()
             raise
@@ -98,7 +114,7 @@ class Playground:
         return self.server.get_port()
 
     # ----------------------------------------------------------------------------------
-    def start(self) -> "Playground":
+    def start(self) -> Playground:
         """Start the render and gesture threads (the session's loop is started separately)."""
         for target, name in ((self._render_loop, "capturelab-render"), (self._gesture_loop, "capturelab-gestures")):
             thread = threading.Thread(target=target, name=name, daemon=True)
@@ -148,8 +164,17 @@ class Playground:
 
     def _gesture_handler(self, body: str, kind: str):
         async def handler(event: viser.SceneNodeDragEvent) -> None:
-            self._gestures.put((body, kind, event.phase, event.client, event.client_id,
-                                np.array(event.start_position[:2]), np.array(event.end_position[:2])))
+            self._gestures.put(
+                (
+                    body,
+                    kind,
+                    event.phase,
+                    event.client,
+                    event.client_id,
+                    np.array(event.start_position[:2]),
+                    np.array(event.end_position[:2]),
+                )
+            )
 
         return handler
 
@@ -162,8 +187,9 @@ class Playground:
             try:
                 if not self.can_control(client):
                     if phase == "start" and client is not None:
-                        client.add_notification("Watching only", "This tab cannot move the platforms.",
-                                                auto_close_seconds=4.0, color="gray")
+                        client.add_notification(
+                            "Watching only", "This tab cannot move the platforms.", auto_close_seconds=4.0, color="gray"
+                        )
                     continue
                 if kind == "pull":
                     self._pull(body, phase, start, pointer)
@@ -185,8 +211,9 @@ class Playground:
         else:
             self.session.release_grab()
 
-    def _rigid_gesture(self, assembly: str, kind: str, phase: str, client_id: int, start: np.ndarray,
-                       pointer: np.ndarray) -> None:
+    def _rigid_gesture(
+        self, assembly: str, kind: str, phase: str, client_id: int, start: np.ndarray, pointer: np.ndarray
+    ) -> None:
         """Shift-drag moves, Ctrl-drag rotates the assembly, relative to the pose at drag start."""
         if phase == "start":
             snap = self.session.snapshot()[assembly]

@@ -40,8 +40,10 @@ def main() -> None:
     for n in (1, 256, 4096):
         runs = [steps_per_second(n, args.seconds) for _ in range(args.repeats)]
         results[n] = statistics.median(runs)
-        print(f"N={n:5d}: {results[n]:10.0f} env-steps/s (median of {args.repeats}; "
-              f"min {min(runs):.0f}, max {max(runs):.0f})" + (f"; {1e3 / results[n]:.3f} ms per step" if n == 1 else ""))
+        print(
+            f"N={n:5d}: {results[n]:10.0f} env-steps/s (median of {args.repeats}; "
+            f"min {min(runs):.0f}, max {max(runs):.0f})" + (f"; {1e3 / results[n]:.3f} ms per step" if n == 1 else "")
+        )
     for n in (256, 4096):
         print(f"ratio N={n} / N=1: {results[n] / results[1]:.0f}x")
 

@@ -24,9 +24,16 @@ from policies.replay import ReplayBuffer
 def random_replay(n: int, seed: int = 0) -> ReplayBuffer:
     rng = np.random.default_rng(seed)
     buf = ReplayBuffer(n)
-    buf.add({"obs": rng.uniform(-1, 1, (n, 16)), "action": rng.uniform(-1, 1, (n, 6)),
-             "ret": rng.uniform(-100, 125, n), "next_obs": rng.uniform(-1, 1, (n, 16)),
-             "done": rng.uniform(size=n) < 0.05, "discount": np.full(n, 0.95)})
+    buf.add(
+        {
+            "obs": rng.uniform(-1, 1, (n, 16)),
+            "action": rng.uniform(-1, 1, (n, 6)),
+            "ret": rng.uniform(-100, 125, n),
+            "next_obs": rng.uniform(-1, 1, (n, 16)),
+            "done": rng.uniform(size=n) < 0.05,
+            "discount": np.full(n, 0.95),
+        }
+    )
     return buf
 
 

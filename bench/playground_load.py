@@ -36,8 +36,12 @@ from viser import _messages
 from app.serve import PlaygroundServer
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
-SCENE_MESSAGES = {"SetPositionMessage", "SetOrientationMessage", "SceneNodeUpdateMessage",
-                  "SetSceneNodeVisibilityMessage"}
+SCENE_MESSAGES = {
+    "SetPositionMessage",
+    "SetOrientationMessage",
+    "SceneNodeUpdateMessage",
+    "SetSceneNodeVisibilityMessage",
+}
 DRAG_OFFSET = np.array([0.15, 0.0])
 """Where the pointer goes relative to the grab point [m]."""
 
@@ -46,25 +50,39 @@ def decode_batch(raw: bytes, decompressor: zstandard.ZstdDecompressor) -> list[d
     """The messages of one server -> client websocket frame (viser's zstd msgpack layout)."""
     size = int.from_bytes(raw[:8], "little")
     compressed = int.from_bytes(raw[8:16], "little")
-    inner = decompressor.decompress(raw[16:16 + compressed], max_output_size=size)
+    inner = decompressor.decompress(raw[16 : 16 + compressed], max_output_size=size)
     return msgspec.msgpack.decode(inner)["messages"]
 
 
 def camera_message() -> bytes:
     """The camera report a browser sends on connecting (viser counts a client as connected after it)."""
     message = _messages.ViewerCameraMessage(
-        wxyz=(1.0, 0.0, 0.0, 0.0), position=(1.75, 1.2, 7.5), fov=0.52, near=0.01, far=100.0,
-        image_height=720, image_width=700, look_at=(1.75, 1.2, 0.0), up_direction=(0.0, 1.0, 0.0))
+        wxyz=(1.0, 0.0, 0.0, 0.0),
+        position=(1.75, 1.2, 7.5),
+        fov=0.52,
+        near=0.01,
+        far=100.0,
+        image_height=720,
+        image_width=700,
+        look_at=(1.75, 1.2, 0.0),
+        up_direction=(0.0, 1.0, 0.0),
+    )
     return msgspec.msgpack.encode(message.as_serializable_dict())
 
 
 def drag_message(phase: str, grab: np.ndarray, pointer: np.ndarray) -> bytes:
     """The drag message a browser sends for a plain left drag on the chaser body."""
     message = _messages.SceneNodeDragMessage(
-        phase=phase, name="/chaser/body", instance_index=None,
-        start_position=(float(grab[0]), float(grab[1]), 0.05), start_screen_pos=(0.0, 0.0),
-        end_position=(float(pointer[0]), float(pointer[1]), 0.05), end_screen_pos=(0.0, 0.0),
-        button="left", modifier=None)
+        phase=phase,
+        name="/chaser/body",
+        instance_index=None,
+        start_position=(float(grab[0]), float(grab[1]), 0.05),
+        start_screen_pos=(0.0, 0.0),
+        end_position=(float(pointer[0]), float(pointer[1]), 0.05),
+        end_screen_pos=(0.0, 0.0),
+        button="left",
+        modifier=None,
+    )
     return msgspec.msgpack.encode(message.as_serializable_dict())
 
 
@@ -90,13 +108,15 @@ class ChaserTrack:
         return lambda now: p0 + v * (now - t0)
 
 
-async def client(port: int, index: int, ready: asyncio.Event, start_at: list, seconds: float,
-                 drags: int, results: dict) -> None:
+async def client(
+    port: int, index: int, ready: asyncio.Event, start_at: list, seconds: float, drags: int, results: dict
+) -> None:
     import websockets
 
     decompressor = zstandard.ZstdDecompressor()
-    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], max_size=None,
-                                  compression=None) as ws:
+    async with websockets.connect(
+        f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], max_size=None, compression=None
+    ) as ws:
         await ws.send(camera_message())
         chaser = ChaserTrack()
 
@@ -111,7 +131,7 @@ async def client(port: int, index: int, ready: asyncio.Event, start_at: list, se
             while time.monotonic() < end:
                 try:
                     await asyncio.wait_for(receive(), timeout=max(end - time.monotonic(), 0.001))
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     return
 
         counted, t_first = 0, None
@@ -174,8 +194,9 @@ def run_clients(port: int, n: int, seconds: float, drags: int, warmup: float, qu
 
 
 def measure(speed: float, n: int, seconds: float, drags: int, policy: str) -> dict:
-    server = PlaygroundServer(port=0, policy=policy, initial_condition="ic1", speed=speed, auto_restart=True,
-                              restart_delay_s=0.0)
+    server = PlaygroundServer(
+        port=0, policy=policy, initial_condition="ic1", speed=speed, auto_restart=True, restart_delay_s=0.0
+    )
     sim_time = [0.0]
     lock = threading.Lock()
 
@@ -207,9 +228,11 @@ def measure(speed: float, n: int, seconds: float, drags: int, policy: str) -> di
         server.stop()
     rates = results["rates"]
     return {
-        "speed": speed, "clients": n,
+        "speed": speed,
+        "clients": n,
         "realtime": (sim1 - sim0) / ((wall1 - wall0) * speed),
-        "updates_median": statistics.median(rates), "updates_min": min(rates),
+        "updates_median": statistics.median(rates),
+        "updates_min": min(rates),
         "arrow_ms": 1000 * float(np.nanmedian(results.get("arrow_delays", [np.nan]))),
         "move_ms": 1000 * float(np.nanmedian(results.get("move_delays", [np.nan]))),
     }
@@ -223,14 +246,19 @@ def main() -> None:
     parser.add_argument("--drags", type=int, default=6, help="drag trials per case")
     parser.add_argument("--policy", default="d4pg", help="policy flown (d4pg falls back to zero if not shipped)")
     args = parser.parse_args()
-    print(f"{'speed':>5} {'clients':>7} {'real time':>9} {'updates/s/client (median, min)':>31} "
-          f"{'drag->arrow ms':>14} {'drag->1 mm ms':>13}")
+    print(
+        f"{'speed':>5} {'clients':>7} {'real time':>9} {'updates/s/client (median, min)':>31} "
+        f"{'drag->arrow ms':>14} {'drag->1 mm ms':>13}"
+    )
     for speed in args.speeds:
         for n in args.clients:
             r = measure(speed, n, args.seconds, args.drags, args.policy)
-            print(f"{r['speed']:>5g} {r['clients']:>7d} {r['realtime']:>9.3f} "
-                  f"{r['updates_median']:>22.1f}, {r['updates_min']:>6.1f} "
-                  f"{r['arrow_ms']:>14.0f} {r['move_ms']:>13.0f}", flush=True)
+            print(
+                f"{r['speed']:>5g} {r['clients']:>7d} {r['realtime']:>9.3f} "
+                f"{r['updates_median']:>22.1f}, {r['updates_min']:>6.1f} "
+                f"{r['arrow_ms']:>14.0f} {r['move_ms']:>13.0f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -36,10 +36,10 @@ from collections import Counter
 import httpx
 import numpy as np
 import websockets
+from playground_load import SUBPROTOCOL, camera_message, drag_message
 
 from app.api import ApiOptions, LiveWebServer
 from app.live import INITIAL_CONDITIONS
-from playground_load import SUBPROTOCOL, camera_message, drag_message
 from sim import params as P
 
 TOKEN = "soak-test-token"
@@ -61,30 +61,62 @@ def rss_mib() -> float:
 def random_call(rng: random.Random, policies: list[str]) -> tuple[str, str, dict]:
     """(method, path, httpx keyword arguments) of one random request, valid or not."""
     valid = rng.random() < 0.7
-    fields = dict(x_c=rng.uniform(0.2, 3.3), y_c=rng.uniform(0.2, 2.2), q_c_deg=rng.uniform(-180, 180),
-                  q1_deg=rng.uniform(-90, 90), q2_deg=rng.uniform(-90, 90), q3_deg=rng.uniform(-90, 90),
-                  x_t=rng.uniform(0.3, 3.2), y_t=rng.uniform(0.3, 2.1), q_t_deg=rng.uniform(-180, 180),
-                  qd_t_deg_per_s=rng.uniform(-20, 20))
+    fields = dict(
+        x_c=rng.uniform(0.2, 3.3),
+        y_c=rng.uniform(0.2, 2.2),
+        q_c_deg=rng.uniform(-180, 180),
+        q1_deg=rng.uniform(-90, 90),
+        q2_deg=rng.uniform(-90, 90),
+        q3_deg=rng.uniform(-90, 90),
+        x_t=rng.uniform(0.3, 3.2),
+        y_t=rng.uniform(0.3, 2.1),
+        q_t_deg=rng.uniform(-180, 180),
+        qd_t_deg_per_s=rng.uniform(-20, 20),
+    )
     if valid:
         choices = [
-            ("GET", "/api/state", {}), ("GET", "/api/state", {}), ("GET", "/api/episodes", {}),
-            ("GET", "/api/policies", {}), ("GET", "/api/info", {}),
-            ("GET", f"/api/episodes/{rng.randint(1, 40)}/telemetry",
-             {"params": {"format": rng.choice(["csv", "json"])}}),
+            ("GET", "/api/state", {}),
+            ("GET", "/api/state", {}),
+            ("GET", "/api/episodes", {}),
+            ("GET", "/api/policies", {}),
+            ("GET", "/api/info", {}),
+            (
+                "GET",
+                f"/api/episodes/{rng.randint(1, 40)}/telemetry",
+                {"params": {"format": rng.choice(["csv", "json"])}},
+            ),
             ("POST", "/api/spin", {"json": {"deg_per_s": rng.uniform(-20, 20)}}),
             ("POST", "/api/speed", {"json": {"factor": 10.0}}),
             ("POST", "/api/reset", {"json": {"preset": rng.choice(INITIAL_CONDITIONS)}}),
             ("POST", "/api/reset", {"json": {"preset": "random", "seed": rng.randint(0, 2**32 - 1)}}),
             ("POST", "/api/reset", {"json": {"initial_conditions": fields}}),
             ("POST", "/api/policy", {"json": {"name": rng.choice(policies)}}),
-            ("POST", "/api/perturb", {"json": {"kind": "impulse", "body": rng.choice(["chaser", "target"]),
-                                               "impulse_x": rng.uniform(-0.7, 0.7),
-                                               "impulse_y": rng.uniform(-0.7, 0.7)}}),
-            ("POST", "/api/perturb", {"json": {"kind": "move", "body": rng.choice(["chaser", "target"]),
-                                               "x": rng.uniform(0.2, 3.3), "y": rng.uniform(0.2, 2.2),
-                                               "angle_deg": rng.uniform(-180, 180)}}),
-            ("POST", "/api/perturb", {"json": {"kind": rng.choice(["stop_target", "push_chaser",
-                                                                   "release_capture"])}}),
+            (
+                "POST",
+                "/api/perturb",
+                {
+                    "json": {
+                        "kind": "impulse",
+                        "body": rng.choice(["chaser", "target"]),
+                        "impulse_x": rng.uniform(-0.7, 0.7),
+                        "impulse_y": rng.uniform(-0.7, 0.7),
+                    }
+                },
+            ),
+            (
+                "POST",
+                "/api/perturb",
+                {
+                    "json": {
+                        "kind": "move",
+                        "body": rng.choice(["chaser", "target"]),
+                        "x": rng.uniform(0.2, 3.3),
+                        "y": rng.uniform(0.2, 2.2),
+                        "angle_deg": rng.uniform(-180, 180),
+                    }
+                },
+            ),
+            ("POST", "/api/perturb", {"json": {"kind": rng.choice(["stop_target", "push_chaser", "release_capture"])}}),
             ("PAUSE-STEP-RESUME", "", {}),
         ]
     else:
@@ -98,8 +130,11 @@ def random_call(rng: random.Random, policies: list[str]) -> tuple[str, str, dict
             ("POST", "/api/reset", {"json": {"preset": "ic1", "seed": 3}}),
             ("POST", "/api/step", {"json": {"steps": rng.choice([0, -5, 10_000])}}),
             ("POST", "/api/policy", {"json": {"name": "/etc/passwd"}}),
-            ("POST", "/api/perturb", {"json": {"kind": "impulse", "body": "chaser", "impulse_x": 50.0,
-                                               "impulse_y": 0.0}}),
+            (
+                "POST",
+                "/api/perturb",
+                {"json": {"kind": "impulse", "body": "chaser", "impulse_x": 50.0, "impulse_y": 0.0}},
+            ),
             ("POST", "/api/perturb", {"json": {"kind": "move", "body": "moon", "x": 1, "y": 1, "angle_deg": 0}}),
             ("POST", "/api/perturb", {"json": {"kind": "teleport"}}),
             ("POST", "/api/spin", {"json": {"deg_per_s": 5.0}, "headers": {"Authorization": "Bearer wrong"}}),
@@ -166,15 +201,16 @@ async def viewer(index: int, base: str, stop_at: float, stats: dict) -> None:
     query = f"?token={TOKEN}" if index % 3 else ""
     url = base.replace("http://", "ws://") + "/viser" + query
     try:
-        async with websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None, compression=None,
-                                      open_timeout=30) as ws:
+        async with websockets.connect(
+            url, subprotocols=[SUBPROTOCOL], max_size=None, compression=None, open_timeout=30
+        ) as ws:
             await ws.send(camera_message())
             stats["viewers"][index] = ws
             while time.monotonic() < stop_at:
                 try:
                     await asyncio.wait_for(ws.recv(), timeout=max(0.01, stop_at - time.monotonic()))
                     stats["viser_messages"] += 1
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     break
     except (OSError, websockets.WebSocketException) as exc:
         stats["transport"][f"viser {type(exc).__name__}"] += 1
@@ -189,7 +225,7 @@ async def streamer(base: str, stop_at: float, stats: dict) -> None:
             while time.monotonic() < stop_at:
                 try:
                     message = await asyncio.wait_for(ws.recv(), timeout=max(0.01, stop_at - time.monotonic()))
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     break
                 stats["stream_messages"] += 1
                 if json.loads(message)["type"] == "step":
@@ -202,8 +238,15 @@ def run_clients(base: str, n: int, seconds: float, policies: list[str], queue) -
     """Child process: n clients for ``seconds``; puts the tallies on ``queue``."""
 
     async def main():
-        stats = {"status": Counter(), "transport": Counter(), "drags": 0, "viser_messages": 0,
-                 "stream_messages": 0, "stream_steps": 0, "viewers": {}}
+        stats = {
+            "status": Counter(),
+            "transport": Counter(),
+            "drags": 0,
+            "viser_messages": 0,
+            "stream_messages": 0,
+            "stream_steps": 0,
+            "viewers": {},
+        }
         stop_at = time.monotonic() + seconds
         tasks = [viewer(i, base, stop_at, stats) for i in range(n)]
         tasks += [streamer(base, stop_at, stats) for i in range(0, n, 5)]
@@ -229,8 +272,15 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)  # as capturelab serve does
-    server = LiveWebServer(ApiOptions(token=TOKEN), policy=args.policy, initial_condition="random",
-                           speed=args.speed, auto_restart=True, restart_delay_s=0.5, history_limit=HISTORY)
+    server = LiveWebServer(
+        ApiOptions(token=TOKEN),
+        policy=args.policy,
+        initial_condition="random",
+        speed=args.speed,
+        auto_restart=True,
+        restart_delay_s=0.5,
+        history_limit=HISTORY,
+    )
     session = server.session
     first_policy = session.snapshot()["policy"]
     steps = [0]
@@ -295,20 +345,28 @@ def main() -> None:
     print(f"5xx                  {by_class.get('5xx', 0)}")
     print(f"transport errors     {dict(stats['transport']) or 0}")
     print(f"drags                {stats['drags']} (read-only tabs' messages dropped: {dropped})")
-    print(f"viser messages       {stats['viser_messages']} ({stats['viser_messages'] / wall / args.clients:.1f}"
-          f"/s per client)")
+    print(
+        f"viser messages       {stats['viser_messages']} ({stats['viser_messages'] / wall / args.clients:.1f}"
+        f"/s per client)"
+    )
     print(f"stream messages      {stats['stream_messages']} ({stats['stream_steps']} control steps)")
     rt = samples["rt"]
     if rt:
-        print(f"real-time factor     median {statistics.median(rt):.3f}, 5th percentile "
-              f"{float(np.percentile(rt, 5)):.3f}, min {min(rt):.3f} (session's measure, {len(rt)} samples "
-              f"while running)")
-    print(f"simulated            {simulated:.0f} s in {wall:.0f} s wall; the world was running (not paused, not "
-          f"between episodes) in {running_fraction:.0%} of the 1 s samples")
+        print(
+            f"real-time factor     median {statistics.median(rt):.3f}, 5th percentile "
+            f"{float(np.percentile(rt, 5)):.3f}, min {min(rt):.3f} (session's measure, {len(rt)} samples "
+            f"while running)"
+        )
+    print(
+        f"simulated            {simulated:.0f} s in {wall:.0f} s wall; the world was running (not paused, not "
+        f"between episodes) in {running_fraction:.0%} of the 1 s samples"
+    )
     rss, kept = samples["rss"], samples["kept"]
     minutes = range(0, len(rss), 60)
-    print(f"server RSS           start {rss_start:.0f} MiB, end {rss_end:.0f} MiB, "
-          f"max {max(rss, default=rss_end):.0f} MiB")
+    print(
+        f"server RSS           start {rss_start:.0f} MiB, end {rss_end:.0f} MiB, "
+        f"max {max(rss, default=rss_end):.0f} MiB"
+    )
     print("RSS by minute        " + ", ".join(f"{rss[i]:.0f}" for i in minutes) + " MiB")
     print("episodes kept        " + ", ".join(str(kept[i]) for i in minutes) + f" (history limit {HISTORY})")
     print(f"loop alive at end    {alive}; finished episodes kept {episodes}")

@@ -41,14 +41,18 @@ def model_comparison(seed: int = 7) -> None:
         ee = max(ee, float(np.linalg.norm(end_effector(q[None]) - end_effector(env.q))))
         base = max(base, float(np.linalg.norm(q[:2] - env.q[0, :2])))
         angle = max(angle, float(np.abs(q[2:] - env.q[0, 2:]).max()))
-    print(f"twin vs analytic model, 60 s closed loop: max end-effector {ee * 1e3:.4f} mm, base {base * 1e3:.4f} mm, "
-          f"angles {math.degrees(angle):.5f} deg")
+    print(
+        f"twin vs analytic model, 60 s closed loop: max end-effector {ee * 1e3:.4f} mm, base {base * 1e3:.4f} mm, "
+        f"angles {math.degrees(angle):.5f} deg"
+    )
 
 
 def internal_torques() -> None:
     drift = internal_torque_drift(TwinWorld())
-    print(f"internal torques only, 60 s: max |dP|/|P0| {drift['linear']:.1e}, |dL|/|L0| {drift['angular']:.1e} "
-          f"(L0 = {drift['initial_angular']:.4f} N m s)")
+    print(
+        f"internal torques only, 60 s: max |dP|/|P0| {drift['linear']:.1e}, |dL|/|L0| {drift['angular']:.1e} "
+        f"(L0 = {drift['initial_angular']:.4f} N m s)"
+    )
 
 
 def capture() -> None:
@@ -63,11 +67,15 @@ def capture() -> None:
     world.advance(3.0)
     settled = momentum(world)
     measured = world.telemetry()["post_capture_rate"]["measured"]
-    print(f"capture: across the capture sub-step |dP| {np.linalg.norm(after[0] - before[0]):.1e} kg m/s, "
-          f"|dL|/|L0| {abs(after[1] - before[1]) / abs(before[1]):.1e}; 3 s later |dL|/|L0| "
-          f"{abs(settled[1] - before[1]) / abs(before[1]):.1e}")
-    print(f"post-capture spin: measured {measured:.6f} rad/s, h_cmt / I_total {predicted:.6f} rad/s "
-          f"({(measured / predicted - 1) * 100:+.3f} %)")
+    print(
+        f"capture: across the capture sub-step |dP| {np.linalg.norm(after[0] - before[0]):.1e} kg m/s, "
+        f"|dL|/|L0| {abs(after[1] - before[1]) / abs(before[1]):.1e}; 3 s later |dL|/|L0| "
+        f"{abs(settled[1] - before[1]) / abs(before[1]):.1e}"
+    )
+    print(
+        f"post-capture spin: measured {measured:.6f} rad/s, h_cmt / I_total {predicted:.6f} rad/s "
+        f"({(measured / predicted - 1) * 100:+.3f} %)"
+    )
 
 
 def drag() -> None:
@@ -81,8 +89,10 @@ def drag() -> None:
         for _ in range(300):
             world.advance(0.01)
             separation = max(separation, world.telemetry()["joint_separation"])
-        print(f"drag {body} by {np.hypot(*move):.2f} m (cap {world.config.drag_max_force:g} N, "
-              f"{world.config.drag_speed:g} m/s): max joint separation {separation * 1e3:.3f} mm")
+        print(
+            f"drag {body} by {np.hypot(*move):.2f} m (cap {world.config.drag_max_force:g} N, "
+            f"{world.config.drag_speed:g} m/s): max joint separation {separation * 1e3:.3f} mm"
+        )
 
 
 if __name__ == "__main__":

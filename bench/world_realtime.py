@@ -63,9 +63,11 @@ def main() -> None:
     args = parser.parse_args()
     config = TwinConfig(substep=args.substep, iterations=args.iterations)
     runs = [one_episode(config) for _ in range(args.repeats)]
-    print(f"pymunk twin, substep {config.substep * 1e3:g} ms, {config.iterations} iterations "
-          f"({config.capture_iterations} once captured), {args.repeats} repeats; capture at "
-          f"{runs[0]['capture_time']:.1f} s of a 60 s run")
+    print(
+        f"pymunk twin, substep {config.substep * 1e3:g} ms, {config.iterations} iterations "
+        f"({config.capture_iterations} once captured), {args.repeats} repeats; capture at "
+        f"{runs[0]['capture_time']:.1f} s of a 60 s run"
+    )
     for phase in ("total", "guided", "post_capture", "wall"):
         seconds = statistics.median(r[phase] for r in runs)
         label = "whole run, wall clock" if phase == "wall" else f"{phase}, CPU"

@@ -13,21 +13,25 @@ def _positive(kind):
         if not value > 0:
             raise argparse.ArgumentTypeError(f"must be positive, got {text}")
         return value
+
     return parse
 
 
 def _train(args) -> int:
     from .train import main
+
     return main(args)
 
 
 def _evaluate(args) -> int:
     from .evaluate import main
+
     return main(args)
 
 
 def _report(args) -> int:
     from .report import main
+
     return main(args)
 
 
@@ -39,10 +43,15 @@ def register(subparsers) -> None:
     train.add_argument("--resume", action="store_true", help="continue the run in --out")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--threads", type=_positive(int), default=2, help="torch threads")
-    train.add_argument("--collision-penalty", type=float, default=None,
-                       help="training-only collision penalty [reward] (default: the preset's; returns stay unshaped)")
-    train.add_argument("--eval-episodes", type=_positive(int), default=None,
-                       help="greedy evaluation episodes (default: the preset's)")
+    train.add_argument(
+        "--collision-penalty",
+        type=float,
+        default=None,
+        help="training-only collision penalty [reward] (default: the preset's; returns stay unshaped)",
+    )
+    train.add_argument(
+        "--eval-episodes", type=_positive(int), default=None, help="greedy evaluation episodes (default: the preset's)"
+    )
     train.set_defaults(func=_train)
 
     ev = subparsers.add_parser("evaluate", help="greedy evaluation of a policy")

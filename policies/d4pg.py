@@ -37,9 +37,12 @@ class Actor(nn.Module):
         super().__init__()
         h1, h2 = hidden
         self.net = nn.Sequential(
-            _glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1)), nn.ReLU(),
-            _glorot(nn.Linear(h1, h2)), nn.ReLU(),
-            _glorot(nn.Linear(h2, len(P.ACTION_BOUNDS))), nn.Tanh(),
+            _glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1)),
+            nn.ReLU(),
+            _glorot(nn.Linear(h1, h2)),
+            nn.ReLU(),
+            _glorot(nn.Linear(h2, len(P.ACTION_BOUNDS))),
+            nn.Tanh(),
         )
         self.register_buffer("bounds", ACTION_BOUNDS.clone(), persistent=False)
 
@@ -59,7 +62,9 @@ class Critic(nn.Module):
     def __init__(self, hidden: tuple[int, int] = (400, 300), num_atoms: int = 51):
         super().__init__()
         h1, h2 = hidden
-        self.state = nn.Sequential(_glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1)), nn.ReLU(), _glorot(nn.Linear(h1, h2)))
+        self.state = nn.Sequential(
+            _glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1)), nn.ReLU(), _glorot(nn.Linear(h1, h2))
+        )
         self.action = _glorot(nn.Linear(len(P.ACTION_BOUNDS), h2))
         self.head = _glorot(nn.Linear(h2, num_atoms))
 

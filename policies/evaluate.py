@@ -44,8 +44,10 @@ def pymunk_episodes(policy, num_episodes: int, seed: int, log=None) -> EpisodeRe
         res.ret[i], res.outcome[i] = info["episode_return"], info["outcome"]
         res.post_capture_rate[i], res.length[i] = info["post_capture_rate"], info["episode_length"]
         if log and ((i + 1) % 10 == 0 or i + 1 == num_episodes):
-            log(f"pymunk episode {i + 1}/{num_episodes}: capture {res.captured[: i + 1].mean():.1%} "
-                f"({time.perf_counter() - start:.0f} s)")
+            log(
+                f"pymunk episode {i + 1}/{num_episodes}: capture {res.captured[: i + 1].mean():.1%} "
+                f"({time.perf_counter() - start:.0f} s)"
+            )
     return res
 
 
@@ -59,17 +61,29 @@ def summarise(res: EpisodeResults) -> dict:
     bins = []
     for lo, hi in itertools.pairwise(edges):
         inside = (spin >= lo) & ((spin < hi) | (hi == edges[-1]) & (spin <= hi))
-        bins.append({"spin_deg_s": [round(float(lo), 3), round(float(hi), 3)], "episodes": int(inside.sum()),
-                     "capture_rate": float(captured[inside].mean()) if inside.any() else None})
-    rate = lambda a, f: round(float(f(a)), 4) if len(a) else None
+        bins.append(
+            {
+                "spin_deg_s": [round(float(lo), 3), round(float(hi), 3)],
+                "episodes": int(inside.sum()),
+                "capture_rate": float(captured[inside].mean()) if inside.any() else None,
+            }
+        )
+
+    def rate(a, f):
+        return round(float(f(a)), 4) if len(a) else None
+
     return {
         "episodes": len(res.ret),
         "capture_rate": float(captured.mean()),
         "mean_return": float(res.ret.mean()),
         "return_std": float(res.ret.std()),
         "mean_return_captured": float(res.ret[captured].mean()) if captured.any() else None,
-        "post_capture_rate_deg_s": {"mean": rate(post, np.mean), "std": rate(post, np.std),
-                                     "mean_abs": rate(np.abs(post), np.mean), "captures": int(captured.sum())},
+        "post_capture_rate_deg_s": {
+            "mean": rate(post, np.mean),
+            "std": rate(post, np.std),
+            "mean_abs": rate(np.abs(post), np.mean),
+            "captures": int(captured.sum()),
+        },
         "mean_capture_time_s": float(res.length[captured].mean() * P.CONTROL_DT) if captured.any() else None,
         "capture_rate_by_spin_bin": bins,
         "outcomes": {o.label: int((res.outcome == o).sum()) for o in Outcome if o != Outcome.RUNNING},
@@ -86,8 +100,13 @@ def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None) -> 
         res = pymunk_episodes(policy, episodes, seed, log)
     else:
         raise ValueError(f"unknown sim {sim!r}; expected 'analytic' or 'pymunk'")
-    out = {"policy": policy_name, "sim": sim, "seed": seed, **summarise(res),
-           "wall_time_s": round(time.perf_counter() - start, 2)}
+    out = {
+        "policy": policy_name,
+        "sim": sim,
+        "seed": seed,
+        **summarise(res),
+        "wall_time_s": round(time.perf_counter() - start, 2),
+    }
     return out
 
 
@@ -98,18 +117,25 @@ def _table(summary: dict) -> str:
         f"mean return       {summary['mean_return']:.1f}  (std {summary['return_std']:.1f})",
         f"post-capture rate {summary['post_capture_rate_deg_s']['mean']} +/- {summary['post_capture_rate_deg_s']['std']} deg/s",
         "outcomes          " + ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items()),
-        "capture by spin   " + "  ".join(
+        "capture by spin   "
+        + "  ".join(
             f"[{b['spin_deg_s'][0]:+.0f},{b['spin_deg_s'][1]:+.0f}) "
-            + ("-" if b["capture_rate"] is None else f"{b['capture_rate']:.0%}") for b in summary["capture_rate_by_spin_bin"]),
+            + ("-" if b["capture_rate"] is None else f"{b['capture_rate']:.0%}")
+            for b in summary["capture_rate_by_spin_bin"]
+        ),
     ]
     for e in summary.get("experiments", []):
-        lines.append(f"  {e['name']:<16} {e['outcome']:<9} t={e['capture_time_s']} s  "
-                     f"post-capture {e['post_capture_rate_deg_s']} deg/s  return {e['return']}")
+        lines.append(
+            f"  {e['name']:<16} {e['outcome']:<9} t={e['capture_time_s']} s  "
+            f"post-capture {e['post_capture_rate_deg_s']} deg/s  return {e['return']}"
+        )
     return "\n".join(lines)
 
 
 def main(args) -> int:
-    log = lambda msg: print(msg, file=sys.stderr, flush=True)
+    def log(msg):
+        return print(msg, file=sys.stderr, flush=True)
+
     try:
         summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log)
         if args.experiments:

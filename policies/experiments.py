@@ -128,8 +128,7 @@ class Run:
         return d
 
 
-def run_episode(episode, policy, ic: InitialConditions, name: str, ic_name: str, trial: int,
-                perturb=None) -> Run:
+def run_episode(episode, policy, ic: InitialConditions, name: str, ic_name: str, trial: int, perturb=None) -> Run:
     """Fly ``policy`` from ``ic`` to the episode's end; ``perturb(episode)`` is called once
     when the simulated time first reaches :data:`PERTURBATION_TIME`."""
     obs = episode.reset(ic)
@@ -150,9 +149,17 @@ def run_episode(episode, policy, ic: InitialConditions, name: str, ic_name: str,
         for k in range(1, round(POST_CAPTURE_COAST / P.CONTROL_DT) + 1):
             episode.step(np.zeros(len(P.ACTION_BOUNDS)))
             history.append((t + k * P.CONTROL_DT, *episode.rates()))
-    return Run(name, ic_name, trial, captured, outcome.label, round(t, 2) if captured else None,
-               round(math.degrees(float(info["post_capture_rate"])), 4) if captured else None,
-               round(reward_sum, 3), np.array(history))
+    return Run(
+        name,
+        ic_name,
+        trial,
+        captured,
+        outcome.label,
+        round(t, 2) if captured else None,
+        round(math.degrees(float(info["post_capture_rate"])), 4) if captured else None,
+        round(reward_sum, 3),
+        np.array(history),
+    )
 
 
 def jittered(ic_name: str, trial: int) -> InitialConditions:
@@ -173,8 +180,10 @@ def run_experiments(policy, sim: str = "analytic", figures: str | Path | None = 
     """Table 4 x 5 trials and the two perturbation runs; writes ``<figures>/<name>.png`` when given."""
     episode = EPISODES[sim]()
     plans = [(f"{ic}_trial{k}", ic, k, None) for ic in P.TABLE4_INITIAL_CONDITIONS for k in range(TRIALS)]
-    plans += [("push", "ic2", 0, lambda e: e.push_chaser(PUSH_DELTA_V)),
-              ("stop_and_turn", "ic2", 0, lambda e: e.stop_and_turn_target(TARGET_TURN))]
+    plans += [
+        ("push", "ic2", 0, lambda e: e.push_chaser(PUSH_DELTA_V)),
+        ("stop_and_turn", "ic2", 0, lambda e: e.stop_and_turn_target(TARGET_TURN)),
+    ]
     results = []
     for name, ic_name, trial, perturb in plans:
         run = run_episode(episode, policy, jittered(ic_name, trial), name, ic_name, trial, perturb)
@@ -182,7 +191,9 @@ def run_experiments(policy, sim: str = "analytic", figures: str | Path | None = 
         if figures is not None:
             summary["figure"] = str(plot_rates(run, Path(figures) / f"{sim}_{name}.png", sim))
         if log:
-            log(f"{sim} {name}: {run.outcome} at {run.capture_time_s} s, post-capture {run.post_capture_rate_deg_s} deg/s")
+            log(
+                f"{sim} {name}: {run.outcome} at {run.capture_time_s} s, post-capture {run.post_capture_rate_deg_s} deg/s"
+            )
         results.append(summary)
     return results
 
@@ -203,8 +214,11 @@ def plot_rates(run: Run, path: Path, sim: str) -> Path:
     if run.capture_time_s is not None:
         ax.axvline(run.capture_time_s, color="g", lw=0.8, label="capture")
         ax.axhline(run.post_capture_rate_deg_s, color="g", lw=0.8, ls="--", label="post-capture rate (h / I)")
-        ax.set_title(f"{run.name} ({sim}): captured at {run.capture_time_s:.1f} s, "
-                     f"post-capture {run.post_capture_rate_deg_s:+.2f} deg/s", fontsize=9)
+        ax.set_title(
+            f"{run.name} ({sim}): captured at {run.capture_time_s:.1f} s, "
+            f"post-capture {run.post_capture_rate_deg_s:+.2f} deg/s",
+            fontsize=9,
+        )
     else:
         ax.set_title(f"{run.name} ({sim}): {run.outcome}", fontsize=9)
     if run.name in ("push", "stop_and_turn"):

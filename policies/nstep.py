@@ -31,8 +31,9 @@ class NStepWindow:
     def clear(self) -> None:
         self.length[:] = 0
 
-    def push(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray,
-             done: np.ndarray) -> dict[str, np.ndarray]:
+    def push(
+        self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray, done: np.ndarray
+    ) -> dict[str, np.ndarray]:
         """Add one step of every env: obs (K,16) the step started from, action (K,6),
         reward (K,), next_obs (K,16) reached (the final observation where done), done (K,)
         bool. Returns the completed transitions as arrays (M, ...)."""

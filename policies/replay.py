@@ -38,7 +38,7 @@ class ReplayBuffer:
         if m == 0:
             return
         if m > self.capacity:
-            batch = {k: v[-self.capacity:] for k, v in batch.items()}
+            batch = {k: v[-self.capacity :] for k, v in batch.items()}
             m = self.capacity
         idx = (self.position + np.arange(m)) % self.capacity
         idx_t = torch.from_numpy(idx)
@@ -61,8 +61,13 @@ class ReplayBuffer:
         path = Path(path)
         tmp = path.with_name(path.name + ".tmp")
         with open(tmp, "wb") as f:
-            np.savez(f, position=self.position, size=self.size, total_added=self.total_added,
-                     **{k: v[: self.size].numpy() for k, v in self.data.items()})
+            np.savez(
+                f,
+                position=self.position,
+                size=self.size,
+                total_added=self.total_added,
+                **{k: v[: self.size].numpy() for k, v in self.data.items()},
+            )
         os.replace(tmp, path)
 
     def load(self, path: str | Path) -> None:

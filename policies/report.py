@@ -92,7 +92,7 @@ def make_report(run: str | Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(7, 3.6))
     if len(rate):
         mean = smooth(rate)
-        std = np.sqrt(np.maximum(smooth(rate ** 2) - mean ** 2, 0))
+        std = np.sqrt(np.maximum(smooth(rate**2) - mean**2, 0))
         x = ep["episode"][captured]
         ax.fill_between(x, mean - std, mean + std, color="C1", alpha=0.3, label="+/- 1 sigma")
         ax.plot(x, mean, color="C1", label="smoothed mean")

@@ -40,8 +40,13 @@ class EpisodeResults:
         return float(self.captured.mean())
 
 
-def run_greedy_episodes(policy: PolicyFn, num_episodes: int, seed: int | None = None,
-                        initial_conditions: InitialConditions | None = None, **env_kwargs) -> EpisodeResults:
+def run_greedy_episodes(
+    policy: PolicyFn,
+    num_episodes: int,
+    seed: int | None = None,
+    initial_conditions: InitialConditions | None = None,
+    **env_kwargs,
+) -> EpisodeResults:
     """Run ``num_episodes`` episodes from seeded Table 3 draws (or the given starts) to their end."""
     env = CaptureEnv(num_episodes, seed=seed, auto_reset=True, **env_kwargs)
     obs = env.reset(initial_conditions=initial_conditions)

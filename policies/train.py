@@ -45,10 +45,31 @@ EVAL_SEED = 20_211_125
 LOSS_EVERY = 100
 """Updates per critic-loss row."""
 
-EPISODE_COLUMNS = ("episode", "env_steps", "updates", "wall_time", "return", "captured",
-                   "post_capture_rate_deg_s", "target_spin_deg_s", "outcome", "noise_scale")
-EVAL_COLUMNS = ("episodes", "env_steps", "updates", "wall_time", "capture_rate", "mean_return",
-                "collided", "off_table", "timeout", "post_capture_rate_deg_s_mean", "post_capture_rate_deg_s_std")
+EPISODE_COLUMNS = (
+    "episode",
+    "env_steps",
+    "updates",
+    "wall_time",
+    "return",
+    "captured",
+    "post_capture_rate_deg_s",
+    "target_spin_deg_s",
+    "outcome",
+    "noise_scale",
+)
+EVAL_COLUMNS = (
+    "episodes",
+    "env_steps",
+    "updates",
+    "wall_time",
+    "capture_rate",
+    "mean_return",
+    "collided",
+    "off_table",
+    "timeout",
+    "post_capture_rate_deg_s_mean",
+    "post_capture_rate_deg_s_std",
+)
 
 
 def _atomic_torch_save(obj, path: Path) -> None:
@@ -96,7 +117,9 @@ class Trainer:
             preset = Preset(**{**config["preset"], "hidden": tuple(config["preset"]["hidden"])})
             seed = config["seed"]
         self.preset, self.seed = preset, seed
-        (self.out / "config.json").write_text(json.dumps({"preset": preset.as_dict(), "seed": seed, "threads": threads}, indent=2))
+        (self.out / "config.json").write_text(
+            json.dumps({"preset": preset.as_dict(), "seed": seed, "threads": threads}, indent=2)
+        )
 
         torch.manual_seed(seed)
         self.noise_rng = np.random.default_rng(seed + 1)
@@ -160,12 +183,17 @@ class Trainer:
     def evaluate(self) -> dict:
         """Greedy episodes on the fixed set; saves the actor, and best_actor.pt if it is the best."""
         actor = self.learner.actor
-        res = run_greedy_episodes(ActorPolicy(actor, "eval"), self.preset.eval_episodes, seed=EVAL_SEED,
-                                  variant=self.preset.variant)
+        res = run_greedy_episodes(
+            ActorPolicy(actor, "eval"), self.preset.eval_episodes, seed=EVAL_SEED, variant=self.preset.variant
+        )
         post = np.degrees(res.post_capture_rate[res.captured])
         row = {
-            "episodes": self.episodes, "env_steps": self.env_steps, "updates": self.learner.updates,
-            "wall_time": round(self.wall_time, 1), "capture_rate": res.capture_rate, "mean_return": float(res.ret.mean()),
+            "episodes": self.episodes,
+            "env_steps": self.env_steps,
+            "updates": self.learner.updates,
+            "wall_time": round(self.wall_time, 1),
+            "capture_rate": res.capture_rate,
+            "mean_return": float(res.ret.mean()),
             "collided": float((res.outcome == Outcome.COLLIDED).mean()),
             "off_table": float((res.outcome == Outcome.OFF_TABLE).mean()),
             "timeout": float((res.outcome == Outcome.TIMEOUT).mean()),
@@ -189,12 +217,20 @@ class Trainer:
             self.episodes += 1
             captured = info["outcome"][i] == Outcome.CAPTURED
             ret = float(info["episode_return"][i])
-            rows.append([
-                self.episodes, self.env_steps, self.learner.updates, round(self.wall_time, 2), round(ret, 3), int(captured),
-                round(math.degrees(info["post_capture_rate"][i]), 4) if captured else "",
-                round(math.degrees(info["target_spin"][i]), 4), Outcome(int(info["outcome"][i])).label,
-                round(float(self.noise_scale[i]), 4),
-            ])
+            rows.append(
+                [
+                    self.episodes,
+                    self.env_steps,
+                    self.learner.updates,
+                    round(self.wall_time, 2),
+                    round(ret, 3),
+                    int(captured),
+                    round(math.degrees(info["post_capture_rate"][i]), 4) if captured else "",
+                    round(math.degrees(info["target_spin"][i]), 4),
+                    Outcome(int(info["outcome"][i])).label,
+                    round(float(self.noise_scale[i]), 4),
+                ]
+            )
             self.recent_return.append(ret)
             self.recent_capture.append(bool(captured))
         self.episode_log.rows(rows)
@@ -212,8 +248,15 @@ class Trainer:
         start = time.perf_counter() - self.wall_time
         rate_t, rate_u = time.perf_counter(), self.learner.updates
         ups = 0.0
-        bar = tqdm(total=round(budget), initial=min(round(self.wall_time), round(budget)), unit="s",
-                   file=sys.stderr, mininterval=5.0, dynamic_ncols=True, desc=f"train {p.name}")
+        bar = tqdm(
+            total=round(budget),
+            initial=min(round(self.wall_time), round(budget)),
+            unit="s",
+            file=sys.stderr,
+            mininterval=5.0,
+            dynamic_ncols=True,
+            desc=f"train {p.name}",
+        )
         last_row = {}
         while self.wall_time < budget:
             with torch.no_grad():
@@ -234,17 +277,21 @@ class Trainer:
                     self.loss_sum += self.learner.update(self.replay.sample(p.batch_size, self.sample_gen))
                     self.loss_n += 1
                     if self.loss_n == LOSS_EVERY:
-                        self.loss_log.rows([[self.learner.updates, round(self.wall_time, 2),
-                                             round(self.loss_sum / self.loss_n, 5)]])
+                        self.loss_log.rows(
+                            [[self.learner.updates, round(self.wall_time, 2), round(self.loss_sum / self.loss_n, 5)]]
+                        )
                         self.loss_sum, self.loss_n = 0.0, 0
 
             self.wall_time = time.perf_counter() - start
             if self.wall_time - last_eval >= p.eval_every_s or self.wall_time >= budget:
                 last_row = self.evaluate()
                 last_eval = self.wall_time
-                tqdm.write(f"[eval] {self.wall_time / 60:6.1f} min  updates {self.learner.updates}  "
-                           f"greedy capture {last_row['capture_rate']:.1%}  return {last_row['mean_return']:.1f}  "
-                           f"collided {last_row['collided']:.1%}  best {self.best['capture_rate']:.1%}", file=sys.stderr)
+                tqdm.write(
+                    f"[eval] {self.wall_time / 60:6.1f} min  updates {self.learner.updates}  "
+                    f"greedy capture {last_row['capture_rate']:.1%}  return {last_row['mean_return']:.1f}  "
+                    f"collided {last_row['collided']:.1%}  best {self.best['capture_rate']:.1%}",
+                    file=sys.stderr,
+                )
             if self.wall_time - last_ckpt >= p.checkpoint_every_s or self.wall_time >= budget:
                 self.checkpoint()
                 last_ckpt = self.wall_time
@@ -252,13 +299,19 @@ class Trainer:
             if now - rate_t >= 5.0:
                 ups = (self.learner.updates - rate_u) / (now - rate_t)
                 rate_t, rate_u = now, self.learner.updates
-                bar.set_postfix(ep=self.episodes, steps=self.env_steps, upd_s=f"{ups:.0f}",
-                                ret=f"{np.mean(self.recent_return[-200:]) if self.recent_return else math.nan:.1f}",
-                                cap=f"{np.mean(self.recent_capture[-200:]) if self.recent_capture else 0:.0%}",
-                                refresh=False)
+                bar.set_postfix(
+                    ep=self.episodes,
+                    steps=self.env_steps,
+                    upd_s=f"{ups:.0f}",
+                    ret=f"{np.mean(self.recent_return[-200:]) if self.recent_return else math.nan:.1f}",
+                    cap=f"{np.mean(self.recent_capture[-200:]) if self.recent_capture else 0:.0%}",
+                    refresh=False,
+                )
                 bar.update(min(round(self.wall_time), round(budget)) - bar.n)
         if self.loss_n:
-            self.loss_log.rows([[self.learner.updates, round(self.wall_time, 2), round(self.loss_sum / self.loss_n, 5)]])
+            self.loss_log.rows(
+                [[self.learner.updates, round(self.wall_time, 2), round(self.loss_sum / self.loss_n, 5)]]
+            )
             self.loss_sum, self.loss_n = 0.0, 0
         bar.update(round(budget) - bar.n)
         bar.close()
@@ -273,8 +326,10 @@ def main(args) -> int:
         preset = preset.with_changes(eval_episodes=args.eval_episodes)
     if args.collision_penalty is not None:
         if not math.isfinite(args.collision_penalty) or args.collision_penalty < 0:
-            print(f"capturelab train: error: --collision-penalty must be finite and >= 0, got {args.collision_penalty}",
-                  file=sys.stderr)
+            print(
+                f"capturelab train: error: --collision-penalty must be finite and >= 0, got {args.collision_penalty}",
+                file=sys.stderr,
+            )
             return 2
         preset = preset.with_changes(collision_penalty=args.collision_penalty)
     try:
@@ -285,7 +340,16 @@ def main(args) -> int:
     if args.resume and args.preset != trainer.preset.name:
         print(f"resuming with the run's own preset {trainer.preset.name!r}", file=sys.stderr)
     trainer.run(args.minutes)
-    print(json.dumps({"out": str(trainer.out), "episodes": trainer.episodes, "env_steps": trainer.env_steps,
-                      "updates": trainer.learner.updates, "wall_time_s": round(trainer.wall_time, 1),
-                      "best": trainer.best}))
+    print(
+        json.dumps(
+            {
+                "out": str(trainer.out),
+                "episodes": trainer.episodes,
+                "env_steps": trainer.env_steps,
+                "updates": trainer.learner.updates,
+                "wall_time_s": round(trainer.wall_time, 1),
+                "best": trainer.best,
+            }
+        )
+    )
     return 0

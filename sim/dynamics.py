@@ -123,7 +123,9 @@ def rk4_step(q: np.ndarray, qd: np.ndarray, u: np.ndarray, dt: float) -> tuple[n
     return q_new, qd_new
 
 
-def integrate(q: np.ndarray, qd: np.ndarray, u: np.ndarray, duration: float, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+def integrate(
+    q: np.ndarray, qd: np.ndarray, u: np.ndarray, duration: float, substeps: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Integrate the free dynamics over ``duration`` [s] in ``substeps`` RK4 steps, u held."""
     h = duration / substeps
     for _ in range(substeps):

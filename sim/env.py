@@ -165,8 +165,15 @@ class CaptureEnv:
         self.steps += 1
 
         result = evaluate(
-            self.q, self.qd, self.target_pose, self.target_vel, clamped.sum(axis=1), self.midway_armed,
-            self.steps, self.variant, self.original_momentum_bugs,
+            self.q,
+            self.qd,
+            self.target_pose,
+            self.target_vel,
+            clamped.sum(axis=1),
+            self.midway_armed,
+            self.steps,
+            self.variant,
+            self.original_momentum_bugs,
         )
         self.midway_armed = result.midway_armed
         self.episode_return += result.reward

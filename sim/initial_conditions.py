@@ -40,7 +40,7 @@ class InitialConditions:
         return self.q.shape[0]
 
     @classmethod
-    def from_fields(cls, **fields) -> "InitialConditions":
+    def from_fields(cls, **fields) -> InitialConditions:
         """Build from named fields (scalars or (N,) arrays); unknown or missing names raise ValueError."""
         unknown = set(fields) - set(FIELDS)
         if unknown:
@@ -54,7 +54,7 @@ class InitialConditions:
         return cls(q=q, target_pose=np.stack(cols[6:9], axis=-1), target_spin=cols[9])
 
     @classmethod
-    def table4(cls, name: str) -> "InitialConditions":
+    def table4(cls, name: str) -> InitialConditions:
         """One of the paper's Table 4 cases: ``"ic1"``, ``"ic2"`` or ``"ic3"``."""
         try:
             return cls.from_fields(**P.TABLE4_INITIAL_CONDITIONS[name])
@@ -66,7 +66,7 @@ class InitialConditions:
     def as_fields(self, i: int = 0) -> dict[str, float]:
         """Start ``i`` as named scalar fields."""
         values = [*self.q[i], *self.target_pose[i], self.target_spin[i]]
-        return {f: float(v) for f, v in zip(FIELDS, values)}
+        return {f: float(v) for f, v in zip(FIELDS, values, strict=False)}
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad value: non-finite numbers, a joint beyond
@@ -102,8 +102,13 @@ class InitialConditions:
             )
 
 
-def sample(rng: np.random.Generator, n: int, variant: P.TaskVariant, reject_zone_starts: bool = True,
-           spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]) -> InitialConditions:
+def sample(
+    rng: np.random.Generator,
+    n: int,
+    variant: P.TaskVariant,
+    reject_zone_starts: bool = True,
+    spin_half_range: float = P.RESET_HALF_RANGE["qd_t"],
+) -> InitialConditions:
     """N uniform Table 3 draws (nominal +/- half range), redrawing infeasible starts.
 
     ``spin_half_range`` [rad/s] sets the target spin range (the paper's +/-10 deg/s by default).

@@ -20,7 +20,6 @@ from . import params as P
 from .dynamics import mass_matrix
 from .kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, body_positions, body_rates, body_velocities, unit_perp
 
-
 SYSTEM_MASSES = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
 """Masses of base, links 1..3 and target [kg], shape (5,)."""
 SYSTEM_INERTIAS = np.concatenate([P.BODY_INERTIAS, [P.TARGET_INERTIA]])
@@ -124,4 +123,3 @@ def kinetic_energy(q, qd, target_vel) -> np.ndarray:
     chaser = 0.5 * np.einsum("ni,nij,nj->n", qd, mass_matrix(q), qd)
     target = 0.5 * (P.TARGET_MASS * (target_vel[:, :2] ** 2).sum(-1) + P.TARGET_INERTIA * target_vel[:, 2] ** 2)
     return chaser + target
-

@@ -132,21 +132,43 @@ RETURN_MAX = CAPTURE_REWARD + MIDWAY_REWARD
 # Observation normalisation (original code's bounds, 16 kept values)
 # --------------------------------------------------------------------------------------
 OBSERVATION_NAMES = (
-    "x_c", "y_c", "q_c", "xd_c", "yd_c", "qd_c",
-    "q1", "q2", "q3", "qd1", "qd2", "qd3",
-    "qd_t", "x_t-x_c", "y_t-y_c", "q_t-q_c",
+    "x_c",
+    "y_c",
+    "q_c",
+    "xd_c",
+    "yd_c",
+    "qd_c",
+    "q1",
+    "q2",
+    "q3",
+    "qd1",
+    "qd2",
+    "qd3",
+    "qd_t",
+    "x_t-x_c",
+    "y_t-y_c",
+    "q_t-q_c",
 )
 """Order of the 16 observed values (the original code's interleaved order)."""
-OBSERVATION_MEAN = np.array(
-    [TABLE_X / 2, TABLE_Y / 2, math.pi, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, math.pi]
-)
+OBSERVATION_MEAN = np.array([TABLE_X / 2, TABLE_Y / 2, math.pi, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, math.pi])
 OBSERVATION_HALF_RANGE = np.array(
     [
-        TABLE_X / 2, TABLE_Y / 2, math.pi,
-        0.1, 0.1, 15 * DEG,
-        JOINT_LIMIT, JOINT_LIMIT, JOINT_LIMIT,
-        30 * DEG, 30 * DEG, 30 * DEG,
-        15 * DEG, TABLE_X, TABLE_Y, math.pi,
+        TABLE_X / 2,
+        TABLE_Y / 2,
+        math.pi,
+        0.1,
+        0.1,
+        15 * DEG,
+        JOINT_LIMIT,
+        JOINT_LIMIT,
+        JOINT_LIMIT,
+        30 * DEG,
+        30 * DEG,
+        30 * DEG,
+        15 * DEG,
+        TABLE_X,
+        TABLE_Y,
+        math.pi,
     ]
 )
 """Normalised observation = (raw - mean) / half_range; angles are wrapped to [0, 2 pi) first."""
@@ -155,9 +177,16 @@ OBSERVATION_HALF_RANGE = np.array(
 # Table 3: initial-condition ranges (uniform: nominal +/- half range)
 # --------------------------------------------------------------------------------------
 RESET_HALF_RANGE = {
-    "x_c": 0.05, "y_c": 0.05, "q_c": math.pi,
-    "q1": math.pi / 2, "q2": math.pi / 2, "q3": math.pi / 2,
-    "x_t": 0.05, "y_t": 0.05, "q_t": math.pi, "qd_t": 10 * DEG,
+    "x_c": 0.05,
+    "y_c": 0.05,
+    "q_c": math.pi,
+    "q1": math.pi / 2,
+    "q2": math.pi / 2,
+    "q3": math.pi / 2,
+    "x_t": 0.05,
+    "y_t": 0.05,
+    "q_t": math.pi,
+    "qd_t": 10 * DEG,
 }
 """Half ranges of the uniform reset draw [m, rad, rad/s]; the same in paper and code."""
 TARGET_SPIN_TRAINING_RANGE = 10 * DEG
@@ -165,12 +194,33 @@ TARGET_SPIN_TRAINING_RANGE = 10 * DEG
 
 # Table 4: the laboratory experiments' initial conditions (angles in degrees in the paper).
 TABLE4_INITIAL_CONDITIONS = {
-    "ic1": dict(x_c=1.2, y_c=1.2, q_c=0 * DEG, q1=0 * DEG, q2=0 * DEG, q3=0 * DEG,
-                x_t=2.3, y_t=1.2, q_t=125 * DEG, qd_t=5 * DEG),
-    "ic2": dict(x_c=1.2, y_c=0.6, q_c=180 * DEG, q1=60 * DEG, q2=-45 * DEG, q3=80 * DEG,
-                x_t=2.3, y_t=1.2, q_t=40 * DEG, qd_t=10 * DEG),
-    "ic3": dict(x_c=0.5, y_c=1.6, q_c=45 * DEG, q1=90 * DEG, q2=90 * DEG, q3=0 * DEG,
-                x_t=2.3, y_t=1.2, q_t=-100 * DEG, qd_t=-5 * DEG),
+    "ic1": dict(
+        x_c=1.2, y_c=1.2, q_c=0 * DEG, q1=0 * DEG, q2=0 * DEG, q3=0 * DEG, x_t=2.3, y_t=1.2, q_t=125 * DEG, qd_t=5 * DEG
+    ),
+    "ic2": dict(
+        x_c=1.2,
+        y_c=0.6,
+        q_c=180 * DEG,
+        q1=60 * DEG,
+        q2=-45 * DEG,
+        q3=80 * DEG,
+        x_t=2.3,
+        y_t=1.2,
+        q_t=40 * DEG,
+        qd_t=10 * DEG,
+    ),
+    "ic3": dict(
+        x_c=0.5,
+        y_c=1.6,
+        q_c=45 * DEG,
+        q1=90 * DEG,
+        q2=90 * DEG,
+        q3=0 * DEG,
+        x_t=2.3,
+        y_t=1.2,
+        q_t=-100 * DEG,
+        qd_t=-5 * DEG,
+    ),
 }
 """Paper Table 4 initial conditions [m, rad, rad/s]; the chaser starts at rest."""
 TABLE4_POST_CAPTURE_RATE_DEG_S = {"ic1": -1.5, "ic2": 0.5, "ic3": 1.0}
@@ -224,9 +274,7 @@ def get_variant(variant: str | TaskVariant) -> TaskVariant:
     try:
         return TASK_VARIANTS[variant]
     except (KeyError, TypeError):
-        raise ValueError(
-            f"unknown task variant {variant!r}; expected one of {sorted(TASK_VARIANTS)}"
-        ) from None
+        raise ValueError(f"unknown task variant {variant!r}; expected one of {sorted(TASK_VARIANTS)}") from None
 
 
 def with_changes(variant: str | TaskVariant, **changes) -> TaskVariant:

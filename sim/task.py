@@ -137,7 +137,9 @@ def evaluate(
 
     chaser_pose = q[:, :3]
     ee_rate = qd[:, 2] + qd[:, 3] + qd[:, 4] + qd[:, 5]
-    relative_speed = np.linalg.norm(end_effector_velocity(q, qd) - docking_port_velocity(target_pose, target_vel), axis=-1)
+    relative_speed = np.linalg.norm(
+        end_effector_velocity(q, qd) - docking_port_velocity(target_pose, target_vel), axis=-1
+    )
     terms = np.stack(
         [
             docking_angle_penalty(q, target_pose, variant),
@@ -162,8 +164,12 @@ def evaluate(
             squares_intersect(chaser_pose, target_pose),
             point_in_square(elbow, target_pose),
         ],
-        [Collision.END_EFFECTOR_IN_TARGET, Collision.END_EFFECTOR_IN_CONE_WALL,
-         Collision.CHASER_HITS_TARGET, Collision.ELBOW_IN_TARGET],
+        [
+            Collision.END_EFFECTOR_IN_TARGET,
+            Collision.END_EFFECTOR_IN_CONE_WALL,
+            Collision.CHASER_HITS_TARGET,
+            Collision.ELBOW_IN_TARGET,
+        ],
         Collision.NONE,
     )
 

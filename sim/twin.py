@@ -42,6 +42,7 @@ Units are SI and radians throughout (angles in degrees appear only in error mess
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from dataclasses import asdict, dataclass
@@ -124,8 +125,15 @@ class TwinConfig:
         for name, value in asdict(self).items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"TwinConfig.{name} must be a finite non-negative number, got {value!r}")
-        positive = ("substep", "iterations", "capture_iterations", "drag_max_force", "drag_speed", "max_advance",
-                    "contact_event_limit")
+        positive = (
+            "substep",
+            "iterations",
+            "capture_iterations",
+            "drag_max_force",
+            "drag_speed",
+            "max_advance",
+            "contact_event_limit",
+        )
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"TwinConfig.{name} must be positive, got {getattr(self, name)!r}")
@@ -138,7 +146,7 @@ class TwinConfig:
     @property
     def substeps_per_step(self) -> int:
         """Physics sub-steps per 0.2 s guidance step."""
-        return int(round(P.CONTROL_DT / self.substep))
+        return round(P.CONTROL_DT / self.substep)
 
 
 @dataclass
@@ -173,9 +181,16 @@ class TwinWorld:
     original_momentum_bugs, reject_zone_starts, spin_half_range: as for CaptureEnv.
     """
 
-    def __init__(self, variant: str | P.TaskVariant = P.DEFAULT_VARIANT, config: TwinConfig | None = None, *,
-                 seed: int | None = None, original_momentum_bugs: bool = False, reject_zone_starts: bool = True,
-                 spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]):
+    def __init__(
+        self,
+        variant: str | P.TaskVariant = P.DEFAULT_VARIANT,
+        config: TwinConfig | None = None,
+        *,
+        seed: int | None = None,
+        original_momentum_bugs: bool = False,
+        reject_zone_starts: bool = True,
+        spin_half_range: float = P.RESET_HALF_RANGE["qd_t"],
+    ):
         self.variant = P.get_variant(variant)
         self.config = TwinConfig() if config is None else config
         self.original_momentum_bugs = original_momentum_bugs
@@ -214,9 +229,17 @@ class TwinWorld:
     def _build(self, ic: InitialConditions) -> Scene:
         c = self.config
         target_vel = np.array([0.0, 0.0, ic.target_spin[0]])
-        return build_scene(ic.q[0], ic.qd[0], ic.target_pose[0], target_vel, iterations=int(c.iterations),
-                           collision_slop=c.collision_slop, link_radius=c.link_radius, friction=c.friction,
-                           elasticity=c.elasticity)
+        return build_scene(
+            ic.q[0],
+            ic.qd[0],
+            ic.target_pose[0],
+            target_vel,
+            iterations=int(c.iterations),
+            collision_slop=c.collision_slop,
+            link_radius=c.link_radius,
+            friction=c.friction,
+            elasticity=c.elasticity,
+        )
 
     def _start(self, scene: Scene) -> None:
         self._scene = scene
@@ -242,8 +265,12 @@ class TwinWorld:
         self._contact_count = 0
         self._step_contacts_from = 0
         scene.space.on_collision(None, None, begin=self._contact_begin, separate=self._contact_end)
-        scene.space.on_collision(END_EFFECTOR_SENSOR, DOCKING_PORT_SENSOR, pre_solve=self._in_docking_radius,
-                                 separate=self._left_docking_radius)
+        scene.space.on_collision(
+            END_EFFECTOR_SENSOR,
+            DOCKING_PORT_SENSOR,
+            pre_solve=self._in_docking_radius,
+            separate=self._left_docking_radius,
+        )
 
     def _require_scene(self) -> Scene:
         if self._scene is None:
@@ -342,7 +369,7 @@ class TwinWorld:
         if not 0.0 <= d <= self.config.max_advance:
             raise ValueError(f"duration = {d} s is outside [0, {self.config.max_advance}] s")
         total = self._slice_debt + d / self.config.substep
-        n = int(math.floor(total + 1e-9))
+        n = math.floor(total + 1e-9)
         self._slice_debt = max(total - n, 0.0)
         transition = None
         if self._period_left and n >= self._period_left:
@@ -374,9 +401,17 @@ class TwinWorld:
         outcome, reward, collision = Outcome.RUNNING, 0.0, 0
         if not self._episode_over:
             self._steps += 1
-            result = evaluate(q[None], qd[None], tp[None], tv[None], np.array([at_limit.sum()]),
-                              np.array([self._midway_armed]), np.array([self._steps]), self.variant,
-                              self.original_momentum_bugs)
+            result = evaluate(
+                q[None],
+                qd[None],
+                tp[None],
+                tv[None],
+                np.array([at_limit.sum()]),
+                np.array([self._midway_armed]),
+                np.array([self._steps]),
+                self.variant,
+                self.original_momentum_bugs,
+            )
             outcome, reward = Outcome(int(result.outcome[0])), float(result.reward[0])
             collision = int(result.collision[0])
             h, rate = float(result.h_cmt[0]), float(result.post_capture_rate[0])
@@ -457,7 +492,7 @@ class TwinWorld:
         pin.collide_bodies = False
         weld = pymunk.GearJoint(link3, target, target.angle - link3.angle, 1.0)
         chain = [b[n] for n in CHASER_BODY_NAMES]
-        locks = [pymunk.GearJoint(p, c, c.angle - p.angle, 1.0) for p, c in zip(chain[:-1], chain[1:])]
+        locks = [pymunk.GearJoint(p, c, c.angle - p.angle, 1.0) for p, c in itertools.pairwise(chain)]
         scene.space.add(pin, weld, *locks)
         scene.space.iterations = int(self.config.capture_iterations)
         self._dock_pending = False
@@ -490,12 +525,14 @@ class TwinWorld:
         if a.sensor or b.sensor:
             return
         points = arbiter.contact_point_set.points if kind == "begin" else ()
-        self._contacts.append({
-            "time": (self._substeps + 1) * self.config.substep,
-            "event": kind,
-            "bodies": (self._scene.names.get(a.body, "?"), self._scene.names.get(b.body, "?")),
-            "point": (float(points[0].point_a.x), float(points[0].point_a.y)) if points else None,
-        })
+        self._contacts.append(
+            {
+                "time": (self._substeps + 1) * self.config.substep,
+                "event": kind,
+                "bodies": (self._scene.names.get(a.body, "?"), self._scene.names.get(b.body, "?")),
+                "point": (float(points[0].point_a.x), float(points[0].point_a.y)) if points else None,
+            }
+        )
         self._contact_count += 1
 
     def _contact_begin(self, arbiter, space, data) -> None:
@@ -724,15 +761,23 @@ class TwinWorld:
                 "at_capture": self._capture.predicted_rate if self._capture else None,
                 "measured": state["target_velocity"][2] if self._capture else None,
             },
-            "fuel": {"force": float(self._fuel[0]), "base_torque": float(self._fuel[1]),
-                     "joint_torque": float(self._fuel[2])},
+            "fuel": {
+                "force": float(self._fuel[0]),
+                "base_torque": float(self._fuel[1]),
+                "joint_torque": float(self._fuel[2]),
+            },
             "effort": self._effort.tolist(),
             "status": self._status,
             "status_times": dict(self._status_times),
-            "episode": {"steps": self._steps, "return": self._episode_return, "midway_armed": self._midway_armed,
-                        "over": self._episode_over},
-            "capture": None if self._capture is None else {
-                "time": self._capture.time, "pin": self._capture.pin, "predicted_rate": self._capture.predicted_rate},
+            "episode": {
+                "steps": self._steps,
+                "return": self._episode_return,
+                "midway_armed": self._midway_armed,
+                "over": self._episode_over,
+            },
+            "capture": None
+            if self._capture is None
+            else {"time": self._capture.time, "pin": self._capture.pin, "predicted_rate": self._capture.predicted_rate},
             "grab": grab,
             "docking_distance": float(np.linalg.norm(ee - port)),
             "joints_at_limit": (np.abs(q[3:]) >= P.JOINT_LIMIT - self.config.limit_tolerance).tolist(),

@@ -54,7 +54,7 @@ def docked_goal(target_pose: np.ndarray, target_spin: float) -> tuple[np.ndarray
     velocity = target_spin * np.array([-offset[1], offset[0]])
     q = np.array([position[0], position[1], target_pose[2] - math.pi, 0.0, 0.0, 0.0])
     qd = np.array([velocity[0], velocity[1], target_spin, 0.0, 0.0, 0.0])
-    qdd = np.concatenate([-target_spin**2 * offset, np.zeros(4)])
+    qdd = np.concatenate([-(target_spin**2) * offset, np.zeros(4)])
     return q, qd, qdd
 
 
@@ -68,12 +68,12 @@ class PDGuidance:
     kd: np.ndarray = field(default_factory=lambda: DEFAULT_KD.copy())
 
     @classmethod
-    def hold(cls, goal: np.ndarray, **gains) -> "PDGuidance":
+    def hold(cls, goal: np.ndarray, **gains) -> PDGuidance:
         """Drive to and hold the configuration ``goal`` = (x_c, y_c, q_c, q1, q2, q3)."""
         return cls(np.asarray(goal, dtype=float), **gains)
 
     @classmethod
-    def dock(cls, **gains) -> "PDGuidance":
+    def dock(cls, **gains) -> PDGuidance:
         """Track the docked pose of the spinning target."""
         return cls(None, **gains)
 
@@ -88,12 +88,17 @@ class PDGuidance:
         return np.clip(qdd_goal + self.kp * error + self.kd * (qd_goal - qd), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
 
 
-FREE_FLIGHT_START = InitialConditions.from_fields(x_c=1.17, y_c=1.2, q_c=0.3, q1=0.4, q2=-0.5, q3=0.3,
-                                                  x_t=2.33, y_t=1.2, q_t=0.5, qd_t=0.1)
+FREE_FLIGHT_START = InitialConditions.from_fields(
+    x_c=1.17, y_c=1.2, q_c=0.3, q1=0.4, q2=-0.5, q3=0.3, x_t=2.33, y_t=1.2, q_t=0.5, qd_t=0.1
+)
 """A start whose arm is well inside its limits and far from the target: the analytic model's
 joint clamp and its missing arm-target contacts stay out of play."""
-INTERNAL_TORQUE_START = InitialConditions(q=FREE_FLIGHT_START.q, target_pose=FREE_FLIGHT_START.target_pose,
-                                          target_spin=0.15, qd=np.array([[0.02, -0.01, 0.05, 0.1, -0.1, 0.05]]))
+INTERNAL_TORQUE_START = InitialConditions(
+    q=FREE_FLIGHT_START.q,
+    target_pose=FREE_FLIGHT_START.target_pose,
+    target_spin=0.15,
+    qd=np.array([[0.02, -0.01, 0.05, 0.1, -0.1, 0.05]]),
+)
 """The free-flight start, moving: the reference case of momentum conservation under joint torques."""
 
 
@@ -109,21 +114,22 @@ def internal_torque_drift(world, seconds: float = 60.0) -> dict[str, float]:
     angular momentum about the combined centre of mass (``angular``), the largest joint
     separation [m] and the time flown [s].
     """
+
     def momenta():
         tel = world.telemetry()
         return np.array(tel["linear_momentum"]["total"]), tel["angular_momentum"]["total"], tel["joint_separation"]
 
     world.reset(INTERNAL_TORQUE_START)
-    p0, l0, _ = momenta()
+    p0, h0, _ = momenta()
     drift = {"linear": 0.0, "angular": 0.0, "separation": 0.0}
-    for k in range(int(round(seconds / P.CONTROL_DT))):
+    for k in range(round(seconds / P.CONTROL_DT)):
         world.hold_effort(internal_joint_torques(k * P.CONTROL_DT))
         world.advance(P.CONTROL_DT)
-        p, l, separation = momenta()
+        p, h, separation = momenta()
         drift["linear"] = max(drift["linear"], float(np.linalg.norm(p - p0) / np.linalg.norm(p0)))
-        drift["angular"] = max(drift["angular"], abs(l - l0) / abs(l0))
+        drift["angular"] = max(drift["angular"], abs(h - h0) / abs(h0))
         drift["separation"] = max(drift["separation"], separation)
-    return dict(drift, time=world.time, initial_angular=l0)
+    return dict(drift, time=world.time, initial_angular=h0)
 
 
 DOCKING_TARGET_POSE = np.array([2.33, 1.2, 1.69])
@@ -132,8 +138,9 @@ APPROACH_ARM_OFFSET = np.array([0.0, 0.0, 0.1, 0.2, -0.2, 0.1])
 """Offset of a guided approach's start from the docked configuration [rad]."""
 
 
-def approach_start(spin: float, back_off: float, speed: float = 0.0,
-                   target_pose: np.ndarray = DOCKING_TARGET_POSE) -> InitialConditions:
+def approach_start(
+    spin: float, back_off: float, speed: float = 0.0, target_pose: np.ndarray = DOCKING_TARGET_POSE
+) -> InitialConditions:
     """The chaser on the docking axis, ``back_off`` [m] short of the docked pose for a target
     spinning at ``spin`` [rad/s]. With ``speed`` = 0 the arm starts bent by
     :data:`APPROACH_ARM_OFFSET` (for guided runs); with ``speed`` > 0 [m/s] the arm is straight

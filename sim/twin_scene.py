@@ -28,6 +28,7 @@ Generalised coordinates are those of :mod:`sim.kinematics`: ``q = [x_c, y_c, q_c
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -88,9 +89,18 @@ class Scene:
         return [self.bodies[n] for n in BODY_NAMES]
 
 
-def build_scene(q: np.ndarray, qd: np.ndarray, target_pose: np.ndarray, target_vel: np.ndarray, *,
-                iterations: int, collision_slop: float, link_radius: float, friction: float,
-                elasticity: float) -> Scene:
+def build_scene(
+    q: np.ndarray,
+    qd: np.ndarray,
+    target_pose: np.ndarray,
+    target_vel: np.ndarray,
+    *,
+    iterations: int,
+    collision_slop: float,
+    link_radius: float,
+    friction: float,
+    elasticity: float,
+) -> Scene:
     """A new space holding the chaser, its arm and the target at the given state.
 
     ``q``, ``qd`` (6,), ``target_pose`` (3,), ``target_vel`` (3,); body velocities are the
@@ -121,22 +131,46 @@ def build_scene(q: np.ndarray, qd: np.ndarray, target_pose: np.ndarray, target_v
         return body
 
     side = (P.PLATFORM_SIDE, P.PLATFORM_SIDE)
-    add_body("chaser", P.CHASER_MASS, P.CHASER_INERTIA, positions[0], angles[0], velocities[0], rates[0],
-             [lambda b: pymunk.Poly.create_box(b, side)])
+    add_body(
+        "chaser",
+        P.CHASER_MASS,
+        P.CHASER_INERTIA,
+        positions[0],
+        angles[0],
+        velocities[0],
+        rates[0],
+        [lambda b: pymunk.Poly.create_box(b, side)],
+    )
     for i in range(3):
         a, b_ = float(P.LINK_A[i]), float(P.LINK_B[i])
-        add_body(f"link{i + 1}", P.LINK_MASS[i], P.LINK_INERTIA[i], positions[i + 1], angles[i + 1],
-                 velocities[i + 1], rates[i + 1],
-                 [lambda body, a=a, b_=b_: pymunk.Segment(body, (-a, 0.0), (b_, 0.0), link_radius)])
+        add_body(
+            f"link{i + 1}",
+            P.LINK_MASS[i],
+            P.LINK_INERTIA[i],
+            positions[i + 1],
+            angles[i + 1],
+            velocities[i + 1],
+            rates[i + 1],
+            [lambda body, a=a, b_=b_: pymunk.Segment(body, (-a, 0.0), (b_, 0.0), link_radius)],
+        )
     halves = cone_halves()
-    add_body("target", P.TARGET_MASS, P.TARGET_INERTIA, target_pose[:2], target_pose[2], target_vel[:2],
-             target_vel[2],
-             [lambda b: pymunk.Poly.create_box(b, side)]
-             + [lambda b, h=h: pymunk.Poly(b, [tuple(map(float, v)) for v in h]) for h in halves])
+    add_body(
+        "target",
+        P.TARGET_MASS,
+        P.TARGET_INERTIA,
+        target_pose[:2],
+        target_pose[2],
+        target_vel[:2],
+        target_vel[2],
+        [lambda b: pymunk.Poly.create_box(b, side)]
+        + [lambda b, h=h: pymunk.Poly(b, [tuple(map(float, v)) for v in h]) for h in halves],
+    )
 
     sensor_filter = pymunk.ShapeFilter(categories=CAPTURE_CATEGORY, mask=CAPTURE_CATEGORY)
-    for body, radius, offset, kind in ((bodies["link3"], SENSOR_RADIUS, END_EFFECTOR_LOCAL, END_EFFECTOR_SENSOR),
-                                       (bodies["target"], P.DOCKING_RADIUS, DOCKING_PORT_LOCAL, DOCKING_PORT_SENSOR)):
+    for body, radius, offset, kind in (
+        (bodies["link3"], SENSOR_RADIUS, END_EFFECTOR_LOCAL, END_EFFECTOR_SENSOR),
+        (bodies["target"], P.DOCKING_RADIUS, DOCKING_PORT_LOCAL, DOCKING_PORT_SENSOR),
+    ):
         sensor = pymunk.Circle(body, radius, offset)
         sensor.sensor, sensor.collision_type, sensor.filter = True, kind, sensor_filter
         space.add(sensor)
@@ -144,7 +178,7 @@ def build_scene(q: np.ndarray, qd: np.ndarray, target_pose: np.ndarray, target_v
     pivots, limits = [], []
     chain = [bodies[n] for n in CHASER_BODY_NAMES]
     parent_anchor = SHOULDER_LOCAL
-    for i, (parent, child) in enumerate(zip(chain[:-1], chain[1:])):
+    for i, (parent, child) in enumerate(itertools.pairwise(chain)):
         pivot = pymunk.PivotJoint(parent, child, parent_anchor, (-float(P.LINK_A[i]), 0.0))
         offset = LIMIT_OFFSETS[i]
         limit = pymunk.RotaryLimitJoint(parent, child, offset - P.JOINT_LIMIT, offset + P.JOINT_LIMIT)

@@ -23,8 +23,15 @@ from pathlib import Path
 import pytest
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 """Flags from shared/reference/viser-notes.md: no sandbox in containers, software WebGL, no
 background traffic (so the no-external-request check sees only the page's own requests)."""
 VIEWPORT = {"width": 1100, "height": 720}
@@ -74,7 +81,11 @@ def wait_for_still_camera(page, timeout: float = 30.0) -> None:
     def still():
         nonlocal previous
         now = page.evaluate(JS_CAMERA_POSITION)
-        settled = now is not None and previous is not None and max(abs(a - b) for a, b in zip(now, previous)) < 1e-4
+        settled = (
+            now is not None
+            and previous is not None
+            and max(abs(a - b) for a, b in zip(now, previous, strict=False)) < 1e-4
+        )
         previous = now
         return settled
 
@@ -121,8 +132,7 @@ def _page_opener(chromium, contexts: list):
         page.goto(url)
         page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=60_000)
         if ready_node:
-            page.wait_for_function(f"() => window.__viserMutable?.nodeRefFromName?.['{ready_node}']",
-                                   timeout=60_000)
+            page.wait_for_function(f"() => window.__viserMutable?.nodeRefFromName?.['{ready_node}']", timeout=60_000)
         wait_for_still_camera(page)
         return page
 

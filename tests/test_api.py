@@ -102,8 +102,18 @@ def test_reset_to_a_preset_a_seeded_draw_and_explicit_conditions(live, api):
     assert a["seed"] == b["seed"] == 7
     np.testing.assert_allclose(world(live)[0], pose_a)
 
-    fields = dict(x_c=0.8, y_c=1.0, q_c_deg=30.0, q1_deg=20.0, q2_deg=-40.0, q3_deg=10.0,
-                  x_t=2.5, y_t=1.4, q_t_deg=-60.0, qd_t_deg_per_s=4.0)
+    fields = dict(
+        x_c=0.8,
+        y_c=1.0,
+        q_c_deg=30.0,
+        q1_deg=20.0,
+        q2_deg=-40.0,
+        q3_deg=10.0,
+        x_t=2.5,
+        y_t=1.4,
+        q_t_deg=-60.0,
+        qd_t_deg_per_s=4.0,
+    )
     assert api.post("/api/reset", json={"initial_conditions": fields}).status_code == 200
     q, qd, target, target_vel = world(live)
     np.testing.assert_allclose(q, [0.8, 1.0, *np.radians([30.0, 20.0, -40.0, 10.0])], atol=1e-9)
@@ -115,8 +125,9 @@ def test_reset_to_a_preset_a_seeded_draw_and_explicit_conditions(live, api):
 def test_an_infeasible_start_is_refused_and_leaves_the_world_alone(live, api):
     api.post("/api/pause")
     before = api.get("/api/state").json()
-    overlapping = dict(x_c=2.2, y_c=1.2, q_c_deg=0, q1_deg=0, q2_deg=0, q3_deg=0,
-                       x_t=2.3, y_t=1.2, q_t_deg=0, qd_t_deg_per_s=0)
+    overlapping = dict(
+        x_c=2.2, y_c=1.2, q_c_deg=0, q1_deg=0, q2_deg=0, q3_deg=0, x_t=2.3, y_t=1.2, q_t_deg=0, qd_t_deg_per_s=0
+    )
     reply = api.post("/api/reset", json={"initial_conditions": overlapping})
     assert reply.status_code == 422 and "overlap" in reply.json()["detail"]
     after = api.get("/api/state").json()
@@ -151,8 +162,11 @@ def test_move_puts_a_platform_at_the_pose_and_refuses_leaving_the_table(live, ap
     np.testing.assert_allclose(world(live)[0][:3], [1.0, 0.8, math.radians(30)], atol=1e-9)
     refused = api.post("/api/perturb", json={"kind": "move", "body": "target", "x": 0.05, "y": 1.2, "angle_deg": 0})
     assert refused.status_code == 409 and "table" in refused.json()["detail"]
-    np.testing.assert_allclose(world(live)[2][:2], [P.TABLE4_INITIAL_CONDITIONS["ic1"]["x_t"],
-                                                   P.TABLE4_INITIAL_CONDITIONS["ic1"]["y_t"]], atol=0.01)
+    np.testing.assert_allclose(
+        world(live)[2][:2],
+        [P.TABLE4_INITIAL_CONDITIONS["ic1"]["x_t"], P.TABLE4_INITIAL_CONDITIONS["ic1"]["y_t"]],
+        atol=0.01,
+    )
 
 
 def test_the_two_paper_experiments_and_release(live, api):
@@ -167,21 +181,24 @@ def test_the_two_paper_experiments_and_release(live, api):
     assert reply.status_code == 409 and "captur" in reply.json()["detail"]
 
 
-@pytest.mark.parametrize("path, body, field, words", [
-    ("/api/spin", {"deg_per_s": 25}, "deg_per_s", ["-20", "20", "deg/s"]),
-    ("/api/spin", {"deg_per_s": "fast"}, "deg_per_s", ["number"]),
-    ("/api/spin", {}, "deg_per_s", ["required"]),
-    ("/api/speed", {"factor": 0.1}, "factor", ["0.25", "10"]),
-    ("/api/speed", {"factor": 1, "extra": 2}, "extra", ["not permitted"]),
-    ("/api/reset", {"preset": "ic9"}, "preset", ["ic1"]),
-    ("/api/reset", {"preset": "random", "seed": -1}, "seed", ["0", str(2**32 - 1)]),
-    ("/api/reset", {"initial_conditions": {"x_c": 1}}, "initial_conditions.y_c", ["required"]),
-    ("/api/step", {"steps": 0}, "steps", ["1", str(MAX_STEPS_PER_REQUEST)]),
-    ("/api/perturb", {"kind": "impulse", "body": "chaser", "impulse_x": 5, "impulse_y": 0}, "impulse_x", ["N s"]),
-    ("/api/perturb", {"kind": "move", "body": "moon", "x": 1, "y": 1, "angle_deg": 0}, "body", ["chaser"]),
-    ("/api/perturb", {"kind": "teleport"}, "body", ["impulse", "move", "stop_target"]),
-    ("/api/perturb", {"kind": "move", "body": "chaser", "x": 9, "y": 1, "angle_deg": 0}, "x", ["0", "3.5", "m"]),
-])
+@pytest.mark.parametrize(
+    "path, body, field, words",
+    [
+        ("/api/spin", {"deg_per_s": 25}, "deg_per_s", ["-20", "20", "deg/s"]),
+        ("/api/spin", {"deg_per_s": "fast"}, "deg_per_s", ["number"]),
+        ("/api/spin", {}, "deg_per_s", ["required"]),
+        ("/api/speed", {"factor": 0.1}, "factor", ["0.25", "10"]),
+        ("/api/speed", {"factor": 1, "extra": 2}, "extra", ["not permitted"]),
+        ("/api/reset", {"preset": "ic9"}, "preset", ["ic1"]),
+        ("/api/reset", {"preset": "random", "seed": -1}, "seed", ["0", str(2**32 - 1)]),
+        ("/api/reset", {"initial_conditions": {"x_c": 1}}, "initial_conditions.y_c", ["required"]),
+        ("/api/step", {"steps": 0}, "steps", ["1", str(MAX_STEPS_PER_REQUEST)]),
+        ("/api/perturb", {"kind": "impulse", "body": "chaser", "impulse_x": 5, "impulse_y": 0}, "impulse_x", ["N s"]),
+        ("/api/perturb", {"kind": "move", "body": "moon", "x": 1, "y": 1, "angle_deg": 0}, "body", ["chaser"]),
+        ("/api/perturb", {"kind": "teleport"}, "body", ["impulse", "move", "stop_target"]),
+        ("/api/perturb", {"kind": "move", "body": "chaser", "x": 9, "y": 1, "angle_deg": 0}, "x", ["0", "3.5", "m"]),
+    ],
+)
 def test_bad_requests_get_422_naming_the_field_and_range_and_change_nothing(live, api, path, body, field, words):
     api.post("/api/pause")
     before = api.get("/api/state").json()
@@ -196,8 +213,9 @@ def test_bad_requests_get_422_naming_the_field_and_range_and_change_nothing(live
         assert after[key] == before[key], key
 
 
-@pytest.mark.parametrize("raw", [b'{"deg_per_s": NaN}', b'{"deg_per_s": Infinity}', b'{"deg_per_s": 1e999}',
-                                 b"{not json", b"[1, 2]"])
+@pytest.mark.parametrize(
+    "raw", [b'{"deg_per_s": NaN}', b'{"deg_per_s": Infinity}', b'{"deg_per_s": 1e999}', b"{not json", b"[1, 2]"]
+)
 def test_non_finite_or_malformed_bodies_never_reach_the_world(live, api, raw):
     spin = world(live)[3][2]
     reply = api.post("/api/spin", content=raw, headers={"content-type": "application/json"})
@@ -222,8 +240,9 @@ def test_stream_pushes_every_control_step(live, api):
     assert [r["step"] for r in steps] == list(range(steps[0]["step"], steps[0]["step"] + 8))
 
 
-NEAR_THE_EDGE = dict(x_c=0.3, y_c=1.2, q_c_deg=0.0, q1_deg=0.0, q2_deg=0.0, q3_deg=0.0,
-                     x_t=2.3, y_t=1.2, q_t_deg=0.0, qd_t_deg_per_s=3.0)
+NEAR_THE_EDGE = dict(
+    x_c=0.3, y_c=1.2, q_c_deg=0.0, q1_deg=0.0, q2_deg=0.0, q3_deg=0.0, x_t=2.3, y_t=1.2, q_t_deg=0.0, qd_t_deg_per_s=3.0
+)
 """A start 0.15 m from the table's left edge (the zero policy never thrusts)."""
 
 
@@ -257,7 +276,7 @@ def test_telemetry_csv_round_trips_to_the_recorded_outcome(live, api):
 
     data = api.get(f"/api/episodes/{summary['id']}/telemetry").json()
     assert data["episode"]["outcome"] == "off_table" and len(data["records"]) == len(rows)
-    for row, record in zip(rows, data["records"]):
+    for row, record in zip(rows, data["records"], strict=False):
         assert float(row["h_total"]) == record["h_total"] and float(row["x_c"]) == record["x_c"]
 
 
@@ -269,9 +288,16 @@ def test_unknown_episodes_are_404(live, api):
 
 
 def test_history_is_bounded_and_record_writes_every_episode(tmp_path):
-    with LiveWebServer(ApiOptions(record_dir=str(tmp_path)), policy="zero", initial_condition="ic1",
-                       auto_restart=False, history_limit=2) as server, \
-            httpx.Client(base_url=server.url, timeout=30.0) as api:
+    with (
+        LiveWebServer(
+            ApiOptions(record_dir=str(tmp_path)),
+            policy="zero",
+            initial_condition="ic1",
+            auto_restart=False,
+            history_limit=2,
+        ) as server,
+        httpx.Client(base_url=server.url, timeout=30.0) as api,
+    ):
         ids = []
         for _ in range(3):
             ids.append(finish_an_episode(api)["id"])

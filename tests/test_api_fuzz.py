@@ -46,8 +46,12 @@ def non_finite(value, path="state"):
 def test_fuzzed_requests_never_get_5xx_nor_corrupt_the_world(live, api_schema, mode):
     operations = [result.ok() for result in api_schema.get_all_operations()]
     labels = [op.label for op in operations]
-    assert {"POST /api/spin", "POST /api/reset", "POST /api/perturb", "GET /api/episodes/{episode_id}/telemetry"} \
-        <= set(labels), labels
+    assert {
+        "POST /api/spin",
+        "POST /api/reset",
+        "POST /api/perturb",
+        "GET /api/episodes/{episode_id}/telemetry",
+    } <= set(labels), labels
     seen = []
 
     @settings(max_examples=FUZZ_EXAMPLES, deadline=None, database=None, suppress_health_check=list(HealthCheck))

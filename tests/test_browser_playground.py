@@ -29,9 +29,12 @@ def live(shared_playground):
 
 def number_box(page, label: str):
     """The number input beside a viser slider or number field labelled ``label``."""
-    return (page.get_by_text(label, exact=True)
-            .locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
-            .locator("input:not([type='hidden'])").first)
+    return (
+        page.get_by_text(label, exact=True)
+        .locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
+        .locator("input:not([type='hidden'])")
+        .first
+    )
 
 
 def choose(page, label: str, option: str) -> None:
@@ -46,14 +49,17 @@ def world_pose(session, assembly: str) -> np.ndarray:
 
 
 def test_page_loads_connects_and_stays_on_this_machine(live):
-    playground, playground_page = live
+    _playground, playground_page = live
     page = playground_page
     assert "capturelab" in page.title() or page.get_by_text("capturelab").count() > 0
     assert page.get_by_role("tab", name="Learn").count() == 1
     assert page.get_by_text("Share").count() == 0  # viser's share button would open a tunnel
     time.sleep(1.0)
-    outside = [u for u in page.requests
-               if urlsplit(u).scheme not in ("blob", "data") and urlsplit(u).hostname not in LOCAL_HOSTS]
+    outside = [
+        u
+        for u in page.requests
+        if urlsplit(u).scheme not in ("blob", "data") and urlsplit(u).hostname not in LOCAL_HOSTS
+    ]
     assert page.requests, "no request was logged at all"
     assert outside == []
 
@@ -146,15 +152,21 @@ def test_shift_drag_moves_and_ctrl_drag_turns_a_platform_rigidly(live):
     session = playground.session
     page = playground_page
     start = node_screen_point(page, "/chaser/body")
-    drag_mouse(page, start, node_screen_point(page, "/chaser/body", offset=(-0.3, -0.3)), steps=10,
-               modifier="Shift")
+    drag_mouse(page, start, node_screen_point(page, "/chaser/body", offset=(-0.3, -0.3)), steps=10, modifier="Shift")
     assert wait_until(lambda: np.allclose(world_pose(session, "chaser"), [0.9, 0.9, 0.0], atol=0.03), timeout=20.0)
     assert session.snapshot()["chaser"]["vx"] == pytest.approx(0.0, abs=1e-9)  # teleported, not pushed
     session.set_target_spin(0.0)
     before = world_pose(session, "target")[2]
-    drag_mouse(page, node_screen_point(page, "/target/body", offset=(0.12, 0.0)),
-               node_screen_point(page, "/target/body", offset=(0.0, 0.12)), steps=10, modifier="Control")
-    assert wait_until(lambda: abs(world_pose(session, "target")[2] - before - math.pi / 2) < math.radians(4), timeout=20.0)
+    drag_mouse(
+        page,
+        node_screen_point(page, "/target/body", offset=(0.12, 0.0)),
+        node_screen_point(page, "/target/body", offset=(0.0, 0.12)),
+        steps=10,
+        modifier="Control",
+    )
+    assert wait_until(
+        lambda: abs(world_pose(session, "target")[2] - before - math.pi / 2) < math.radians(4), timeout=20.0
+    )
 
 
 @pytest.mark.playground(policy="d4pg", initial_condition="ic1", speed=10.0)
@@ -180,7 +192,7 @@ def test_trained_policy_captures_from_ic1_at_10x_and_shows_the_spin(playground, 
 
 
 def test_screenshot_of_the_playground(live, out_dir, tmp_path):
-    playground, playground_page = live
+    _playground, playground_page = live
     page = playground_page
     time.sleep(1.5)  # let trails and plots fill in
     page.screenshot(path=str(tmp_path / "playground.png"))

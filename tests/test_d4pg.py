@@ -17,7 +17,7 @@ def brute_force_projection(probs, atoms, support):
     out = np.zeros_like(probs)
     for b in range(probs.shape[0]):
         for i, zi in enumerate(support):
-            out[b, i] = sum(p * max(0.0, 1.0 - abs(zj - zi) / dz) for p, zj in zip(probs[b], z[b]))
+            out[b, i] = sum(p * max(0.0, 1.0 - abs(zj - zi) / dz) for p, zj in zip(probs[b], z[b], strict=False))
     return out
 
 
@@ -50,24 +50,26 @@ def brute_force_nstep(rewards, dones, n, gamma):
 
 
 def test_nstep_returns_and_discounts_at_episode_ends():
-    n, gamma, k_envs, steps = 5, 0.95 ** 0.2, 3, 23
+    n, gamma, k_envs, steps = 5, 0.95**0.2, 3, 23
     rng = np.random.default_rng(1)
     rewards = rng.normal(size=(steps, k_envs))
     dones = np.zeros((steps, k_envs), dtype=bool)
-    dones[[2, 9, 16], 0] = True      # episodes of 3, 7, 7 steps
-    dones[[4, 10, 22], 1] = True     # exactly N, then 6, then 12
-    dones[[0, 1], 2] = True          # episodes of one step
+    dones[[2, 9, 16], 0] = True  # episodes of 3, 7, 7 steps
+    dones[[4, 10, 22], 1] = True  # exactly N, then 6, then 12
+    dones[[0, 1], 2] = True  # episodes of one step
     window = NStepWindow(k_envs, n, gamma, obs_dim=2, action_dim=1)
     got = {e: [] for e in range(k_envs)}
     for t in range(steps):
         obs = np.stack([np.full(k_envs, t), np.arange(k_envs)], axis=1).astype(np.float32)  # (step, env)
         out = window.push(obs, obs[:, :1], rewards[t], obs + [1, 0], dones[t])
-        for o, r, d, disc, nxt in zip(out["obs"], out["ret"], out["done"], out["discount"], out["next_obs"]):
+        for o, r, d, disc, nxt in zip(
+            out["obs"], out["ret"], out["done"], out["discount"], out["next_obs"], strict=False
+        ):
             got[int(o[1])].append((int(o[0]), r, round(np.log(disc) / np.log(gamma)), d, int(nxt[0] - o[0])))
     for e in range(k_envs):
         want = brute_force_nstep(rewards[:, e], dones[:, e], n, gamma)
         assert len(got[e]) == len(want), e
-        for (s, r, k, d, horizon), (ws, wr, wk, wd) in zip(sorted(got[e]), sorted(want)):
+        for (s, r, k, d, horizon), (ws, wr, wk, wd) in zip(sorted(got[e]), sorted(want), strict=False):
             assert (s, k, d) == (ws, wk, wd)
             assert r == pytest.approx(wr, abs=1e-6)
             assert horizon == k  # next_obs is the state reached k steps later
@@ -78,7 +80,7 @@ def test_soft_update_moves_targets_by_tau():
     source, target = torch.nn.Linear(4, 3), torch.nn.Linear(4, 3)
     before = [p.detach().clone() for p in target.parameters()]
     soft_update(target, source, 0.01)
-    for b, t, s in zip(before, target.parameters(), source.parameters()):
+    for b, t, s in zip(before, target.parameters(), source.parameters(), strict=False):
         torch.testing.assert_close(t, b + 0.01 * (s - b))
         assert not torch.equal(t, b)
 
@@ -88,18 +90,23 @@ def test_learner_soft_updates_targets_each_update():
     batch = _fixed_batch(32, seed=3)
     target_before = [p.clone() for p in learner.target_actor.parameters()]
     learner.update(batch)
-    for b, t, s in zip(target_before, learner.target_actor.parameters(), learner.actor.parameters()):
+    for b, t, s in zip(target_before, learner.target_actor.parameters(), learner.actor.parameters(), strict=False):
         torch.testing.assert_close(t, 0.95 * b + 0.05 * s.detach())
 
 
 def _fixed_batch(size, seed):
     rng = np.random.default_rng(seed)
     buf = ReplayBuffer(size)
-    buf.add({
-        "obs": rng.uniform(-1, 1, (size, 16)), "action": rng.uniform(-1, 1, (size, 6)),
-        "ret": rng.uniform(-50, 100, size), "next_obs": rng.uniform(-1, 1, (size, 16)),
-        "done": np.ones(size), "discount": np.full(size, 0.95),
-    })
+    buf.add(
+        {
+            "obs": rng.uniform(-1, 1, (size, 16)),
+            "action": rng.uniform(-1, 1, (size, 6)),
+            "ret": rng.uniform(-50, 100, size),
+            "next_obs": rng.uniform(-1, 1, (size, 16)),
+            "done": np.ones(size),
+            "discount": np.full(size, 0.95),
+        }
+    )
     return buf.data
 
 
@@ -120,8 +127,12 @@ def test_replay_is_fifo_and_roundtrips(tmp_path):
     buf = ReplayBuffer(5)
     for start in (0, 3, 6):
         m = 3
-        buf.add({k: np.full((m,) + ((w,) if w else ()), 0.0) + np.arange(start, start + m).reshape(-1, *([1] * bool(w)))
-                 for k, w in {"obs": 16, "action": 6, "ret": 0, "next_obs": 16, "done": 0, "discount": 0}.items()})
+        buf.add(
+            {
+                k: np.full((m,) + ((w,) if w else ()), 0.0) + np.arange(start, start + m).reshape(-1, *([1] * bool(w)))
+                for k, w in {"obs": 16, "action": 6, "ret": 0, "next_obs": 16, "done": 0, "discount": 0}.items()
+            }
+        )
     assert len(buf) == 5 and buf.total_added == 9
     assert sorted(buf.data["ret"].tolist()) == [4, 5, 6, 7, 8]
     buf.save(tmp_path / "replay.npz")

@@ -12,14 +12,25 @@ RNG = np.random.default_rng(7)
 
 
 def random_state(n=50):
-    q = np.concatenate([RNG.uniform(0.5, 3, (n, 2)), RNG.uniform(-np.pi, np.pi, (n, 1)), RNG.uniform(-1.5, 1.5, (n, 3))], 1)
+    q = np.concatenate(
+        [RNG.uniform(0.5, 3, (n, 2)), RNG.uniform(-np.pi, np.pi, (n, 1)), RNG.uniform(-1.5, 1.5, (n, 3))], 1
+    )
     qd = RNG.normal(scale=0.2, size=(n, 6))
     return q, qd
 
 
 def nominal_ic(spin_deg=5.0):
     return InitialConditions.from_fields(
-        x_c=P.TABLE_X / 3, y_c=1.2, q_c=0, q1=0, q2=0, q3=0, x_t=2 * P.TABLE_X / 3, y_t=1.2, q_t=0, qd_t=spin_deg * P.DEG
+        x_c=P.TABLE_X / 3,
+        y_c=1.2,
+        q_c=0,
+        q1=0,
+        q2=0,
+        q3=0,
+        x_t=2 * P.TABLE_X / 3,
+        y_t=1.2,
+        q_t=0,
+        qd_t=spin_deg * P.DEG,
     )
 
 
@@ -27,14 +38,16 @@ CALIBRATION_ACTION = np.array([[0.01, -0.015, 0.03, -0.07, 0.01, 0.1]])
 
 
 def test_mass_matrix_reference_at_zero():
-    ref = np.array([
-        [12.002, 0, -0.502308, -0.310784, -0.107073, -0.006893],
-        [0, 12.002, 0.053797, 0, 0, 0],
-        [-0.502308, 0.053797, 0.557995, 0.230563, 0.090213, 0.006401],
-        [-0.310784, 0, 0.230563, 0.155313, 0.064287, 0.004732],
-        [-0.107073, 0, 0.090213, 0.064287, 0.031683, 0.002633],
-        [-0.006893, 0, 0.006401, 0.004732, 0.002633, 0.000534],
-    ])
+    ref = np.array(
+        [
+            [12.002, 0, -0.502308, -0.310784, -0.107073, -0.006893],
+            [0, 12.002, 0.053797, 0, 0, 0],
+            [-0.502308, 0.053797, 0.557995, 0.230563, 0.090213, 0.006401],
+            [-0.310784, 0, 0.230563, 0.155313, 0.064287, 0.004732],
+            [-0.107073, 0, 0.090213, 0.064287, 0.031683, 0.002633],
+            [-0.006893, 0, 0.006401, 0.004732, 0.002633, 0.000534],
+        ]
+    )
     np.testing.assert_allclose(dynamics.mass_matrix(np.zeros((1, 6)))[0], ref, atol=1e-6)
 
 
@@ -50,7 +63,9 @@ def test_mass_matrix_is_spd_and_equals_jacobian_sum():
 
 def test_mass_times_matches_matrix_product():
     q, qd = random_state()
-    np.testing.assert_allclose(dynamics.mass_times(q, qd), np.einsum("nij,nj->ni", dynamics.mass_matrix(q), qd), atol=1e-14)
+    np.testing.assert_allclose(
+        dynamics.mass_times(q, qd), np.einsum("nij,nj->ni", dynamics.mass_matrix(q), qd), atol=1e-14
+    )
 
 
 def test_coriolis_reference_point():
@@ -84,10 +99,16 @@ def test_mdot_minus_2c_is_skew_and_c_is_christoffel():
     n_mat = m_dot - 2 * c
     np.testing.assert_allclose(n_mat, -n_mat.transpose(0, 2, 1), atol=1e-8)
     # Christoffel form element by element: C_kj = sum_i 1/2 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) qd_i
-    dm = np.stack([(dynamics.mass_matrix(q + h * np.eye(6)[i]) - dynamics.mass_matrix(q - h * np.eye(6)[i])) / (2 * h)
-                   for i in range(6)], axis=1)  # (N, i, k, j)
-    christoffel = 0.5 * (np.einsum("nikj,ni->nkj", dm, qd) + np.einsum("njki,ni->nkj", dm, qd)
-                         - np.einsum("nkij,ni->nkj", dm, qd))
+    dm = np.stack(
+        [
+            (dynamics.mass_matrix(q + h * np.eye(6)[i]) - dynamics.mass_matrix(q - h * np.eye(6)[i])) / (2 * h)
+            for i in range(6)
+        ],
+        axis=1,
+    )  # (N, i, k, j)
+    christoffel = 0.5 * (
+        np.einsum("nikj,ni->nkj", dm, qd) + np.einsum("njki,ni->nkj", dm, qd) - np.einsum("nkij,ni->nkj", dm, qd)
+    )
     np.testing.assert_allclose(c, christoffel, atol=1e-8)
 
 
@@ -99,7 +120,9 @@ def test_nominal_kinematics_reference():
     ic = nominal_ic()
     np.testing.assert_allclose(kinematics.docking_port(ic.target_pose)[0], [2.407633, 1.428800], atol=1e-6)
     vel = np.array([[0, 0, ic.target_spin[0]]])
-    np.testing.assert_allclose(kinematics.docking_port_velocity(ic.target_pose, vel)[0], [-0.019967, 0.006484], atol=1e-6)
+    np.testing.assert_allclose(
+        kinematics.docking_port_velocity(ic.target_pose, vel)[0], [-0.019967, 0.006484], atol=1e-6
+    )
 
 
 def test_point_velocity_matches_position_derivative():
@@ -128,11 +151,25 @@ def test_controller_velocity_gate_and_clipping():
     assert controller.control_effort(q, np.zeros((1, 6)), action)[0, 5] == pytest.approx(P.EFFORT_LIMITS[5])
 
 
-@pytest.mark.parametrize("steps,pose,arm,vel,arm_rates", [
-    (1, [1.166867, 1.1997, 0.0006], [-0.0014, 0.0002, 0.001998], [0.002, -0.003, 0.006], [-0.013997, 0.001999, 0.019968]),
-    (10, [1.186671, 1.170007, 0.059931], [-0.139591, 0.019781, 0.196456], [0.020008, -0.029989, 0.059873],
-     [-0.139296, 0.019668, 0.193568]),
-])
+@pytest.mark.parametrize(
+    "steps,pose,arm,vel,arm_rates",
+    [
+        (
+            1,
+            [1.166867, 1.1997, 0.0006],
+            [-0.0014, 0.0002, 0.001998],
+            [0.002, -0.003, 0.006],
+            [-0.013997, 0.001999, 0.019968],
+        ),
+        (
+            10,
+            [1.186671, 1.170007, 0.059931],
+            [-0.139591, 0.019781, 0.196456],
+            [0.020008, -0.029989, 0.059873],
+            [-0.139296, 0.019668, 0.193568],
+        ),
+    ],
+)
 def test_calibration_action_trajectory_reference(steps, pose, arm, vel, arm_rates):
     env = CaptureEnv(1)
     env.reset(initial_conditions=nominal_ic())
@@ -160,8 +197,9 @@ def test_energy_and_momentum_conserved_without_control_fourth_order():
         errors.append(abs(momentum.kinetic_energy(q1, qd1, target_vel) - e0)[0] / e0[0])
         np.testing.assert_allclose(momentum.linear_momentum(q1, qd1, target_vel)["total"], l0, atol=1e-12)
         # angular momentum about a fixed point is conserved; the combined COM moves uniformly, so compare there
-        np.testing.assert_allclose(momentum.h_cmt(q1, qd1, target_pose, target_vel)
-                                   - _com_drift_term(q, qd, q1, target_pose), h_ref, atol=5e-9)
+        np.testing.assert_allclose(
+            momentum.h_cmt(q1, qd1, target_pose, target_vel) - _com_drift_term(q, qd, q1, target_pose), h_ref, atol=5e-9
+        )
     assert errors[0] < 1e-6
     assert errors[1] < errors[0] / 10  # RK4: halving the step shrinks the error by ~2^4
 

@@ -56,28 +56,31 @@ def test_pause_holds_the_world_and_step_advances_exactly_one_guidance_step(sessi
     assert wait_until(lambda: session.snapshot()["time"] > t1 + 0.5)
 
 
-@pytest.mark.parametrize("call, message", [
-    (lambda s: s.set_speed(float("nan")), "speed"),
-    (lambda s: s.set_speed(SPEED_RANGE[1] * 2), "speed"),
-    (lambda s: s.set_speed("fast"), "speed"),
-    (lambda s: s.set_target_spin(float("inf")), "target spin"),
-    (lambda s: s.set_target_spin(TARGET_SPIN_LIMIT * 1.01), "target spin"),
-    (lambda s: s.reset("ic7"), "ic7"),
-    (lambda s: s.reset("random", seed=-1), "seed"),
-    (lambda s: s.reset({"x_c": 1.0}), "missing"),
-    (lambda s: s.reset({**P.TABLE4_INITIAL_CONDITIONS["ic1"], "q1": 2.0}), "q1"),
-    (lambda s: s.set_policy("no-such-policy"), "no-such-policy"),
-    (lambda s: s.set_paused("yes"), "paused"),
-    (lambda s: s.grab("antenna", (1.0, 1.0)), "antenna"),
-    (lambda s: s.grab("chaser", (float("nan"), 1.0)), "grab point"),
-    (lambda s: s.grab("chaser", (3.0, 2.0)), "grab point"),
-    (lambda s: s.drag_to((1.0, 1.0)), "nothing is grabbed"),
-    (lambda s: s.set_pose("chaser", 3.49, 1.2, 0.0), "table"),
-    (lambda s: s.set_pose("chaser", 2.3, 1.2, 0.0), "overlap"),
-    (lambda s: s.set_pose("moon", 1.0, 1.0, 0.0), "moon"),
-    (lambda s: s.apply_impulse("chaser", (5.0, 0.0)), "impulse"),
-    (lambda s: s.release_capture(), "not captured"),
-])
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda s: s.set_speed(float("nan")), "speed"),
+        (lambda s: s.set_speed(SPEED_RANGE[1] * 2), "speed"),
+        (lambda s: s.set_speed("fast"), "speed"),
+        (lambda s: s.set_target_spin(float("inf")), "target spin"),
+        (lambda s: s.set_target_spin(TARGET_SPIN_LIMIT * 1.01), "target spin"),
+        (lambda s: s.reset("ic7"), "ic7"),
+        (lambda s: s.reset("random", seed=-1), "seed"),
+        (lambda s: s.reset({"x_c": 1.0}), "missing"),
+        (lambda s: s.reset({**P.TABLE4_INITIAL_CONDITIONS["ic1"], "q1": 2.0}), "q1"),
+        (lambda s: s.set_policy("no-such-policy"), "no-such-policy"),
+        (lambda s: s.set_paused("yes"), "paused"),
+        (lambda s: s.grab("antenna", (1.0, 1.0)), "antenna"),
+        (lambda s: s.grab("chaser", (float("nan"), 1.0)), "grab point"),
+        (lambda s: s.grab("chaser", (3.0, 2.0)), "grab point"),
+        (lambda s: s.drag_to((1.0, 1.0)), "nothing is grabbed"),
+        (lambda s: s.set_pose("chaser", 3.49, 1.2, 0.0), "table"),
+        (lambda s: s.set_pose("chaser", 2.3, 1.2, 0.0), "overlap"),
+        (lambda s: s.set_pose("moon", 1.0, 1.0, 0.0), "moon"),
+        (lambda s: s.apply_impulse("chaser", (5.0, 0.0)), "impulse"),
+        (lambda s: s.release_capture(), "not captured"),
+    ],
+)
 def test_bad_input_is_refused_by_name_and_never_reaches_the_world(session, call, message):
     session.set_speed(10.0)
     session.start()

@@ -60,8 +60,23 @@ def test_summary_counts_and_spin_bins():
 
 def test_evaluate_json_is_alone_on_stdout():
     proc = subprocess.run(
-        [sys.executable, "-m", "app.cli", "evaluate", "--policy", "random", "--episodes", "24", "--seed", "2", "--json"],
-        capture_output=True, text=True, timeout=120, check=False,
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "evaluate",
+            "--policy",
+            "random",
+            "--episodes",
+            "24",
+            "--seed",
+            "2",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
@@ -69,8 +84,13 @@ def test_evaluate_json_is_alone_on_stdout():
         assert key in summary
     assert {"mean", "std"} <= set(summary["post_capture_rate_deg_s"])
     assert summary["episodes"] == 24
-    bad = subprocess.run([sys.executable, "-m", "app.cli", "evaluate", "--policy", "nope.pt", "--json"],
-                         capture_output=True, text=True, timeout=120, check=False)
+    bad = subprocess.run(
+        [sys.executable, "-m", "app.cli", "evaluate", "--policy", "nope.pt", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert bad.returncode == 2 and "nope.pt" in bad.stderr and bad.stdout == ""
 
 

@@ -22,8 +22,17 @@ PAPER = P.get_variant("paper")
 def evaluate_one(q, target_pose, spin, *, qd=None, clamped=0, armed=True, steps=1, variant=CODE, bugs=False):
     q = np.atleast_2d(np.asarray(q, dtype=float))
     qd = np.zeros_like(q) if qd is None else np.atleast_2d(np.asarray(qd, dtype=float))
-    return evaluate(q, qd, np.atleast_2d(target_pose), np.array([[0.0, 0.0, spin]]), np.array([clamped]),
-                    np.array([armed]), np.array([steps]), P.get_variant(variant), bugs)
+    return evaluate(
+        q,
+        qd,
+        np.atleast_2d(target_pose),
+        np.array([[0.0, 0.0, spin]]),
+        np.array([clamped]),
+        np.array([armed]),
+        np.array([steps]),
+        P.get_variant(variant),
+        bugs,
+    )
 
 
 def docked_pose(q_t=math.pi / 2):
@@ -183,7 +192,7 @@ def test_episode_bookkeeping_and_auto_reset():
     total = np.zeros(32)
     done_seen = False
     for _ in range(P.MAX_EPISODE_STEPS):
-        obs, reward, term, trunc, info = env.step(np.tile(P.ACTION_BOUNDS, (32, 1)))
+        _obs, _reward, term, trunc, info = env.step(np.tile(P.ACTION_BOUNDS, (32, 1)))
         total += info["task_reward"]
         done = term | trunc
         if done.any():
@@ -248,13 +257,13 @@ def test_gymnasium_single_and_vector():
     check_env(env.unwrapped, skip_render_check=True)
     obs, _ = env.reset(seed=1, options={"table4": "ic2"})
     assert obs.shape == (16,) and obs.dtype == np.float32
-    obs, reward, term, trunc, info = env.step(env.action_space.sample())
+    obs, reward, _, _, info = env.step(env.action_space.sample())
     assert isinstance(reward, float) and info["outcome"] == Outcome.RUNNING
     vec = gym.make_vec(sim.ENV_ID, num_envs=16, vectorization_mode="vector_entry_point")
     assert isinstance(vec, CaptureVectorEnv)
     obs, _ = vec.reset(seed=0)
     assert obs.shape == (16, 16)
-    obs, reward, term, trunc, info = vec.step(vec.action_space.sample())
+    obs, reward, _term, _trunc, info = vec.step(vec.action_space.sample())
     assert reward.shape == (16,) and obs.shape == (16, 16)
 
 
@@ -265,4 +274,6 @@ def test_observation_layout_and_normalisation():
     assert obs[P.OBSERVATION_NAMES.index("x_c")] == pytest.approx((1.2 - 1.75) / 1.75)
     assert obs[P.OBSERVATION_NAMES.index("q1")] == pytest.approx(ic["q1"] / (math.pi / 2))
     assert obs[P.OBSERVATION_NAMES.index("qd_t")] == pytest.approx(ic["qd_t"] / (15 * P.DEG))
-    assert obs[P.OBSERVATION_NAMES.index("q_t-q_c")] == pytest.approx(((ic["q_t"] - ic["q_c"]) % (2 * math.pi) - math.pi) / math.pi)
+    assert obs[P.OBSERVATION_NAMES.index("q_t-q_c")] == pytest.approx(
+        ((ic["q_t"] - ic["q_c"]) % (2 * math.pi) - math.pi) / math.pi
+    )

@@ -22,9 +22,20 @@ VIEWPORT = {"width": 1000, "height": 640}
 """Small, so software WebGL keeps up on two cores."""
 
 
-@pytest.mark.parametrize("host, loopback", [("127.0.0.1", True), ("::1", True), ("[::1]", True),
-                                            ("localhost", True), ("127.0.0.5", True), ("0.0.0.0", False),
-                                            ("::", False), ("192.168.1.20", False), ("lab-pc", False)])
+@pytest.mark.parametrize(
+    "host, loopback",
+    [
+        ("127.0.0.1", True),
+        ("::1", True),
+        ("[::1]", True),
+        ("localhost", True),
+        ("127.0.0.5", True),
+        ("0.0.0.0", False),
+        ("::", False),
+        ("192.168.1.20", False),
+        ("lab-pc", False),
+    ],
+)
 def test_only_loopback_hosts_are_open(host, loopback):
     assert is_loopback(host) is loopback
     token = ControlToken.for_host(host)
@@ -50,8 +61,15 @@ def test_token_checks():
 
 def test_the_access_log_never_shows_the_token():
     token = ControlToken(TOKEN)
-    record = logging.LogRecord("uvicorn.access", logging.INFO, __file__, 1, '%s - "%s %s HTTP/%s" %d',
-                               ("127.0.0.1:5000", "GET", f"/?token={TOKEN}", "1.1", 200), None)
+    record = logging.LogRecord(
+        "uvicorn.access",
+        logging.INFO,
+        __file__,
+        1,
+        '%s - "%s %s HTTP/%s" %d',
+        ("127.0.0.1:5000", "GET", f"/?token={TOKEN}", "1.1", 200),
+        None,
+    )
     assert TokenRedactingFilter(token).filter(record)
     assert TOKEN not in record.getMessage() and "token=***" in record.getMessage()
 
@@ -73,16 +91,32 @@ def test_every_mutating_call_needs_the_token_and_a_refused_one_changes_nothing(c
     session.pause()
     before = session.snapshot()
     paths = post_operations(classroom.url)
-    assert {"/api/reset", "/api/spin", "/api/policy", "/api/pause", "/api/resume", "/api/step", "/api/speed",
-            "/api/perturb"} <= set(paths)
+    assert {
+        "/api/reset",
+        "/api/spin",
+        "/api/policy",
+        "/api/pause",
+        "/api/resume",
+        "/api/step",
+        "/api/speed",
+        "/api/perturb",
+    } <= set(paths)
     with httpx.Client(base_url=classroom.url, timeout=30.0) as api:
         assert api.get("/api/state").status_code == 200  # watching needs no token
-        bodies = {"/api/spin": {"deg_per_s": 12}, "/api/reset": {"preset": "ic3"}, "/api/speed": {"factor": 3},
-                  "/api/policy": {"name": "random"}, "/api/step": {"steps": 5},
-                  "/api/perturb": {"kind": "move", "body": "chaser", "x": 1.0, "y": 0.7, "angle_deg": 45}}
+        bodies = {
+            "/api/spin": {"deg_per_s": 12},
+            "/api/reset": {"preset": "ic3"},
+            "/api/speed": {"factor": 3},
+            "/api/policy": {"name": "random"},
+            "/api/step": {"steps": 5},
+            "/api/perturb": {"kind": "move", "body": "chaser", "x": 1.0, "y": 0.7, "angle_deg": 45},
+        }
         for path in paths:
-            for headers, status in (({}, 401), ({"Authorization": "Bearer not-the-token"}, 403),
-                                    ({"Authorization": f"Basic {TOKEN}"}, 401)):
+            for headers, status in (
+                ({}, 401),
+                ({"Authorization": "Bearer not-the-token"}, 403),
+                ({"Authorization": f"Basic {TOKEN}"}, 401),
+            ):
                 reply = api.post(path, json=bodies.get(path), headers=headers)
                 assert reply.status_code == status, (path, headers, reply.text)
             assert api.post(path, json={"garbage": True}).status_code == 401  # refused before validation
@@ -153,9 +187,12 @@ def test_a_read_only_tab_cannot_steer_and_the_token_tab_can(classroom, open_page
         assert wait_until(lambda: api.get("/api/state").json()["paused"], timeout=10)
         # ... and an API call shows in this tab's panel.
         assert api.post("/api/spin", json={"deg_per_s": 12.5}).status_code == 200
-        spin_box = (frame.get_by_text("Spin (°/s)", exact=True)
-                    .locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
-                    .locator("input:not([type='hidden'])").first)
+        spin_box = (
+            frame.get_by_text("Spin (°/s)", exact=True)
+            .locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
+            .locator("input:not([type='hidden'])")
+            .first
+        )
         assert wait_until(lambda: spin_box.input_value() == "12.5", timeout=10)
         assert api.post("/api/policy", json={"name": "random"}).status_code == 200
         assert wait_until(lambda: teacher.locator("#r-policy").inner_text() == "random", timeout=10)

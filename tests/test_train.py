@@ -19,8 +19,15 @@ def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["train", "--preset", "paper", "--out", str(out), "--seed", "3", "--threads", "1", "--eval-episodes", "8"]
     assert main(args + ["--minutes", "0.15"]) == 0
-    for name in ("checkpoint.pt", "replay.npz", "episodes.csv", "critic_loss.csv", "eval.csv", "best_actor.pt",
-                 "config.json"):
+    for name in (
+        "checkpoint.pt",
+        "replay.npz",
+        "episodes.csv",
+        "critic_loss.csv",
+        "eval.csv",
+        "best_actor.pt",
+        "config.json",
+    ):
         assert (out / name).is_file(), name
     first = torch.load(out / "checkpoint.pt", weights_only=True)
     assert first["env_steps"] > 0 and first["wall_time"] >= 9.0

@@ -4,6 +4,7 @@ required 60 s comparisons."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -148,11 +149,12 @@ def test_live_slices_reproduce_step_exactly():
 
 
 def test_joint_limits_are_physical_and_counted():
-    start = InitialConditions.from_fields(x_c=1.17, y_c=1.2, q_c=0.0, q1=math.radians(88), q2=0.0, q3=0.0,
-                                          x_t=2.33, y_t=1.2, q_t=0.0, qd_t=0.0)
+    start = InitialConditions.from_fields(
+        x_c=1.17, y_c=1.2, q_c=0.0, q1=math.radians(88), q2=0.0, q3=0.0, x_t=2.33, y_t=1.2, q_t=0.0, qd_t=0.0
+    )
     world = TwinWorld()
     world.reset(start)
-    p0, l0 = momentum(world)
+    _p0, _l0 = momentum(world)
     rewards = []
     for _ in range(15):
         _, reward, *_, info = world.step([0, 0, 0, 0.1, 0, 0])
@@ -268,8 +270,9 @@ def test_bad_input_is_rejected_and_leaves_the_world_unchanged():
     world.release_grab()
     np.testing.assert_array_equal(trajectory_snapshot(world), snapshot)
     assert world.time == telemetry["state"]["time"]
-    beyond = InitialConditions.from_fields(x_c=1.17, y_c=1.2, q_c=0, q1=2.0, q2=0, q3=0,
-                                           x_t=2.33, y_t=1.2, q_t=0, qd_t=0)
+    beyond = InitialConditions.from_fields(
+        x_c=1.17, y_c=1.2, q_c=0, q1=2.0, q2=0, q3=0, x_t=2.33, y_t=1.2, q_t=0, qd_t=0
+    )
     with pytest.raises(ValueError, match="q1"):
         world.reset(beyond)
     np.testing.assert_array_equal(trajectory_snapshot(world), snapshot)
@@ -279,8 +282,9 @@ def test_bad_input_is_rejected_and_leaves_the_world_unchanged():
 
 def test_contacts_are_physical_events_and_collision_ends_the_episode():
     world = TwinWorld()
-    start = InitialConditions.from_fields(x_c=1.75, y_c=1.2, q_c=0, q1=math.radians(60), q2=math.radians(60),
-                                          q3=0, x_t=2.3, y_t=1.2, q_t=0, qd_t=0)
+    start = InitialConditions.from_fields(
+        x_c=1.75, y_c=1.2, q_c=0, q1=math.radians(60), q2=math.radians(60), q3=0, x_t=2.3, y_t=1.2, q_t=0, qd_t=0
+    )
     world.reset(start)
     world.apply_impulse("chaser", (0.6, 0.0))
     for _ in range(40):
@@ -350,7 +354,7 @@ def test_fuel_counts_the_controller_effort_until_capture():
     fuel = world.telemetry()["fuel"]
     assert fuel["force"] > 0 and fuel["base_torque"] > 0 and fuel["joint_torque"] > 0
     assert fuel["force"] <= math.hypot(*P.EFFORT_LIMITS[:2]) * world.time
-    assert all(a["force"] <= b["force"] for a, b in zip(history, history[1:]))
+    assert all(a["force"] <= b["force"] for a, b in itertools.pairwise(history))
     world.step(np.full(6, 0.01))
     assert world.telemetry()["fuel"] == fuel, "no effort once the episode is over"
 
@@ -358,10 +362,22 @@ def test_fuel_counts_the_controller_effort_until_capture():
 # The last guided state before the shipped policy docked from Table 4 IC 1 (recorded once, 2026-12-13):
 # a pose whose locked chain slowly gained energy and blew up ~20 s after capture at 30 solver iterations.
 RINGING_CAPTURE_START = InitialConditions(
-    q=[1.8973436279519484, 2.1047151143889486, -2.5455691589379543, 0.46709114321779577, -0.22000048791073668,
-       -0.9689140715753978],
-    qd=[-0.01350867331938517, 0.00731962105936447, -0.00406028718549358, 0.0213231006883841, -0.04437777734852988,
-        0.04127439220034527],
+    q=[
+        1.8973436279519484,
+        2.1047151143889486,
+        -2.5455691589379543,
+        0.46709114321779577,
+        -0.22000048791073668,
+        -0.9689140715753978,
+    ],
+    qd=[
+        -0.01350867331938517,
+        0.00731962105936447,
+        -0.00406028718549358,
+        0.0213231006883841,
+        -0.04437777734852988,
+        0.04127439220034527,
+    ],
     target_pose=[2.3, 1.2, 5.93411945679033],
     target_spin=0.08726646259971647,
 )
