@@ -6,7 +6,8 @@
   (B, 6) in [-1, 1] (action / bound) -> logits (B, atoms) over a fixed return support.
 * :func:`categorical_projection`: the C51 / trfl ``l2_project`` of a shifted distribution.
 * :class:`Learner`: one critic step (cross-entropy to the projected N-step target), one
-  actor step (ascend the freshly updated critic's mean), soft target updates by tau.
+  actor step (ascend the freshly updated critic's mean), soft target updates by tau and,
+  when the preset asks for it, a Polyak average of the actor (:attr:`Learner.averaged_actor`).
 """
 
 from __future__ import annotations
@@ -104,6 +105,12 @@ class Learner:
     :meth:`update` takes a batch dict of tensors: ``obs`` (B, 16), ``action`` (B, 6)
     normalised to [-1, 1], ``ret`` (B,) N-step discounted reward, ``next_obs`` (B, 16),
     ``done`` (B,) 1.0 where the episode ended inside the window, ``discount`` (B,) gamma^k.
+
+    With ``preset.actor_average_tau > 0`` the learner also keeps ``averaged_actor``, updated
+    after every actor step as theta_avg <- tau_avg * theta + (1 - tau_avg) * theta_avg
+    (a Polyak / exponential moving average over about 1 / tau_avg updates). It is never
+    trained and never acts during exploration; :attr:`greedy_actor` is the actor to evaluate,
+    checkpoint and ship (the average when kept, the online actor otherwise).
     """
 
     def __init__(self, preset: Preset):
@@ -112,6 +119,9 @@ class Learner:
         self.critic = Critic(preset.hidden, preset.num_atoms)
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        self.averaged_actor = (
+            copy.deepcopy(self.actor).requires_grad_(False) if preset.actor_average_tau > 0 else None
+        )
         self.support = torch.linspace(preset.v_min, preset.v_max, preset.num_atoms)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=preset.actor_lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=preset.critic_lr, fused=True)
@@ -154,11 +164,18 @@ class Learner:
 
         soft_update(self.target_actor, self.actor, self.preset.tau)
         soft_update(self.target_critic, self.critic, self.preset.tau)
+        if self.averaged_actor is not None:
+            soft_update(self.averaged_actor, self.actor, self.preset.actor_average_tau)
         self.updates += 1
         return float(loss.detach())
 
+    @property
+    def greedy_actor(self) -> Actor:
+        """The actor to evaluate and ship: the Polyak average when kept, else the online actor."""
+        return self.averaged_actor if self.averaged_actor is not None else self.actor
+
     def state_dict(self) -> dict:
-        return {
+        state = {
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "target_actor": self.target_actor.state_dict(),
@@ -167,8 +184,15 @@ class Learner:
             "critic_opt": self.critic_opt.state_dict(),
             "updates": self.updates,
         }
+        if self.averaged_actor is not None:
+            state["averaged_actor"] = self.averaged_actor.state_dict()
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         for key in ("actor", "critic", "target_actor", "target_critic", "actor_opt", "critic_opt"):
             getattr(self, key).load_state_dict(state[key])
+        if self.averaged_actor is not None:
+            if "averaged_actor" not in state:
+                raise ValueError("the checkpoint holds no averaged actor, but the preset keeps one")
+            self.averaged_actor.load_state_dict(state["averaged_actor"])
         self.updates = int(state["updates"])

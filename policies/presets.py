@@ -36,6 +36,8 @@ class Preset:
         sigma = (2/3)|bound|; env i gets a geometric spread from ``noise_max`` (i = 0) to
         ``noise_min`` (i = K-1).
     bf16: bfloat16 autocast for the learner's forward passes (losses in fp32).
+    actor_average_tau: rate of the Polyak average of the actor kept beside it (0 = none);
+        the average spans about 1 / tau updates and is what evaluation and shipping use.
     collision_penalty: training-only shaping [reward] subtracted on collision (0 = paper).
     penalty_start_steps, penalty_ramp_steps: the collision penalty is phased in: zero until
         ``penalty_start_steps`` env steps, then linear up to ``collision_penalty`` over
@@ -64,6 +66,7 @@ class Preset:
     noise_max: float = 1.0
     noise_min: float = 1.0
     bf16: bool = False
+    actor_average_tau: float = 0.0
     collision_penalty: float = P.COLLISION_PENALTY
     penalty_start_steps: int = 0
     penalty_ramp_steps: int = 0
@@ -87,6 +90,24 @@ class Preset:
         return replace(self, **changes)
 
 
+# Tuned for 2 CPU cores (training-notes section 6; measurements in MODEL_CARD.md): the
+# prototype loop plus a faster critic, per-env noise from the original sigma down to a
+# tenth of it, and a collision penalty equal to the mid-way bonus, phased in once the
+# policy reaches the target, so that "take +25, then collide" stops paying.
+_FAST = Preset(
+    name="fast",
+    num_envs=128,
+    updates_per_step=4,
+    warmup=20_000,
+    critic_lr=3e-4,
+    noise_max=1.0,
+    noise_min=0.1,
+    bf16=True,
+    collision_penalty=P.MIDWAY_REWARD,
+    penalty_start_steps=4_000_000,
+    penalty_ramp_steps=2_000_000,
+)
+
 PRESETS = {
     # The original system's hyperparameters (original-system.md section 9). Its 10 actors
     # become 10 batched envs; its learner-to-actor ratio was uncontrolled, one update per
@@ -95,23 +116,12 @@ PRESETS = {
     # The first prototype's configuration (training-notes.md section 2): the original's
     # hyperparameters in the batched loop, 128 envs, 4 updates per batched step, bf16.
     "prototype": Preset(name="prototype", num_envs=128, updates_per_step=4, warmup=20_000, bf16=True),
-    # Tuned for 2 CPU cores (training-notes section 6; measurements in MODEL_CARD.md): the
-    # prototype loop plus a faster critic, per-env noise from the original sigma down to a
-    # tenth of it, and a collision penalty equal to the mid-way bonus, phased in once the
-    # policy reaches the target, so that "take +25, then collide" stops paying.
-    "fast": Preset(
-        name="fast",
-        num_envs=128,
-        updates_per_step=4,
-        warmup=20_000,
-        critic_lr=3e-4,
-        noise_max=1.0,
-        noise_min=0.1,
-        bf16=True,
-        collision_penalty=P.MIDWAY_REWARD,
-        penalty_start_steps=4_000_000,
-        penalty_ramp_steps=2_000_000,
-    ),
+    "fast": _FAST,
+    # ``fast`` with a Polyak-averaged actor kept during training: single snapshots of
+    # ``fast`` swing by about +/-8 capture points between evaluations while the mean of
+    # 5 consecutive ones (12 min, ~90 k updates apart) was steadier and better, so the
+    # trainer keeps that average itself (tau 2e-5: ~50 k updates, ~6 min here).
+    "v2": replace(_FAST, name="v2", actor_average_tau=2e-5),
 }
 
 

@@ -182,7 +182,7 @@ class Trainer:
 
     def evaluate(self) -> dict:
         """Greedy episodes on the fixed set; saves the actor, and best_actor.pt if it is the best."""
-        actor = self.learner.actor
+        actor = self.learner.greedy_actor
         res = run_greedy_episodes(
             ActorPolicy(actor, "eval"), self.preset.eval_episodes, seed=EVAL_SEED, variant=self.preset.variant
         )
