@@ -119,9 +119,7 @@ class Learner:
         self.critic = Critic(preset.hidden, preset.num_atoms)
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        self.averaged_actor = (
-            copy.deepcopy(self.actor).requires_grad_(False) if preset.actor_average_tau > 0 else None
-        )
+        self.averaged_actor = copy.deepcopy(self.actor).requires_grad_(False) if preset.actor_average_tau > 0 else None
         self.support = torch.linspace(preset.v_min, preset.v_max, preset.num_atoms)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=preset.actor_lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=preset.critic_lr, fused=True)

@@ -27,9 +27,7 @@ def test_averaged_actor_follows_the_polyak_formula_and_is_checkpointed():
     for _ in range(4):
         learner.update(_batch(gen))
         expected = [tau * p.detach() + (1 - tau) * e for p, e in zip(learner.actor.parameters(), expected, strict=True)]
-    for avg, exp, online in zip(
-        learner.averaged_actor.parameters(), expected, learner.actor.parameters(), strict=True
-    ):
+    for avg, exp, online in zip(learner.averaged_actor.parameters(), expected, learner.actor.parameters(), strict=True):
         torch.testing.assert_close(avg, exp, rtol=1e-5, atol=1e-6)
         assert not torch.equal(avg, online)
     assert learner.greedy_actor is learner.averaged_actor
