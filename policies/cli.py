@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from sim.realism import REALISM
+
 from .presets import PRESETS
 
 
@@ -59,6 +61,12 @@ def register(subparsers) -> None:
     ev.add_argument("--episodes", type=_positive(int), default=1000)
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--sim", choices=("analytic", "pymunk"), default="analytic")
+    ev.add_argument(
+        "--realism",
+        choices=sorted(REALISM),
+        default="nominal",
+        help="evaluation condition of the analytic model: sensor noise, actuation delay, target mass, wide spin",
+    )
     ev.add_argument("--json", action="store_true", help="print one JSON object alone on stdout")
     ev.add_argument("--experiments", action="store_true", help="also run Table 4 ICs and the perturbation runs")
     ev.add_argument("--figures", default=None, help="folder for the experiments' PNGs (default out/experiments)")

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from sim import params as P
+from sim.realism import get_realism
 from sim.task import Outcome
 
 from .experiments import EPISODES, run_experiments
@@ -51,12 +52,13 @@ def pymunk_episodes(policy, num_episodes: int, seed: int, log=None) -> EpisodeRe
     return res
 
 
-def summarise(res: EpisodeResults) -> dict:
-    """The evaluation summary (JSON-ready) of a set of episodes."""
+def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]) -> dict:
+    """The evaluation summary (JSON-ready) of a set of episodes; the spin bins cover
+    +/-``spin_half_range`` [rad/s]."""
     captured = res.captured
     post = np.degrees(res.post_capture_rate[captured])
     spin = np.degrees(res.target_spin)
-    half = math.degrees(P.RESET_HALF_RANGE["qd_t"])
+    half = math.degrees(spin_half_range)
     edges = np.arange(-half, half + 1e-9, SPIN_BIN_DEG_S)
     bins = []
     for lo, hi in itertools.pairwise(edges):
@@ -90,12 +92,16 @@ def summarise(res: EpisodeResults) -> dict:
     }
 
 
-def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None) -> dict:
-    """Summary dict of ``episodes`` greedy episodes of ``policy_name`` in ``sim``."""
+def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None, realism: str = "nominal") -> dict:
+    """Summary dict of ``episodes`` greedy episodes of ``policy_name`` in ``sim`` under the
+    evaluation condition ``realism`` (:data:`sim.realism.REALISM`; analytic model only)."""
+    condition = get_realism(realism)
+    if sim == "pymunk" and condition.name != "nominal":
+        raise ValueError(f"realism {condition.name!r} applies to the analytic model; use --sim analytic")
     policy = load_policy(policy_name, seed=seed)
     start = time.perf_counter()
     if sim == "analytic":
-        res = run_greedy_episodes(policy, episodes, seed=seed)
+        res = run_greedy_episodes(policy, episodes, seed=seed, realism=condition)
     elif sim == "pymunk":
         res = pymunk_episodes(policy, episodes, seed, log)
     else:
@@ -104,7 +110,8 @@ def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None) -> 
         "policy": policy_name,
         "sim": sim,
         "seed": seed,
-        **summarise(res),
+        "realism": condition.name,
+        **summarise(res, condition.target_spin_half_range),
         "wall_time_s": round(time.perf_counter() - start, 2),
     }
     return out
@@ -112,7 +119,8 @@ def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None) -> 
 
 def _table(summary: dict) -> str:
     lines = [
-        f"policy {summary['policy']}  sim {summary['sim']}  episodes {summary['episodes']}  seed {summary['seed']}",
+        f"policy {summary['policy']}  sim {summary['sim']}  realism {summary['realism']}  "
+        f"episodes {summary['episodes']}  seed {summary['seed']}",
         f"capture rate      {summary['capture_rate']:.1%}",
         f"mean return       {summary['mean_return']:.1f}  (std {summary['return_std']:.1f})",
         f"post-capture rate {summary['post_capture_rate_deg_s']['mean']} +/- {summary['post_capture_rate_deg_s']['std']} deg/s",
@@ -137,7 +145,7 @@ def main(args) -> int:
         return print(msg, file=sys.stderr, flush=True)
 
     try:
-        summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log)
+        summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log, args.realism)
         if args.experiments:
             figures = Path(args.figures) if args.figures else Path("out") / "experiments"
             summary["experiments"] = run_experiments(load_policy(args.policy, seed=args.seed), args.sim, figures, log)

@@ -30,6 +30,7 @@ from . import params as P
 from .controller import control_effort
 from .dynamics import clamp_joints, integrate
 from .initial_conditions import InitialConditions, sample
+from .realism import Realism, get_realism
 from .task import Outcome, evaluate, observe
 
 
@@ -47,9 +48,11 @@ class CaptureEnv:
     reject_zone_starts: redraw starts already inside the mid-way disc.
     collision_penalty: training-only shaping [reward] subtracted on collision; the
         returned ``reward`` includes it, ``info['task_reward']`` and episode returns do not.
-    spin_half_range: half range of the target spin draw [rad/s] (paper: 10 deg/s).
-    ic_sampler: optional ``f(rng, n) -> InitialConditions`` replacing the Table 3 draw
-        (curricula); explicit initial conditions given to :meth:`reset` always win.
+    realism: an evaluation condition of :mod:`sim.realism` (name or instance; default
+        ``"nominal"``, the model as trained): sensor noise on what the policy and the
+        controller measure, actuation delay, target mass/inertia errors, target-spin range.
+        Its random draws use their own generator (seeded from ``seed``), so the starts of a
+        seed are the same under every condition.
     """
 
     def __init__(
@@ -63,8 +66,7 @@ class CaptureEnv:
         original_momentum_bugs: bool = False,
         reject_zone_starts: bool = True,
         collision_penalty: float = 0.0,
-        spin_half_range: float = P.RESET_HALF_RANGE["qd_t"],
-        ic_sampler=None,
+        realism: str | Realism = "nominal",
     ):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -79,9 +81,9 @@ class CaptureEnv:
         self.original_momentum_bugs = original_momentum_bugs
         self.reject_zone_starts = reject_zone_starts
         self.collision_penalty = float(collision_penalty)
-        self.spin_half_range = float(spin_half_range)
-        self.ic_sampler = ic_sampler
+        self.realism = get_realism(realism)
         self.rng = np.random.default_rng(seed)
+        self.realism_rng = self._realism_generator(seed)
         n = self.num_envs
         self.q = np.zeros((n, 6))
         self.qd = np.zeros((n, 6))
@@ -91,13 +93,21 @@ class CaptureEnv:
         self.midway_armed = np.ones(n, dtype=bool)
         self.episode_return = np.zeros(n)
         self.needs_reset = np.ones(n, dtype=bool)
+        self.target_scale = np.ones((n, 2))
+        """Per-episode factors on the target's mass and inertia (N, 2), from the realism condition."""
+        self.pending_actions = np.zeros((self.realism.action_delay_steps, n, 6))
+        """Actions waiting out the actuation delay (d, N, 6), oldest first."""
+        self.measured = (self.q, self.qd, self.target_pose, self.target_vel)
+        """The state as measured at the last observation: q, qd (N, 6), target pose and velocity (N, 3)."""
+
+    @staticmethod
+    def _realism_generator(seed: int | None) -> np.random.Generator:
+        return np.random.default_rng(None if seed is None else [seed, 1])
 
     # ----------------------------------------------------------------------------------
     def sample_initial_conditions(self, n: int) -> InitialConditions:
-        """n starts from the configured sampler (Table 3 by default)."""
-        if self.ic_sampler is not None:
-            return self.ic_sampler(self.rng, n)
-        return sample(self.rng, n, self.variant, self.reject_zone_starts, self.spin_half_range)
+        """n Table 3 starts (the target-spin range is the realism condition's)."""
+        return sample(self.rng, n, self.variant, self.reject_zone_starts, self.realism.target_spin_half_range)
 
     def reset(self, seed: int | None = None, initial_conditions: InitialConditions | None = None) -> np.ndarray:
         """Start new episodes in every environment; returns observations (N, 16).
@@ -107,6 +117,7 @@ class CaptureEnv:
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+            self.realism_rng = self._realism_generator(seed)
         if initial_conditions is not None:
             initial_conditions.validate()
             if len(initial_conditions) not in (1, self.num_envs):
@@ -114,6 +125,7 @@ class CaptureEnv:
                     f"initial_conditions holds {len(initial_conditions)} starts, expected 1 or {self.num_envs}"
                 )
         self._reset_where(np.ones(self.num_envs, dtype=bool), initial_conditions)
+        self._measure()
         return self.observation()
 
     def _reset_where(self, mask: np.ndarray, ic: InitialConditions | None = None) -> None:
@@ -132,10 +144,25 @@ class CaptureEnv:
         self.midway_armed[mask] = True
         self.episode_return[mask] = 0.0
         self.needs_reset[mask] = False
+        self.target_scale[mask] = self.realism.draw_target_scales(self.realism_rng, k)
+        self.pending_actions[:, mask] = 0.0
+
+    def _measure(self) -> None:
+        """Take the measurement that the next observation and control step use."""
+        self.measured = self.realism.measure(self.realism_rng, self.q, self.qd, self.target_pose, self.target_vel)
 
     def observation(self) -> np.ndarray:
-        """Current normalised observations (N, 16) float32."""
-        return observe(self.q, self.qd, self.target_pose, self.target_vel)
+        """Normalised observations (N, 16) float32 of the state as last measured."""
+        return observe(*self.measured)
+
+    def _delayed(self, actions: np.ndarray) -> np.ndarray:
+        """The actions to apply now: ``actions`` themselves, or the oldest waiting ones under a delay."""
+        if not len(self.pending_actions):
+            return actions
+        applied = self.pending_actions[0].copy()
+        self.pending_actions[:-1] = self.pending_actions[1:]
+        self.pending_actions[-1] = actions
+        return applied
 
     def check_action(self, actions) -> np.ndarray:
         """Validate and clip a batch of actions; returns a float64 (N, 6) copy."""
@@ -158,7 +185,9 @@ class CaptureEnv:
             if not self.auto_reset:
                 raise ValueError(f"environments {np.flatnonzero(self.needs_reset)[:8].tolist()} need reset() first")
             self._reset_where(self.needs_reset)
-        u = control_effort(self.q, self.qd, a)
+            self._measure()
+        q_measured, qd_measured = self.measured[:2]
+        u = control_effort(q_measured, qd_measured, self._delayed(a))
         self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps)
         clamped = clamp_joints(self.q, self.qd)
         self.target_pose += self.target_vel * P.CONTROL_DT
@@ -174,6 +203,7 @@ class CaptureEnv:
             self.steps,
             self.variant,
             self.original_momentum_bugs,
+            target_scale=self.target_scale,
         )
         self.midway_armed = result.midway_armed
         self.episode_return += result.reward
@@ -194,9 +224,11 @@ class CaptureEnv:
             "joints_clamped": clamped,
         }
         self.needs_reset |= done
+        self._measure()
         obs = self.observation()
         if self.auto_reset and done.any():
             info["final_observation"] = obs.copy()
             self._reset_where(done)
+            self._measure()
             obs = self.observation()
         return obs, reward, terminated, truncated, info

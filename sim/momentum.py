@@ -32,8 +32,9 @@ def cross2(r: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def centre_of_mass(m: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Centre of mass of K bodies: masses m (K,) [kg], positions p (..., K, 2) [m] -> (..., 2)."""
-    return np.einsum("k,...ki->...i", m, p) / m.sum()
+    """Centre of mass of K bodies: masses m (K,) or (..., K) [kg], positions p (..., K, 2) [m] -> (..., 2)."""
+    m = np.asarray(m)
+    return np.einsum("...k,...ki->...i", m, p) / m.sum(-1)[..., None]
 
 
 def body_angular_momenta(m, inertia, p, v, w, about: np.ndarray) -> np.ndarray:
@@ -57,25 +58,39 @@ def _buggy_link3_velocity(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     return qd[:, :2] + np.einsum("p,npi->ni", BODY_LEVERS[3], unit_perp(beta) * rates[..., None])
 
 
-def system_bodies(q, qd, target_pose, target_vel, original_bugs: bool = False):
+def true_masses(n: int, target_scale: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Masses (n, 5) [kg] and inertias (n, 5) [kg m^2] of base, links 1..3 and target;
+    ``target_scale`` (n, 2) multiplies the target's mass and inertia (see :mod:`sim.realism`)."""
+    m = np.broadcast_to(SYSTEM_MASSES, (n, 5))
+    inertia = np.broadcast_to(SYSTEM_INERTIAS, (n, 5))
+    if target_scale is None:
+        return m, inertia
+    m, inertia = m.copy(), inertia.copy()
+    m[:, 4] *= target_scale[:, 0]
+    inertia[:, 4] *= target_scale[:, 1]
+    return m, inertia
+
+
+def system_bodies(q, qd, target_pose, target_vel, original_bugs: bool = False, target_scale=None):
     """Stack the five bodies (base, links 1..3, target).
 
     Returns ``(m, I, p, v, w)``: momentum masses (N, 5) [kg], inertias (N, 5) [kg m^2],
     positions (N, 5, 2) [m], velocities (N, 5, 2) [m/s] and rates (N, 5) [rad/s].
-    With ``original_bugs`` the masses/inertias/velocities carry the original's errors.
+    With ``original_bugs`` the masses/inertias/velocities carry the original's errors;
+    ``target_scale`` (N, 2) scales the target's mass and inertia.
     """
     n = q.shape[0]
     p = np.concatenate([body_positions(q), target_pose[:, None, :2]], axis=1)
     v = np.concatenate([body_velocities(q, qd), target_vel[:, None, :2]], axis=1)
     w = np.concatenate([body_rates(qd), target_vel[:, 2:3]], axis=1)
-    m, inertia = SYSTEM_MASSES, SYSTEM_INERTIAS
+    m, inertia = true_masses(n, target_scale)
     if original_bugs:
         m = m.copy()
         inertia = inertia.copy()
-        m[2:4] = P.LINK_MASS[0]
-        inertia[2:4] = P.LINK_INERTIA[0]
+        m[:, 2:4] = P.LINK_MASS[0]
+        inertia[:, 2:4] = P.LINK_INERTIA[0]
         v[:, 3] = _buggy_link3_velocity(q, qd)
-    return np.broadcast_to(m, (n, 5)), np.broadcast_to(inertia, (n, 5)), p, v, w
+    return m, inertia, p, v, w
 
 
 def combined_centre_of_mass(q: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
@@ -91,17 +106,21 @@ def linear_momentum(q, qd, target_vel) -> dict[str, np.ndarray]:
     return {"chaser": chaser, "target": target, "total": chaser + target}
 
 
-def angular_momentum(q, qd, target_pose, target_vel, original_bugs: bool = False) -> dict[str, np.ndarray]:
+def angular_momentum(
+    q, qd, target_pose, target_vel, original_bugs: bool = False, target_scale=None
+) -> dict[str, np.ndarray]:
     """Angular momentum about the combined centre of mass [N m s], each (N,).
 
     Keys: ``chaser`` (base + arm), ``target``, ``total`` (= h_cmt), and ``inertia_total``
     [kg m^2], the combined body's moment of inertia about that point with the joints locked.
-    The centre of mass and I_total always use the true masses.
+    The centre of mass and I_total always use the true masses (with ``target_scale`` (N, 2)
+    applied to the target's mass and inertia).
     """
-    m, inertia, p, v, w = system_bodies(q, qd, target_pose, target_vel, original_bugs)
-    p_cmt = centre_of_mass(SYSTEM_MASSES, p)
+    m, inertia, p, v, w = system_bodies(q, qd, target_pose, target_vel, original_bugs, target_scale)
+    m_true, inertia_true = true_masses(q.shape[0], target_scale)
+    p_cmt = centre_of_mass(m_true, p)
     per_body = body_angular_momenta(m, inertia, p, v, w, p_cmt)
-    inertia_total = inertia_about(SYSTEM_MASSES, SYSTEM_INERTIAS, p, p_cmt)
+    inertia_total = inertia_about(m_true, inertia_true, p, p_cmt)
     chaser = per_body[:, :4].sum(-1)
     target = per_body[:, 4]
     return {"chaser": chaser, "target": target, "total": chaser + target, "inertia_total": inertia_total}

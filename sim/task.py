@@ -121,18 +121,20 @@ def evaluate(
     variant: P.TaskVariant,
     original_momentum_bugs: bool = False,
     max_steps: int = P.MAX_EPISODE_STEPS,
+    target_scale: np.ndarray | None = None,
 ) -> StepResult:
     """Reward and termination of the state reached after a step.
 
     ``joints_at_limit`` (N,) counts the joints clamped (or held at a limit) this step;
     ``midway_armed`` (N,) bool says the +25 is still to be paid; ``steps_taken`` (N,) is the
-    number of guidance steps done including this one.
+    number of guidance steps done including this one; ``target_scale`` (N, 2) scales the
+    target's mass and inertia in the momentum terms (:mod:`sim.realism`).
     """
     points = arm_points(q)
     ee, elbow = points["end_effector"], points["elbow"]
     port = docking_port(target_pose)
     distance = np.linalg.norm(ee - port, axis=-1)
-    momentum = angular_momentum(q, qd, target_pose, target_vel, original_momentum_bugs)
+    momentum = angular_momentum(q, qd, target_pose, target_vel, original_momentum_bugs, target_scale)
     h = momentum["total"]
 
     chaser_pose = q[:, :3]
