@@ -2,7 +2,7 @@
 
 Usage: .venv/bin/python bench/env_throughput.py [--repeats 5]
 Prints the median over repeats (random actions within the bounds, auto-reset on) and the
-ratio of the batched throughput to a single-environment step. Goals (issue 2): >= 100,000
+ratio of the batched throughput to a single-environment step. Goals: >= 100,000
 env-steps/s at N = 4096, <= 1 ms per single-environment step.
 """
 

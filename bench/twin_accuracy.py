@@ -11,15 +11,19 @@ separation while dragging.
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # test-support helpers, not installed
 
 import numpy as np
+from support.guidance import FREE_FLIGHT_START, PDGuidance, approach_start, internal_torque_drift
 
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.kinematics import end_effector
 from sim.momentum import post_capture_rate
 from sim.twin import TwinWorld
-from sim.twin_guidance import FREE_FLIGHT_START, PDGuidance, approach_start, internal_torque_drift
 
 
 def momentum(world: TwinWorld) -> tuple[np.ndarray, float]:

@@ -1,7 +1,7 @@
 """Wall time per simulated second of the pymunk twin over a full guided episode with capture.
 
 The chaser starts 0.2 m short of the docked pose of a target spinning at 1 deg/s; the PD docking
-guidance (sim.twin_guidance) flies it through the Foundation controller at 5 Hz until the rigid
+guidance (tests/support/guidance.py) flies it through the feed-forward controller at 5 Hz until the rigid
 capture, after which the combined body coasts to the end of the 60 s run. Each repeat builds a
 fresh world. Prints medians over the repeats: the whole run, the guided phase and the
 post-capture phase, in ms per simulated second and as a real-time factor (goal: >= 100x on
@@ -17,13 +17,17 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import sys
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # test-support helpers, not installed
 
 import numpy as np
+from support.guidance import PDGuidance, approach_start
 
 from sim import params as P
 from sim.twin import TwinConfig, TwinWorld
-from sim.twin_guidance import PDGuidance, approach_start
 
 SPIN = math.radians(1.0)
 """Target spin of the benchmark episode [rad/s]."""

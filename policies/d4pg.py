@@ -1,4 +1,4 @@
-"""D4PG networks and learner (original-system.md section 9).
+"""D4PG networks and learner, as the original built them (``docs/training.md``; paper Eqs. 2-3).
 
 * :class:`Actor`: obs (B, 16) -> action (B, 6) in SI units, ``tanh`` scaled to
   :data:`sim.params.ACTION_BOUNDS`.

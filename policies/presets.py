@@ -88,14 +88,14 @@ class Preset:
 
 
 PRESETS = {
-    # The original system's hyperparameters (original-system.md section 9). Its 10 actors
+    # The original system's hyperparameters (docs/training.md). Its 10 actors
     # become 10 batched envs; its learner-to-actor ratio was uncontrolled, one update per
     # batched step is our choice.
     "paper": Preset(name="paper", num_envs=10, updates_per_step=1, warmup=256),
-    # The first prototype's configuration (training-notes.md section 2): the original's
+    # The first prototype's configuration (docs/training.md, "Presets"): the original's
     # hyperparameters in the batched loop, 128 envs, 4 updates per batched step, bf16.
     "prototype": Preset(name="prototype", num_envs=128, updates_per_step=4, warmup=20_000, bf16=True),
-    # Tuned for 2 CPU cores (training-notes section 6; measurements in MODEL_CARD.md): the
+    # Tuned for 2 CPU cores (docs/training.md; measurements in MODEL_CARD.md): the
     # prototype loop plus a faster critic, per-env noise from the original sigma down to a
     # tenth of it, and a collision penalty equal to the mid-way bonus, phased in once the
     # policy reaches the target, so that "take +25, then collide" stops paying.

@@ -1,6 +1,7 @@
 """The feed-forward controller that turns the policy's desired accelerations into effort.
 
-Exactly as the original code flew it (``original-system.md`` section 4):
+Exactly as the original code flew it (``docs/model.md``, "The feed-forward controller"; the
+paper's Eq. 8 describes it loosely):
 
 1. velocity gate: a component whose |velocity| exceeds its limit has its acceleration
    command zeroed when the command would speed it up further (same sign);

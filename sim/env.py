@@ -48,8 +48,6 @@ class CaptureEnv:
     collision_penalty: training-only shaping [reward] subtracted on collision; the
         returned ``reward`` includes it, ``info['task_reward']`` and episode returns do not.
     spin_half_range: half range of the target spin draw [rad/s] (paper: 10 deg/s).
-    ic_sampler: optional ``f(rng, n) -> InitialConditions`` replacing the Table 3 draw
-        (curricula); explicit initial conditions given to :meth:`reset` always win.
     """
 
     def __init__(
@@ -64,7 +62,6 @@ class CaptureEnv:
         reject_zone_starts: bool = True,
         collision_penalty: float = 0.0,
         spin_half_range: float = P.RESET_HALF_RANGE["qd_t"],
-        ic_sampler=None,
     ):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -80,7 +77,6 @@ class CaptureEnv:
         self.reject_zone_starts = reject_zone_starts
         self.collision_penalty = float(collision_penalty)
         self.spin_half_range = float(spin_half_range)
-        self.ic_sampler = ic_sampler
         self.rng = np.random.default_rng(seed)
         n = self.num_envs
         self.q = np.zeros((n, 6))
@@ -93,12 +89,6 @@ class CaptureEnv:
         self.needs_reset = np.ones(n, dtype=bool)
 
     # ----------------------------------------------------------------------------------
-    def sample_initial_conditions(self, n: int) -> InitialConditions:
-        """n starts from the configured sampler (Table 3 by default)."""
-        if self.ic_sampler is not None:
-            return self.ic_sampler(self.rng, n)
-        return sample(self.rng, n, self.variant, self.reject_zone_starts, self.spin_half_range)
-
     def reset(self, seed: int | None = None, initial_conditions: InitialConditions | None = None) -> np.ndarray:
         """Start new episodes in every environment; returns observations (N, 16).
 
@@ -121,7 +111,7 @@ class CaptureEnv:
         if k == 0:
             return
         if ic is None:
-            ic = self.sample_initial_conditions(k)
+            ic = sample(self.rng, k, self.variant, self.reject_zone_starts, self.spin_half_range)
         idx = np.arange(k) if len(ic) == k else np.zeros(k, dtype=int)
         self.q[mask] = ic.q[idx]
         self.qd[mask] = ic.qd[idx]

@@ -6,7 +6,8 @@ training code and the playground all read their numbers from here.
 Sources
 -------
 * Paper: Hovell & Ulrich, JGCD, Tables 1-4 and Eq. 5.
-* Original code (Kirkados/JGCD_2021), as described in ``shared/reference/original-system.md``.
+* The authors' original code (the repository the paper cites), for the values the paper
+  leaves out or rounds; ``docs/model.md`` lists every constant and where it comes from.
 
 Where the paper and the original code disagree, :class:`TaskVariant` exposes a named
 choice. The default, ``"code"``, follows the original code because it is what the
@@ -17,7 +18,7 @@ with the code's angle conventions, penalises the correct docking orientation mos
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -275,8 +276,3 @@ def get_variant(variant: str | TaskVariant) -> TaskVariant:
         return TASK_VARIANTS[variant]
     except (KeyError, TypeError):
         raise ValueError(f"unknown task variant {variant!r}; expected one of {sorted(TASK_VARIANTS)}") from None
-
-
-def with_changes(variant: str | TaskVariant, **changes) -> TaskVariant:
-    """A copy of ``variant`` with some fields changed (for documented experiments)."""
-    return replace(get_variant(variant), **changes)

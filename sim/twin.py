@@ -9,7 +9,7 @@ Episode interface (gym-like, one episode, no auto-reset)
 --------------------------------------------------------
 * ``reset(initial_conditions=None, seed=None) -> obs (16,) float32``: explicit initial
   conditions (validated) or a seeded Table 3 draw, the same draw ``CaptureEnv(1)`` makes.
-* ``step(action (6,)) -> (obs, reward, terminated, truncated, info)``: the Foundation
+* ``step(action (6,)) -> (obs, reward, terminated, truncated, info)``: the feed-forward
   controller (:func:`sim.controller.control_effort`) on the state measured from the bodies,
   held over the 0.2 s step and re-applied at every physics sub-step; then the task's verdict.
 * ``act(action)`` + ``advance(duration)``: the same step split for a live loop. ``act`` starts a
@@ -78,7 +78,7 @@ APPROACHING = "approaching"
 
 @dataclass(frozen=True)
 class TwinConfig:
-    """Settings of the twin (see ``shared/reference/pymunk-notes.md`` for why these defaults).
+    """Settings of the twin (``docs/twin.md`` explains each default).
 
     substep: physics sub-step [s]; must divide the 0.2 s guidance step. pymunk integrates to
         first order in it; at 1 ms the twin and CaptureEnv fly a 60 s closed loop within

@@ -1,4 +1,5 @@
-"""Mass and Coriolis matrices, controller and integration against the spec's reference values."""
+"""Mass and Coriolis matrices, controller and integration against the original code's values
+(the regression values of docs/model.md)."""
 
 import numpy as np
 import pytest

@@ -5,6 +5,7 @@ import json
 
 from policies.evaluate import evaluate
 from policies.experiments import TwinEpisode, jittered, run_episode
+from policies.model_card import CARD_MARKDOWN, render
 from policies.registry import TRAINED_DIR, available_policies, load_policy
 
 CARD = json.loads((TRAINED_DIR / "model_card.json").read_text())
@@ -15,6 +16,12 @@ def test_card_describes_the_shipped_weights():
     assert (TRAINED_DIR / CARD["weights"]).stat().st_size < 5_000_000
     for key in ("preset", "seed", "machine", "training", "evaluation"):
         assert key in CARD
+
+
+def test_markdown_card_is_exactly_the_rendering_of_the_json():
+    """MODEL_CARD.md holds nothing that model_card.json does not: rerunning the renderer loses no word."""
+    assert CARD_MARKDOWN.read_text(encoding="utf-8") == render(CARD)
+    assert "## Notes" in CARD_MARKDOWN.read_text(encoding="utf-8")
 
 
 def test_analytic_capture_rate_matches_the_card():

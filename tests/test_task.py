@@ -36,7 +36,7 @@ def evaluate_one(q, target_pose, spin, *, qd=None, clamped=0, armed=True, steps=
 
 
 def docked_pose(q_t=math.pi / 2):
-    """The spec's worked example: the chaser posed so the end-effector sits on the port, pointing into the cone."""
+    """The worked docking example of docs/model.md: the end-effector on the port, pointing into the cone."""
     target = np.array([P.TABLE_X * 2 / 3, 1.2, q_t])
     q = np.array([0.0, 0.0, q_t - math.pi, 0.0, 0.0, 0.0])  # q_c + sum(q) - q_t = pi: ideal orientation
     q[:2] = kinematics.docking_port(target[None])[0] - (kinematics.end_effector(q[None])[0] - q[:2])
@@ -45,7 +45,7 @@ def docked_pose(q_t=math.pi / 2):
 
 def test_worked_docking_example_code_variant():
     q, target = docked_pose()
-    np.testing.assert_allclose(q[:2], [1.166, 1.342], atol=2e-3)  # the spec's setup
+    np.testing.assert_allclose(q[:2], [1.166, 1.342], atol=2e-3)  # the worked example's chaser position
     r = evaluate_one(q, target, 5 * P.DEG)
     assert r.outcome[0] == Outcome.CAPTURED
     np.testing.assert_allclose(r.capture_terms[0], [0, 1.05, 2.18, 0.49], atol=0.01)

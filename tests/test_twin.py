@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from support.guidance import FREE_FLIGHT_START, PDGuidance, approach_start, internal_torque_drift
 
 from sim import params as P
 from sim.env import CaptureEnv
@@ -17,7 +18,6 @@ from sim.kinematics import end_effector
 from sim.momentum import post_capture_rate
 from sim.task import Outcome
 from sim.twin import TwinConfig, TwinWorld
-from sim.twin_guidance import FREE_FLIGHT_START, PDGuidance, approach_start, internal_torque_drift
 
 
 def trajectory_snapshot(world: TwinWorld) -> np.ndarray:

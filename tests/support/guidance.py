@@ -1,6 +1,6 @@
 """A simple PD guidance on the generalised coordinates, for exercising the simulators.
 
-It is not a task policy: tests and benchmarks use it to fly the same closed loop in the
+It is not a task policy and is not part of the installed package: tests and benchmarks use it to fly the same closed loop in the
 analytic model and the pymunk twin. It reads only the 16-D observation, so it runs in either
 simulator unchanged, and returns desired accelerations within :data:`sim.params.ACTION_BOUNDS`:
 
@@ -21,10 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import params as P
-from .initial_conditions import InitialConditions
-from .kinematics import end_effector, rotate
-from .task import wrap_angle
+from sim import params as P
+from sim.initial_conditions import InitialConditions
+from sim.kinematics import end_effector, rotate
+from sim.task import wrap_angle
 
 DEFAULT_KP = np.array([0.1, 0.1, 0.2, 0.25, 0.25, 0.25])
 """Proportional gains [1/s^2] on (x_c, y_c, q_c, q1, q2, q3)."""

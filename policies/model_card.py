@@ -1,0 +1,178 @@
+"""The shipped policy's model card: ``MODEL_CARD.md`` rendered from ``model_card.json``, nothing else.
+
+``policies.ship`` writes the JSON (every measured figure) and then the card. Narrative that no
+measurement produces goes into the JSON too, so a rerun of the renderer never loses it:
+
+* ``notes``: a list of ``{"title", "text"}`` (Markdown), rendered as the card's last section;
+* ``learning_curve_figures``: the Fig. 3-style PNGs of the run (``capturelab report RUN``),
+  copied into ``policies/trained/figures/``, paths relative to ``policies/trained/``.
+
+To rewrite the card after editing the JSON (no training, no evaluation)::
+
+    .venv/bin/python -m policies.model_card
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import textwrap
+
+from .registry import TRAINED_DIR
+
+CARD_JSON = TRAINED_DIR / "model_card.json"
+CARD_MARKDOWN = TRAINED_DIR / "MODEL_CARD.md"
+
+
+WIDTH = 116
+"""Line width of the generated prose."""
+
+
+def _wrapped(text: str, indent: str = "") -> list[str]:
+    return textwrap.wrap(text, WIDTH, subsequent_indent=indent, break_long_words=False, break_on_hyphens=False)
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def _num(x, fmt="{:.2f}") -> str:
+    return "-" if x is None else fmt.format(x)
+
+
+def _training(card: dict) -> list[str]:
+    p, whole = card["preset"], card["training"]["whole_run"]
+    at = card["training"]["at_last_chosen_snapshot"] or {}
+    return [
+        "## Training",
+        "",
+        f"* Preset `{p['name']}`, seed {card['seed']}, run folder `{card['run']}`; task variant `{p['variant']}` (the paper's",
+        f"  task as the original code trained it). Training-only shaping: collision penalty {p['collision_penalty']:g} phased in",
+        (
+            f"  from {p['penalty_start_steps']:,} to {p['penalty_start_steps'] + p['penalty_ramp_steps']:,} env steps"
+            " (every return and evaluation here is the unshaped reward)."
+        ),
+        (
+            f"* {p['num_envs']} batched envs, {p['updates_per_step']} updates per batched step, batch {p['batch_size']}, "
+            f"actor lr {p['actor_lr']:g}, critic lr {p['critic_lr']:g}, tau {p['tau']:g}, bf16 {p['bf16']}, "
+            f"noise {p['noise_max']:g} to {p['noise_min']:g} x the original sigma across envs."
+        ),
+        (
+            f"* Whole run: {whole['wall_time_s'] / 60:.1f} min wall time, {whole['env_steps']:,} env steps, "
+            f"{whole['updates']:,} learner updates, {whole['episodes']:,} training episodes."
+        ),
+        (
+            f"* Shipped actor: {card['chosen_actor']}; its last snapshot was taken at "
+            f"{float(at.get('wall_time', 'nan')) / 60:.1f} min, {int(float(at.get('env_steps', 0))):,} env steps, "
+            f"{int(float(at.get('updates', 0))):,} updates."
+        ),
+        f"* Machine: {card['machine']}, shared with other work during the run.",
+        "",
+    ]
+
+
+def _evaluation(card: dict) -> list[str]:
+    ev, paper = card["evaluation"], card["paper"]
+    lines = [
+        "## Evaluation (greedy, paper's task, unshaped reward)",
+        "",
+        "| | episodes | capture | mean return | post-capture rate mean ± std [deg/s] | outcomes |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, s in (("analytic, seed 0", ev["analytic"]), ("pymunk twin, seed 0", ev["pymunk"])):
+        pc = s["post_capture_rate_deg_s"]
+        lines.append(
+            f"| {label} | {s['episodes']} | {_pct(s['capture_rate'])} | {s['mean_return']:.1f} | "
+            f"{_num(pc['mean'])} ± {_num(pc['std'])} | "
+            + ", ".join(f"{k} {v}" for k, v in s["outcomes"].items())
+            + " |"
+        )
+    bins = ev["analytic"]["capture_rate_by_spin_bin"]
+    lines += [
+        f"| paper's shipped policy (35 videos) | 35 | {_pct(paper['capture_rate'])} | {paper['mean_return']} | "
+        f"{paper['post_capture_rate_deg_s']['mean']} ± {paper['post_capture_rate_deg_s']['std']} | |",
+        "",
+        (
+            f"Artifact check (`tests/test_policy_artifact.py`): 200 analytic episodes, seed 0: "
+            f"{_pct(ev['analytic_guard']['capture_rate'])}."
+        ),
+        "",
+        "Capture rate per 2 deg/s target-spin bin (analytic, 1000 episodes):",
+        "",
+        "| spin [deg/s] | " + " | ".join(f"{b['spin_deg_s'][0]:+.0f}..{b['spin_deg_s'][1]:+.0f}" for b in bins) + " |",
+        "|---|" + "---|" * len(bins),
+        "| capture | " + " | ".join(_pct(b["capture_rate"]) for b in bins) + " |",
+        "",
+    ]
+    return lines
+
+
+def _experiments(card: dict) -> list[str]:
+    experiments = card["evaluation"]["experiments"]
+    lines = [
+        "## Laboratory experiments (Table 4 x 5 trials, perturbations from IC 2)",
+        "",
+        "Trial 0 is the exact Table 4 start; trials 1-4 add up to ±1 cm / ±2 deg placement error. Push: at t = 8 s the",
+        "chaser base gets Δv = 0.05 m/s along -y. Stop-and-turn: at t = 8 s the target stops spinning and turns +60 deg.",
+        "",
+        "| run | analytic | pymunk |",
+        "|---|---|---|",
+    ]
+    by_name = {sim: {e["name"]: e for e in experiments[sim]} for sim in experiments}
+
+    def cell(e):
+        if e["captured"]:
+            return f"captured at {e['capture_time_s']:.1f} s, {e['post_capture_rate_deg_s']:+.2f} deg/s"
+        return f"{e['outcome']} (return {e['return']:.0f})"
+
+    for name in by_name["analytic"]:
+        lines.append(f"| {name} | {cell(by_name['analytic'][name])} | {cell(by_name['pymunk'][name])} |")
+    lines += ["", "Fig. 6-style plots of the pymunk runs: `figures/`."]
+    figures = card.get("learning_curve_figures") or []
+    if figures:
+        listed = ", ".join(f"`{f}`" for f in figures)
+        lines += _wrapped(f"Learning curves of the run (`capturelab report {card['run']}`): {listed}.")
+    lines.append("")
+    return lines
+
+
+def _notes(card: dict) -> list[str]:
+    notes = card.get("notes") or []
+    if not notes:
+        return []
+    lines = ["## Notes", ""]
+    lines += [f"* **{note['title']}.** {note['text']}" for note in notes]  # one line each: numbers stay with units
+    lines.append("")
+    return lines
+
+
+def render(card: dict) -> str:
+    """The Markdown model card of ``card`` (the parsed ``model_card.json``)."""
+    lines = [
+        "# Model card: `d4pg` (shipped guidance policy)",
+        "",
+        "Generated from `model_card.json` by `python -m policies.model_card` (all figures are measured; see that",
+        "file for every number). Weights: `d4pg.pt`, an actor state dict (16-400-300-6, tanh scaled to the action",
+        'bounds), loaded with `torch.load(..., weights_only=True)` by `policies.registry.load_policy("d4pg")`.',
+        "",
+    ]
+    lines += _training(card) + _evaluation(card) + _experiments(card) + _notes(card)
+    return "\n".join(lines)
+
+
+def write(card: dict) -> None:
+    """Write ``card`` as ``model_card.json`` and its rendering as ``MODEL_CARD.md``."""
+    CARD_JSON.write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    CARD_MARKDOWN.write_text(render(card), encoding="utf-8")
+
+
+def main() -> int:
+    """Rewrite ``MODEL_CARD.md`` from the committed ``model_card.json``."""
+    card = json.loads(CARD_JSON.read_text(encoding="utf-8"))
+    CARD_MARKDOWN.write_text(render(card), encoding="utf-8")
+    print(f"wrote {CARD_MARKDOWN}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
