@@ -10,7 +10,7 @@
    difference between h_cmt computed correctly and with the original's three bugs, in N m s, in
    reward (25 |h|) and in the predicted post-capture rate.
 
-    .venv/bin/python bench/model_figures.py [--envs 64] [--steps 300] [--states 5000]
+    .venv/bin/python bench/model_figures.py [--envs 64] [--steps 300]
 """
 
 from __future__ import annotations
@@ -25,6 +25,9 @@ from sim.controller import feedforward_effort, gate_action
 from sim.dynamics import clamp_joints, integrate
 from sim.initial_conditions import sample
 from sim.momentum import h_cmt, post_capture_rate
+
+MOMENTUM_STATES = 5000
+"""Random states on which the original's momentum bugs are measured."""
 
 
 def tracking(envs: int, steps: int, effort_limits: np.ndarray, seed: int = 0) -> tuple[np.ndarray, float]:
@@ -69,7 +72,6 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--states", type=int, default=5000)
     args = parser.parse_args()
     names = ("x", "y", "q_c", "q1", "q2", "q3")
     print(f"tracking error / bound, {args.envs} x {args.steps} steps of random commands:")
@@ -78,9 +80,9 @@ def main() -> None:
         err, wrist = tracking(args.envs, args.steps, limits)
         note = f"   (wrist torque at its limit on {wrist:.0%} of steps)" if label == "clipped" else ""
         print(f"  {label:>7s} " + " ".join(f"{e:7.4f}" for e in err) + note)
-    bugs = momentum_bugs(args.states)
+    bugs = momentum_bugs(MOMENTUM_STATES)
     print(
-        f"original's momentum bugs, {args.states} states: |dh| mean {bugs['dh_mean']:.3f} N m s "
+        f"original's momentum bugs, {MOMENTUM_STATES} states: |dh| mean {bugs['dh_mean']:.3f} N m s "
         f"(max {bugs['dh_max']:.3f}); reward 25|dh| mean {25 * bugs['dh_mean']:.2f} (max {25 * bugs['dh_max']:.2f}); "
         f"post-capture rate mean {bugs['rate_mean_deg_s']:.2f} deg/s; with the chaser at rest {bugs['at_rest_max']:.1e}"
     )
