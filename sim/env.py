@@ -105,10 +105,6 @@ class CaptureEnv:
         return np.random.default_rng(None if seed is None else [seed, 1])
 
     # ----------------------------------------------------------------------------------
-    def sample_initial_conditions(self, n: int) -> InitialConditions:
-        """n Table 3 starts (the target-spin range is the realism condition's)."""
-        return sample(self.rng, n, self.variant, self.reject_zone_starts, self.realism.target_spin_half_range)
-
     def reset(self, seed: int | None = None, initial_conditions: InitialConditions | None = None) -> np.ndarray:
         """Start new episodes in every environment; returns observations (N, 16).
 
@@ -133,7 +129,7 @@ class CaptureEnv:
         if k == 0:
             return
         if ic is None:
-            ic = self.sample_initial_conditions(k)
+            ic = sample(self.rng, k, self.variant, self.reject_zone_starts, self.realism.target_spin_half_range)
         idx = np.arange(k) if len(ic) == k else np.zeros(k, dtype=int)
         self.q[mask] = ic.q[idx]
         self.qd[mask] = ic.qd[idx]
