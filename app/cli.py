@@ -1,7 +1,7 @@
 """The ``capturelab`` command line.
 
 Subcommands are registered by the layer that owns them: ``policies.cli`` adds
-``train``, ``report`` and ``evaluate``; ``app.serve`` adds ``serve``.
+``train``, ``report`` and ``evaluate``; ``app.serve`` adds ``serve``; ``app.render`` adds ``render``.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMAND_MODULES = ("policies.cli", "app.serve")
+SUBCOMMAND_MODULES = ("policies.cli", "app.serve", "app.render")
 """Modules exposing ``register(subparsers)``; each parser sets ``func(args) -> int``."""
 
 
