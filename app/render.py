@@ -50,12 +50,11 @@ def _start(text: str) -> str:
 
 
 def _size(text: str) -> tuple[int, int]:
-    from .scene2d import MIN_SIZE
+    from .scene2d import SceneRenderer
 
-    width, height = parse_size(text)
-    if width < MIN_SIZE[0] or height < MIN_SIZE[1]:
-        raise ValueError(f"frame size {text!r} is smaller than {MIN_SIZE[0]}x{MIN_SIZE[1]}")
-    return width, height
+    size = parse_size(text)
+    SceneRenderer(*size)  # refuses a frame too small, or too narrow for its panel
+    return size
 
 
 def _duration(text: str) -> float:

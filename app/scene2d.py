@@ -27,10 +27,14 @@ from .scene import COLOURS, MIN_ARROW_LENGTH, MOMENTUM_ARROW_SCALE
 
 DEFAULT_SIZE = (1280, 720)
 """Width and height of a frame [px]."""
-MIN_SIZE = (320, 180)
-"""The smallest frame whose panel text still fits [px]."""
+MIN_SIZE = (640, 360)
+"""The smallest frame [px]."""
+MIN_TEXT_SCALE = 0.45
+"""The panel's text is drawn at least this share of its 1280x720 size (smaller is not legible)."""
 PANEL_SHARE = 0.2
 """The side panel takes at least this share of the frame width."""
+PANEL_TEXT_WIDTH = 256
+"""Width of the panel's widest text at the 1280x720 font sizes [px]; narrower panels get smaller text."""
 BACKGROUND = (12, 14, 19)
 """Around the table and behind the panel."""
 PANEL_TEXT = (226, 230, 236)
@@ -106,7 +110,7 @@ class SceneRenderer:
 
     def __init__(self, width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1]):
         if not (isinstance(width, int) and isinstance(height, int)) or width < MIN_SIZE[0] or height < MIN_SIZE[1]:
-            raise ValueError(f"frame size {width!r}x{height!r} px is below the smallest, {MIN_SIZE[0]}x{MIN_SIZE[1]}")
+            raise ValueError(f"frame size {width!r}x{height!r} px is smaller than {MIN_SIZE[0]}x{MIN_SIZE[1]}")
         self.width, self.height = width, height
         margin = round(0.03 * height)
         self.scale = min((height - 2 * margin) / P.TABLE_Y, (width * (1 - PANEL_SHARE) - 2 * margin) / P.TABLE_X)
@@ -114,12 +118,17 @@ class SceneRenderer:
         self.origin = (margin, (height - P.TABLE_Y * self.scale) / 2)
         """Pixel of the table's corner (0, TABLE_Y)."""
         self.panel_x = round(2 * margin + P.TABLE_X * self.scale)
-        unit = height / 720
+        unit = min(height / 720, (width - self.panel_x - margin) / PANEL_TEXT_WIDTH)
+        if unit < MIN_TEXT_SCALE:
+            raise ValueError(
+                f"frame size {width}x{height} px leaves the readout panel too narrow; "
+                f"use a wider frame, e.g. {2 * round(height * 8 / 9)}x{height}"
+            )
         self.fonts = {
-            "title": ImageFont.load_default(size=max(10, round(22 * unit))),
-            "time": ImageFont.load_default(size=max(12, round(40 * unit))),
-            "text": ImageFont.load_default(size=max(9, round(19 * unit))),
-            "small": ImageFont.load_default(size=max(8, round(15 * unit))),
+            "title": ImageFont.load_default(size=round(22 * unit)),
+            "time": ImageFont.load_default(size=round(40 * unit)),
+            "text": ImageFont.load_default(size=round(19 * unit)),
+            "small": ImageFont.load_default(size=round(15 * unit)),
         }
         self.line = round(27 * unit)
         """Line spacing of the panel text [px]."""

@@ -178,9 +178,11 @@ def test_the_panel_follows_time_and_status(renderer, pictures):
     assert np.any(pictures[-1][panel] != pictures[0][panel])
 
 
-def test_renderer_refuses_a_frame_too_small_for_its_panel():
+def test_renderer_refuses_a_frame_too_small_or_narrow_for_its_panel():
     with pytest.raises(ValueError, match="100x60"):
         SceneRenderer(100, 60)
+    with pytest.raises(ValueError, match="720x1280 px leaves the readout panel too narrow"):
+        SceneRenderer(720, 1280)
 
 
 # ---------------------------------------------------------------------------------------
@@ -246,7 +248,8 @@ def test_a_failed_write_leaves_no_file_and_the_old_one_intact(tmp_path, suffix):
         (["--speed", "fast"], "fast"),
         (["--size", "1281x720"], "1281x720"),
         (["--size", "big"], "big"),
-        (["--size", "200x100"], "200x100"),
+        (["--size", "600x400"], "600x400"),
+        (["--size", "720x1280"], "720x1280"),
         (["--size", "8000x4000"], "8000x4000"),
         (["--duration", "-1"], "-1"),
         (["--sim", "mujoco"], "mujoco"),
@@ -268,10 +271,10 @@ def test_render_refuses_bad_input_with_status_2(tmp_path, capsys, args, named):
 def test_render_writes_a_gif_with_a_progress_bar(tmp_path, capsys):
     path = tmp_path / "slide.gif"
     argv = ["render", "--policy", "zero", "--start", "3", "--sim", "analytic", "--speed", "2"]
-    assert main([*argv, "--size", "320x180", "--duration", "2", "--out", str(path)]) == 0
+    assert main([*argv, "--size", "640x360", "--duration", "2", "--out", str(path)]) == 0
     out = capsys.readouterr()
     assert "rendering" in out.err and "100%" in out.err
     assert f"wrote {path}: 31 frames" in out.out
     (start, _), count, _, _ = decode(path)
-    assert count == 31 and start.shape == (180, 320, 3)
+    assert count == 31 and start.shape == (360, 640, 3)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["slide.gif"]
