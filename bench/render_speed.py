@@ -29,7 +29,7 @@ from pathlib import Path
 
 import torch
 
-from app.episode_frames import FRAME_RATE, record_episode
+from app.episode_frames import FRAME_RATE, RecordedEpisode, record_episode
 from app.scene2d import SceneRenderer
 from app.video import parse_size, write_video
 from policies.registry import load_policy
@@ -69,7 +69,7 @@ def main() -> None:
     )
 
     renderer = SceneRenderer(width, height)
-    clip = type(episode)(
+    clip = RecordedEpisode(
         episode.frames[: args.frames], episode.frame_period, episode.policy, episode.start, episode.sim
     )
     n = len(clip.frames)
