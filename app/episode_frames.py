@@ -153,23 +153,24 @@ def record_episode(
         raise ValueError(f"frame_period must be positive, got {frame_period!r} s")
     end = P.MAX_EPISODE_STEPS * P.CONTROL_DT + (post_capture_s if sim == "pymunk" else 0.0)
     limit = end if duration is None else min(float(duration), end)
-    recorder = _record_twin if sim == "pymunk" else _record_analytic
-    episode = recorder(policy, ic, seed, frame_period, limit, post_capture_s, progress)
-    episode.policy = getattr(policy, "name", type(policy).__name__)
-    episode.start = label
-    return episode
+    if sim == "pymunk":
+        rows, outcome, capture = _record_twin(policy, ic, seed, frame_period, limit, post_capture_s, progress)
+    else:
+        rows, outcome, capture = _record_analytic(policy, ic, seed, frame_period, limit, progress)
+    name = getattr(policy, "name", type(policy).__name__)
+    return RecordedEpisode(_frames(rows), frame_period, name, label, sim, outcome, *(capture or (None, None)))
 
 
 # ----------------------------------------------------------------------------------------
-# the two recorders
-def _record_twin(policy, ic, seed, frame_period, limit, post_capture_s, progress) -> RecordedEpisode:
+# the two recorders: each returns (rows for _frames, outcome or None, (capture time, h/I at capture) or None)
+def _record_twin(policy, ic, seed, frame_period, limit, post_capture_s, progress):
     from sim.twin import TwinWorld  # pymunk is only needed here
 
     world = TwinWorld()
     obs = world.reset(initial_conditions=ic, seed=seed)
     substep, per_step = world.config.substep, world.config.substeps_per_step
     rows = [_twin_row(world)]
-    episode = RecordedEpisode([], frame_period, "", "", "pymunk")
+    outcome, capture = None, None
     done, left, k = 0, 0, 1
     while True:
         goal = min(round(k * frame_period / substep), round(limit / substep))
@@ -184,23 +185,19 @@ def _record_twin(policy, ic, seed, frame_period, limit, post_capture_s, progress
             if transition is not None:
                 obs, _, terminated, truncated, info = transition
                 if terminated or truncated:
-                    episode.outcome = Outcome(int(info["outcome"])).label
+                    outcome = Outcome(int(info["outcome"])).label
                     if world.captured:
-                        capture = world.telemetry()["capture"]
-                        episode.capture_time, episode.capture_spin = capture["time"], capture["predicted_rate"]
+                        held = world.telemetry()["capture"]
+                        capture = held["time"], held["predicted_rate"]
                     else:
                         goal = done  # nothing moves on after a collision, leaving the table or the timeout
         rows.append(_twin_row(world))
         if progress:
             progress(world.time)
         k += 1
-        over = episode.outcome is not None and (
-            episode.capture_time is None or world.time >= episode.capture_time + post_capture_s - substep / 2
-        )
+        over = outcome is not None and (capture is None or world.time >= capture[0] + post_capture_s - substep / 2)
         if over or done >= round(limit / substep):
-            break
-    episode.frames = _frames(rows)
-    return episode
+            return rows, outcome, capture
 
 
 def _twin_row(world) -> tuple:
@@ -208,23 +205,22 @@ def _twin_row(world) -> tuple:
     return world.time, q, qd, tp, tv, world.status, world.captured, float(tv[2]) if world.captured else None
 
 
-def _record_analytic(policy, ic, seed, frame_period, limit, post_capture_s, progress) -> RecordedEpisode:
+def _record_analytic(policy, ic, seed, frame_period, limit, progress):
     env = CaptureEnv(1)
     obs = env.reset(seed=seed, initial_conditions=ic)
     states = [_env_state(env)]
     statuses = [APPROACHING]
-    episode = RecordedEpisode([], frame_period, "", "", "analytic")
+    outcome, capture = None, None
     steps = min(P.MAX_EPISODE_STEPS, math.ceil(limit / P.CONTROL_DT - 1e-9))
     for step in range(1, steps + 1):
         obs, _, terminated, truncated, info = env.step(policy(obs))
         states.append(_env_state(env))
-        outcome = Outcome(int(info["outcome"][0]))
-        if outcome != Outcome.RUNNING:
-            statuses.append(outcome.label)
-            episode.outcome = outcome.label
-            if outcome == Outcome.CAPTURED:
-                episode.capture_time = step * P.CONTROL_DT
-                episode.capture_spin = float(info["post_capture_rate"][0])
+        verdict = Outcome(int(info["outcome"][0]))
+        if verdict != Outcome.RUNNING:
+            statuses.append(verdict.label)
+            outcome = verdict.label
+            if verdict == Outcome.CAPTURED:
+                capture = step * P.CONTROL_DT, float(info["post_capture_rate"][0])
         else:
             statuses.append(APPROACHING if env.midway_armed[0] else MID_WAY)
         if progress:
@@ -241,8 +237,7 @@ def _record_analytic(policy, ic, seed, frame_period, limit, post_capture_s, prog
     rows = [
         (t, *s, statuses[i], c, None) for t, *s, i, c in zip(times, q_t, qd_t, tp_t, tv_t, index, captured, strict=True)
     ]
-    episode.frames = _frames(rows)
-    return episode
+    return rows, outcome, capture
 
 
 def _env_state(env: CaptureEnv) -> tuple[np.ndarray, ...]:

@@ -312,10 +312,10 @@ class SceneRenderer:
         trails = self._background.copy()
         trail_draw = ImageDraw.Draw(trails)
         trail_width = self._px(TRAIL_WIDTH)
+        tracks = ((g["port"], COLOURS["port_trail"]), (g["arm"][:, -1], COLOURS["ee_trail"]))
         for i, frame in enumerate(episode.frames):
             if i:
-                for key, colour in (("port", COLOURS["port_trail"]), ("ee", COLOURS["ee_trail"])):
-                    points = g["port"] if key == "port" else g["arm"][:, -1]
+                for points, colour in tracks:
                     trail_draw.line([tuple(points[i - 1]), tuple(points[i])], fill=colour, width=trail_width)
             image = trails.copy()
             d = ImageDraw.Draw(image)
