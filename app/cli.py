@@ -1,16 +1,19 @@
 """The ``capturelab`` command line.
 
-Subcommands are registered by the layer that owns them: ``policies.cli`` adds
-``train``, ``report`` and ``evaluate``; ``app.serve`` adds ``serve``.
+Subcommands are registered by the layer that owns them: :mod:`policies.cli` adds ``train``,
+``report`` and ``evaluate``; :mod:`app.serve` adds ``serve``.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
-SUBCOMMAND_MODULES = ("policies.cli", "app.serve")
+import policies.cli
+
+from . import serve
+
+SUBCOMMANDS = (policies.cli, serve)
 """Modules exposing ``register(subparsers)``; each parser sets ``func(args) -> int``."""
 
 
@@ -20,8 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Learned spacecraft robotic capture: train, evaluate and explore in the browser.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    for module in SUBCOMMANDS:
+        module.register(sub)
     return parser
 
 

@@ -10,6 +10,7 @@ here, where a person reads or types an angle.
 from __future__ import annotations
 
 import math
+import string
 import threading
 from collections import deque
 from collections.abc import Callable
@@ -19,11 +20,12 @@ import numpy as np
 import viser
 import viser.uplot
 
-from policies.experiments import PUSH_DELTA_V, TARGET_TURN
 from sim import params as P
 
-from .live import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, LiveSession
-from .scene import COLOURS
+from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
+from .live import LiveSession
+from .scene import COLOURS, GRID_CELL, MOMENTUM_ARROW_SCALE
+from .schemas import ResetRequest, SpeedRequest, SpinRequest, check
 
 IC_LABELS = {
     "random": "Random (Table 3 draw)",
@@ -35,12 +37,12 @@ IC_LABELS = {
 IC_BY_LABEL = {label: key for key, label in IC_LABELS.items()}
 SHORT_IC_LABELS = {"ic1": "IC 1", "ic2": "IC 2", "ic3": "IC 3", "custom": "custom"}
 LEARN_TEXT = Path(__file__).with_name("learn.md")
-"""The Learn tab's plain-language explanation (Markdown)."""
+"""The Learn tab's plain-language explanation (Markdown; ``${name}`` fields are filled by :func:`learn_markdown`)."""
 PLOT_WINDOW = 400
 """Control steps kept in the live plots (80 s of simulated time)."""
 STATUS_LABELS = {
     "approaching": "approaching",
-    "mid_way": "mid-way (inside 0.1 m)",
+    "mid_way": f"mid-way (inside {P.MIDWAY_RADIUS:g} m)",
     "captured": "captured",
     "collided": "collided",
     "off_table": "off the table",
@@ -61,6 +63,23 @@ GESTURES_HELP = (
     "- **Ctrl + drag** a platform: rotate it rigidly about its centre.\n"
     "- Drag empty table to orbit the camera; **Top view** puts it back."
 )
+
+
+def learn_markdown() -> str:
+    """The Learn tab's text, its numbers taken from :mod:`sim.params`."""
+    return string.Template(LEARN_TEXT.read_text(encoding="utf-8")).substitute(
+        episode_s=f"{P.MAX_EPISODE_STEPS * P.CONTROL_DT:g}",
+        capture_cm=f"{100 * P.DOCKING_RADIUS:g}",
+        guidance_hz=f"{1 / P.CONTROL_DT:g}",
+        observations=len(P.OBSERVATION_NAMES),
+        capture_reward=f"{P.CAPTURE_REWARD:g}",
+        midway_reward=f"{P.MIDWAY_REWARD:g}",
+        midway_cm=f"{100 * P.MIDWAY_RADIUS:g}",
+        arm_penalty=f"{P.ARM_LIMIT_PENALTY:g}",
+        joint_limit_deg=f"{math.degrees(P.JOINT_LIMIT):.0f}",
+        off_table_penalty=f"{P.OFF_TABLE_PENALTY:g}",
+        training_spin_deg_s=f"{math.degrees(P.TARGET_SPIN_TRAINING_RANGE):.0f}",
+    )
 
 
 def deg(x: float | None) -> float:
@@ -88,12 +107,14 @@ def rgb_hex(rgb: tuple[int, int, int]) -> str:
 
 def legend_markdown() -> str:
     """What the colours in the scene mean."""
+    capture_cm = 100 * P.DOCKING_RADIUS
     items = [
+        ("grid_cell", f"table grid, {GRID_CELL:g} m squares"),
         ("chaser", "chaser base"),
         ("arm", "arm links"),
         ("end_effector", "end-effector (and its trail)"),
         ("target", "target"),
-        ("port", "docking port (and its trail); the small ring is the 4 cm capture radius"),
+        ("port", f"docking port (and its trail); the small ring is the {capture_cm:g} cm capture radius"),
         ("com", "combined centre of mass"),
         ("p_chaser", "linear momentum of the chaser"),
         ("p_target", "linear momentum of the target"),
@@ -102,7 +123,25 @@ def legend_markdown() -> str:
         ("drag", "the spring force of a drag"),
     ]
     rows = "\n".join(f"- <span style='color:{rgb_hex(COLOURS[key])}'>■</span> {text}" for key, text in items)
-    return f"**Legend** (1 m of arrow = 1 kg·m/s)\n\n{rows}"
+    return f"**Legend** (1 m of arrow = {1 / MOMENTUM_ARROW_SCALE:g} kg·m/s)\n\n{rows}"
+
+
+def _pressed(value) -> bool:
+    """The rule of a button press or a checkbox: a boolean."""
+    if not isinstance(value, bool):
+        raise ValueError(f"expected true or false, got {excerpt(value)}")
+    return value
+
+
+def _one_of(label: str, options: tuple[str, ...]):
+    """The rule of a dropdown: one of its options."""
+
+    def rule(value) -> str:
+        if value not in options:
+            raise ValueError(f"{label}: {excerpt(value)} is not one of {list(options)}")
+        return value
+
+    return rule
 
 
 class RollingSeries:
@@ -197,9 +236,9 @@ class PlaygroundGui:
                     "Pause", icon=viser.Icon.PLAYER_PAUSE, hint="Pause or resume the simulation"
                 )
                 self.step = gui.add_button(
-                    "Step 0.2 s",
+                    f"Step {P.CONTROL_DT:g} s",
                     icon=viser.Icon.PLAYER_TRACK_NEXT,
-                    hint="While paused: advance one guidance step (0.2 s)",
+                    hint=f"While paused: advance one guidance step ({P.CONTROL_DT:g} s)",
                 )
                 self.speed = gui.add_slider(
                     "Speed (×)",
@@ -255,12 +294,12 @@ class PlaygroundGui:
                 self.push = gui.add_button(
                     "Push chaser off course",
                     icon=viser.Icon.ARROW_BIG_RIGHT,
-                    hint=f"Paper experiment 1: kick the base, Δv = {PUSH_DELTA_V.tolist()} m/s",
+                    hint=f"Paper experiment 1: kick the base, Δv = {P.PUSH_DELTA_V.tolist()} m/s",
                 )
                 self.stop_target = gui.add_button(
                     "Stop target spin",
                     icon=viser.Icon.HAND_STOP,
-                    hint=f"Paper experiment 2: stop and turn it {math.degrees(TARGET_TURN):.0f}°",
+                    hint=f"Paper experiment 2: stop and turn it {math.degrees(P.TARGET_TURN):.0f}°",
                 )
                 self.release = gui.add_button(
                     "Release capture", icon=viser.Icon.UNLINK, hint="Open the pin joint after a capture"
@@ -314,7 +353,7 @@ class PlaygroundGui:
         with tabs.add_tab("Episodes"):
             self.history = gui.add_markdown(self._history_markdown([]))
         with tabs.add_tab("Learn"):
-            gui.add_markdown(LEARN_TEXT.read_text(encoding="utf-8"))
+            gui.add_markdown(learn_markdown())
         self._wire()
 
     def _wire(self) -> None:
@@ -369,6 +408,24 @@ class PlaygroundGui:
             if event.client is not None:
                 self.on_top_view(event.client)
 
+    def inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object]]]:
+        """Every control a tab may set, with the rule its new value must pass: the web API's
+        rule for the same input (:mod:`app.schemas`, the session's policy catalogue)."""
+        buttons = (self.pause, self.step, self.reset, self.push, self.stop_target, self.release, self.top_view)
+        return [
+            *((button, _pressed) for button in buttons),
+            (self.speed, lambda v: check(SpeedRequest, factor=v)),
+            (self.initial_condition, _one_of("Start", tuple(IC_BY_LABEL))),
+            (self.seed, lambda v: check(ResetRequest, preset="random", seed=v)),
+            (self.auto_restart, _pressed),
+            (self.policy, self.session.check_policy),
+            (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
+        ]
+
+    def per_tab_inputs(self) -> list[viser.GuiInputHandle]:
+        """Controls that act on the pressing tab alone (a read-only tab may use them)."""
+        return [self.top_view]
+
     def _seed_for_reset(self) -> int | None:
         """The seed box's value if a person typed one, else None (a fresh Table 3 draw)."""
         typed = int(self.seed.value)
@@ -420,7 +477,7 @@ class PlaygroundGui:
             ("Kinetic energy", f"{snap['kinetic_energy'] * 1000:.2f} mJ"),
             ("Fuel used (impulse)", f"thrust {fuel['force']:.3f} N·s, torques {fuel['torque']:.4f} N·m·s"),
             ("End-effector to port", f"{snap['docking_distance']:.3f} m"),
-            ("Joints (limits ±90°)", joints),
+            (f"Joints (limits ±{math.degrees(P.JOINT_LIMIT):.0f}°)", joints),
             ("Real time", f"{snap['realtime_factor']:.2f} of requested {snap['speed']:g}×"),
         ]
         table = "\n".join(f"| {k} | {v} |" for k, v in rows)

@@ -1,30 +1,24 @@
 """The live playground session: one pymunk world flown by a policy in real time, shared by
 every browser tab and by the web API.
 
-:class:`LiveSession` owns the world (:class:`sim.twin.TwinWorld`), the guidance policy and a
-real-time thread. Every public method takes the session's one lock, so GUI callbacks, the web
-API and the loop never interleave inside the world. Mutating methods validate their input
-first and raise ``ValueError`` naming the bad value; nothing invalid reaches the physics.
+:class:`LiveSession` owns the world (:class:`sim.twin.TwinWorld`), the guidance
+(:class:`app.guidance.Guidance`), the current episode and the history of finished ones
+(:mod:`app.episodes`), and a real-time thread. Every public method takes the session's one
+lock, so GUI callbacks, the web API and the loop never interleave inside the world. Mutating
+methods validate their input first and raise ``ValueError`` naming the bad value; nothing
+invalid reaches the physics.
 
 Timing: the policy acts at 5 Hz (one action per 0.2 s control step, as in training); the
 loop advances the physics in slices of whole physics sub-steps so the picture moves smoothly,
-``speed`` simulated seconds per wall second (0.25 to 10).
+``speed`` simulated seconds per wall second (:data:`app.limits.SPEED_RANGE`). The walk of
+one control step, from the policy to the scene, is told in ``docs/architecture.md``.
 
-Episode phases: ``"running"`` (guidance on), ``"post_capture"`` (captured: no guidance, the
-combined body keeps the spin the physics gives it, for ``post_capture_s`` simulated seconds),
-``"finished"`` (collided, off table, timed out, or the post-capture time is over: frozen).
-With ``auto_restart`` a new episode starts after the post-capture time or ``restart_delay_s``
-wall seconds.
+After a capture the combined body keeps the spin the physics gives it for ``post_capture_s``
+simulated seconds; with ``auto_restart`` a new episode starts after that, or
+``restart_delay_s`` wall seconds after any other ending.
 
-Listeners (:meth:`LiveSession.subscribe`) receive plain dicts, called in the thread that
-caused them, after the lock is released:
-
-* ``{"type": "step", "record": {...}}`` after every control step (see :meth:`LiveSession.records`);
-* ``{"type": "episode_end", "episode": {...}}`` when an episode ends (the summary of :meth:`episodes`);
-* ``{"type": "reset", "episode_id": int, "initial_condition": str, "seed": int | None}``;
-* ``{"type": "settings", "changes": {name: value}}`` after a setting changed (paused, speed,
-  policy, auto_restart, target_spin);
-* ``{"type": "perturbation", "kind": str, ...}`` after a perturbation was applied.
+Listeners (:meth:`LiveSession.subscribe`) receive the events of :data:`app.telemetry.Event`
+in the thread that caused them, after the lock is released.
 """
 
 from __future__ import annotations
@@ -39,37 +33,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies.experiments import PUSH_DELTA_V, TARGET_TURN
-from policies.registry import available_policies, load_policy
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import rotate
 from sim.momentum import linear_momentum
-from sim.task import Collision, Outcome
 from sim.twin import ASSEMBLIES, TwinWorld
 from sim.twin_scene import BODY_NAMES
 from sim.validation import finite_scalar
 
+from .episodes import Episode, EpisodeHistory, Phase
+from .events import EventBus, Listener
+from .guidance import DEFAULT_POLICY, Guidance
+from .limits import INITIAL_CONDITIONS, MAX_SEED, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
+from .telemetry import EpisodeSummary, EpisodeTelemetry, Event, Snapshot, StepRecord, builtin, step_record
+
 log = logging.getLogger(__name__)
 
-SPEED_RANGE = (0.25, 10.0)
-"""Allowed simulation speed, simulated seconds per wall second."""
-TARGET_SPIN_LIMIT = 2 * P.TARGET_SPIN_TRAINING_RANGE
-"""The playground lets the target spin up to twice the training range, +/-20 deg/s [rad/s]."""
-INITIAL_CONDITIONS = ("random", "ic1", "ic2", "ic3")
-"""Named starts: a seeded Table 3 draw, or one of the paper's Table 4 cases."""
 FRAME_PERIOD = 1.0 / 60.0
 """Wall period of the real-time loop [s]."""
 MAX_FRAME_WALL = 0.1
 """Longest wall interval one loop iteration catches up on [s]; longer stalls slow the sim down."""
-DEFAULT_POLICY = "d4pg"
-
-ACTION_NAMES = ("a_x", "a_y", "a_c", "a_1", "a_2", "a_3")
-"""Record keys of the six desired accelerations [m/s^2, rad/s^2]."""
-EFFORT_NAMES = ("u_x", "u_y", "u_c", "u_1", "u_2", "u_3")
-"""Record keys of the held controller effort [N, N m]."""
-
-Listener = Callable[[dict], None]
+REALTIME_WINDOW = 60
+"""Loop iterations over which the achieved speed is measured (about one second)."""
 
 
 @dataclass
@@ -93,26 +78,46 @@ class Frame:
     drag: tuple[np.ndarray, np.ndarray] | None
 
 
+class DragLine:
+    """Where a mouse drag's spring is drawn: the grab point, fixed in the pulled body's frame,
+    and the pointer, both in the table frame [m]."""
+
+    def __init__(self):
+        self.body: str | None = None
+        self.local = np.zeros(2)
+        self.pointer = np.zeros(2)
+
+    def start(self, body: str, pose: Mapping, point: np.ndarray) -> None:
+        """Grab ``body`` (``pose``: its position and angle from the twin's state) at ``point``."""
+        self.body = body
+        self.local = rotate(np.array([-pose["angle"]]), point - np.array(pose["position"]))[0]
+        self.pointer = point
+
+    def clear(self) -> None:
+        self.body = None
+
+    def segment(self, bodies: Mapping) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(grab point, pointer)`` now (``bodies``: the twin's state of every body), or None."""
+        if self.body is None:
+            return None
+        pose = bodies[self.body]
+        anchor = np.array(pose["position"]) + rotate(np.array([pose["angle"]]), self.local)[0]
+        return anchor, self.pointer.copy()
+
+
 def _point(name: str, value) -> tuple[float, float]:
     """A finite 2-D point, else ValueError naming ``name``."""
     try:
         x, y = value
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an (x, y) pair in metres, got {value!r}") from None
+        raise ValueError(f"{name} must be an (x, y) pair in metres, got {excerpt(value)}") from None
     return finite_scalar(f"{name}[0]", x), finite_scalar(f"{name}[1]", y)
 
 
-def _to_builtin(value):
-    """numpy scalars/arrays inside dicts and lists as plain Python (JSON-able)."""
-    if isinstance(value, dict):
-        return {k: _to_builtin(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_to_builtin(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
+def _flag(name: str, value) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a bool, got {excerpt(value)}")
+    return bool(value)
 
 
 class LiveSession:
@@ -120,11 +125,11 @@ class LiveSession:
 
     Parameters
     ----------
-    policy: name or weights path for :func:`policies.registry.load_policy`; ``"d4pg"`` falls
-        back to ``"zero"`` with a notice (``snapshot()["policy_notice"]``) when no weights ship.
-    initial_condition: one of :data:`INITIAL_CONDITIONS` for the first and later episodes.
+    policy: a name of the catalogue or a weights file (:class:`app.guidance.Guidance`); ``"d4pg"``
+        falls back to ``"zero"`` with a notice (``snapshot()["policy_notice"]``) when no weights ship.
+    initial_condition: one of :data:`app.limits.INITIAL_CONDITIONS` for the first and later episodes.
     seed: seed of the first Table 3 draw (later random episodes draw fresh seeds, recorded).
-    speed: simulated seconds per wall second, within :data:`SPEED_RANGE`.
+    speed: simulated seconds per wall second, within :data:`app.limits.SPEED_RANGE`.
     auto_restart: start a new episode by itself after one ends.
     history_limit: finished episodes kept (oldest dropped).
     post_capture_s: simulated seconds the combined body is shown after a capture.
@@ -145,31 +150,37 @@ class LiveSession:
         restart_delay_s: float = 3.0,
         world_options: Mapping | None = None,
     ):
-        if int(history_limit) != history_limit or history_limit < 1:
-            raise ValueError(f"history_limit must be a positive integer, got {history_limit!r}")
         self.lock = threading.RLock()
         """The session lock; hold it to read several values consistently."""
-        self._world = TwinWorld(**dict(world_options or {}))
-        self._rng = np.random.default_rng()
-        self._listeners: list[Listener] = []
-        self._outbox: list[dict] = []
-        self._dispatch_lock = threading.Lock()
-        self._history: deque[dict] = deque(maxlen=int(history_limit))
-        self._episode_counter = 0
+        self._history = EpisodeHistory(history_limit)
         self._post_capture_s = finite_scalar("post_capture_s", post_capture_s)
         self._restart_delay_s = finite_scalar("restart_delay_s", restart_delay_s)
+        self._world = TwinWorld(**dict(world_options or {}))
+        self._guidance = Guidance(policy)
+        self._events = EventBus()
+        self._rng = np.random.default_rng()
+        # settings
         self._paused = False
-        self._speed = 1.0
-        self._auto_restart = bool(auto_restart)
-        self._policy_notice = ""
+        self._speed = self._checked_speed(speed)
+        self._auto_restart = _flag("auto_restart", auto_restart)
+        self._initial_condition = "ic1"
+        # the loop
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._substep = self._world.config.substep
+        self._substeps_left = 0
+        """Physics sub-steps until the current control step ends (0: a new one is due)."""
+        self._substep_debt = 0.0
+        """Fraction of a sub-step owed to real time."""
+        self._realtime_window: deque[tuple[float, float]] = deque(maxlen=REALTIME_WINDOW)
         self._realtime_factor = 1.0
-        self._initial_condition = "ic1"
-        self.set_speed(speed)
-        self._set_policy_locked(policy, fallback=True)
-        self._outbox.clear()
-        self.reset(initial_condition, seed)
+        # the current episode
+        self._episodes_started = 0
+        self._episode = Episode(0, "ic1", None, self._guidance.name, None)
+        self._action = np.zeros(len(P.ACTION_BOUNDS))
+        self._drag = DragLine()
+        self._mutate(self._reset_locked, initial_condition, seed)
+        self._events.discard()  # nobody listens yet
 
     # ----------------------------------------------------------------------------------
     # lifecycle
@@ -207,39 +218,21 @@ class LiveSession:
         self.stop()
 
     # ----------------------------------------------------------------------------------
-    # listeners
+    # events
     def subscribe(self, listener: Listener) -> Callable[[], None]:
-        """Call ``listener(event)`` for every event (see module docstring); returns an unsubscribe function.
+        """Call ``listener(event)`` for every event (:data:`app.telemetry.Event`); returns an
+        unsubscribe function. Listeners must return quickly; one that raises is logged."""
+        return self._events.subscribe(listener)
 
-        Listeners must return quickly; an exception in one is logged and does not stop the loop.
-        """
-        if not callable(listener):
-            raise ValueError(f"listener must be callable, got {listener!r}")
-        with self.lock:
-            self._listeners.append(listener)
+    def _emit(self, event: Event) -> None:
+        self._events.emit(event)
 
-        def unsubscribe() -> None:
-            with self.lock:
-                if listener in self._listeners:
-                    self._listeners.remove(listener)
+    def _settings(self, **changes) -> None:
+        self._emit({"type": "settings", "changes": changes})
 
-        return unsubscribe
-
-    def _emit(self, event: dict) -> None:
-        """Queue an event (lock held); it is delivered by :meth:`_flush` after the lock is released."""
-        self._outbox.append(event)
-
-    def _flush(self) -> None:
-        with self._dispatch_lock:
-            with self.lock:
-                events, self._outbox = self._outbox, []
-                listeners = list(self._listeners)
-            for event in events:
-                for listener in listeners:
-                    try:
-                        listener(event)
-                    except Exception:  # a listener's bug must not stop the live loop
-                        log.exception("playground listener %r failed on %s", listener, event.get("type"))
+    def _perturbed(self, kind: str, **details) -> None:
+        self._episode.perturbations += 1
+        self._emit({"type": "perturbation", "kind": kind, "time": self._world.time, **details})
 
     def _mutate(self, fn, *args):
         """Run ``fn(*args)`` under the lock, then deliver the events it queued."""
@@ -247,7 +240,7 @@ class LiveSession:
             with self.lock:
                 return fn(*args)
         finally:
-            self._flush()
+            self._events.flush()
 
     # ----------------------------------------------------------------------------------
     # the real-time loop
@@ -263,16 +256,17 @@ class LiveSession:
                 except Exception as exc:  # a bug must not kill the shared world: pause and say so
                     log.exception("live loop failed; pausing")
                     self._paused = True
-                    self._policy_notice = f"The live loop stopped on an error and paused: {exc}"
-            self._flush()
+                    self._guidance.notice = f"The live loop stopped on an error and paused: {exc}"
+            self._events.flush()
             self._stop.wait(max(0.0, last + FRAME_PERIOD - time.monotonic()))
 
     def _tick(self, wall_dt: float, now: float) -> None:
         """One loop iteration: advance ``speed * wall_dt`` simulated seconds, restart if due."""
         if self._paused:
             return
-        if self._phase == "finished":
-            if self._auto_restart and now >= self._restart_at:
+        episode = self._episode
+        if episode.phase is Phase.FINISHED:
+            if self._auto_restart and now >= episode.finished_at + self._restart_delay_s:
                 self._reset_locked(None, None)
             return
         self._substep_debt += wall_dt * self._speed / self._substep
@@ -280,25 +274,25 @@ class LiveSession:
         self._substep_debt -= n
         simulated = self._advance_substeps(n)
         self._measure_realtime(wall_dt, simulated)
-        if self._phase == "post_capture" and self._world.time - self._summary["capture_time"] >= self._post_capture_s:
+        capture_time = episode.summary["capture_time"]
+        if episode.phase is Phase.POST_CAPTURE and self._world.time - capture_time >= self._post_capture_s:
             if self._auto_restart:
                 self._reset_locked(None, None)
             else:
-                self._phase = "finished"  # hold the picture; the twin is not meant for long post-capture runs
-                self._restart_at = now
+                episode.freeze(now)  # hold the picture: the twin is not meant for long post-capture runs
 
     def _measure_realtime(self, wall_dt: float, simulated: float) -> None:
         """Achieved / requested speed over about the last second of unpaused running."""
-        self._rt_window.append((wall_dt * self._speed, simulated))
-        requested = sum(w for w, _ in self._rt_window)
+        self._realtime_window.append((wall_dt * self._speed, simulated))
+        requested = sum(w for w, _ in self._realtime_window)
         if requested > 0:
-            self._realtime_factor = sum(s for _, s in self._rt_window) / requested
+            self._realtime_factor = sum(s for _, s in self._realtime_window) / requested
 
     def _advance_substeps(self, n: int) -> float:
         """Run up to ``n`` physics sub-steps, starting a guidance step at each 0.2 s boundary.
         Returns the simulated time advanced [s]."""
         done = 0
-        while done < n and self._phase in ("running", "post_capture"):
+        while done < n and self._episode.phase.flying:
             if self._substeps_left == 0:
                 self._begin_control_step()
             k = min(n - done, self._substeps_left)
@@ -312,105 +306,41 @@ class LiveSession:
         return done * self._substep
 
     def _begin_control_step(self) -> None:
-        action = np.zeros(len(P.ACTION_BOUNDS))
-        if self._phase == "running":
-            obs = self._world.observation()
-            try:
-                action = np.asarray(self._policy(obs[None]), dtype=float).reshape(-1)
-                self._world.act(action)
-            except ValueError as exc:  # e.g. a weights file producing NaN: fly on without guidance
-                self._policy_notice = f"Policy {self._policy_name!r} failed ({exc}); switched to 'zero'."
-                self._policy, self._policy_name = load_policy("zero"), "zero"
-                action = np.zeros(len(P.ACTION_BOUNDS))
-                self._world.act(action)
-        else:
-            self._world.act(action)
-        self._action = action
+        if self._episode.phase is Phase.RUNNING:
+            self._action = self._guidance.act(self._world.observation(), self._world.act)
+        else:  # captured: no guidance
+            self._action = np.zeros(len(P.ACTION_BOUNDS))
+            self._world.act(self._action)
         self._substeps_left = self._world.config.substeps_per_step
 
     def _end_control_step(self, transition) -> None:
         _, reward, terminated, truncated, info = transition
-        self._control_steps += 1
+        episode = self._episode
         telemetry = self._world.telemetry()
-        record = self._record(telemetry, reward)
-        self._records.append(record)
-        self._emit({"type": "step", "record": record})
-        if self._phase == "post_capture":
-            measured = [r["measured_spin"] for r in self._records if r["measured_spin"] is not None]
-            if measured:
-                self._summary["post_capture_rate_measured"] = float(np.mean(measured))
-        elif terminated or truncated:
-            self._end_episode(info, telemetry)
-
-    def _record(self, telemetry: dict, reward: float) -> dict:
-        """One control step's telemetry as a flat dict (SI units, radians); see :meth:`records`."""
-        st = telemetry["state"]
-        q, qd, tp, tv = st["q"], st["qd"], st["target_pose"], st["target_velocity"]
-        h, p = telemetry["angular_momentum"], telemetry["linear_momentum"]
-        rates = telemetry["post_capture_rate"]
-        record = {
-            "episode_id": self._episode_id,
-            "step": self._control_steps,
-            "time": st["time"],
-            "phase": self._phase,
-            "status": telemetry["status"],
-            **dict(zip(("x_c", "y_c", "q_c", "q1", "q2", "q3"), q, strict=False)),
-            **dict(zip(("xd_c", "yd_c", "qd_c", "qd1", "qd2", "qd3"), qd, strict=False)),
-            **dict(zip(("x_t", "y_t", "q_t"), tp, strict=False)),
-            **dict(zip(("xd_t", "yd_t", "qd_t"), tv, strict=False)),
-            **dict(zip(ACTION_NAMES, self._action.tolist(), strict=False)),
-            **dict(zip(EFFORT_NAMES, telemetry["effort"], strict=False)),
-            "reward": float(reward),
-            "episode_return": telemetry["episode"]["return"],
-            "h_chaser": h["chaser"],
-            "h_target": h["target"],
-            "h_total": h["total"],
-            "post_capture_rate": rates["predicted"],
-            "measured_spin": rates["measured"],
-            "p_x": p["total"][0],
-            "p_y": p["total"][1],
-            "kinetic_energy": telemetry["kinetic_energy"],
-            "docking_distance": telemetry["docking_distance"],
-            "fuel_force": telemetry["fuel"]["force"],
-            "fuel_torque": telemetry["fuel"]["base_torque"] + telemetry["fuel"]["joint_torque"],
-            "grabbed": telemetry["grab"]["body"] if telemetry["grab"] else None,
-            "perturbations": self._perturbations,
-        }
-        return record
-
-    def _end_episode(self, info: dict, telemetry: dict) -> None:
-        outcome = Outcome(info["outcome"]).label
-        capture = telemetry["capture"]
-        detail = ""
-        if info["collision"]:
-            detail = Collision(info["collision"]).name.lower().replace("_", " ")
-        self._summary.update(
-            outcome=outcome,
-            detail=detail,
-            duration=telemetry["state"]["time"],
-            steps=info["episode_length"],
-            episode_return=info["episode_return"],
-            fuel=telemetry["fuel"],
-            capture_time=capture["time"] if capture else None,
-            post_capture_rate_predicted=capture["predicted_rate"] if capture else None,
-            post_capture_rate_measured=telemetry["post_capture_rate"]["measured"],
-            perturbations=self._perturbations,
+        record = step_record(
+            episode.id,
+            episode.control_steps + 1,
+            episode.phase.value,
+            telemetry,
+            self._action,
+            reward,
+            episode.perturbations,
         )
-        self._summary["_records"] = self._records  # keeps growing through the post-capture time
-        self._history.append(self._summary)
-        self._emit({"type": "episode_end", "episode": _public(self._summary)})
-        if capture:
-            self._phase = "post_capture"
-        else:
-            self._phase = "finished"
-            self._restart_at = time.monotonic() + self._restart_delay_s
+        episode.add(record)
+        self._emit({"type": "step", "record": record})
+        if episode.phase is Phase.RUNNING and (terminated or truncated):
+            episode.end(info, telemetry, time.monotonic())
+            self._history.add(episode)
+            self._emit({"type": "episode_end", "episode": builtin(episode.summary)})
 
     # ----------------------------------------------------------------------------------
     # episodes
     def _resolve_start(self, initial_condition, seed) -> tuple[str, InitialConditions | None, int | None]:
         """(label, explicit starts or None for a Table 3 draw, seed) for a reset request."""
-        if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        if seed is not None and (
+            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed <= MAX_SEED
+        ):
+            raise ValueError(f"seed must be an integer from 0 to {MAX_SEED}, got {excerpt(seed)}")
         if initial_condition is None:
             initial_condition = self._initial_condition
         if isinstance(initial_condition, InitialConditions):
@@ -419,20 +349,21 @@ class LiveSession:
             return "custom", InitialConditions.from_fields(**initial_condition), None
         if initial_condition not in INITIAL_CONDITIONS:
             raise ValueError(
-                f"unknown initial condition {initial_condition!r}; expected one of {INITIAL_CONDITIONS}, "
+                f"unknown initial condition {excerpt(initial_condition)}; expected one of {INITIAL_CONDITIONS}, "
                 "InitialConditions or a mapping of its fields"
             )
         if initial_condition == "random":
             return "random", None, int(self._rng.integers(2**31)) if seed is None else int(seed)
         return initial_condition, InitialConditions.table4(initial_condition), None
 
-    def reset(self, initial_condition=None, seed: int | None = None) -> dict:
+    def reset(self, initial_condition=None, seed: int | None = None) -> Snapshot:
         """Start a new episode; returns the new :meth:`snapshot`.
 
-        ``initial_condition``: ``None`` (the current choice), a name of :data:`INITIAL_CONDITIONS`
-        (which also becomes the choice for auto-restarts), :class:`InitialConditions` (one start)
-        or a mapping of its named fields [m, rad, rad/s]. ``seed`` seeds a ``"random"`` draw
-        (``None``: a fresh seed, reported in the snapshot). The unfinished episode is dropped.
+        ``initial_condition``: ``None`` (the current choice), a name of
+        :data:`app.limits.INITIAL_CONDITIONS` (which also becomes the choice for auto-restarts),
+        :class:`InitialConditions` (one start) or a mapping of its named fields [m, rad, rad/s].
+        ``seed`` seeds a ``"random"`` draw (``None``: a fresh seed, reported in the snapshot).
+        The unfinished episode is dropped.
         """
         self._mutate(self._reset_locked, initial_condition, seed)
         return self.snapshot()
@@ -442,59 +373,32 @@ class LiveSession:
         self._world.reset(initial_conditions=ic, seed=seed)  # validates; the world is unchanged on error
         if label != "custom":
             self._initial_condition = label
-        self._episode_counter += 1
-        self._episode_id = self._episode_counter
-        self._seed = seed
-        self._substep = self._world.config.substep
+        self._episodes_started += 1
+        fields = ic.as_fields() if ic is not None else None
+        self._episode = Episode(self._episodes_started, label, seed, self._guidance.name, fields)
         self._substeps_left = 0
         self._substep_debt = 0.0
-        self._control_steps = 0
-        self._perturbations = 0
-        self._phase = "running"
         self._action = np.zeros(len(P.ACTION_BOUNDS))
-        self._records: list[dict] = []
-        self._rt_window = deque(maxlen=60)
-        self._drag_anchor: tuple[str, np.ndarray] | None = None
-        self._drag_goal: np.ndarray | None = None
-        self._summary = {
-            "id": self._episode_id,
-            "initial_condition": label,
-            "seed": seed,
-            "policy": self._policy_name,
-            "initial_fields": (ic.as_fields() if ic is not None else None),
-            "outcome": None,
-            "detail": "",
-            "duration": 0.0,
-            "steps": 0,
-            "episode_return": 0.0,
-            "fuel": None,
-            "capture_time": None,
-            "post_capture_rate_predicted": None,
-            "post_capture_rate_measured": None,
-            "perturbations": 0,
-        }
-        self._emit({"type": "reset", "episode_id": self._episode_id, "initial_condition": label, "seed": seed})
+        self._realtime_window.clear()
+        self._drag.clear()
+        self._emit({"type": "reset", "episode_id": self._episode.id, "initial_condition": label, "seed": seed})
 
     def set_initial_condition(self, name: str) -> None:
-        """Choose the start of later resets and auto-restarts (a name of :data:`INITIAL_CONDITIONS`)."""
+        """Choose the start of later resets and auto-restarts (a name of :data:`app.limits.INITIAL_CONDITIONS`)."""
         if name not in INITIAL_CONDITIONS:
-            raise ValueError(f"unknown initial condition {name!r}; expected one of {INITIAL_CONDITIONS}")
+            raise ValueError(f"unknown initial condition {excerpt(name)}; expected one of {INITIAL_CONDITIONS}")
         with self.lock:
             self._initial_condition = name
 
     # ----------------------------------------------------------------------------------
     # run controls
-    def _settings(self, **changes) -> None:
-        self._emit({"type": "settings", "changes": changes})
-
     def set_paused(self, paused: bool) -> None:
         """Pause or resume the real-time loop."""
-        if not isinstance(paused, (bool, np.bool_)):
-            raise ValueError(f"paused must be a bool, got {paused!r}")
+        flag = _flag("paused", paused)
 
         def apply():
-            self._paused = bool(paused)
-            self._settings(paused=self._paused)
+            self._paused = flag
+            self._settings(paused=flag)
 
         self._mutate(apply)
 
@@ -504,30 +408,36 @@ class LiveSession:
     def resume(self) -> None:
         self.set_paused(False)
 
-    def step_once(self) -> dict:
+    def step_once(self) -> StepRecord:
         """Pause, then advance to the end of the next 0.2 s guidance step; returns that step's record.
 
         ValueError once the episode is finished (reset first)."""
 
         def apply():
-            if self._phase == "finished":
-                raise ValueError(f"episode {self._episode_id} is over ({self._summary['outcome']}); reset first")
+            episode = self._episode
+            if episode.phase is Phase.FINISHED:
+                raise ValueError(f"episode {episode.id} is over ({episode.summary['outcome']}); reset first")
             if not self._paused:
                 self._paused = True
                 self._settings(paused=True)
-            before = self._control_steps
+            before = episode.control_steps
             self._advance_substeps(self._substeps_left or self._world.config.substeps_per_step)
-            if self._control_steps == before:  # the episode ended inside the step
-                raise ValueError(f"episode {self._episode_id} is over; reset first")
-            return dict(self._records[-1])
+            if episode.control_steps == before:  # the episode ended inside the step
+                raise ValueError(f"episode {episode.id} is over; reset first")
+            return dict(episode.records[-1])
 
         return self._mutate(apply)
 
-    def set_speed(self, speed: float) -> None:
-        """Simulated seconds per wall second, within :data:`SPEED_RANGE`."""
+    @staticmethod
+    def _checked_speed(speed) -> float:
         x = finite_scalar("speed", speed)
         if not SPEED_RANGE[0] <= x <= SPEED_RANGE[1]:
             raise ValueError(f"speed {x} is outside {SPEED_RANGE[0]}..{SPEED_RANGE[1]}")
+        return x
+
+    def set_speed(self, speed: float) -> None:
+        """Simulated seconds per wall second, within :data:`app.limits.SPEED_RANGE`."""
+        x = self._checked_speed(speed)
 
         def apply():
             self._speed = x
@@ -537,45 +447,40 @@ class LiveSession:
 
     def set_auto_restart(self, enabled: bool) -> None:
         """Start a new episode by itself after one ends."""
-        if not isinstance(enabled, (bool, np.bool_)):
-            raise ValueError(f"auto_restart must be a bool, got {enabled!r}")
+        flag = _flag("auto_restart", enabled)
 
         def apply():
-            self._auto_restart = bool(enabled)
-            if self._phase == "finished":
-                self._restart_at = time.monotonic() + self._restart_delay_s
-            self._settings(auto_restart=self._auto_restart)
+            self._auto_restart = flag
+            if self._episode.phase is Phase.FINISHED:
+                self._episode.finished_at = time.monotonic()  # show it for the restart delay from now
+            self._settings(auto_restart=flag)
 
         self._mutate(apply)
 
     # ----------------------------------------------------------------------------------
     # policy
     def policy_names(self) -> list[str]:
-        """Policies the dropdown offers: the registry's names (the baselines and policies/trained/*.pt)."""
-        return available_policies()
+        """The policies a tab or an API call may choose (:meth:`app.guidance.Guidance.names`)."""
+        return self._guidance.names()
+
+    def check_policy(self, name) -> str:
+        """``name`` if :meth:`set_policy` accepts it, else ValueError listing the allowed names."""
+        return self._guidance.check(name)
 
     def set_policy(self, name: str) -> None:
-        """Fly ``name`` (one of :meth:`policy_names`, or a path to weights) from the next guidance step."""
-        self._mutate(self._set_policy_locked, name, False)
+        """Fly ``name`` (one of :meth:`policy_names`) from the next guidance step."""
+        self._guidance.check(name)
 
-    def _set_policy_locked(self, name: str, fallback: bool) -> None:
-        if not isinstance(name, str) or not name:
-            raise ValueError(f"policy must be a non-empty name, got {name!r}")
-        try:
-            policy = load_policy(name)
-            notice = ""
-        except ValueError as exc:
-            if not (fallback and name == DEFAULT_POLICY):
-                raise
-            policy, name = load_policy("zero"), "zero"
-            notice = f"No trained D4PG policy could be loaded ({exc}); flying the 'zero' baseline instead."
-        self._policy, self._policy_name, self._policy_notice = policy, name, notice
-        self._settings(policy=name)
+        def apply():
+            self._guidance.select(name)
+            self._settings(policy=name)
+
+        self._mutate(apply)
 
     # ----------------------------------------------------------------------------------
     # the target and the two perturbation experiments
     def set_target_spin(self, rad_s: float) -> None:
-        """Set the free target's spin [rad/s], within +/-:data:`TARGET_SPIN_LIMIT`; refused once captured."""
+        """Set the free target's spin [rad/s], within +/-:data:`app.limits.TARGET_SPIN_LIMIT`; refused once captured."""
         rate = finite_scalar("target spin", rad_s)
         if abs(rate) > TARGET_SPIN_LIMIT:
             raise ValueError(
@@ -588,32 +493,27 @@ class LiveSession:
 
         self._mutate(apply)
 
-    def _perturbed(self, kind: str, **details) -> None:
-        self._perturbations += 1
-        self._emit({"type": "perturbation", "kind": kind, "time": self._world.time, **details})
-
     def push_chaser(self) -> None:
-        """Paper perturbation experiment 1, as ``capturelab evaluate --experiments`` defines it:
-        an impulse giving the chaser base the velocity change
-        :data:`policies.experiments.PUSH_DELTA_V` (the policy must recover)."""
+        """The paper's perturbation experiment 1: an impulse giving the chaser base the velocity
+        change :data:`sim.params.PUSH_DELTA_V` (the policy must recover)."""
 
         def apply():
-            impulse = P.CHASER_MASS * PUSH_DELTA_V
+            impulse = P.CHASER_MASS * P.PUSH_DELTA_V
             self._world.apply_impulse("chaser", impulse)
             self._perturbed("push_chaser", impulse=impulse.tolist())
 
         self._mutate(apply)
 
     def stop_target_spin(self) -> None:
-        """Paper perturbation experiment 2, as ``capturelab evaluate --experiments`` defines it:
-        stop the target and turn it by :data:`policies.experiments.TARGET_TURN` (the other way,
-        or not at all, where the arm is in the way). Refused once captured."""
+        """The paper's perturbation experiment 2: stop the target and turn it by
+        :data:`sim.params.TARGET_TURN` (the other way, or not at all, where the arm is in the
+        way). Refused once captured."""
 
         def apply():
             self._world.stop_target()
             x, y, angle = self._world.generalised_state()[2]
             applied = 0.0
-            for turn in (TARGET_TURN, -TARGET_TURN):
+            for turn in (P.TARGET_TURN, -P.TARGET_TURN):
                 try:
                     self._world.set_pose("target", x, y, angle + turn)
                 except ValueError:
@@ -640,14 +540,12 @@ class LiveSession:
         """Start pulling ``body`` (one of ``BODY_NAMES``) at ``point`` (x, y) [m] with the twin's
         force-capped spring; the policy keeps flying."""
         if body not in BODY_NAMES:
-            raise ValueError(f"unknown body {body!r}; expected one of {BODY_NAMES}")
+            raise ValueError(f"unknown body {excerpt(body)}; expected one of {BODY_NAMES}")
         p = np.array(_point("grab point", point))
 
         def apply():
             self._world.grab(body, p)
-            pose = self._world.state()["bodies"][body]
-            local = rotate(np.array([-pose["angle"]]), p - np.array(pose["position"]))[0]
-            self._drag_anchor, self._drag_goal = (body, local), p
+            self._drag.start(body, self._world.state()["bodies"][body], p)
             self._perturbed("grab", body=body, point=p.tolist())
 
         self._mutate(apply)
@@ -658,7 +556,7 @@ class LiveSession:
 
         def apply():
             self._world.drag_to(p)
-            self._drag_goal = p
+            self._drag.pointer = p
 
         self._mutate(apply)
 
@@ -666,7 +564,7 @@ class LiveSession:
         """Let go of the pulled body; returns whether anything was grabbed."""
 
         def apply():
-            self._drag_anchor = self._drag_goal = None
+            self._drag.clear()
             return self._world.release_grab()
 
         return self._mutate(apply)
@@ -676,13 +574,13 @@ class LiveSession:
         base lands at (x, y) [m] with attitude ``angle`` [rad]; rejected (ValueError, world
         unchanged) off the table or overlapping the other body."""
         if assembly not in ASSEMBLIES:
-            raise ValueError(f"unknown assembly {assembly!r}; expected one of {ASSEMBLIES}")
+            raise ValueError(f"unknown assembly {excerpt(assembly)}; expected one of {ASSEMBLIES}")
         pose = tuple(finite_scalar(n, v) for n, v in (("x", x), ("y", y), ("angle", angle)))
 
         def apply():
             self._world.set_pose(assembly, *pose)
-            if self._drag_anchor and self._world.telemetry()["grab"] is None:
-                self._drag_anchor = self._drag_goal = None  # the twin let go of a body it moved
+            if self._drag.body is not None and self._world.telemetry()["grab"] is None:
+                self._drag.clear()  # the twin let go of a body it moved
             self._perturbed("set_pose", assembly=assembly, pose=list(pose))
 
         self._mutate(apply)
@@ -690,7 +588,7 @@ class LiveSession:
     def apply_impulse(self, body: str, impulse, point=None) -> None:
         """Apply an impulse (2,) [N s] to ``body`` at ``point`` (2,) [m] (default: its centre of mass)."""
         if body not in BODY_NAMES:
-            raise ValueError(f"unknown body {body!r}; expected one of {BODY_NAMES}")
+            raise ValueError(f"unknown body {excerpt(body)}; expected one of {BODY_NAMES}")
         j = np.array(_point("impulse", impulse))
         p = None if point is None else np.array(_point("impulse point", point))
 
@@ -718,14 +616,9 @@ class LiveSession:
         with self.lock:
             q, qd, tp, tv = self._world.generalised_state()
             p = linear_momentum(q[None], qd[None], tv[None])
-            drag = None
-            if self._drag_anchor is not None and self._drag_goal is not None:
-                body, local = self._drag_anchor
-                pose = self._world.state()["bodies"][body]
-                anchor = np.array(pose["position"]) + rotate(np.array([pose["angle"]]), local)[0]
-                drag = (anchor, self._drag_goal.copy())
+            drag = None if self._drag.body is None else self._drag.segment(self._world.state()["bodies"])
             return Frame(
-                self._episode_id,
+                self._episode.id,
                 self._world.time,
                 q,
                 qd,
@@ -736,41 +629,29 @@ class LiveSession:
                 drag,
             )
 
-    def snapshot(self) -> dict:
-        """Everything the readouts show, as JSON-able plain data (SI units, radians).
-
-        Keys: time [s], episode_id, step (control steps this episode, post-capture included),
-        phase (running | post_capture | finished), status (approaching | mid_way | captured |
-        collided | off_table | timeout), outcome (None while running), paused, speed,
-        realtime_factor (achieved / requested speed), policy, policy_notice, auto_restart,
-        initial_condition, seed, episode_return, target_spin [rad/s], angular_momentum
-        {chaser, target, total} [N m s] about the combined centre of mass,
-        post_capture_rate_predicted and post_capture_rate_measured [rad/s] (None before capture),
-        linear_momentum {chaser, target, total} (2,) [kg m/s], kinetic_energy [J],
-        fuel {force [N s], torque [N m s]}, joints (3,) [rad], joint_limit [rad],
-        docking_distance [m], chaser {x, y, angle, vx, vy, omega}, target {same},
-        last_action (6,) [m/s^2, rad/s^2], grabbed (body name or None), contacts (count).
-        """
+    def snapshot(self) -> Snapshot:
+        """Everything the readouts show, as plain data (:class:`app.telemetry.Snapshot`; SI units, radians)."""
         with self.lock:
             t = self._world.telemetry()
             st = t["state"]
             q, qd, tp, tv = st["q"], st["qd"], st["target_pose"], st["target_velocity"]
-            return _to_builtin(
+            episode = self._episode
+            return builtin(
                 {
                     "time": st["time"],
-                    "episode_id": self._episode_id,
-                    "step": self._control_steps,
-                    "phase": self._phase,
+                    "episode_id": episode.id,
+                    "step": episode.control_steps,
+                    "phase": episode.phase.value,
                     "status": t["status"],
-                    "outcome": self._summary["outcome"],
+                    "outcome": episode.summary["outcome"],
                     "paused": self._paused,
                     "speed": self._speed,
                     "realtime_factor": self._realtime_factor,
-                    "policy": self._policy_name,
-                    "policy_notice": self._policy_notice,
+                    "policy": self._guidance.name,
+                    "policy_notice": self._guidance.notice,
                     "auto_restart": self._auto_restart,
                     "initial_condition": self._initial_condition,
-                    "seed": self._seed,
+                    "seed": episode.seed,
                     "episode_return": t["episode"]["return"],
                     "target_spin": tv[2],
                     "angular_momentum": t["angular_momentum"],
@@ -793,38 +674,18 @@ class LiveSession:
                 }
             )
 
-    def records(self) -> list[dict]:
-        """The current episode's per-control-step records (copies), oldest first.
-
-        Each record: episode_id, step, time [s], phase, status; the state x_c, y_c, q_c, q1, q2,
-        q3, xd_c, yd_c, qd_c, qd1, qd2, qd3, x_t, y_t, q_t, xd_t, yd_t, qd_t [m, rad, m/s, rad/s];
-        the action a_x, a_y, a_c, a_1, a_2, a_3 [m/s^2, rad/s^2] and effort u_x, u_y [N],
-        u_c, u_1, u_2, u_3 [N m]; reward, episode_return; h_chaser, h_target, h_total [N m s];
-        post_capture_rate (h/I now) and measured_spin (after capture, else None) [rad/s];
-        p_x, p_y (total linear momentum) [kg m/s]; kinetic_energy [J]; docking_distance [m];
-        fuel_force [N s], fuel_torque [N m s]; grabbed (body or None); perturbations (count so far).
-        """
+    def records(self) -> list[StepRecord]:
+        """The current episode's per-control-step records (:class:`app.telemetry.StepRecord`, copies), oldest first."""
         with self.lock:
-            return [dict(r) for r in self._records]
+            return [dict(r) for r in self._episode.records]
 
-    def episodes(self) -> list[dict]:
-        """Summaries of the finished episodes kept (oldest first): id, initial_condition, seed,
-        initial_fields, policy, outcome, detail, duration [s], steps, episode_return, fuel,
-        capture_time [s], post_capture_rate_predicted / _measured [rad/s], perturbations."""
+    def episodes(self) -> list[EpisodeSummary]:
+        """Summaries of the finished episodes kept (:class:`app.telemetry.EpisodeSummary`), oldest first."""
         with self.lock:
-            return [_public(e) for e in self._history]
+            return self._history.summaries()
 
-    def episode(self, episode_id: int) -> dict:
-        """One finished episode's summary plus its ``records``; KeyError for an id not kept."""
+    def episode(self, episode_id: int) -> EpisodeTelemetry:
+        """One finished episode's summary and records (copies); KeyError for an id not kept."""
         with self.lock:
-            for e in self._history:
-                if e["id"] == episode_id:
-                    out = _public(e)
-                    out["records"] = [dict(r) for r in e["_records"]]
-                    return out
-        raise KeyError(f"no finished episode {episode_id!r} is kept")
-
-
-def _public(summary: dict) -> dict:
-    """An episode summary without its private entries, as plain data."""
-    return _to_builtin({k: v for k, v in summary.items() if not k.startswith("_")})
+            kept = self._history.get(episode_id)
+            return {"episode": builtin(kept.summary), "records": [dict(r) for r in kept.records]}

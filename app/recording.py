@@ -3,8 +3,8 @@
 The session keeps the last ``history_limit`` finished episodes with their per-control-step
 records (:meth:`app.live.LiveSession.episode`); this module turns one into a download and,
 with :class:`EpisodeRecorder`, writes every episode to a directory as it completes, so
-nothing is lost when the server stops. A record's columns are those of
-:meth:`app.live.LiveSession.records` (SI units, radians); ``None`` is written as an empty cell.
+nothing is lost when the server stops. The columns are the keys of
+:class:`app.telemetry.StepRecord` (SI units, radians); ``None`` is written as an empty cell.
 """
 
 from __future__ import annotations
@@ -12,26 +12,15 @@ from __future__ import annotations
 import csv
 import io
 import logging
-import math
 import queue
 import threading
 import time
 from pathlib import Path
 
 from .live import LiveSession
+from .telemetry import RECORD_KEYS
 
 log = logging.getLogger(__name__)
-
-
-def plain(value):
-    """``value`` with non-finite floats replaced by None (strict JSON has no NaN)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
-    return value
 
 
 def records_csv(records: list[dict]) -> str:
@@ -41,7 +30,7 @@ def records_csv(records: list[dict]) -> str:
     if not records:
         return ""
     out = io.StringIO()
-    writer = csv.DictWriter(out, fieldnames=list(records[0]), lineterminator="\n")
+    writer = csv.DictWriter(out, fieldnames=RECORD_KEYS, lineterminator="\n")
     writer.writeheader()
     for record in records:
         writer.writerow({k: ("" if v is None else v) for k, v in record.items()})
@@ -64,13 +53,15 @@ class EpisodeRecorder:
     def __init__(self, session: LiveSession, directory: str | Path):
         self.session = session
         self.directory = Path(directory)
-        self.directory.mkdir(parents=True, exist_ok=True)
-        if not self.directory.is_dir():
-            raise ValueError(f"--record {directory}: not a directory")
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f"--record {directory}: cannot make that folder ({exc.strerror})") from None
         self.prefix = time.strftime("%Y%m%d-%H%M%S-")
         self.written: list[Path] = []
         """Files written so far, oldest first."""
         self._pending: list[int] = []
+        self._closed = False
         self._jobs: queue.Queue = queue.Queue()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._work, name="capturelab-recorder", daemon=True)
@@ -98,11 +89,11 @@ class EpisodeRecorder:
 
     def _write_finished(self, episode_id: int) -> None:
         try:
-            episode = self.session.episode(episode_id)
+            kept = self.session.episode(episode_id)
         except KeyError:
             log.warning("episode %s left the history before it was recorded", episode_id)
             return
-        self._write(episode, episode["records"])
+        self._write(kept["episode"], kept["records"])
 
     def _write(self, episode: dict, records: list[dict]) -> None:
         path = self.directory / episode_filename(episode, self.prefix)
@@ -113,7 +104,10 @@ class EpisodeRecorder:
 
     def close(self, timeout: float = 10.0) -> None:
         """Write what is still pending (the last finished episode, and the unfinished one as
-        ``...-unfinished.csv``) and stop the worker."""
+        ``...-unfinished.csv``) and stop the worker (once; later calls do nothing)."""
+        if self._closed:
+            return
+        self._closed = True
         self._unsubscribe()
         with self._lock:
             ids, self._pending = self._pending, []

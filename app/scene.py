@@ -29,6 +29,10 @@ VIEW_MARGIN = 0.15
 """Table margin kept visible around the table in the top view [m]."""
 DEFAULT_ASPECT = 1.0
 """Canvas width / height assumed before a browser has reported its size."""
+GRID_CELL = 0.1
+"""Side of the table grid's small squares [m]."""
+GRID_SECTION = 0.5
+"""Side of the table grid's large squares [m]."""
 MOMENTUM_ARROW_SCALE = 1.0
 """Length of a linear-momentum arrow per unit momentum [m per kg m/s]."""
 MIN_ARROW_LENGTH = 0.01
@@ -151,8 +155,8 @@ class PlaygroundScene:
             width=P.TABLE_X,
             height=P.TABLE_Y,
             plane="xy",
-            cell_size=0.1,
-            section_size=0.5,
+            cell_size=GRID_CELL,
+            section_size=GRID_SECTION,
             cell_color=COLOURS["grid_cell"],
             section_color=COLOURS["grid_section"],
             position=(cx, cy, 0.0005),

@@ -1,9 +1,13 @@
 """Request bodies of the web API: every field with its unit and allowed range in the schema.
 
-People-facing angles are in degrees here (the API's edge); :mod:`app.api` converts to SI
-radians before anything reaches the session. Ranges come from the physics and playground
-limits (:mod:`sim.params`, :class:`sim.twin.TwinConfig`, :mod:`app.live`), never retyped.
-Non-finite numbers (``NaN``, ``Infinity``) and unknown fields are refused.
+People-facing angles are in degrees here (the API's edge); the routes convert to SI radians
+before anything reaches the session. Ranges come from the physics and playground limits
+(:mod:`sim.params`, :class:`sim.twin.TwinConfig`, :mod:`app.limits`), never retyped.
+Types are strict (a string or a boolean where a number belongs is refused, not converted);
+non-finite numbers (``NaN``, ``Infinity``) and unknown fields are refused.
+
+The viewer's panel is held to the same rules: :func:`check` validates a value against a
+model's field and words a refusal exactly as the API's 422 does (:func:`describe_error`).
 """
 
 from __future__ import annotations
@@ -11,19 +15,26 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from sim import params as P
 from sim.twin import TwinConfig
 
-from .live import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT
+from .limits import (
+    EXCERPT_CHARS,
+    INITIAL_CONDITIONS,
+    MAX_SEED,
+    MAX_STEPS_PER_REQUEST,
+    SPEED_RANGE,
+    TARGET_SPIN_LIMIT,
+    excerpt,
+)
 
 TWIN_LIMITS = TwinConfig()
 SPIN_LIMIT_DEG_S = math.degrees(TARGET_SPIN_LIMIT)
 """Largest |target spin| accepted [deg/s] (the playground's slider range)."""
 MAX_TARGET_SPIN_DEG_S = min(SPIN_LIMIT_DEG_S, math.degrees(TWIN_LIMITS.max_target_spin))
 JOINT_LIMIT_DEG = math.degrees(P.JOINT_LIMIT)
-MAX_SEED = 2**32 - 1
 
 
 def quantity(unit: str, description: str, ge: float | None = None, le: float | None = None, **kw):
@@ -33,9 +44,9 @@ def quantity(unit: str, description: str, ge: float | None = None, le: float | N
 
 
 class Request(BaseModel):
-    """Base of every request body: unknown fields and non-finite numbers are refused."""
+    """Base of every request body: strict types; unknown fields and non-finite numbers are refused."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 class SpinRequest(Request):
@@ -60,10 +71,6 @@ class PolicyRequest(Request):
         min_length=1,
         max_length=100,
     )
-
-
-MAX_STEPS_PER_REQUEST = 50
-"""Most guidance steps one /api/step request runs (10 s simulated), so a request holds the world briefly."""
 
 
 class StepRequest(Request):
@@ -215,3 +222,40 @@ def _field_ranges() -> dict[str, tuple[float, float, str]]:
 
 FIELD_RANGES = _field_ranges()
 """Allowed range of each bounded request field, for error messages (names are unique across models)."""
+
+
+# --------------------------------------------------------------------------------------
+# refusals, worded once for the API's 422 and the viewer's notices
+def number(x: float) -> str:
+    """A bound as a person reads it: integers in full, floats in their shortest form."""
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+def describe_error(error: dict) -> dict:
+    """One pydantic error as ``{field, message, allowed?, got?}``, naming the allowed range and
+    quoting at most a short excerpt of the bad value."""
+    loc = [str(p) for p in error.get("loc", ())]
+    if loc[:1] == ["body"]:
+        loc = loc[1:]
+    field = ".".join(loc) or "body"
+    message = str(error.get("msg", "invalid")).removeprefix("Value error, ")
+    out = {"field": field, "message": f"{field}: {message}"}
+    bounds = FIELD_RANGES.get(loc[-1]) if loc else None
+    if bounds is not None:
+        low, high, unit = bounds
+        out["allowed"] = {"min": low, "max": high, "unit": unit}
+        out["message"] += f" (allowed range {number(low)} to {number(high)}{' ' + unit if unit else ''})"
+    value = error.get("input")
+    if isinstance(value, float) and not math.isfinite(value):
+        out["got"] = str(value)  # strict JSON has no NaN
+    elif isinstance(value, (int, float, str, bool)) or value is None:
+        out["got"] = value if len(repr(value)) <= EXCERPT_CHARS else excerpt(value)
+    return out
+
+
+def check(model: type[Request], **fields) -> Request:
+    """``model`` built from ``fields``; ValueError worded as the API's 422 when a value is refused."""
+    try:
+        return model.model_validate(fields)
+    except ValidationError as exc:
+        raise ValueError("; ".join(describe_error(e)["message"] for e in exc.errors())) from None

@@ -1,82 +1,46 @@
-"""``capturelab serve``: the live playground in one process.
+"""``capturelab serve``: the live playground in one process (:class:`app.server.PlaygroundServer`).
 
-Port layout
------------
-* Without a web API module (``app.api`` absent): viser serves the playground page and its
-  websocket on ``--host:--port`` (default ``127.0.0.1:8000``).
-* With ``app.api`` present: FastAPI/uvicorn serves ``--host:--port`` (landing page, REST API,
-  and whatever proxy to viser it chooses), and viser listens on loopback only, on
-  ``--port + 1`` (or the next free port; read ``Playground.port``).
-
-The seam for the web layer (``app/api.py``, optional):
-
-* ``add_arguments(parser)``: extra ``serve`` flags (called when the parser is built);
-* ``session_options(args) -> dict``: extra :class:`LiveSession` keyword arguments from them;
-* ``create_app(session, playground, args) -> fastapi.FastAPI``: the web app for the running
-  :class:`app.live.LiveSession` and :class:`app.viewer.Playground` (whose ``can_control``
-  it may replace, and whose ``port`` it may proxy).
-
-One URL is printed; Ctrl-C (SIGINT) or SIGTERM stops the loop, then the servers.
+The URL is printed once the page is served. Ctrl-C (SIGINT) or SIGTERM stops the loop, then
+the servers, and the process exits 0 with every recording complete. A setting that cannot
+work (an unknown policy or a file that is not weights, a busy port, an unusable folder)
+is one line on stderr naming it, and exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import signal
+import socket
 import sys
 import threading
-from types import ModuleType
 
-from .live import DEFAULT_POLICY, INITIAL_CONDITIONS, LiveSession
-from .viewer import Playground
+from .auth import ControlToken
+from .guidance import DEFAULT_POLICY
+from .limits import INITIAL_CONDITIONS, SPEED_RANGE
+from .server import DEFAULT_HOST, DEFAULT_PORT, PlaygroundServer, PortInUse, ServerOptions
+from .web.security import WILDCARD_HOSTS
 
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_PORT = 8000
+DEFAULT_HISTORY = 50
+"""Finished episodes kept for download when ``--history`` is not given."""
 
 
-def web_api() -> ModuleType | None:
-    """The optional web layer ``app.api``, or None while it does not exist."""
+def port_number(value: str) -> int:
+    """``--port``'s argparse type."""
     try:
-        return importlib.import_module("app.api")
-    except ModuleNotFoundError as exc:
-        if exc.name != "app.api":
-            raise
-        return None
+        port = int(value)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a port number (0 to 65535)")
+    return port
 
 
-class PlaygroundServer:
-    """A started session and viser viewer (no web API): what ``serve`` runs, for tests and benchmarks.
-
-    ``port=0`` lets the OS choose; ``url`` is the page to open. Session options pass through
-    to :class:`LiveSession`.
-    """
-
-    def __init__(self, *, host: str = DEFAULT_HOST, port: int = 0, **session_options):
-        self.session = LiveSession(**session_options)
-        try:
-            self.playground = Playground(self.session, host=host, port=port)
-        except BaseException:
-            self.session.stop()
-            raise
-        self.host = host
-        self.session.start()
-        self.playground.start()
-
-    @property
-    def url(self) -> str:
-        return f"http://{self.host}:{self.playground.port}/"
-
-    def stop(self) -> None:
-        """Stop the loop first, then the viewer (viser warns about messages queued to closed sockets otherwise)."""
-        self.session.stop()
-        self.playground.stop()
-
-    def __enter__(self) -> PlaygroundServer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
+def checked_token(value: str) -> str:
+    """``--token``'s argparse type: a usable token, else the reason."""
+    try:
+        return ControlToken.for_host("0.0.0.0", value).value
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -89,9 +53,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--host", default=DEFAULT_HOST, help=f"interface to bind (default {DEFAULT_HOST}, this machine only)"
     )
-    parser.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port of the page (default {DEFAULT_PORT})")
     parser.add_argument(
-        "--policy", default=DEFAULT_POLICY, help="policy name (d4pg, zero, random) or weights path (default d4pg)"
+        "--port", type=port_number, default=DEFAULT_PORT, help=f"port of the page (default {DEFAULT_PORT})"
+    )
+    parser.add_argument(
+        "--policy",
+        default=DEFAULT_POLICY,
+        help=f"policy name (d4pg, zero, random) or weights file (default {DEFAULT_POLICY})",
     )
     parser.add_argument(
         "--initial-condition",
@@ -99,62 +67,117 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=INITIAL_CONDITIONS,
         help="start of the first episode (default ic1)",
     )
-    parser.add_argument("--speed", type=float, default=1.0, help="simulation speed, 0.25 to 10 (default 1)")
-    api = web_api()
-    if api is not None and hasattr(api, "add_arguments"):
-        api.add_arguments(parser)
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help=f"simulation speed, {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g} (default 1)",
+    )
+    parser.add_argument(
+        "--token",
+        default=None,
+        type=checked_token,
+        help="control token for classroom mode (default: a random one when --host is not "
+        "loopback; open on loopback unless given)",
+    )
+    parser.add_argument(
+        "--allow-origin",
+        metavar="ORIGIN",
+        action="append",
+        default=[],
+        help="let pages at ORIGIN (scheme://host[:port]) send control calls too (repeatable; default: none)",
+    )
+    parser.add_argument(
+        "--allow-host",
+        metavar="NAME",
+        action="append",
+        default=[],
+        help="also answer requests for host name NAME, e.g. behind a proxy (repeatable)",
+    )
+    parser.add_argument(
+        "--record", metavar="DIR", default=None, help="also write every finished episode's telemetry to DIR as CSV"
+    )
+    parser.add_argument(
+        "--history",
+        metavar="N",
+        type=int,
+        default=DEFAULT_HISTORY,
+        help=f"finished episodes kept for download, oldest dropped (default {DEFAULT_HISTORY})",
+    )
     parser.set_defaults(func=serve)
 
 
-def _display_host(host: str) -> str:
-    return "localhost" if host in ("0.0.0.0", "::", "") else host
+def page_urls(server: PlaygroundServer) -> list[str]:
+    """The page's URL as people will open it: another machine's first, when it is served to them."""
+    host = server.options.host.strip("[]")
+    if host in WILDCARD_HOSTS:
+        return [f"http://{socket.gethostname()}:{server.port}/", f"http://localhost:{server.port}/"]
+    return [f"{server.url}/"]
+
+
+def banner(server: PlaygroundServer) -> str:
+    """What ``serve`` prints once the page is served: the URL, and the token in classroom mode."""
+    urls = page_urls(server)
+    lines = [f"capturelab playground: {urls[0]}" + (f" (on this machine: {urls[1]})" if len(urls) > 1 else "")]
+    token = server.token.value
+    if token is not None:
+        lines += [
+            f"classroom mode: control token {token}",
+            f"  steer from  {urls[0]}?token={token}",
+            f"  API calls:  Authorization: Bearer {token}",
+            f"  every other tab ({urls[0]}) watches read-only. The token is not shown again.",
+        ]
+    return "\n".join(lines)
 
 
 def serve(args: argparse.Namespace) -> int:
-    """Run until Ctrl-C; returns the exit status."""
+    """Run until Ctrl-C or SIGTERM; returns the exit status."""
     import torch
 
     torch.set_num_threads(1)  # one small actor forward pass per 0.2 s: threads only add contention
-    if not 0 <= args.port <= 65535:
-        print(f"capturelab serve: --port {args.port} is not a port number", file=sys.stderr)
-        return 2
-    api = web_api()
-    options = api.session_options(args) if api is not None and hasattr(api, "session_options") else {}
-    try:
-        session = LiveSession(args.policy, initial_condition=args.initial_condition, speed=args.speed, **options)
-    except ValueError as exc:
-        print(f"capturelab serve: {exc}", file=sys.stderr)
-        return 2
-    viewer_host, viewer_port = (args.host, args.port) if api is None else ("127.0.0.1", args.port + 1)
-    playground = Playground(session, host=viewer_host, port=viewer_port)
-    session.start()
-    playground.start()
-    port = playground.port if api is None else args.port
-    print(f"capturelab playground: http://{_display_host(args.host)}:{port}/", flush=True)
-    notice = session.snapshot()["policy_notice"]
-    if notice:
-        print(notice, file=sys.stderr, flush=True)
-    try:
-        if api is None:
-            _wait_for_signal()
-        else:
-            import uvicorn
-
-            app = api.create_app(session, playground, args)
-            uvicorn.Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning")).run()
-    finally:
-        session.stop()
-        playground.stop()
-    return 0
-
-
-def _wait_for_signal() -> None:
-    """Block until SIGINT (Ctrl-C) or SIGTERM."""
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    options = ServerOptions(
+        host=args.host,
+        port=args.port,
+        token=args.token,
+        allow_origins=tuple(args.allow_origin),
+        allow_hosts=tuple(args.allow_host),
+        record_dir=args.record,
+    )
     try:
-        while not stop.wait(0.5):
-            pass
+        try:
+            server = PlaygroundServer(
+                options,
+                policy=args.policy,
+                initial_condition=args.initial_condition,
+                speed=args.speed,
+                history_limit=args.history,
+            )
+        except PortInUse as exc:
+            print(
+                f"capturelab serve: port {exc.port} is in use on {exc.host} (another server?); "
+                f"choose another with --port N",
+                file=sys.stderr,
+            )
+            return 2
+        except (ValueError, OSError) as exc:
+            print(f"capturelab serve: {exc}", file=sys.stderr)
+            return 2
+        try:
+            server.start()
+            print(banner(server), flush=True)
+            notice = server.session.snapshot()["policy_notice"]
+            if notice:
+                print(notice, file=sys.stderr, flush=True)
+            while not stop.wait(0.5) and server.alive:
+                pass
+        finally:
+            server.stop()
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    if not stop.is_set():
+        print("capturelab serve: the server stopped on an error (see above)", file=sys.stderr)
+        return 1
+    return 0

@@ -23,7 +23,6 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable
 
 import numpy as np
 import viser
@@ -31,6 +30,7 @@ import viser
 from .gui import PlaygroundGui
 from .live import LiveSession
 from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table
+from .viewer_guard import ViewerGuard
 
 log = logging.getLogger(__name__)
 
@@ -44,32 +44,21 @@ ASSEMBLY_OF = {"chaser": "chaser", "link1": "chaser", "link2": "chaser", "link3"
 """Which rigid assembly a Shift/Ctrl drag on a body moves."""
 
 
-def always_allowed(client: viser.ClientHandle | None) -> bool:
-    """The default control policy: every tab may steer (loopback use)."""
-    return True
-
-
 class Playground:
-    """A viser server bound to ``host:port`` showing ``session`` (started by :meth:`start`).
+    """A viser server on a free loopback port showing ``session`` (started by :meth:`start`).
 
-    ``can_control(client) -> bool`` decides whether a tab's controls and drags act; the web
-    layer replaces it for classroom (token) mode. ``port`` is the bound port (viser moves to
-    the next free one when the requested port is busy; 0 asks the OS).
+    Browser tabs reach it through the web server's relay, which sends ``relay_key``; every
+    message a tab sends is checked by :attr:`guard` (:class:`app.viewer_guard.ViewerGuard`).
+    ``announce_roles``: tell each tab whether it steers or watches (classroom mode).
+    ``port`` is the bound port.
     """
 
-    def __init__(
-        self,
-        session: LiveSession,
-        *,
-        host: str = "127.0.0.1",
-        port: int = 8080,
-        can_control: Callable[[viser.ClientHandle | None], bool] = always_allowed,
-    ):
+    def __init__(self, session: LiveSession, *, relay_key: str, announce_roles: bool = False):
         self.session = session
-        self.can_control = can_control
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own URL banner; serve prints one URL
-            self.server = viser.ViserServer(host=host, port=port, label="capturelab", verbose=False)
+            self.server = viser.ViserServer(host="127.0.0.1", port=0, label="capturelab", verbose=False)
         try:
+            self.guard = ViewerGuard(self.server, relay_key, announce_roles=announce_roles)
             self.server.gui.configure_theme(
                 dark_mode=True,
                 show_logo=False,
@@ -84,10 +73,14 @@ class Playground:
             self.gui = PlaygroundGui(
                 self.server,
                 session,
-                lambda c: self.can_control(c),
+                self.guard.can_control,
                 self.scene.set_top_view,
                 drag_force_limit=session.drag_force_limit,
             )
+            for handle, rule in self.gui.inputs():
+                self.guard.allow_input(handle, rule)
+            for handle in self.gui.per_tab_inputs():
+                self.guard.allow_watchers(handle)
         except BaseException:
             self.server.stop()
             raise
@@ -185,7 +178,7 @@ class Playground:
                 return
             body, kind, phase, client, client_id, start, pointer = item
             try:
-                if not self.can_control(client):
+                if not self.guard.can_control(client):
                     if phase == "start" and client is not None:
                         client.add_notification(
                             "Watching only", "This tab cannot move the platforms.", auto_close_seconds=4.0, color="gray"

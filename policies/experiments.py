@@ -32,14 +32,9 @@ import numpy as np
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.initial_conditions import InitialConditions
+from sim.params import PERTURBATION_TIME, PUSH_DELTA_V, TARGET_TURN
 from sim.task import Outcome
 
-PERTURBATION_TIME = 8.0
-"""When the perturbations are applied [s]."""
-PUSH_DELTA_V = np.array([0.0, -0.05])
-"""Chaser base velocity change of the push [m/s]."""
-TARGET_TURN = math.radians(60.0)
-"""Attitude change of the target in the stop-and-turn experiment [rad]."""
 TRIALS = 5
 POST_CAPTURE_COAST = 5.0
 """pymunk: simulated time kept after capture for the rate plots [s] (no guidance)."""

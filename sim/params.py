@@ -226,6 +226,15 @@ TABLE4_INITIAL_CONDITIONS = {
 TABLE4_POST_CAPTURE_RATE_DEG_S = {"ic1": -1.5, "ic2": 0.5, "ic3": 1.0}
 """Paper Fig. 6: measured mean post-capture rates on the hardware [deg/s] (for comparison only)."""
 
+# The laboratory perturbation experiments (paper Sec. V): what the playground's two buttons and
+# ``capturelab evaluate --experiments`` apply.
+PERTURBATION_TIME = 8.0
+"""When the experiments perturb an IC 2 run [s after the reset]."""
+PUSH_DELTA_V = np.array([0.0, -0.05])
+"""Experiment 1: velocity change given to the chaser base by a push [m/s] (half its speed limit, along -y)."""
+TARGET_TURN = 60 * DEG
+"""Experiment 2: the target's spin is stopped and its attitude turned by this angle [rad]."""
+
 
 @dataclass(frozen=True)
 class TaskVariant:

@@ -15,19 +15,18 @@ import httpx
 import numpy as np
 import pytest
 import websockets.sync.client
+from support.waiting import wait_until
 
-from app.api import ApiOptions, LiveWebServer
-from app.schemas import MAX_STEPS_PER_REQUEST
+from app.limits import MAX_STEPS_PER_REQUEST
+from app.server import PlaygroundServer, ServerOptions
 from sim import params as P
-from tests.conftest import wait_until
 
 
 @pytest.fixture(scope="module")
 def live():
     """One server for the module: zero policy, Table 4 IC 1, no auto-restart."""
-    server = LiveWebServer(policy="zero", initial_condition="ic1", auto_restart=False)
-    yield server
-    server.stop()
+    with PlaygroundServer(policy="zero", initial_condition="ic1", auto_restart=False) as server:
+        yield server
 
 
 @pytest.fixture()
@@ -83,7 +82,7 @@ def test_spin_sets_the_target_rate_in_the_world_and_the_gui_slider(live, api):
     reply = api.post("/api/spin", json={"deg_per_s": -7.5})
     assert reply.status_code == 200
     assert world(live)[3][2] == pytest.approx(math.radians(-7.5), abs=1e-12)
-    assert wait_until(lambda: live.playground.gui.spin.value == -7.5, timeout=3)
+    assert wait_until(lambda: live.viewer.gui.spin.value == -7.5, timeout=3)
 
 
 def test_reset_to_a_preset_a_seeded_draw_and_explicit_conditions(live, api):
@@ -137,7 +136,7 @@ def test_an_infeasible_start_is_refused_and_leaves_the_world_alone(live, api):
 def test_policy_switch_is_seen_by_the_gui_and_flies(live, api):
     assert api.get("/api/policies").json()["current"] == "zero"
     assert api.post("/api/policy", json={"name": "random"}).json()["policy"] == "random"
-    assert wait_until(lambda: live.playground.gui.policy.value == "random", timeout=3)
+    assert wait_until(lambda: live.viewer.gui.policy.value == "random", timeout=3)
     assert wait_until(lambda: any(abs(r["a_x"]) > 0 for r in live.session.records()), timeout=3)
     reply = api.post("/api/policy", json={"name": "../../etc/passwd"})
     assert reply.status_code == 422 and "allowed" in reply.json()["detail"]
@@ -289,8 +288,8 @@ def test_unknown_episodes_are_404(live, api):
 
 def test_history_is_bounded_and_record_writes_every_episode(tmp_path):
     with (
-        LiveWebServer(
-            ApiOptions(record_dir=str(tmp_path)),
+        PlaygroundServer(
+            ServerOptions(record_dir=str(tmp_path)),
             policy="zero",
             initial_condition="ic1",
             auto_restart=False,
@@ -331,7 +330,7 @@ def test_landing_page_and_docs_are_served_without_external_links(live, api):
 
 
 def test_the_model_card_of_the_loaded_policy(live, api):
-    from app.api import model_card_path
+    from app.web.model_card import model_card_path
 
     assert api.get("/api/info").json()["model_card"] is None  # the zero baseline has none
     assert api.get("/model-card/").status_code == 404 and api.get("/api/model-card").status_code == 404

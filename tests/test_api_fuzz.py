@@ -13,7 +13,7 @@ import schemathesis
 from hypothesis import HealthCheck, given, settings
 from schemathesis import GenerationMode
 
-from app.api import LiveWebServer
+from app.server import PlaygroundServer
 
 FUZZ_EXAMPLES = 20
 """Generated requests per operation and generation mode."""
@@ -21,9 +21,10 @@ FUZZ_EXAMPLES = 20
 
 @pytest.fixture(scope="module")
 def live():
-    server = LiveWebServer(policy="random", initial_condition="random", auto_restart=True, restart_delay_s=0.2)
-    yield server
-    server.stop()
+    with PlaygroundServer(
+        policy="random", initial_condition="random", auto_restart=True, restart_delay_s=0.2
+    ) as server:
+        yield server
 
 
 @pytest.fixture(scope="module")

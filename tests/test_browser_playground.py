@@ -10,9 +10,10 @@ from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
+from support.browser import drag_mouse, fresh_start, node_screen_point
+from support.waiting import wait_until
 
 from sim import params as P
-from tests.conftest import drag_mouse, fresh_start, node_screen_point, wait_until
 
 pytestmark = pytest.mark.browser
 

@@ -9,10 +9,11 @@ import time
 
 import numpy as np
 import pytest
+from support.waiting import wait_until
 
-from app.live import SPEED_RANGE, TARGET_SPIN_LIMIT, LiveSession
+from app.limits import SPEED_RANGE, TARGET_SPIN_LIMIT
+from app.live import LiveSession
 from sim import params as P
-from tests.conftest import wait_until
 
 
 def world_is_finite(session: LiveSession) -> bool:

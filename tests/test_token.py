@@ -12,10 +12,11 @@ import time
 import httpx
 import numpy as np
 import pytest
+from support.browser import drag_mouse, node_screen_point, open_landing
+from support.waiting import wait_until
 
-from app.api import ApiOptions, LiveWebServer
 from app.auth import ControlToken, TokenRedactingFilter, is_loopback
-from tests.conftest import drag_mouse, node_screen_point, wait_until
+from app.server import PlaygroundServer, ServerOptions
 
 TOKEN = "classroom-secret-42"
 VIEWPORT = {"width": 1000, "height": 640}
@@ -76,9 +77,10 @@ def test_the_access_log_never_shows_the_token():
 
 @pytest.fixture(scope="module")
 def classroom():
-    server = LiveWebServer(ApiOptions(token=TOKEN), policy="zero", initial_condition="ic1", auto_restart=False)
-    yield server
-    server.stop()
+    with PlaygroundServer(
+        ServerOptions(token=TOKEN), policy="zero", initial_condition="ic1", auto_restart=False
+    ) as server:
+        yield server
 
 
 def post_operations(url: str) -> list[str]:
@@ -134,15 +136,6 @@ def test_every_mutating_call_needs_the_token_and_a_refused_one_changes_nothing(c
 
 
 # ---------------------------------------------------------------------------------------- browser
-def open_landing(open_page, url: str):
-    """The landing page at ``url`` and its embedded viser frame, once the scene is there."""
-    page = open_page(url, viewport=VIEWPORT, ready_node=None)
-    page.wait_for_function("() => document.getElementById('viewer').src.includes('/viser/')", timeout=20_000)
-    frame = page.locator("#viewer").element_handle().content_frame()
-    frame.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/chaser/body']", timeout=30_000)
-    return page, frame
-
-
 def page_point(page, frame, name: str, offset=(0.0, 0.0)):
     """Page coordinates of a scene node inside the viewer iframe."""
     box = page.locator("#viewer").bounding_box()
@@ -157,11 +150,11 @@ def chaser_pose(classroom) -> np.ndarray:
 @pytest.mark.browser
 def test_a_read_only_tab_cannot_steer_and_the_token_tab_can(classroom, open_page):
     """Also: the GUI (a real tab) and the API see each other's changes."""
-    session, access = classroom.session, classroom.app.state.access
+    session, access = classroom.session, classroom.guard
     session.reset("ic1")
     session.resume()
 
-    watcher, frame = open_landing(open_page, f"{classroom.url}/")
+    watcher, frame = open_landing(open_page, f"{classroom.url}/", VIEWPORT)
     assert TOKEN not in frame.url and TOKEN not in watcher.locator("#viewer").get_attribute("src")
     assert watcher.locator("#access").inner_text() == "watching (read-only)"
     frame.get_by_role("button", name="Pause").click()  # a control: ignored
@@ -175,11 +168,11 @@ def test_a_read_only_tab_cannot_steer_and_the_token_tab_can(classroom, open_page
     watcher.close()
 
     session.resume()
-    teacher, frame = open_landing(open_page, f"{classroom.url}/?token={TOKEN}")
+    teacher, frame = open_landing(open_page, f"{classroom.url}/?token={TOKEN}", VIEWPORT)
     assert "token" not in teacher.url  # kept out of the address bar, handed to the viewer only
     assert TOKEN in teacher.locator("#viewer").get_attribute("src")
     assert wait_until(lambda: teacher.locator("#access").inner_text() == "instructor control", timeout=10)
-    assert len(access._controllers) == 1
+    assert len(access.controllers) == 1
     good = {"Authorization": f"Bearer {TOKEN}"}
     with httpx.Client(base_url=classroom.url, headers=good, timeout=30.0) as api:
         # The GUI and the API see each other's changes: a GUI click shows in the API ...

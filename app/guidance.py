@@ -1,0 +1,109 @@
+"""The guidance policy flying the live session, chosen from a fixed catalogue.
+
+The catalogue is the registry's names (:func:`policies.registry.available_policies`: the
+shipped D4PG actor, the two baselines, other weights in ``policies/trained/``) plus, when
+the server was started with ``--policy FILE``, that one file under its stem. A browser tab
+or an API call can pick only a name of the catalogue, never a path: which files are loaded
+is the operator's choice alone.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from policies.registry import Policy, available_policies, load_policy
+from sim import params as P
+
+from .limits import excerpt
+
+log = logging.getLogger(__name__)
+
+DEFAULT_POLICY = "d4pg"
+FALLBACK_POLICY = "zero"
+
+
+def load_weights_file(path: str | Path) -> Policy:
+    """A policy from a weights file the operator named; ValueError naming the file when it
+    cannot be one (missing, unreadable, not torch weights, not an actor)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"policy weights file {path} does not exist (or is not a file)")
+    try:
+        return load_policy(path)
+    except ValueError:
+        raise
+    except Exception as exc:  # torch's loader reports some non-weights files with other errors
+        raise ValueError(f"policy weights file {path} is not a torch weights file ({type(exc).__name__})") from None
+
+
+class Guidance:
+    """The policy in use, its name and why it is not the one asked for (``notice``).
+
+    ``initial``: a catalogue name or the operator's weights file. ``"d4pg"`` falls back to
+    :data:`FALLBACK_POLICY` with a notice when no trained weights ship; anything else that
+    cannot be loaded raises ``ValueError`` naming it.
+    """
+
+    def __init__(self, initial: str = DEFAULT_POLICY):
+        if not isinstance(initial, (str, Path)) or not str(initial):
+            raise ValueError(f"policy must be a non-empty name or path, got {initial!r}")
+        self._operator_files: dict[str, Path] = {}
+        self.notice = ""
+        initial = str(initial)
+        if initial in available_policies() or initial in (DEFAULT_POLICY, FALLBACK_POLICY):
+            try:
+                self.policy, self.name = load_policy(initial), initial
+            except ValueError as exc:
+                if initial != DEFAULT_POLICY:
+                    raise
+                self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
+                self.notice = (
+                    f"No trained D4PG policy could be loaded ({exc}); flying the '{FALLBACK_POLICY}' baseline instead."
+                )
+        else:
+            path = Path(initial)
+            if path.suffix != ".pt" and not path.exists():
+                raise ValueError(
+                    f"unknown policy {excerpt(initial)}; expected one of {available_policies()} or a .pt weights file"
+                )
+            self.policy = load_weights_file(path)
+            self.name = path.stem if path.stem not in available_policies() else f"{path.stem} ({path})"
+            self._operator_files[self.name] = path
+
+    def names(self) -> list[str]:
+        """The catalogue: what a tab's dropdown offers and what :meth:`select` accepts."""
+        return available_policies() + [n for n in self._operator_files if n not in available_policies()]
+
+    def check(self, name) -> str:
+        """``name`` if it is in the catalogue, else ValueError listing the allowed names."""
+        names = self.names()
+        if not isinstance(name, str) or name not in names:
+            raise ValueError(f"unknown policy {excerpt(name)}; allowed: {names}")
+        return name
+
+    def select(self, name: str) -> None:
+        """Fly catalogue policy ``name`` (ValueError, nothing changed, when it cannot be loaded)."""
+        self.check(name)
+        path = self._operator_files.get(name)
+        self.policy = load_weights_file(path) if path is not None else load_policy(name)
+        self.name, self.notice = name, ""
+
+    def act(self, observation: np.ndarray, apply: Callable[[np.ndarray], None]) -> np.ndarray:
+        """The policy's action (6,) [m/s^2, rad/s^2] for one observation (16,), handed to
+        ``apply`` (which validates it). A policy that fails or gives an action ``apply`` refuses
+        (e.g. weights producing NaN) is replaced by the fallback, with a notice."""
+        try:
+            action = np.asarray(self.policy(observation[None]), dtype=float).reshape(len(P.ACTION_BOUNDS))
+            apply(action)
+            return action
+        except ValueError as exc:
+            log.warning("policy %r failed: %s", self.name, exc)
+            self.notice = f"Policy {self.name!r} failed ({exc}); switched to '{FALLBACK_POLICY}'."
+            self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
+            action = np.zeros(len(P.ACTION_BOUNDS))
+            apply(action)
+            return action

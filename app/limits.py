@@ -1,0 +1,35 @@
+"""The playground's input limits, shared by the live session, the panel, the viewer's input
+checks and the web API's request schemas (so every way in is held to the same rule).
+
+Physical limits come from :mod:`sim.params`; these are the playground's own choices.
+"""
+
+from __future__ import annotations
+
+from sim import params as P
+
+SPEED_RANGE = (0.25, 10.0)
+"""Allowed simulation speed, simulated seconds per wall second."""
+TARGET_SPIN_LIMIT = 2 * P.TARGET_SPIN_TRAINING_RANGE
+"""The playground lets the target spin up to twice the training range, +/-20 deg/s [rad/s]."""
+INITIAL_CONDITIONS = ("random", "ic1", "ic2", "ic3")
+"""Named starts: a seeded Table 3 draw, or one of the paper's Table 4 cases."""
+MAX_SEED = 2**32 - 1
+"""Largest seed of a random start."""
+MAX_STEPS_PER_REQUEST = 50
+"""Most guidance steps one /api/step request runs (10 s simulated), so a request holds the world briefly."""
+MAX_BODY_BYTES = 64 * 1024
+"""Largest request body, and largest websocket message from a browser, the server reads [bytes]."""
+EXCERPT_CHARS = 40
+"""Longest quote of a bad value in an error message [characters]."""
+
+
+def excerpt(value, limit: int = EXCERPT_CHARS) -> str:
+    """``repr(value)``, cut to about ``limit`` characters: how an error message quotes a bad value."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
+
+
+def short(text: str, limit: int = EXCERPT_CHARS) -> str:
+    """``text`` cut to at most ``limit`` characters (an ellipsis marks a cut)."""
+    return text if len(text) <= limit else f"{text[: limit - 3]}..."

@@ -1,0 +1,250 @@
+"""What a browser tab may do to the viewer: every message a tab sends to the viser server is
+checked here before any viser handler sees it.
+
+A tab reaches viser only through the web server's relay (``/viser``), which has already
+checked the tab's Origin and Host and decided its role from the control token; the relay
+forwards a frame only if :func:`decode_frame` accepts it. The viser server listens on
+loopback, but a page in the teacher's browser could still open a websocket to it, so it
+admits only connections that carry the relay's secret key (:data:`RELAY_KEY_HEADER`).
+
+:class:`ViewerGuard` then lets through, per tab:
+
+* from every tab: its own camera, and replies to the server's own requests;
+* from a tab that controls: a new ``value`` for a control of the panel, if the control's
+  rule (the web API's rule for the same input, :mod:`app.schemas`) accepts it; drags on
+  the scene;
+* from a read-only tab: presses of controls that act on that tab alone (Top view).
+
+Nothing else: updates that name any other field of a control (its callbacks, its removal),
+share-link, upload or form messages, and every message from a connection the relay did not
+make, are dropped. A refused value gets a notice in that tab and its control is put back.
+The security model as a whole is in ``docs/architecture.md``.
+
+This hooks private parts of viser 1.1.1 (pinned in pyproject): the websocket server
+(``ViserServer._websock_server``), its connect callbacks, live connections and message
+dispatch, and a client's websocket connection.
+"""
+
+from __future__ import annotations
+
+import hmac
+import logging
+import math
+import time
+from collections.abc import Callable
+
+import msgspec
+import viser
+from viser import _messages
+from viser.infra._messages import Message
+
+from .limits import excerpt
+
+log = logging.getLogger(__name__)
+
+RELAY_KEY_HEADER = "x-capturelab-relay"
+"""Header by which the relay proves a viser connection is its own (a browser cannot set it)."""
+ROLE_HEADER = "x-capturelab-role"
+"""Header by which the relay tells the viewer the tab's role: :data:`CONTROL` or :data:`WATCH`."""
+CONTROL, WATCH = "control", "watch"
+
+MESSAGE_TYPES: dict[str, type[Message]] = Message._subclass_from_type_string()
+"""viser's message classes by wire name."""
+EVERY_TAB = (
+    _messages.ViewerCameraMessage,
+    _messages.GetRenderResponseMessage,
+    _messages.LocalStorageGetItemResponseMessage,
+)
+"""Messages any admitted tab may send: its own camera, and replies to the server's requests."""
+FINITE = (_messages.ViewerCameraMessage, _messages.SceneNodeDragMessage)
+"""Messages whose numbers must all be finite."""
+
+Rule = Callable[[object], object]
+"""An input's rule: raises ValueError (worded for a person) for a value it refuses."""
+
+
+class MalformedFrame(ValueError):
+    """A websocket frame from a tab that is not a well-formed viser message."""
+
+
+def _finite(value) -> bool:
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, (list, tuple)):
+        return all(_finite(v) for v in value)
+    return True
+
+
+def decode_frame(raw) -> Message:
+    """The viser message in one frame from a tab; :class:`MalformedFrame` (saying why) unless it
+    is a binary frame holding a known message whose fields have their declared types."""
+    if not isinstance(raw, bytes):
+        raise MalformedFrame("a text frame (the viewer speaks binary msgpack)")
+    try:
+        mapping = msgspec.msgpack.decode(raw)
+    except msgspec.DecodeError as exc:
+        raise MalformedFrame(f"not msgpack ({exc})") from None
+    if not isinstance(mapping, dict) or not isinstance(mapping.get("type"), str):
+        raise MalformedFrame("no message type")
+    kind = mapping.pop("type")
+    cls = MESSAGE_TYPES.get(kind)
+    if cls is None:
+        raise MalformedFrame(f"unknown message type {excerpt(kind)}")
+    try:
+        message = msgspec.convert(mapping, cls)
+        Message.deserialize(raw)  # what viser itself will run on the frame
+    except Exception as exc:
+        raise MalformedFrame(f"a bad {kind}: {excerpt(str(exc), 80)}") from None
+    if isinstance(message, FINITE) and not all(_finite(v) for v in mapping.values()):
+        raise MalformedFrame(f"a {kind} with a non-finite number")
+    return message
+
+
+class ViewerGuard:
+    """Per-tab rights on a viser server (see the module docstring).
+
+    ``relay_key``: the secret the relay sends in :data:`RELAY_KEY_HEADER`. ``announce_roles``:
+    tell each tab on connecting whether it steers or watches (classroom mode). Controls are
+    registered with :meth:`allow_input` (and :meth:`allow_watchers` for per-tab ones); a GUI
+    update for any other handle is dropped.
+    """
+
+    NOTICE_INTERVAL = 5.0
+    """Least wall time between two "watching only" notices to one tab [s]."""
+
+    def __init__(self, server: viser.ViserServer, relay_key: str, *, announce_roles: bool = False):
+        self.server = server
+        self._relay_key = relay_key.encode()
+        self._announce = announce_roles
+        self._roles: dict[int, str] = {}
+        self._rules: dict[str, Rule] = {}
+        self._watcher_inputs: set[str] = set()
+        self._last_notice: dict[int, float] = {}
+        self.dropped_messages = 0
+        """Messages from tabs dropped so far."""
+        websock = server._websock_server
+        self._connections = websock._live_connections
+        websock._client_connect_cb.insert(0, self._admit)  # before viser builds a client for it
+        websock.on_client_disconnect(self._forget)
+        websock._handle_incoming_message = self._guarded(websock._handle_incoming_message, report=True)
+        server.on_client_connect(self._greet)
+
+    # ----------------------------------------------------------------------------------
+    def allow_input(self, handle, rule: Rule) -> None:
+        """Let tabs that control set ``handle``'s value, when ``rule`` accepts it."""
+        self._rules[handle._impl.uuid] = rule
+
+    def allow_watchers(self, handle) -> None:
+        """Let read-only tabs press ``handle`` too (it must act on the pressing tab alone)."""
+        self._watcher_inputs.add(handle._impl.uuid)
+
+    def may_control(self, client_id: int | None) -> bool:
+        """Whether tab ``client_id`` steers (``None``: Python itself, always)."""
+        return client_id is None or self._roles.get(client_id) == CONTROL
+
+    def can_control(self, client: viser.ClientHandle | None) -> bool:
+        """:meth:`may_control` for a viser client handle."""
+        return self.may_control(None if client is None else client.client_id)
+
+    @property
+    def controllers(self) -> set[int]:
+        """Ids of the connected tabs that steer."""
+        return {cid for cid, role in self._roles.items() if role == CONTROL}
+
+    # ----------------------------------------------------------------------------------
+    # connections
+    async def _admit(self, conn) -> None:
+        connection = self._connections.get(conn.client_id)
+        headers = connection.request.headers if connection is not None and connection.request else {}
+        key = headers.get(RELAY_KEY_HEADER, "").encode()
+        if connection is None or not hmac.compare_digest(key, self._relay_key):
+            log.warning("viewer connection refused: it did not come through the capturelab server's /viser")
+            if connection is not None:
+                await connection.close(1008, "connect through the capturelab server")
+            return
+        self._roles[conn.client_id] = CONTROL if headers.get(ROLE_HEADER) == CONTROL else WATCH
+        conn._handle_incoming_message = self._guarded(conn._handle_incoming_message, report=False)
+
+    async def _forget(self, conn) -> None:
+        self._roles.pop(conn.client_id, None)
+        self._last_notice.pop(conn.client_id, None)
+
+    def _greet(self, client: viser.ClientHandle) -> None:
+        if not self._announce:
+            return
+        if self.may_control(client.client_id):
+            client.add_notification(
+                "Instructor control", "This tab steers the playground.", auto_close_seconds=5.0, color="green"
+            )
+        else:
+            self._notify_watcher(client)
+
+    # ----------------------------------------------------------------------------------
+    # messages
+    def _guarded(self, dispatch, *, report: bool):
+        """``dispatch`` (a viser message handler) behind :meth:`_refusal`; ``report``: count and
+        answer refusals (viser dispatches each message twice: to the server and the connection)."""
+
+        async def guarded(client_id, message) -> None:
+            refusal = self._refusal(client_id, message)
+            if refusal is None:
+                await dispatch(client_id, message)
+            elif report:
+                self.dropped_messages += 1
+                self._refuse(client_id, message, refusal)
+
+        return guarded
+
+    def _refusal(self, client_id: int, message) -> str | None:
+        """Why ``message`` from tab ``client_id`` may not reach viser, or None."""
+        role = self._roles.get(client_id)
+        if role is None:
+            return "not admitted"
+        if isinstance(message, EVERY_TAB):
+            return None
+        if isinstance(message, _messages.GuiUpdateMessage):
+            if set(message.updates) != {"value"}:
+                return "protocol: a tab may change a control's value only"
+            rule = self._rules.get(message.uuid)
+            if rule is None:
+                return "protocol: not an input of the panel"
+            if role != CONTROL and message.uuid not in self._watcher_inputs:
+                return WATCH
+            try:
+                rule(message.updates["value"])
+            except ValueError as exc:
+                return str(exc)
+            return None
+        if isinstance(message, _messages.SceneNodeDragMessage):
+            return None if role == CONTROL else WATCH
+        return f"protocol: {type(message).__name__} is not accepted"
+
+    def _refuse(self, client_id: int, message, refusal: str) -> None:
+        """Tell the tab (a watcher at most every NOTICE_INTERVAL) and put a refused control back in that tab."""
+        if refusal.startswith("protocol:") or refusal == "not admitted":
+            log.debug("viewer message from tab %s dropped: %s", client_id, refusal)
+            return
+        client = self.server.get_clients().get(client_id)
+        if client is None:
+            return
+        if refusal == WATCH:
+            self._notify_watcher(client)
+        else:
+            client.add_notification("Not applied", refusal, auto_close_seconds=6.0, color="red")
+        if isinstance(message, _messages.GuiUpdateMessage):
+            handle = self.server.gui._gui_input_handle_from_uuid.get(message.uuid)
+            if handle is not None:
+                current = {"value": handle._impl.value}
+                client._websock_connection.queue_message(_messages.GuiUpdateMessage(message.uuid, current))
+
+    def _notify_watcher(self, client: viser.ClientHandle) -> None:
+        now = time.monotonic()
+        if now - self._last_notice.get(client.client_id, -math.inf) < self.NOTICE_INTERVAL:
+            return
+        self._last_notice[client.client_id] = now
+        client.add_notification(
+            "Watching (read-only)",
+            "Controls and drags are off in this tab: open the link with the control token to steer.",
+            auto_close_seconds=6.0,
+            color="gray",
+        )

@@ -1,0 +1,77 @@
+"""The web app of ``capturelab serve``: one FastAPI app on the page's port, routes by concern.
+
+* :mod:`app.web.pages`: the landing page, the API docs, the model card, the viewer relay;
+* :mod:`app.web.state`: state reads (no token needed);
+* :mod:`app.web.control`: every call that changes the world (the token in classroom mode);
+* :mod:`app.web.episodes`: finished episodes and their telemetry;
+* :mod:`app.web.stream`: the websocket of telemetry events.
+
+Every request passes :class:`app.web.security.RequestGuard` first (Host, Origin, body size).
+The GUI and the API call the same session methods under the same lock, so each sees the
+other's changes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Iterable
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from ..auth import TokenRedactingFilter
+from ..limits import MAX_BODY_BYTES
+from ..schemas import describe_error
+from . import control, episodes, pages, state, stream
+from .context import WebContext
+from .security import RequestGuard, ServedNames
+
+DESCRIPTION = (
+    "Script the live capture playground: the same world every browser shows. SI units and radians "
+    "in telemetry; degrees where a person types an angle. In classroom mode (served on a non-loopback "
+    "interface, or with --token) every POST needs `Authorization: Bearer <token>`. Request bodies are "
+    f"limited to {MAX_BODY_BYTES // 1024} KiB; a POST from a page of another site is refused unless "
+    "--allow-origin names it."
+)
+
+
+async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
+    """A 422 naming each bad field and its allowed range."""
+    errors = [describe_error(e) for e in exc.errors()]
+    return JSONResponse(status_code=422, content={"detail": "; ".join(e["message"] for e in errors), "errors": errors})
+
+
+def create_app(ctx: WebContext, *, served: ServedNames, allowed_origins: Iterable[str] = ()) -> FastAPI:
+    """The web app for a running session and viewer (see the module docstring)."""
+    redactor = TokenRedactingFilter(ctx.token)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):
+        ctx.broadcaster.loop = asyncio.get_running_loop()
+        unsubscribe = ctx.session.subscribe(ctx.broadcaster.publish)
+        logging.getLogger("uvicorn.access").addFilter(redactor)
+        try:
+            yield
+        finally:
+            unsubscribe()
+            ctx.broadcaster.loop = None
+            logging.getLogger("uvicorn.access").removeFilter(redactor)
+
+    app = FastAPI(
+        title="capturelab web API",
+        description=DESCRIPTION,
+        version="1",
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+    )
+    app.state.context = ctx
+    app.add_exception_handler(RequestValidationError, validation_error)
+    for module in (pages, state, control, episodes, stream):
+        app.include_router(module.router)
+    pages.mount_files(app)
+    app.add_middleware(RequestGuard, served=served, allowed_origins=allowed_origins)
+    return app

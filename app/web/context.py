@@ -1,0 +1,59 @@
+"""What every route needs (the session, the token, the viewer's port) and the dependencies
+that fetch it: :func:`context` and :func:`require_control` (the token check of every
+mutating call)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fastapi import Depends, HTTPException
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.requests import HTTPConnection
+
+from ..auth import ControlToken
+from ..live import LiveSession
+from ..viewer_guard import ViewerGuard
+from .broadcast import Broadcaster
+
+
+@dataclass(frozen=True)
+class WebContext:
+    """The running playground as the routes see it.
+
+    ``viewer_port``: the loopback port of the viser server; ``relay_key``: the secret the
+    relay shows it (:mod:`app.viewer_guard`)."""
+
+    session: LiveSession
+    token: ControlToken
+    guard: ViewerGuard
+    viewer_port: int
+    relay_key: str
+    broadcaster: Broadcaster
+
+
+def context(connection: HTTPConnection) -> WebContext:
+    """The :class:`WebContext` of the app serving ``connection``."""
+    return connection.app.state.context
+
+
+bearer = HTTPBearer(auto_error=False, description="The control token printed when the server started.")
+
+
+def authorization(credentials: HTTPAuthorizationCredentials | None) -> str | None:
+    """The ``Authorization`` header value back from FastAPI's parsed bearer credentials."""
+    return None if credentials is None else f"{credentials.scheme} {credentials.credentials}"
+
+
+def require_control(
+    credentials: HTTPAuthorizationCredentials | None = Depends(bearer), ctx: WebContext = Depends(context)
+) -> None:
+    """The token check of a mutating call: 401 without bearer credentials, 403 for a wrong token."""
+    status = ctx.token.check_bearer(authorization(credentials))
+    if status == 401:
+        raise HTTPException(
+            401,
+            "this server is in classroom mode: send Authorization: Bearer <token>",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+    if status == 403:
+        raise HTTPException(403, "the control token is wrong")

@@ -1,0 +1,124 @@
+"""Driving the playground in real Debian Chromium (Playwright): launching, opening a tab on
+the scene, finding scene nodes on screen, dragging with the mouse."""
+
+from __future__ import annotations
+
+import shutil
+import time
+
+from .waiting import wait_until
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+"""No sandbox (containers), software WebGL, no background traffic (so the no-external-request
+check sees only the page's own requests)."""
+VIEWPORT = {"width": 1100, "height": 720}
+
+JS_NODE_SCREEN_POINT = """([name, offset]) => {
+  const m = window.__viserMutable, node = m?.nodeRefFromName?.[name];
+  if (!node || !m.camera) return null;
+  const v = new m.camera.position.constructor(offset[0], offset[1], 0);
+  node.localToWorld(v);          // the node's frame -> three.js world (viser turns +z up into +y up)
+  m.camera.updateMatrixWorld();  // the camera's matrices are refreshed lazily by its controls
+  v.project(m.camera);
+  const r = m.canvas.getBoundingClientRect();
+  return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height];
+}"""
+
+JS_CAMERA_POSITION = """() => {
+  const c = window.__viserMutable?.camera;
+  return c ? [c.position.x, c.position.y, c.position.z] : null;
+}"""
+
+
+def node_screen_point(page, name: str, offset=(0.0, 0.0)) -> tuple[float, float] | None:
+    """Page coordinates [px] of a point given in scene node ``name``'s frame [m] (default its origin), or None."""
+    return page.evaluate(JS_NODE_SCREEN_POINT, [name, list(offset)])
+
+
+def wait_for_still_camera(page, timeout: float = 30.0) -> None:
+    """Wait until the camera has stopped moving (the server fits the top view to the canvas once
+    the browser reports its size, and the camera glides there)."""
+    previous = None
+
+    def still():
+        nonlocal previous
+        now = page.evaluate(JS_CAMERA_POSITION)
+        settled = (
+            now is not None
+            and previous is not None
+            and max(abs(a - b) for a, b in zip(now, previous, strict=False)) < 1e-4
+        )
+        previous = now
+        return settled
+
+    time.sleep(0.3)
+    wait_until(still, timeout=timeout, interval=0.3)
+
+
+def drag_mouse(page, start, end, steps: int = 20, pause: float = 0.03, modifier: str | None = None) -> None:
+    """Press at ``start``, move to ``end`` [px] in ``steps``, release (optionally holding a key)."""
+    if modifier:
+        page.keyboard.down(modifier)
+    page.mouse.move(*start)
+    page.mouse.down()
+    for i in range(1, steps + 1):
+        f = i / steps
+        page.mouse.move(start[0] + f * (end[0] - start[0]), start[1] + f * (end[1] - start[1]))
+        time.sleep(pause)
+    page.mouse.up()
+    if modifier:
+        page.keyboard.up(modifier)
+
+
+def page_opener(browser, contexts: list):
+    """``open(url, viewport=VIEWPORT, ready_node="/chaser/body")`` -> a connected page, in a fresh
+    context appended to ``contexts`` (close them after). ``page.requests`` lists every URL the
+    page asked for (HTTP and websocket)."""
+
+    def open_(url: str, viewport: dict = VIEWPORT, ready_node: str | None = "/chaser/body"):
+        context = browser.new_context(viewport=viewport)
+        contexts.append(context)
+        page = context.new_page()
+        page.requests = []
+        page.on("request", lambda request: page.requests.append(request.url))
+        page.on("websocket", lambda ws: page.requests.append(ws.url))
+        page.goto(url)
+        page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=60_000)
+        if ready_node:
+            page.wait_for_function(f"() => window.__viserMutable?.nodeRefFromName?.['{ready_node}']", timeout=60_000)
+        wait_for_still_camera(page)
+        return page
+
+    return open_
+
+
+def open_landing(open_page, url: str, viewport: dict = VIEWPORT):
+    """The landing page at ``url`` and its embedded viewer frame, once the scene is there."""
+    page = open_page(url, viewport=viewport, ready_node=None)
+    page.wait_for_function("() => document.getElementById('viewer').src.includes('/viser/')", timeout=20_000)
+    frame = page.locator("#viewer").element_handle().content_frame()
+    frame.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/chaser/body']", timeout=30_000)
+    return page, frame
+
+
+def fresh_start(server, page) -> None:
+    """Put a shared playground back to its defaults: running at 1x, zero policy, a new IC 1 episode,
+    the Control tab showing."""
+    session = server.session
+    session.set_policy("zero")
+    session.set_speed(1.0)
+    session.set_auto_restart(False)
+    session.reset("ic1")
+    session.resume()
+    page.get_by_role("tab", name="Control").click()
+    policy = page.get_by_role("combobox", name="Policy")
+    wait_until(lambda: policy.input_value() == "zero", timeout=15.0)  # the panel caught up with the session
