@@ -180,8 +180,11 @@ def _series(label: str, colour: tuple[int, int, int], **extra) -> viser.uplot.Se
 class PlaygroundGui:
     """Builds the panel on ``server.gui`` and keeps it in step with ``session``.
 
-    ``can_control(client)`` decides whether a browser tab may steer (always True unless the
-    web layer installs a classroom policy); ``on_top_view(client)`` resets a tab's camera.
+    ``can_control(client)`` says whether a browser tab may steer (the viewer guard's answer;
+    the guard has already dropped a read-only tab's input, this is a second check);
+    ``on_top_view(client)`` resets a tab's camera. :meth:`inputs` and :meth:`per_tab_inputs`
+    give the guard each control's rule. New controls go in :meth:`_build`, their actions in
+    :meth:`_wire` and their rules in :meth:`inputs`.
     """
 
     def __init__(
@@ -403,15 +406,10 @@ class PlaygroundGui:
         def _(event):
             self._act(event, s.release_capture)
 
-        @self.top_view.on_click
-        def _(event):
-            if event.client is not None:
-                self.on_top_view(event.client)
-
     def inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object]]]:
         """Every control a tab may set, with the rule its new value must pass: the web API's
         rule for the same input (:mod:`app.schemas`, the session's policy catalogue)."""
-        buttons = (self.pause, self.step, self.reset, self.push, self.stop_target, self.release, self.top_view)
+        buttons = (self.pause, self.step, self.reset, self.push, self.stop_target, self.release)
         return [
             *((button, _pressed) for button in buttons),
             (self.speed, lambda v: check(SpeedRequest, factor=v)),
@@ -422,9 +420,10 @@ class PlaygroundGui:
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
         ]
 
-    def per_tab_inputs(self) -> list[viser.GuiInputHandle]:
-        """Controls that act on the pressing tab alone (a read-only tab may use them)."""
-        return [self.top_view]
+    def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
+        """Controls that act on the pressing tab alone (every tab may use them), with their rule
+        and their action on that tab's client."""
+        return [(self.top_view, _pressed, self.on_top_view)]
 
     def _seed_for_reset(self) -> int | None:
         """The seed box's value if a person typed one, else None (a fresh Table 3 draw)."""

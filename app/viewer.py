@@ -79,8 +79,8 @@ class Playground:
             )
             for handle, rule in self.gui.inputs():
                 self.guard.allow_input(handle, rule)
-            for handle in self.gui.per_tab_inputs():
-                self.guard.allow_watchers(handle)
+            for handle, rule, action in self.gui.per_tab_inputs():
+                self.guard.allow_per_tab(handle, rule, action)
         except BaseException:
             self.server.stop()
             raise

@@ -13,7 +13,8 @@ admits only connections that carry the relay's secret key (:data:`RELAY_KEY_HEAD
 * from a tab that controls: a new ``value`` for a control of the panel, if the control's
   rule (the web API's rule for the same input, :mod:`app.schemas`) accepts it; drags on
   the scene;
-* from a read-only tab: presses of controls that act on that tab alone (Top view).
+* from any tab: presses of controls that act on that tab alone (Top view), which the guard
+  answers itself, so that no state the tabs share changes.
 
 Nothing else: updates that name any other field of a control (its callbacks, its removal),
 share-link, upload or form messages, and every message from a connection the relay did not
@@ -27,6 +28,7 @@ dispatch, and a client's websocket connection.
 
 from __future__ import annotations
 
+import asyncio
 import hmac
 import logging
 import math
@@ -105,8 +107,8 @@ class ViewerGuard:
 
     ``relay_key``: the secret the relay sends in :data:`RELAY_KEY_HEADER`. ``announce_roles``:
     tell each tab on connecting whether it steers or watches (classroom mode). Controls are
-    registered with :meth:`allow_input` (and :meth:`allow_watchers` for per-tab ones); a GUI
-    update for any other handle is dropped.
+    registered with :meth:`allow_input` (and :meth:`allow_per_tab` for those acting on one
+    tab); a GUI update for any other handle is dropped.
     """
 
     NOTICE_INTERVAL = 5.0
@@ -118,7 +120,7 @@ class ViewerGuard:
         self._announce = announce_roles
         self._roles: dict[int, str] = {}
         self._rules: dict[str, Rule] = {}
-        self._watcher_inputs: set[str] = set()
+        self._per_tab: dict[str, Callable[[viser.ClientHandle], None]] = {}
         self._last_notice: dict[int, float] = {}
         self.dropped_messages = 0
         """Messages from tabs dropped so far."""
@@ -134,9 +136,11 @@ class ViewerGuard:
         """Let tabs that control set ``handle``'s value, when ``rule`` accepts it."""
         self._rules[handle._impl.uuid] = rule
 
-    def allow_watchers(self, handle) -> None:
-        """Let read-only tabs press ``handle`` too (it must act on the pressing tab alone)."""
-        self._watcher_inputs.add(handle._impl.uuid)
+    def allow_per_tab(self, handle, rule: Rule, action: Callable[[viser.ClientHandle], None]) -> None:
+        """Let every tab press ``handle``: ``action(client)`` runs for the pressing tab alone
+        (viser's own handling, which would mark the shared handle pressed, is skipped)."""
+        self._rules[handle._impl.uuid] = rule
+        self._per_tab[handle._impl.uuid] = action
 
     def may_control(self, client_id: int | None) -> bool:
         """Whether tab ``client_id`` steers (``None``: Python itself, always)."""
@@ -154,6 +158,9 @@ class ViewerGuard:
     # ----------------------------------------------------------------------------------
     # connections
     async def _admit(self, conn) -> None:
+        # The connection's own handlers (its camera, client-scoped controls) are guarded too:
+        # a refused connection's frames already received must not act either.
+        conn._handle_incoming_message = self._guarded(conn._handle_incoming_message, report=False)
         connection = self._connections.get(conn.client_id)
         headers = connection.request.headers if connection is not None and connection.request else {}
         key = headers.get(RELAY_KEY_HEADER, "").encode()
@@ -163,7 +170,6 @@ class ViewerGuard:
                 await connection.close(1008, "connect through the capturelab server")
             return
         self._roles[conn.client_id] = CONTROL if headers.get(ROLE_HEADER) == CONTROL else WATCH
-        conn._handle_incoming_message = self._guarded(conn._handle_incoming_message, report=False)
 
     async def _forget(self, conn) -> None:
         self._roles.pop(conn.client_id, None)
@@ -187,7 +193,12 @@ class ViewerGuard:
 
         async def guarded(client_id, message) -> None:
             refusal = self._refusal(client_id, message)
-            if refusal is None:
+            if refusal is None and isinstance(message, _messages.GuiUpdateMessage) and message.uuid in self._per_tab:
+                client = self.server.get_clients().get(client_id)
+                if report and client is not None:
+                    action = self._per_tab[message.uuid]
+                    asyncio.get_running_loop().run_in_executor(None, action, client)
+            elif refusal is None:
                 await dispatch(client_id, message)
             elif report:
                 self.dropped_messages += 1
@@ -208,7 +219,7 @@ class ViewerGuard:
             rule = self._rules.get(message.uuid)
             if rule is None:
                 return "protocol: not an input of the panel"
-            if role != CONTROL and message.uuid not in self._watcher_inputs:
+            if role != CONTROL and message.uuid not in self._per_tab:
                 return WATCH
             try:
                 rule(message.updates["value"])

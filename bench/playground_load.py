@@ -1,9 +1,10 @@
 """Load benchmark of the live playground: N websocket clients on loopback.
 
-For each speed (default 1x and 10x) and client count N (default 1, 10, 30) it starts a
-playground (:class:`app.serve.PlaygroundServer`, Table 4 IC 1, auto-restart), connects N
-viser websocket clients from a separate process (so decoding their traffic does not steal
-the server's interpreter), and reports:
+For each speed (default 1x and 10x) and client count N (default 1, 10, 30) it starts the
+playground server (:class:`app.server.PlaygroundServer`, Table 4 IC 1, auto-restart), connects
+N viewer websocket clients to its ``/viser`` relay (the path a browser tab takes) from a
+separate process (so decoding their traffic does not steal the server's interpreter), and
+reports:
 
 * real time: simulated seconds advanced / (wall seconds x speed) over the window;
 * scene updates per second reaching each client (message batches carrying a scene-node
@@ -12,7 +13,7 @@ the server's interpreter), and reports:
   waits for the scene to draw the drag's spring arrow (the world has grabbed the chaser), and
   for the chaser to have moved 1 mm towards the pointer; medians over ``--drags`` trials.
 
-Goals (issue 5): real time held at 10x with 30 clients, >= 30 scene updates/s per client,
+Goals: real time held at 10x with 30 clients, >= 30 scene updates/s per client,
 drag-to-response <= 100 ms.
 
     .venv/bin/python bench/playground_load.py [--clients 1 10 30] [--speeds 1 10] [--seconds 8]
@@ -24,18 +25,19 @@ import argparse
 import asyncio
 import multiprocessing as mp
 import statistics
+import sys
 import threading
 import time
+from pathlib import Path
 
-import msgspec
 import numpy as np
-import viser
 import zstandard
-from viser import _messages
 
-from app.serve import PlaygroundServer
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from support.viewer_client import SUBPROTOCOL, camera_message, decode_batch, drag_message
 
-SUBPROTOCOL = f"viser-v{viser.__version__}"
+from app.server import PlaygroundServer
+
 SCENE_MESSAGES = {
     "SetPositionMessage",
     "SetOrientationMessage",
@@ -44,46 +46,6 @@ SCENE_MESSAGES = {
 }
 DRAG_OFFSET = np.array([0.15, 0.0])
 """Where the pointer goes relative to the grab point [m]."""
-
-
-def decode_batch(raw: bytes, decompressor: zstandard.ZstdDecompressor) -> list[dict]:
-    """The messages of one server -> client websocket frame (viser's zstd msgpack layout)."""
-    size = int.from_bytes(raw[:8], "little")
-    compressed = int.from_bytes(raw[8:16], "little")
-    inner = decompressor.decompress(raw[16 : 16 + compressed], max_output_size=size)
-    return msgspec.msgpack.decode(inner)["messages"]
-
-
-def camera_message() -> bytes:
-    """The camera report a browser sends on connecting (viser counts a client as connected after it)."""
-    message = _messages.ViewerCameraMessage(
-        wxyz=(1.0, 0.0, 0.0, 0.0),
-        position=(1.75, 1.2, 7.5),
-        fov=0.52,
-        near=0.01,
-        far=100.0,
-        image_height=720,
-        image_width=700,
-        look_at=(1.75, 1.2, 0.0),
-        up_direction=(0.0, 1.0, 0.0),
-    )
-    return msgspec.msgpack.encode(message.as_serializable_dict())
-
-
-def drag_message(phase: str, grab: np.ndarray, pointer: np.ndarray) -> bytes:
-    """The drag message a browser sends for a plain left drag on the chaser body."""
-    message = _messages.SceneNodeDragMessage(
-        phase=phase,
-        name="/chaser/body",
-        instance_index=None,
-        start_position=(float(grab[0]), float(grab[1]), 0.05),
-        start_screen_pos=(0.0, 0.0),
-        end_position=(float(pointer[0]), float(pointer[1]), 0.05),
-        end_screen_pos=(0.0, 0.0),
-        button="left",
-        modifier=None,
-    )
-    return msgspec.msgpack.encode(message.as_serializable_dict())
 
 
 class ChaserTrack:
@@ -109,14 +71,12 @@ class ChaserTrack:
 
 
 async def client(
-    port: int, index: int, ready: asyncio.Event, start_at: list, seconds: float, drags: int, results: dict
+    url: str, index: int, ready: asyncio.Event, start_at: list, seconds: float, drags: int, results: dict
 ) -> None:
     import websockets
 
     decompressor = zstandard.ZstdDecompressor()
-    async with websockets.connect(
-        f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], max_size=None, compression=None
-    ) as ws:
+    async with websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None, compression=None) as ws:
         await ws.send(camera_message())
         chaser = ChaserTrack()
 
@@ -175,14 +135,14 @@ async def client(
         results["move_delays"] = move_delays
 
 
-def run_clients(port: int, n: int, seconds: float, drags: int, warmup: float, queue) -> None:
+def run_clients(url: str, n: int, seconds: float, drags: int, warmup: float, queue) -> None:
     """Child process: N clients; puts {rates, arrow_delays, move_delays} on ``queue``."""
 
     async def main():
         results: dict = {}
         ready = asyncio.Event()
         start_at: list = []
-        tasks = [asyncio.create_task(client(port, i, ready, start_at, seconds, drags, results)) for i in range(n)]
+        tasks = [asyncio.create_task(client(url, i, ready, start_at, seconds, drags, results)) for i in range(n)]
         await ready.wait()
         await asyncio.sleep(warmup)  # let every client receive the scene backlog
         start_at.append(time.monotonic())
@@ -195,8 +155,9 @@ def run_clients(port: int, n: int, seconds: float, drags: int, warmup: float, qu
 
 def measure(speed: float, n: int, seconds: float, drags: int, policy: str) -> dict:
     server = PlaygroundServer(
-        port=0, policy=policy, initial_condition="ic1", speed=speed, auto_restart=True, restart_delay_s=0.0
-    )
+        policy=policy, initial_condition="ic1", speed=speed, auto_restart=True, restart_delay_s=0.0
+    ).start()
+    viewer_url = server.url.replace("http://", "ws://") + "/viser"
     sim_time = [0.0]
     lock = threading.Lock()
 
@@ -208,7 +169,7 @@ def measure(speed: float, n: int, seconds: float, drags: int, policy: str) -> di
     server.session.subscribe(on_event)
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
-    child = ctx.Process(target=run_clients, args=(server.playground.port, n, seconds, drags, 2.0 + 0.05 * n, queue))
+    child = ctx.Process(target=run_clients, args=(viewer_url, n, seconds, drags, 2.0 + 0.05 * n, queue))
     child.start()
     try:
         kind, _ = queue.get(timeout=120)

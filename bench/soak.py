@@ -1,6 +1,6 @@
-"""Soak test of the whole server (issue 6): 30 simulated clients for a long run at 10x speed.
+"""Soak test of the whole server: 30 simulated clients for a long run at 10x speed.
 
-One process runs what ``capturelab serve --token T`` runs (:class:`app.api.LiveWebServer`:
+One process runs what ``capturelab serve --token T`` runs (:class:`app.server.PlaygroundServer`:
 live loop, viser viewer, FastAPI on loopback, classroom mode). A second process (so the
 clients' work does not steal the server's interpreter) runs the clients. Each client:
 
@@ -29,17 +29,21 @@ import json
 import multiprocessing as mp
 import random
 import statistics
+import sys
 import threading
 import time
 from collections import Counter
+from pathlib import Path
 
 import httpx
 import numpy as np
 import websockets
-from playground_load import SUBPROTOCOL, camera_message, drag_message
 
-from app.api import ApiOptions, LiveWebServer
-from app.live import INITIAL_CONDITIONS
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from support.viewer_client import SUBPROTOCOL, camera_message, drag_message
+
+from app.limits import INITIAL_CONDITIONS
+from app.server import PlaygroundServer, ServerOptions
 from sim import params as P
 
 TOKEN = "soak-test-token"
@@ -272,15 +276,15 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)  # as capturelab serve does
-    server = LiveWebServer(
-        ApiOptions(token=TOKEN),
+    server = PlaygroundServer(
+        ServerOptions(token=TOKEN),
         policy=args.policy,
         initial_condition="random",
         speed=args.speed,
         auto_restart=True,
         restart_delay_s=0.5,
         history_limit=HISTORY,
-    )
+    ).start()
     session = server.session
     first_policy = session.snapshot()["policy"]
     steps = [0]
@@ -331,7 +335,7 @@ def main() -> None:
     rss_end = rss_mib()
     alive = session.running
     episodes = len(session.episodes())
-    dropped = server.app.state.access.dropped_messages
+    dropped = server.guard.dropped_messages
     server.stop()
 
     status = stats["status"]

@@ -45,8 +45,9 @@ def node_screen_point(page, name: str, offset=(0.0, 0.0)) -> tuple[float, float]
 
 
 def wait_for_still_camera(page, timeout: float = 30.0) -> None:
-    """Wait until the camera has stopped moving (the server fits the top view to the canvas once
-    the browser reports its size, and the camera glides there)."""
+    """Wait until the camera of the viewer in ``page`` (a page or a frame) has stopped moving (the
+    server fits the top view to the canvas once the browser reports its size, and the camera
+    glides there)."""
     previous = None
 
     def still():
@@ -95,7 +96,7 @@ def page_opener(browser, contexts: list):
         page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=60_000)
         if ready_node:
             page.wait_for_function(f"() => window.__viserMutable?.nodeRefFromName?.['{ready_node}']", timeout=60_000)
-        wait_for_still_camera(page)
+            wait_for_still_camera(page)
         return page
 
     return open_
@@ -107,6 +108,7 @@ def open_landing(open_page, url: str, viewport: dict = VIEWPORT):
     page.wait_for_function("() => document.getElementById('viewer').src.includes('/viser/')", timeout=20_000)
     frame = page.locator("#viewer").element_handle().content_frame()
     frame.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/chaser/body']", timeout=30_000)
+    wait_for_still_camera(frame)
     return page, frame
 
 
