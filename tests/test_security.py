@@ -330,13 +330,15 @@ def test_the_viewer_admits_only_the_relay(world):
     key its connection is closed and its messages never act."""
     before, panel = state(world), handles(world)
     direct = f"ws://127.0.0.1:{world.viewer.port}/"
-    with websockets.sync.client.connect(direct, subprotocols=[SUBPROTOCOL], open_timeout=10) as ws:
-        with pytest.raises(ConnectionClosed):
-            ws.send(camera_message())
-            ws.send(gui_update(world.viewer.gui.pause, value=True))
-            ws.send(drag_message("start", (1.2, 1.2), (1.6, 1.0)))
-            for _ in range(100):
-                ws.recv(timeout=5)
+    with (
+        websockets.sync.client.connect(direct, subprotocols=[SUBPROTOCOL], open_timeout=10) as ws,
+        pytest.raises(ConnectionClosed),
+    ):
+        ws.send(camera_message())
+        ws.send(gui_update(world.viewer.gui.pause, value=True))
+        ws.send(drag_message("start", (1.2, 1.2), (1.6, 1.0)))
+        for _ in range(100):
+            ws.recv(timeout=5)
     assert_untouched(world, before, panel)
 
 
