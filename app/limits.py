@@ -14,6 +14,8 @@ TARGET_SPIN_LIMIT = 2 * P.TARGET_SPIN_TRAINING_RANGE
 """The playground lets the target spin up to twice the training range, +/-20 deg/s [rad/s]."""
 INITIAL_CONDITIONS = ("random", "ic1", "ic2", "ic3")
 """Named starts: a seeded Table 3 draw, or one of the paper's Table 4 cases."""
+HISTORY_LIMIT = 50
+"""Finished episodes kept for download unless told otherwise (``--history``)."""
 MAX_SEED = 2**32 - 1
 """Largest seed of a random start."""
 MAX_STEPS_PER_REQUEST = 50

@@ -44,7 +44,7 @@ from sim.validation import finite_scalar
 from .episodes import Episode, EpisodeHistory, Phase
 from .events import EventBus, Listener
 from .guidance import DEFAULT_POLICY, Guidance
-from .limits import INITIAL_CONDITIONS, MAX_SEED, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
+from .limits import HISTORY_LIMIT, INITIAL_CONDITIONS, MAX_SEED, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .telemetry import EpisodeSummary, EpisodeTelemetry, Event, Snapshot, StepRecord, builtin, step_record
 
 log = logging.getLogger(__name__)
@@ -145,7 +145,7 @@ class LiveSession:
         seed: int | None = None,
         speed: float = 1.0,
         auto_restart: bool = True,
-        history_limit: int = 50,
+        history_limit: int = HISTORY_LIMIT,
         post_capture_s: float = 10.0,
         restart_delay_s: float = 3.0,
         world_options: Mapping | None = None,

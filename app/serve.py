@@ -16,12 +16,9 @@ import threading
 
 from .auth import ControlToken
 from .guidance import DEFAULT_POLICY
-from .limits import INITIAL_CONDITIONS, SPEED_RANGE
+from .limits import HISTORY_LIMIT, INITIAL_CONDITIONS, SPEED_RANGE
 from .server import DEFAULT_HOST, DEFAULT_PORT, PlaygroundServer, PortInUse, ServerOptions
 from .web.security import WILDCARD_HOSTS
-
-DEFAULT_HISTORY = 50
-"""Finished episodes kept for download when ``--history`` is not given."""
 
 
 def port_number(value: str) -> int:
@@ -101,8 +98,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--history",
         metavar="N",
         type=int,
-        default=DEFAULT_HISTORY,
-        help=f"finished episodes kept for download, oldest dropped (default {DEFAULT_HISTORY})",
+        default=HISTORY_LIMIT,
+        help=f"finished episodes kept for download, oldest dropped (default {HISTORY_LIMIT})",
     )
     parser.set_defaults(func=serve)
 

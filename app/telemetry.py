@@ -22,10 +22,6 @@ def unit(description: str, unit_: str = "") -> FieldInfo:
     return Field(description=f"{description} [{unit_}]" if unit_ else description)
 
 
-Metre = Annotated[float, unit("position", "m")]
-Radian = Annotated[float, unit("angle", "rad")]
-
-
 # --------------------------------------------------------------------------------------
 # the snapshot
 class PlatformState(TypedDict):
@@ -109,59 +105,44 @@ EFFORT_NAMES = ("u_x", "u_y", "u_c", "u_1", "u_2", "u_3")
 """Record keys of the held controller effort [N, N m]."""
 
 
-class StepRecord(TypedDict):
-    """One 0.2 s control step, flat (one CSV column per key)."""
+def _planar(names: tuple[str, ...], what: str, linear: str, angular: str) -> dict:
+    """Record fields of planar quantities: the first two along x and y [``linear``], the rest
+    angles or about the z axis [``angular``]."""
+    return {n: Annotated[float, unit(what, linear if i < 2 else angular)] for i, n in enumerate(names)}
 
-    episode_id: int
-    step: Annotated[int, unit("control step of the episode, from 1")]
-    time: Annotated[float, unit("simulated time at the end of the step", "s")]
-    phase: str
-    status: str
-    x_c: Metre
-    y_c: Metre
-    q_c: Radian
-    q1: Radian
-    q2: Radian
-    q3: Radian
-    xd_c: Annotated[float, unit("rate", "m/s")]
-    yd_c: Annotated[float, unit("rate", "m/s")]
-    qd_c: Annotated[float, unit("rate", "rad/s")]
-    qd1: Annotated[float, unit("rate", "rad/s")]
-    qd2: Annotated[float, unit("rate", "rad/s")]
-    qd3: Annotated[float, unit("rate", "rad/s")]
-    x_t: Metre
-    y_t: Metre
-    q_t: Radian
-    xd_t: Annotated[float, unit("rate", "m/s")]
-    yd_t: Annotated[float, unit("rate", "m/s")]
-    qd_t: Annotated[float, unit("rate", "rad/s")]
-    a_x: Annotated[float, unit("desired acceleration", "m/s^2")]
-    a_y: Annotated[float, unit("desired acceleration", "m/s^2")]
-    a_c: Annotated[float, unit("desired acceleration", "rad/s^2")]
-    a_1: Annotated[float, unit("desired acceleration", "rad/s^2")]
-    a_2: Annotated[float, unit("desired acceleration", "rad/s^2")]
-    a_3: Annotated[float, unit("desired acceleration", "rad/s^2")]
-    u_x: Annotated[float, unit("thrust", "N")]
-    u_y: Annotated[float, unit("thrust", "N")]
-    u_c: Annotated[float, unit("torque", "N m")]
-    u_1: Annotated[float, unit("torque", "N m")]
-    u_2: Annotated[float, unit("torque", "N m")]
-    u_3: Annotated[float, unit("torque", "N m")]
-    reward: Annotated[float, unit("reward of this step (paper Eq. 5)")]
-    episode_return: float
-    h_chaser: Annotated[float, unit("angular momentum about the combined centre of mass", "N m s")]
-    h_target: Annotated[float, unit("angular momentum about the combined centre of mass", "N m s")]
-    h_total: Annotated[float, unit("angular momentum about the combined centre of mass", "N m s")]
-    post_capture_rate: Annotated[float, unit("h_total / I_total now", "rad/s")]
-    measured_spin: Annotated[float | None, unit("spin of the captured pair, else None", "rad/s")]
-    p_x: Annotated[float, unit("total linear momentum x", "kg m/s")]
-    p_y: Annotated[float, unit("total linear momentum y", "kg m/s")]
-    kinetic_energy: Annotated[float, unit("kinetic energy", "J")]
-    docking_distance: Annotated[float, unit("end-effector to docking port", "m")]
-    fuel_force: Annotated[float, unit("thrust impulse so far", "N s")]
-    fuel_torque: Annotated[float, unit("torque impulse so far", "N m s")]
-    grabbed: Annotated[str | None, unit("body pulled by a drag, else None")]
-    perturbations: Annotated[int, unit("perturbations so far this episode")]
+
+StepRecord = TypedDict(
+    "StepRecord",
+    {
+        "episode_id": int,
+        "step": Annotated[int, unit("control step of the episode, from 1")],
+        "time": Annotated[float, unit("simulated time at the end of the step", "s")],
+        "phase": str,
+        "status": str,
+        **_planar(CHASER_COORDINATES, "chaser base position, attitude and joint angles", "m", "rad"),
+        **_planar(CHASER_RATES, "chaser base velocity, angular rate and joint rates", "m/s", "rad/s"),
+        **_planar(TARGET_POSE, "target position and attitude", "m", "rad"),
+        **_planar(TARGET_RATES, "target velocity and spin rate", "m/s", "rad/s"),
+        **_planar(ACTION_NAMES, "desired acceleration (the policy's action)", "m/s^2", "rad/s^2"),
+        **_planar(EFFORT_NAMES, "controller effort held over the step", "N", "N m"),
+        "reward": Annotated[float, unit("reward of this step (paper Eq. 5)")],
+        "episode_return": float,
+        "h_chaser": Annotated[float, unit("angular momentum about the combined centre of mass", "N m s")],
+        "h_target": Annotated[float, unit("angular momentum about the combined centre of mass", "N m s")],
+        "h_total": Annotated[float, unit("angular momentum about the combined centre of mass", "N m s")],
+        "post_capture_rate": Annotated[float, unit("h_total / I_total now", "rad/s")],
+        "measured_spin": Annotated[float | None, unit("spin of the captured pair, else None", "rad/s")],
+        "p_x": Annotated[float, unit("total linear momentum x", "kg m/s")],
+        "p_y": Annotated[float, unit("total linear momentum y", "kg m/s")],
+        "kinetic_energy": Annotated[float, unit("kinetic energy", "J")],
+        "docking_distance": Annotated[float, unit("end-effector to docking port", "m")],
+        "fuel_force": Annotated[float, unit("thrust impulse so far", "N s")],
+        "fuel_torque": Annotated[float, unit("torque impulse so far", "N m s")],
+        "grabbed": Annotated[str | None, unit("body pulled by a drag, else None")],
+        "perturbations": Annotated[int, unit("perturbations so far this episode")],
+    },
+)
+StepRecord.__doc__ = "One 0.2 s control step, flat (one CSV column per key)."
 
 
 def step_record(episode_id: int, step: int, phase: str, telemetry: dict, action, reward: float, perturbations: int):

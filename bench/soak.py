@@ -42,13 +42,13 @@ import websockets
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from support.viewer_client import SUBPROTOCOL, camera_message, drag_message
 
-from app.limits import INITIAL_CONDITIONS
+from app.limits import HISTORY_LIMIT, INITIAL_CONDITIONS
 from app.server import PlaygroundServer, ServerOptions
 from sim import params as P
 
 TOKEN = "soak-test-token"
 WARMUP_S = 5.0
-HISTORY = 50
+HISTORY = HISTORY_LIMIT
 """Finished episodes the server keeps (``capturelab serve``'s default)."""
 
 

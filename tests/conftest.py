@@ -20,12 +20,11 @@ from pathlib import Path
 
 import pytest
 from support.browser import CHROMIUM, CHROMIUM_ARGS, page_opener
+from support.sessions import TEST_SESSION
 
 from app.server import PlaygroundServer
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-TEST_SESSION = dict(policy="zero", initial_condition="ic1", auto_restart=False)
-"""The session options of the test servers: no guidance, a known start, no restarts."""
 
 
 @pytest.fixture(scope="session")

@@ -15,6 +15,7 @@ import httpx
 import numpy as np
 import pytest
 import websockets.sync.client
+from support.sessions import TEST_SESSION, fresh_episode
 from support.waiting import wait_until
 
 from app.limits import MAX_STEPS_PER_REQUEST
@@ -25,18 +26,14 @@ from sim import params as P
 @pytest.fixture(scope="module")
 def live():
     """One server for the module: zero policy, Table 4 IC 1, no auto-restart."""
-    with PlaygroundServer(policy="zero", initial_condition="ic1", auto_restart=False) as server:
+    with PlaygroundServer(**TEST_SESSION) as server:
         yield server
 
 
 @pytest.fixture()
 def api(live):
     """An httpx client on ``live``, which starts each test running at 1x from IC 1."""
-    session = live.session
-    session.set_policy("zero")
-    session.set_speed(1.0)
-    session.reset("ic1")
-    session.resume()
+    fresh_episode(live.session)
     with httpx.Client(base_url=live.url, timeout=30.0) as client:
         yield client
 

@@ -9,10 +9,13 @@ import time
 
 import numpy as np
 import pytest
+from pydantic import TypeAdapter
 from support.waiting import wait_until
 
+from app.gui import learn_markdown
 from app.limits import SPEED_RANGE, TARGET_SPIN_LIMIT
 from app.live import LiveSession
+from app.telemetry import RECORD_KEYS, EpisodeSummary, Snapshot, StepRecord
 from sim import params as P
 
 
@@ -230,3 +233,26 @@ def test_listener_errors_do_not_stop_the_loop(session):
     n = len(got)
     time.sleep(0.5)
     assert len(got) == n and session.running
+
+
+def test_snapshot_records_and_summaries_have_exactly_the_declared_keys(session):
+    """The formats are declared once (app.telemetry); what the session builds must match them."""
+    session.pause()
+    record = session.step_once()
+    assert list(record) == list(RECORD_KEYS) == list(StepRecord.__annotations__)
+    assert set(session.snapshot()) == set(Snapshot.__annotations__)
+    TypeAdapter(Snapshot).validate_python(session.snapshot(), strict=True)
+    TypeAdapter(StepRecord).validate_python(record, strict=True)
+    session.set_pose("chaser", 0.3, 1.2, 0.0)
+    session.apply_impulse("chaser", (-1.0, 0.0))
+    while session.snapshot()["outcome"] is None:
+        session.step_once()
+    (summary,) = session.episodes()
+    assert set(summary) == set(EpisodeSummary.__annotations__)
+    TypeAdapter(EpisodeSummary).validate_python(summary, strict=True)
+
+
+def test_panel_text_is_built_from_the_constants():
+    text = learn_markdown()
+    assert "${" not in text and f"within {100 * P.DOCKING_RADIUS:g} cm" in text
+    assert f"±{math.degrees(P.JOINT_LIMIT):.0f}°" in text

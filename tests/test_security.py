@@ -13,6 +13,7 @@ import httpx
 import msgspec
 import pytest
 import websockets.sync.client
+from support.sessions import TEST_SESSION, fresh_episode
 from support.viewer_client import SUBPROTOCOL, camera_message, decode_batch, drag_message, gui_update
 from support.waiting import wait_until
 from websockets.exceptions import ConnectionClosed, InvalidStatus
@@ -44,14 +45,14 @@ POSTS = {
 def classroom():
     """Classroom mode on loopback (``--token``), one extra origin and host name allowed."""
     options = ServerOptions(token=TOKEN, allow_origins=(LAB_ORIGIN,), allow_hosts=(LAB_HOST,))
-    with PlaygroundServer(options, policy="zero", initial_condition="ic1", auto_restart=False) as server:
+    with PlaygroundServer(options, **TEST_SESSION) as server:
         yield server
 
 
 @pytest.fixture(scope="module")
 def open_server():
     """The default: loopback, no token, every tab steers."""
-    with PlaygroundServer(policy="zero", initial_condition="ic1", auto_restart=False) as server:
+    with PlaygroundServer(**TEST_SESSION) as server:
         yield server
 
 
@@ -63,11 +64,7 @@ def world(classroom):
 
 
 def fresh(server):
-    session = server.session
-    session.set_policy("zero")
-    session.set_speed(1.0)
-    session.reset("ic1")
-    session.resume()
+    fresh_episode(server.session)
     return server
 
 

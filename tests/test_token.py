@@ -13,6 +13,7 @@ import httpx
 import numpy as np
 import pytest
 from support.browser import drag_mouse, node_screen_point, open_landing
+from support.sessions import TEST_SESSION
 from support.waiting import wait_until
 
 from app.auth import ControlToken, TokenRedactingFilter, is_loopback
@@ -77,9 +78,7 @@ def test_the_access_log_never_shows_the_token():
 
 @pytest.fixture(scope="module")
 def classroom():
-    with PlaygroundServer(
-        ServerOptions(token=TOKEN), policy="zero", initial_condition="ic1", auto_restart=False
-    ) as server:
+    with PlaygroundServer(ServerOptions(token=TOKEN), **TEST_SESSION) as server:
         yield server
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 import time
 
+from .sessions import fresh_episode
 from .waiting import wait_until
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -115,12 +116,7 @@ def open_landing(open_page, url: str, viewport: dict = VIEWPORT):
 def fresh_start(server, page) -> None:
     """Put a shared playground back to its defaults: running at 1x, zero policy, a new IC 1 episode,
     the Control tab showing."""
-    session = server.session
-    session.set_policy("zero")
-    session.set_speed(1.0)
-    session.set_auto_restart(False)
-    session.reset("ic1")
-    session.resume()
+    fresh_episode(server.session)
     page.get_by_role("tab", name="Control").click()
     policy = page.get_by_role("combobox", name="Policy")
     wait_until(lambda: policy.input_value() == "zero", timeout=15.0)  # the panel caught up with the session
