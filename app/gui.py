@@ -180,10 +180,9 @@ def _series(label: str, colour: tuple[int, int, int], **extra) -> viser.uplot.Se
 class PlaygroundGui:
     """Builds the panel on ``server.gui`` and keeps it in step with ``session``.
 
-    ``can_control(client)`` says whether a browser tab may steer (the viewer guard's answer;
-    the guard has already dropped a read-only tab's input, this is a second check);
-    ``on_top_view(client)`` resets a tab's camera. :meth:`inputs` and :meth:`per_tab_inputs`
-    give the guard each control's rule. New controls go in :meth:`_build`, their actions in
+    Only tabs that steer reach the callbacks (the viewer guard drops a read-only tab's input
+    before viser sees it). ``on_top_view(client)`` resets a tab's camera. :meth:`inputs` and
+    :meth:`per_tab_inputs` give the guard each control's rule. New controls go in :meth:`_build`, their actions in
     :meth:`_wire` and their rules in :meth:`inputs`.
     """
 
@@ -191,13 +190,11 @@ class PlaygroundGui:
         self,
         server: viser.ViserServer,
         session: LiveSession,
-        can_control: Callable[[viser.ClientHandle | None], bool],
         on_top_view: Callable[[viser.ClientHandle], None],
         drag_force_limit: float,
     ):
         self.server = server
         self.session = session
-        self.can_control = can_control
         self.on_top_view = on_top_view
         self._synced: dict[str, object] = {}
         self._history_ids: tuple = ()
@@ -215,12 +212,6 @@ class PlaygroundGui:
         """Run a control's action for a person's event; show a ValueError to that person."""
         client = event.client
         if client is None:  # our own refresh() wrote the value: nothing to do
-            return
-        if not self.can_control(client):
-            client.add_notification(
-                "Watching only", "This tab cannot steer the playground.", auto_close_seconds=4.0, color="gray"
-            )
-            self._synced.clear()  # put the controls back to the session's values
             return
         try:
             fn()

@@ -73,7 +73,6 @@ class Playground:
             self.gui = PlaygroundGui(
                 self.server,
                 session,
-                self.guard.can_control,
                 self.scene.set_top_view,
                 drag_force_limit=session.drag_force_limit,
             )
@@ -178,12 +177,6 @@ class Playground:
                 return
             body, kind, phase, client, client_id, start, pointer = item
             try:
-                if not self.guard.can_control(client):
-                    if phase == "start" and client is not None:
-                        client.add_notification(
-                            "Watching only", "This tab cannot move the platforms.", auto_close_seconds=4.0, color="gray"
-                        )
-                    continue
                 if kind == "pull":
                     self._pull(body, phase, start, pointer)
                 else:

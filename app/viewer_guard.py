@@ -142,13 +142,9 @@ class ViewerGuard:
         self._rules[handle._impl.uuid] = rule
         self._per_tab[handle._impl.uuid] = action
 
-    def may_control(self, client_id: int | None) -> bool:
-        """Whether tab ``client_id`` steers (``None``: Python itself, always)."""
-        return client_id is None or self._roles.get(client_id) == CONTROL
-
-    def can_control(self, client: viser.ClientHandle | None) -> bool:
-        """:meth:`may_control` for a viser client handle."""
-        return self.may_control(None if client is None else client.client_id)
+    def steers(self, client_id: int) -> bool:
+        """Whether tab ``client_id`` steers (it came with the token, or no token is required)."""
+        return self._roles.get(client_id) == CONTROL
 
     @property
     def controllers(self) -> set[int]:
@@ -178,7 +174,7 @@ class ViewerGuard:
     def _greet(self, client: viser.ClientHandle) -> None:
         if not self._announce:
             return
-        if self.may_control(client.client_id):
+        if self.steers(client.client_id):
             client.add_notification(
                 "Instructor control", "This tab steers the playground.", auto_close_seconds=5.0, color="green"
             )
