@@ -102,6 +102,13 @@ def decode_frame(raw) -> Message:
     return message
 
 
+def _logged(action: Callable[[viser.ClientHandle], None], client: viser.ClientHandle) -> None:
+    try:
+        action(client)
+    except Exception:  # a per-tab control must not take the viewer down
+        log.exception("per-tab control %r failed", action)
+
+
 class ViewerGuard:
     """Per-tab rights on a viser server (see the module docstring).
 
@@ -189,16 +196,18 @@ class ViewerGuard:
 
         async def guarded(client_id, message) -> None:
             refusal = self._refusal(client_id, message)
-            if refusal is None and isinstance(message, _messages.GuiUpdateMessage) and message.uuid in self._per_tab:
-                client = self.server.get_clients().get(client_id)
-                if report and client is not None:
-                    action = self._per_tab[message.uuid]
-                    asyncio.get_running_loop().run_in_executor(None, action, client)
-            elif refusal is None:
+            if refusal is not None:
+                if report:
+                    self.dropped_messages += 1
+                    self._refuse(client_id, message, refusal)
+                return
+            action = self._per_tab.get(message.uuid) if isinstance(message, _messages.GuiUpdateMessage) else None
+            if action is None:
                 await dispatch(client_id, message)
-            elif report:
-                self.dropped_messages += 1
-                self._refuse(client_id, message, refusal)
+                return
+            client = self.server.get_clients().get(client_id)
+            if report and client is not None:
+                asyncio.get_running_loop().run_in_executor(None, _logged, action, client)
 
         return guarded
 
