@@ -225,16 +225,21 @@ def viewer(server, token: str | None = None):
     return ws
 
 
-def notifications(ws, seconds: float) -> list[dict]:
-    """Notifications (``{title, body, ...}``) the tab is shown in ``seconds``."""
+def received(ws, seconds: float) -> list[dict]:
+    """The messages the tab receives in ``seconds``."""
     found, end = [], time.monotonic() + seconds
     while time.monotonic() < end:
         try:
             raw = ws.recv(timeout=max(0.01, end - time.monotonic()))
         except TimeoutError:
             break
-        found += [m["props"] for m in decode_batch(raw) if m["type"] == "NotificationShowMessage"]
+        found += decode_batch(raw)
     return found
+
+
+def notifications(ws, seconds: float) -> list[dict]:
+    """Notifications (``{title, body, ...}``) the tab is shown in ``seconds``."""
+    return [m["props"] for m in received(ws, seconds) if m["type"] == "NotificationShowMessage"]
 
 
 def crafted(gui) -> list[bytes]:
@@ -272,8 +277,8 @@ def test_a_read_only_tab_changes_nothing_not_even_a_control(world):
             ws.send(message)
         seen = notifications(ws, 1.5)
         assert any(n["title"] == "Watching (read-only)" for n in seen)
-        ws.send(gui_update(gui.top_view, value=True))  # a control that acts on this tab alone is let through
-        time.sleep(0.3)
+        ws.send(gui_update(gui.top_view, value=True))  # a control that acts on this tab alone works
+        assert any(m["type"] == "SetCameraPositionMessage" for m in received(ws, 1.5))
     assert world.guard.dropped_messages == dropped + len(crafted(gui))
     assert len(gui.pause._impl.update_cb) == 1 and not gui.top_view._impl.removed
     assert_untouched(world, before, panel)
