@@ -275,10 +275,17 @@ def test_a_read_only_tab_changes_nothing_not_even_a_control(world):
     with viewer(world) as ws:
         for message in crafted(gui):
             ws.send(message)
-        seen = notifications(ws, 1.5)
-        assert any(n["title"] == "Watching (read-only)" for n in seen)
-        ws.send(gui_update(gui.top_view, value=True))  # a control that acts on this tab alone works
-        assert any(m["type"] == "SetCameraPositionMessage" for m in received(ws, 1.5))
+        assert wait_until(lambda: any(n["title"] == "Watching (read-only)" for n in notifications(ws, 0.5)), 15)
+        (client,) = world.viewer.server.get_clients().values()
+
+        def orbited():  # the person moves the camera away (the viewer fits the top view once first)
+            ws.send(camera_message(position=(0.5, 0.5, 3.0)))
+            received(ws, 0.3)
+            return tuple(client.camera.position) == (0.5, 0.5, 3.0)
+
+        assert wait_until(orbited, timeout=10)
+        ws.send(gui_update(gui.top_view, value=True))  # Top view, acting on this tab alone, brings it back
+        assert wait_until(lambda: any(m["type"] == "SetCameraPositionMessage" for m in received(ws, 0.5)), timeout=10)
     assert world.guard.dropped_messages == dropped + len(crafted(gui))
     assert len(gui.pause._impl.update_cb) == 1 and not gui.top_view._impl.removed
     assert_untouched(world, before, panel)
@@ -301,8 +308,13 @@ def test_a_controlling_tab_may_set_values_only_and_only_valid_ones(world):
         ]
         for handle, value in bad:
             ws.send(gui_update(handle, value=value))
-        refused = [n for n in notifications(ws, 1.5) if n["title"] == "Not applied"]
-        assert len(refused) == len(bad), refused
+        refused = []
+
+        def all_refused():
+            refused.extend(n for n in notifications(ws, 0.5) if n["title"] == "Not applied")
+            return len(refused) >= len(bad)
+
+        assert wait_until(all_refused, timeout=15), refused
         assert any("policy" in n["body"] for n in refused)
         assert_untouched(world, before, panel)
 

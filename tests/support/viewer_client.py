@@ -27,12 +27,13 @@ def decode_batch(raw: bytes, decompressor: zstandard.ZstdDecompressor | None = N
     return msgspec.msgpack.decode(inner)["messages"]
 
 
-def camera_message() -> bytes:
-    """The camera report a browser sends on connecting (viser counts a client as connected after it)."""
+def camera_message(position=(1.75, 1.2, 7.5)) -> bytes:
+    """The camera report a browser sends on connecting (viser counts a client as connected after
+    it) or when a person moves the camera (``position`` [m])."""
     return encode(
         _messages.ViewerCameraMessage(
             wxyz=(1.0, 0.0, 0.0, 0.0),
-            position=(1.75, 1.2, 7.5),
+            position=tuple(position),
             fov=0.52,
             near=0.01,
             far=100.0,
