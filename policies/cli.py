@@ -1,4 +1,4 @@
-"""Registers ``capturelab train``, ``evaluate`` and ``report`` (see :mod:`app.cli`)."""
+"""Registers ``capturelab train``, ``sweep``, ``evaluate`` and ``report`` (see :mod:`app.cli`)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,24 @@ def _positive(kind):
     return parse
 
 
+def _non_negative_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
+    return value
+
+
 def _train(args) -> int:
     from .train import main
+
+    return main(args)
+
+
+def _sweep(args) -> int:
+    from .sweep import main
 
     return main(args)
 
@@ -52,7 +68,38 @@ def register(subparsers) -> None:
     train.add_argument(
         "--eval-episodes", type=_positive(int), default=None, help="greedy evaluation episodes (default: the preset's)"
     )
+    train.add_argument(
+        "--actors",
+        type=_non_negative_int,
+        default=0,
+        help="rollout workers as Ray actors (0: in this process, no Ray)",
+    )
+    train.add_argument(
+        "--ray",
+        default=None,
+        metavar="auto|HOST:PORT",
+        help="join this Ray cluster (default: start Ray locally on 127.0.0.1)",
+    )
     train.set_defaults(func=_train)
+
+    sweep = subparsers.add_parser("sweep", help="train one run per seed (x grid point) as parallel Ray trials")
+    sweep.add_argument("--preset", choices=sorted(PRESETS), default=None, help="(default: fast)")
+    sweep.add_argument("--seeds", default=None, help="comma-separated integer seeds, e.g. 1,2,3")
+    sweep.add_argument("--minutes", type=_positive(float), default=None, help="training wall time of each trial")
+    sweep.add_argument("--out", required=True, help="sweep folder, e.g. runs/NAME")
+    sweep.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2",
+        help="grid over a preset field (repeatable; trials = seeds x every combination)",
+    )
+    sweep.add_argument("--threads", type=_positive(int), default=None, help="CPUs (torch threads) per trial (1)")
+    sweep.add_argument("--actors", type=_non_negative_int, default=None, help="Ray rollout workers per trial (0)")
+    sweep.add_argument("--eval-episodes", type=_positive(int), default=None, help="(default: the preset's)")
+    sweep.add_argument("--resume", action="store_true", help="continue every unfinished trial of --out")
+    sweep.add_argument("--ray", default=None, metavar="auto|HOST:PORT", help="join this Ray cluster")
+    sweep.set_defaults(func=_sweep)
 
     ev = subparsers.add_parser("evaluate", help="greedy evaluation of a policy")
     ev.add_argument("--policy", default="d4pg", help="d4pg, zero, random, or a .pt actor/checkpoint path")
@@ -64,6 +111,8 @@ def register(subparsers) -> None:
     ev.add_argument("--figures", default=None, help="folder for the experiments' PNGs (default out/experiments)")
     ev.set_defaults(func=_evaluate)
 
-    rep = subparsers.add_parser("report", help="learning-curve figures of a run (Fig. 3a/3b/3c)")
-    rep.add_argument("run", help="run folder")
+    rep = subparsers.add_parser(
+        "report", help="learning-curve figures of a run (Fig. 3a/3b/3c), or the aggregate of a sweep"
+    )
+    rep.add_argument("run", help="run folder or sweep folder")
     rep.set_defaults(func=_report)

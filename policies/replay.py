@@ -41,9 +41,8 @@ class ReplayBuffer:
             batch = {k: v[-self.capacity :] for k, v in batch.items()}
             m = self.capacity
         idx = (self.position + np.arange(m)) % self.capacity
-        idx_t = torch.from_numpy(idx)
         for k in FIELDS:
-            self.data[k][idx_t] = torch.as_tensor(np.asarray(batch[k], dtype=np.float32))
+            self.data[k].numpy()[idx] = batch[k]  # a copy, cast to float32 (batch arrays may be read-only)
         self.position = int((self.position + m) % self.capacity)
         self.size = min(self.size + m, self.capacity)
         self.total_added += m

@@ -1,18 +1,32 @@
 """``capturelab train``: D4PG on the batched analytic env, resumable, with CSV metrics.
 
+One trainer, whether the rollout workers run in its own process (``--actors 0``) or as K
+Ray actors (``--actors K``, see docs/distributed-training.md). The learner (this process)
+owns the replay buffer; workers return blocks of N-step transitions
+(:class:`~policies.workers.Block`). The preset's update-to-data ratio
+(``updates_per_step`` updates per batched step of ``num_envs`` env steps) holds for any K:
+collected env steps earn update credit, the learner spends it, and an idle worker starts
+its next block only while the credit owed stays below one block per worker (back-pressure).
+In process, a block is one batched step, which makes this the classic loop "one env step,
+then ``updates_per_step`` updates". Distributed, the workers' actor weights are refreshed
+every :data:`SYNC_EVERY` updates.
+
 Run folder layout (``--out runs/NAME``)::
 
-    config.json        preset, seed, threads
-    checkpoint.pt      learner (actor, critic, targets, optimisers), counters, RNG states
+    config.json        preset, seed, threads, actors
+    checkpoint.pt      learner (actor, critic, targets, optimisers), counters, RNG states, worker ledger
     replay.npz         the replay buffer at the last checkpoint (for --resume)
     episodes.csv       one row per training episode (unshaped return)
     critic_loss.csv    mean critic loss per 100 updates
     eval.csv           greedy evaluations on a fixed seeded set (never stored in replay)
     actors/            the actor state dict at each evaluation
     best_actor.pt      the actor with the best greedy evaluation so far (best.json says which)
+    workers.json       per worker: where it runs, restarts, blocks, env steps, transitions, episodes
+    log.txt            evaluations, worker placements and restarts, one line each
 
 ``--minutes`` is the run's total training wall time; ``--resume`` continues a killed or
-finished run up to that total (episodes in flight at the kill are restarted).
+finished run up to that total (episodes in flight at the kill are restarted, and CSV rows
+written after the last checkpoint are dropped, so nothing is counted twice).
 """
 
 from __future__ import annotations
@@ -21,6 +35,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -29,21 +44,25 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from sim import params as P
-from sim.env import CaptureEnv
 from sim.task import Outcome
 
 from .d4pg import Learner
-from .nstep import NStepWindow
 from .presets import Preset, get_preset
-from .registry import NOISE_SIGMA, ActorPolicy
+from .registry import ActorPolicy
 from .replay import ReplayBuffer
 from .rollout import run_greedy_episodes
+from .workers import Block, LocalWorkers
 
 EVAL_SEED = 20_211_125
 """Seed of the fixed greedy evaluation set used during training (disjoint from evaluate's default)."""
 LOSS_EVERY = 100
 """Updates per critic-loss row."""
+SYNC_EVERY = 200
+"""Learner updates between two publications of the actor weights to Ray workers."""
+WAIT_S = 0.5
+"""Longest wait for a worker's block while the learner has no update credit [s]."""
+RATE_EVERY_S = 5.0
+"""Period of the progress bar's rates [s]."""
 
 EPISODE_COLUMNS = (
     "episode",
@@ -56,6 +75,8 @@ EPISODE_COLUMNS = (
     "target_spin_deg_s",
     "outcome",
     "noise_scale",
+    "length",
+    "worker",
 )
 EVAL_COLUMNS = (
     "episodes",
@@ -70,6 +91,9 @@ EVAL_COLUMNS = (
     "post_capture_rate_deg_s_mean",
     "post_capture_rate_deg_s_std",
 )
+LOSS_COLUMNS = ("updates", "wall_time", "critic_loss")
+LEDGER_COUNTS = ("blocks", "env_steps", "transitions", "episodes")
+"""Per-worker totals of the blocks the learner took in (:data:`workers.json`)."""
 
 
 def _atomic_torch_save(obj, path: Path) -> None:
@@ -79,14 +103,26 @@ def _atomic_torch_save(obj, path: Path) -> None:
 
 
 class CsvLog:
-    """Append-only CSV with a fixed header, flushed at every checkpoint."""
+    """Append-only CSV with a fixed header, flushed at every checkpoint.
 
-    def __init__(self, path: Path, columns: tuple[str, ...]):
-        new = not path.exists()
+    An existing file must have the same header; of its rows only those for which
+    ``keep(row: dict[str, str])`` holds are kept (a resumed run drops what came after its
+    checkpoint, a fresh run drops everything)."""
+
+    def __init__(self, path: Path, columns: tuple[str, ...], keep):
+        rows = []
+        if path.exists():
+            with open(path, newline="") as f:
+                rows = list(csv.reader(f))
+            if rows and tuple(rows[0]) != columns:
+                raise ValueError(f"{path} has columns {rows[0]}, expected {list(columns)}")
+            rows = [r for r in rows[1:] if keep(dict(zip(columns, r, strict=False)))]
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            csv.writer(f).writerows([columns, *rows])
+        os.replace(tmp, path)
         self.file = open(path, "a", newline="")  # noqa: SIM115 - kept open for the whole run
         self.writer = csv.writer(self.file)
-        if new:
-            self.writer.writerow(columns)
 
     def rows(self, rows) -> None:
         self.writer.writerows(rows)
@@ -98,10 +134,27 @@ class CsvLog:
         self.file.close()
 
 
-class Trainer:
-    """One training run in ``out`` (created, or resumed with ``resume=True``)."""
+def _new_ledger_entry(index: int) -> dict:
+    return {"worker": index, "start": 0, "restarts": 0, **dict.fromkeys(LEDGER_COUNTS, 0), "pid": None, "node": None}
 
-    def __init__(self, preset: Preset, out: str | Path, seed: int = 0, resume: bool = False, threads: int = 2):
+
+class Trainer:
+    """One training run in ``out`` (created, or resumed with ``resume=True``).
+
+    ``actors``: 0 for the in-process worker, K >= 1 for K Ray actor workers (Ray must already
+    be started or joined, see :mod:`policies.raycluster`). ``progress``: show the tqdm bar.
+    """
+
+    def __init__(
+        self,
+        preset: Preset,
+        out: str | Path,
+        seed: int = 0,
+        resume: bool = False,
+        threads: int = 2,
+        actors: int = 0,
+        progress: bool = True,
+    ):
         self.out = Path(out)
         self.checkpoint_path = self.out / "checkpoint.pt"
         self.replay_path = self.out / "replay.npz"
@@ -109,38 +162,35 @@ class Trainer:
             raise ValueError(f"cannot resume: {self.checkpoint_path} does not exist")
         if not resume and self.checkpoint_path.exists():
             raise ValueError(f"{self.out} already holds a run; pass --resume to continue it or choose another --out")
-        self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / "actors").mkdir(exist_ok=True)
-        torch.set_num_threads(threads)
         if resume:
             config = json.loads((self.out / "config.json").read_text())
             preset = Preset(**{**config["preset"], "hidden": tuple(config["preset"]["hidden"])})
             seed = config["seed"]
-        self.preset, self.seed = preset, seed
+        if not 0 <= actors <= preset.num_envs:
+            raise ValueError(f"--actors must be between 0 and the preset's {preset.num_envs} envs, got {actors}")
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "actors").mkdir(exist_ok=True)
+        torch.set_num_threads(threads)
+        self.preset, self.seed, self.actors, self.progress = preset, seed, actors, progress
         (self.out / "config.json").write_text(
-            json.dumps({"preset": preset.as_dict(), "seed": seed, "threads": threads}, indent=2)
+            json.dumps({"preset": preset.as_dict(), "seed": seed, "threads": threads, "actors": actors}, indent=2)
         )
 
         torch.manual_seed(seed)
-        self.noise_rng = np.random.default_rng(seed + 1)
         self.sample_gen = torch.Generator().manual_seed(seed + 2)
-        k = preset.num_envs
-        self.env = CaptureEnv(k, variant=preset.variant, seed=seed, auto_reset=True)
-        self.noise_scale = np.geomspace(preset.noise_max, preset.noise_min, k)
-        self.noise_std = self.noise_scale[:, None] * NOISE_SIGMA
-        self.window = NStepWindow(k, preset.n_step, preset.gamma)
         self.replay = ReplayBuffer(preset.replay_capacity)
         self.learner = Learner(preset)
         self.episodes = 0
         self.env_steps = 0
         self.wall_time = 0.0
         self.best = {"capture_rate": -1.0, "mean_return": -math.inf}
+        self.ledger = [_new_ledger_entry(i) for i in range(max(actors, 1))]
         if resume:
             self._load()
-
-        self.episode_log = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS)
-        self.loss_log = CsvLog(self.out / "critic_loss.csv", ("updates", "wall_time", "critic_loss"))
-        self.eval_log = CsvLog(self.out / "eval.csv", EVAL_COLUMNS)
+        episodes, updates, wall = self.episodes, self.learner.updates, self.wall_time
+        self.episode_log = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS, lambda r: int(r["episode"]) <= episodes)
+        self.loss_log = CsvLog(self.out / "critic_loss.csv", LOSS_COLUMNS, lambda r: int(r["updates"]) <= updates)
+        self.eval_log = CsvLog(self.out / "eval.csv", EVAL_COLUMNS, lambda r: float(r["wall_time"]) <= wall)
         self.recent_return: list[float] = []
         self.recent_capture: list[bool] = []
         self.loss_sum, self.loss_n = 0.0, 0
@@ -151,18 +201,18 @@ class Trainer:
         self.learner.load_state_dict(state["learner"])
         self.episodes, self.env_steps, self.wall_time = state["episodes"], state["env_steps"], state["wall_time"]
         self.best = json.loads(state["best"])
-        rng = json.loads(state["rng"])
-        self.noise_rng.bit_generator.state = rng["noise"]
-        self.env.rng.bit_generator.state = rng["env"]
         torch.set_rng_state(state["torch_rng"])
         self.sample_gen.set_state(state["sample_rng"])
+        saved = json.loads(state.get("ledger", "[]"))
+        self.ledger = saved + [_new_ledger_entry(i) for i in range(len(saved), len(self.ledger))]
+        for entry in self.ledger:  # every worker starts anew: fresh environments and seeds
+            entry["start"] += 1
         if self.replay_path.is_file():
             self.replay.load(self.replay_path)
 
     def checkpoint(self) -> None:
-        """Write the replay, then the checkpoint (both atomically), and flush the logs."""
+        """Write the replay, then the checkpoint (both atomically), the worker ledger, and flush the logs."""
         self.replay.save(self.replay_path)
-        rng = {"noise": self.noise_rng.bit_generator.state, "env": self.env.rng.bit_generator.state}
         _atomic_torch_save(
             {
                 "learner": self.learner.state_dict(),
@@ -170,15 +220,28 @@ class Trainer:
                 "env_steps": self.env_steps,
                 "wall_time": self.wall_time,
                 "best": json.dumps(self.best),
-                "rng": json.dumps(rng),
                 "torch_rng": torch.get_rng_state(),
                 "sample_rng": self.sample_gen.get_state(),
-                "replay_position": self.replay.position,
+                "ledger": json.dumps(self.ledger),
             },
             self.checkpoint_path,
         )
+        self.write_ledger()
         for log in (self.episode_log, self.loss_log, self.eval_log):
             log.flush()
+
+    def write_ledger(self) -> None:
+        """``workers.json``: the ledger of every worker (atomically)."""
+        tmp = self.out / "workers.json.tmp"
+        tmp.write_text(json.dumps({"actors": self.actors, "workers": self.ledger}, indent=2))
+        os.replace(tmp, self.out / "workers.json")
+
+    def log(self, message: str) -> None:
+        """One line to stderr (above the progress bar) and to ``log.txt``."""
+        line = f"[{self.wall_time / 60:6.1f} min] {message}"
+        tqdm.write(line, file=sys.stderr)
+        with open(self.out / "log.txt", "a") as f:
+            f.write(line + "\n")
 
     def evaluate(self) -> dict:
         """Greedy episodes on the fixed set; saves the actor, and best_actor.pt if it is the best."""
@@ -211,43 +274,83 @@ class Trainer:
         return row
 
     # ---------------------------------------------------------------------------------
-    def _log_episodes(self, info: dict, done: np.ndarray) -> None:
+    def _make_pool(self):
+        if self.actors == 0:
+            return LocalWorkers(self.preset, self.seed, self.learner.actor, self.ledger)
+        from .ray_workers import RayWorkers
+
+        return RayWorkers(self.preset, self.seed, self.actors, self.ledger)
+
+    def absorb(self, block: Block) -> None:
+        """Take one block in: transitions into replay, ended episodes into the log, counts into the ledger."""
+        self.replay.add(block.transitions)
+        ep = block.episodes
         rows = []
-        for i in np.flatnonzero(done):
+        for k in range(len(ep["return"])):
             self.episodes += 1
-            captured = info["outcome"][i] == Outcome.CAPTURED
-            ret = float(info["episode_return"][i])
+            captured = ep["outcome"][k] == Outcome.CAPTURED
+            ret = float(ep["return"][k])
             rows.append(
                 [
                     self.episodes,
-                    self.env_steps,
+                    self.env_steps + (int(ep["step"][k]) + 1) * block.num_envs,
                     self.learner.updates,
                     round(self.wall_time, 2),
                     round(ret, 3),
                     int(captured),
-                    round(math.degrees(info["post_capture_rate"][i]), 4) if captured else "",
-                    round(math.degrees(info["target_spin"][i]), 4),
-                    Outcome(int(info["outcome"][i])).label,
-                    round(float(self.noise_scale[i]), 4),
+                    round(math.degrees(ep["post_capture_rate"][k]), 4) if captured else "",
+                    round(math.degrees(ep["target_spin"][k]), 4),
+                    Outcome(int(ep["outcome"][k])).label,
+                    round(float(ep["noise_scale"][k]), 4),
+                    int(ep["length"][k]),
+                    block.worker,
                 ]
             )
             self.recent_return.append(ret)
             self.recent_capture.append(bool(captured))
         self.episode_log.rows(rows)
         del self.recent_return[:-500], self.recent_capture[:-500]
+        self.env_steps += block.env_steps
+        entry = self.ledger[block.worker]
+        for key, value in zip(
+            LEDGER_COUNTS, (1, block.env_steps, block.num_transitions, len(ep["return"])), strict=True
+        ):
+            entry[key] += value
+        if block.placement is not None:
+            entry.update(block.placement)
+            self.write_ledger()
+            if self.actors:
+                self.log(f"worker {block.worker} runs on node {entry['node']} (pid {entry['pid']})")
+
+    def _update(self) -> None:
+        self.loss_sum += self.learner.update(self.replay.sample(self.preset.batch_size, self.sample_gen))
+        self.loss_n += 1
+        if self.loss_n == LOSS_EVERY:
+            self._flush_loss()
+
+    def _flush_loss(self) -> None:
+        if self.loss_n:
+            self.loss_log.rows(
+                [[self.learner.updates, round(self.wall_time, 2), round(self.loss_sum / self.loss_n, 5)]]
+            )
+            self.loss_sum, self.loss_n = 0.0, 0
 
     def run(self, minutes: float) -> dict:
         """Train until the run's total wall time reaches ``minutes``; returns the last evaluation."""
         budget = minutes * 60.0
         p = self.preset
-        bounds = P.ACTION_BOUNDS
-        obs = self.env.reset()
-        self.window.clear()
+        utd = p.updates_per_step / p.num_envs
+        pool = self._make_pool()
+        pool.publish(self.learner.actor)
+        published_at = self.learner.updates
+        block_credit = pool.block_steps * min(pool.num_envs) * utd
+        credit_cap = max(pool.count, 1) * block_credit
+        credit = 0.0
         last_ckpt = last_eval = self.wall_time
         last_eval = -math.inf if self.learner.updates == 0 and self.wall_time == 0 else last_eval
         start = time.perf_counter() - self.wall_time
-        rate_t, rate_u = time.perf_counter(), self.learner.updates
-        ups = 0.0
+        rate_t, rate_u, rate_s = time.perf_counter(), self.learner.updates, self.env_steps
+        restarts = sum(e["restarts"] for e in self.ledger)
         bar = tqdm(
             total=round(budget),
             initial=min(round(self.wall_time), round(budget)),
@@ -256,68 +359,75 @@ class Trainer:
             mininterval=5.0,
             dynamic_ncols=True,
             desc=f"train {p.name}",
+            disable=not self.progress,
+        )
+        self.log(
+            f"{'resuming' if self.env_steps else 'starting'} {p.name} seed {self.seed}: "
+            + (f"{pool.count} Ray workers with {pool.num_envs} envs" if pool.count else "in-process worker")
         )
         last_row = {}
-        while self.wall_time < budget:
-            with torch.no_grad():
-                action = self.learner.actor(torch.from_numpy(obs)).numpy().astype(np.float64)
-            action = np.clip(action + self.noise_rng.normal(size=action.shape) * self.noise_std, -bounds, bounds)
-            self.env.collision_penalty = p.collision_penalty_at(self.env_steps)
-            next_obs, reward, terminated, truncated, info = self.env.step(action)
-            done = terminated | truncated
-            reached = info["final_observation"] if done.any() else next_obs
-            self.replay.add(self.window.push(obs, action / bounds, reward, reached, done))
-            self.env_steps += p.num_envs
-            if done.any():
-                self._log_episodes(info, done)
-            obs = next_obs
+        try:
+            while self.wall_time < budget:
+                for i in sorted(pool.idle):
+                    if credit <= credit_cap:
+                        pool.submit(i, self.env_steps)
+                blocks, notices = pool.wait(timeout=0.0 if credit >= 1 else WAIT_S)
+                for notice in notices:
+                    restarts += 1
+                    self.log(notice)
+                    self.write_ledger()
+                for block in blocks:
+                    self.absorb(block)
+                    if len(self.replay) >= max(p.warmup, p.batch_size):
+                        credit += block.env_steps * utd
+                # In process: all the step's updates; with Ray workers: one, then poll again.
+                for _ in range(int(credit) if pool.count == 0 else min(int(credit), 1)):
+                    self._update()
+                    credit -= 1
+                if pool.count and self.learner.updates - published_at >= SYNC_EVERY:
+                    pool.publish(self.learner.actor)
+                    published_at = self.learner.updates
 
-            if len(self.replay) >= max(p.warmup, p.batch_size):
-                for _ in range(p.updates_per_step):
-                    self.loss_sum += self.learner.update(self.replay.sample(p.batch_size, self.sample_gen))
-                    self.loss_n += 1
-                    if self.loss_n == LOSS_EVERY:
-                        self.loss_log.rows(
-                            [[self.learner.updates, round(self.wall_time, 2), round(self.loss_sum / self.loss_n, 5)]]
-                        )
-                        self.loss_sum, self.loss_n = 0.0, 0
-
-            self.wall_time = time.perf_counter() - start
-            if self.wall_time - last_eval >= p.eval_every_s or self.wall_time >= budget:
-                last_row = self.evaluate()
-                last_eval = self.wall_time
-                tqdm.write(
-                    f"[eval] {self.wall_time / 60:6.1f} min  updates {self.learner.updates}  "
-                    f"greedy capture {last_row['capture_rate']:.1%}  return {last_row['mean_return']:.1f}  "
-                    f"collided {last_row['collided']:.1%}  best {self.best['capture_rate']:.1%}",
-                    file=sys.stderr,
-                )
-            if self.wall_time - last_ckpt >= p.checkpoint_every_s or self.wall_time >= budget:
-                self.checkpoint()
-                last_ckpt = self.wall_time
-            now = time.perf_counter()
-            if now - rate_t >= 5.0:
-                ups = (self.learner.updates - rate_u) / (now - rate_t)
-                rate_t, rate_u = now, self.learner.updates
-                bar.set_postfix(
-                    ep=self.episodes,
-                    steps=self.env_steps,
-                    upd_s=f"{ups:.0f}",
-                    ret=f"{np.mean(self.recent_return[-200:]) if self.recent_return else math.nan:.1f}",
-                    cap=f"{np.mean(self.recent_capture[-200:]) if self.recent_capture else 0:.0%}",
-                    refresh=False,
-                )
-                bar.update(min(round(self.wall_time), round(budget)) - bar.n)
-        if self.loss_n:
-            self.loss_log.rows(
-                [[self.learner.updates, round(self.wall_time, 2), round(self.loss_sum / self.loss_n, 5)]]
-            )
-            self.loss_sum, self.loss_n = 0.0, 0
+                self.wall_time = time.perf_counter() - start
+                if self.wall_time - last_eval >= p.eval_every_s or self.wall_time >= budget:
+                    last_row = self.evaluate()
+                    last_eval = self.wall_time
+                    self.log(
+                        f"[eval] updates {self.learner.updates}  env steps {self.env_steps}  "
+                        f"greedy capture {last_row['capture_rate']:.1%}  return {last_row['mean_return']:.1f}  "
+                        f"collided {last_row['collided']:.1%}  best {self.best['capture_rate']:.1%}"
+                    )
+                if self.wall_time - last_ckpt >= p.checkpoint_every_s or self.wall_time >= budget:
+                    self._flush_loss()
+                    self.checkpoint()
+                    last_ckpt = self.wall_time
+                now = time.perf_counter()
+                if now - rate_t >= RATE_EVERY_S:
+                    ups = (self.learner.updates - rate_u) / (now - rate_t)
+                    sps = (self.env_steps - rate_s) / (now - rate_t)
+                    rate_t, rate_u, rate_s = now, self.learner.updates, self.env_steps
+                    bar.set_postfix(
+                        workers=pool.count,
+                        env_s=f"{sps:.0f}",
+                        upd_s=f"{ups:.0f}",
+                        ret=f"{np.mean(self.recent_return[-200:]) if self.recent_return else math.nan:.1f}",
+                        cap=f"{np.mean(self.recent_capture[-200:]) if self.recent_capture else 0:.0%}",
+                        **({"restarts": restarts} if restarts else {}),
+                        refresh=False,
+                    )
+                    bar.update(min(round(self.wall_time), round(budget)) - bar.n)
+        finally:
+            pool.close()
         bar.update(round(budget) - bar.n)
         bar.close()
         for log in (self.episode_log, self.loss_log, self.eval_log):
             log.close()
         return last_row
+
+
+def _error(message: str) -> int:
+    print(f"capturelab train: error: {message}", file=sys.stderr)
+    return 2
 
 
 def main(args) -> int:
@@ -326,20 +436,41 @@ def main(args) -> int:
         preset = preset.with_changes(eval_episodes=args.eval_episodes)
     if args.collision_penalty is not None:
         if not math.isfinite(args.collision_penalty) or args.collision_penalty < 0:
-            print(
-                f"capturelab train: error: --collision-penalty must be finite and >= 0, got {args.collision_penalty}",
-                file=sys.stderr,
-            )
-            return 2
+            return _error(f"--collision-penalty must be finite and >= 0, got {args.collision_penalty}")
         preset = preset.with_changes(collision_penalty=args.collision_penalty)
+    if args.actors > preset.num_envs:
+        return _error(f"--actors {args.actors} exceeds the {preset.num_envs} envs of preset {preset.name!r}")
+    if args.ray is not None and args.actors == 0:
+        return _error(f"--ray {args.ray} joins a cluster for rollout workers; give --actors K >= 1 as well")
+    ray = None
+    if args.actors:
+        from .raycluster import RayUnavailable, cluster_cpus, connect
+
+        try:
+            ray = connect(args.ray, num_cpus=max(os.cpu_count() or 1, args.actors))
+        except RayUnavailable as exc:
+            return _error(str(exc))
+        if cluster_cpus(ray) < args.actors:
+            ray.shutdown()
+            return _error(f"--actors {args.actors} needs {args.actors} CPUs; the Ray cluster has {cluster_cpus(ray):g}")
+    out = Path(args.out)
+    created = not out.exists()
     try:
-        trainer = Trainer(preset, args.out, seed=args.seed, resume=args.resume, threads=args.threads)
-    except ValueError as exc:
-        print(f"capturelab train: error: {exc}", file=sys.stderr)
-        return 2
-    if args.resume and args.preset != trainer.preset.name:
-        print(f"resuming with the run's own preset {trainer.preset.name!r}", file=sys.stderr)
-    trainer.run(args.minutes)
+        try:
+            trainer = Trainer(preset, out, seed=args.seed, resume=args.resume, threads=args.threads, actors=args.actors)
+        except ValueError as exc:
+            return _error(str(exc))
+        if args.resume and args.preset != trainer.preset.name:
+            print(f"resuming with the run's own preset {trainer.preset.name!r}", file=sys.stderr)
+        try:
+            trainer.run(args.minutes)
+        except Exception:
+            if created and not trainer.checkpoint_path.exists():
+                shutil.rmtree(out, ignore_errors=True)  # nothing resumable was written
+            raise
+    finally:
+        if ray is not None:
+            ray.shutdown()
     print(
         json.dumps(
             {
@@ -348,6 +479,8 @@ def main(args) -> int:
                 "env_steps": trainer.env_steps,
                 "updates": trainer.learner.updates,
                 "wall_time_s": round(trainer.wall_time, 1),
+                "actors": trainer.actors,
+                "restarts": sum(e["restarts"] for e in trainer.ledger),
                 "best": trainer.best,
             }
         )
