@@ -1,4 +1,5 @@
-"""``capturelab report runs/NAME``: figures like the paper's Fig. 3 from a run's CSV logs.
+"""``capturelab report runs/NAME``: figures like the paper's Fig. 3 from a run's CSV logs
+(a sweep folder, one with ``sweep.json``, gets the aggregate of :mod:`policies.aggregate`).
 
 * ``fig3a_learning_curve.png``: training episode return (unshaped), exponentially smoothed
   with factor 0.95, with the greedy evaluations on a second panel;
@@ -12,6 +13,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import sys
 from pathlib import Path
 
@@ -85,7 +87,7 @@ def make_report(run: str | Path) -> list[Path]:
         axes[1].grid(alpha=0.3)
     fig.suptitle("Fig. 3a: learning curve")
     fig.tight_layout()
-    written.append(_save(fig, run / "fig3a_learning_curve.png", plt))
+    written.append(save_figure(fig, run / "fig3a_learning_curve.png", plt))
 
     captured = ep["captured"] == 1
     rate = ep["post_capture_rate_deg_s"][captured]
@@ -103,7 +105,7 @@ def make_report(run: str | Path) -> list[Path]:
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    written.append(_save(fig, run / "fig3b_post_capture_rate.png", plt))
+    written.append(save_figure(fig, run / "fig3b_post_capture_rate.png", plt))
 
     last = slice(-LAST_EPISODES, None)
     spin, ret, cap = ep["target_spin_deg_s"][last], ep["return"][last], captured[last]
@@ -123,7 +125,7 @@ def make_report(run: str | Path) -> list[Path]:
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    written.append(_save(fig, run / "fig3c_capture_vs_spin.png", plt))
+    written.append(save_figure(fig, run / "fig3c_capture_vs_spin.png", plt))
 
     if (run / "critic_loss.csv").is_file():
         loss = read_csv(run / "critic_loss.csv")
@@ -133,11 +135,12 @@ def make_report(run: str | Path) -> list[Path]:
         ax.set_ylabel("critic cross-entropy [nats]")
         ax.grid(alpha=0.3)
         fig.tight_layout()
-        written.append(_save(fig, run / "critic_loss.png", plt))
+        written.append(save_figure(fig, run / "critic_loss.png", plt))
     return written
 
 
-def _save(fig, path: Path, plt) -> Path:
+def save_figure(fig, path: Path, plt) -> Path:
+    """Write ``fig`` as a PNG at ``path`` and close it."""
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -145,7 +148,14 @@ def _save(fig, path: Path, plt) -> Path:
 
 def main(args) -> int:
     try:
-        for path in make_report(args.run):
+        if (Path(args.run) / "sweep.json").is_file():
+            from .aggregate import make_sweep_report, table
+
+            paths = make_sweep_report(args.run)
+            print(table(json.loads(paths[-1].read_text())))
+        else:
+            paths = make_report(args.run)
+        for path in paths:
             print(path)
     except ValueError as exc:
         print(f"capturelab report: error: {exc}", file=sys.stderr)

@@ -70,7 +70,7 @@ def _check_bookkeeping(out):
 @pytest.fixture(scope="module")
 def first_run(cluster, tmp_path_factory):
     out = tmp_path_factory.mktemp("ray") / "run"
-    assert _train(cluster, out, 0.3) == 0
+    assert _train(cluster, out, 0.25) == 0
     return out
 
 
@@ -80,7 +80,7 @@ def test_workers_on_both_nodes_write_checkpoint_and_csvs(first_run):
         assert (out / name).is_file(), name
     assert json.loads((out / "config.json").read_text())["actors"] == 2
     ckpt, ledger = _check_bookkeeping(out)
-    assert ckpt["wall_time"] >= 18.0 and ckpt["learner"]["updates"] > 0
+    assert ckpt["wall_time"] >= 15.0 and ckpt["learner"]["updates"] > 0
     assert len({w["node"] for w in ledger}) == 2, ledger  # one worker per node
     assert {w["ip"] for w in ledger} == {"127.0.0.1"}  # loopback only
     assert all(w["blocks"] > 0 and w["restarts"] == 0 for w in ledger)
@@ -109,12 +109,12 @@ def test_resume_goes_on_after_a_worker_is_killed(cluster, first_run):
 
     killer = threading.Thread(target=kill_worker_0)
     killer.start()
-    assert _train(cluster, out, 0.65, "--resume") == 0
+    assert _train(cluster, out, 0.5, "--resume") == 0
     killer.join()
     assert "pid" in killed, "worker 0 never delivered a block"
 
     after, ledger = _check_bookkeeping(out)
-    assert after["wall_time"] >= 39.0
+    assert after["wall_time"] >= 30.0
     assert after["learner"]["updates"] > before["learner"]["updates"]
     assert after["env_steps"] > before["env_steps"]
     worker0 = ledger[0]

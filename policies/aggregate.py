@@ -1,0 +1,212 @@
+"""``capturelab report runs/NAME`` on a sweep folder: the trials aggregated across seeds.
+
+For every grid point of the sweep (one without ``--set`` has a single point):
+
+* learning curves, greedy capture rate against wall time and against env steps: each seed's
+  ``eval.csv`` interpolated onto a common grid (up to the shortest seed's end), drawn as the
+  median across seeds with a 95 % percentile-bootstrap band (seeds resampled);
+* the final greedy capture rate of each seed (its last evaluation), and their interquartile
+  mean (IQM, the mean of the middle 50 %) with a 95 % stratified-bootstrap interval:
+  runs are resampled with replacement within each task, the IQM is taken over all resampled
+  runs (the method of Agarwal et al., NeurIPS 2021). The sweep has one task, the capture task
+  of the preset's variant, so the strata are that one task's seeds.
+
+Writes ``sweep_capture_vs_wall_time.png``, ``sweep_capture_vs_env_steps.png``,
+``sweep_final_capture.png`` and ``sweep_report.json`` into the sweep folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .report import read_csv, save_figure
+
+CONFIDENCE = 0.95
+RESAMPLES = 10_000
+GRID_POINTS = 100
+"""Points of the common x grid of the learning curves."""
+BOOTSTRAP_SEED = 0
+AXES = {"wall_time": ("wall_time", 1 / 60.0, "wall time [min]"), "env_steps": ("env_steps", 1.0, "env steps")}
+"""Learning-curve x axes: eval.csv column, scale, label."""
+
+
+def iqm(scores: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Interquartile mean: the mean of the middle 50 % along ``axis`` (25 % trimmed each side)."""
+    from scipy.stats import trim_mean
+
+    return trim_mean(scores, 0.25, axis=axis)
+
+
+def stratified_bootstrap_iqm(scores_by_task: list[np.ndarray]) -> tuple[float, float, float]:
+    """IQM over all runs of all tasks and its :data:`CONFIDENCE` interval, resampling the runs
+    of each task independently (percentile bootstrap). The interval is NaN with < 2 runs a task."""
+    from scipy.stats import bootstrap
+
+    data = tuple(np.asarray(s, dtype=float) for s in scores_by_task)
+    point = float(iqm(np.concatenate(data)))
+    if min(len(d) for d in data) < 2:
+        return point, math.nan, math.nan
+    res = bootstrap(
+        data,
+        lambda *samples, axis=-1: iqm(np.concatenate(samples, axis=axis), axis=axis),
+        n_resamples=RESAMPLES,
+        confidence_level=CONFIDENCE,
+        method="percentile",
+        vectorized=True,
+        rng=np.random.default_rng(BOOTSTRAP_SEED),
+    )
+    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def median_band(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median across seeds of ``curves`` (S, G) and its :data:`CONFIDENCE` percentile-bootstrap
+    band, each (G,); the band is NaN with fewer than 2 seeds."""
+    from scipy.stats import bootstrap
+
+    median = np.median(curves, axis=0)
+    if len(curves) < 2:
+        return median, np.full_like(median, np.nan), np.full_like(median, np.nan)
+    res = bootstrap(
+        (curves,),
+        np.median,
+        axis=0,
+        n_resamples=RESAMPLES,
+        confidence_level=CONFIDENCE,
+        method="percentile",
+        vectorized=True,
+        rng=np.random.default_rng(BOOTSTRAP_SEED),
+    )
+    return median, res.confidence_interval.low, res.confidence_interval.high
+
+
+def point_label(point: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in point.items()) or "preset"
+
+
+def _curves(evals: list[dict], column: str, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Common grid (G,) and each seed's capture rate interpolated onto it (S, G)."""
+    end = min(float(e[column][-1]) for e in evals) * scale
+    grid = np.linspace(0.0, end, GRID_POINTS)
+    return grid, np.array([np.interp(grid, e[column] * scale, e["capture_rate"]) for e in evals])
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def aggregate(sweep: str | Path) -> dict:
+    """The report's numbers for every grid point (see the module docstring)."""
+    sweep = Path(sweep)
+    definition = json.loads((sweep / "sweep.json").read_text())
+    groups: dict[str, dict] = {}
+    missing = []
+    for trial in definition["trials"]:
+        eval_csv = sweep / trial["dir"] / "eval.csv"
+        if not eval_csv.is_file():
+            missing.append(trial["dir"])
+            continue
+        group = groups.setdefault(point_label(trial["point"]), {"point": trial["point"], "seeds": [], "evals": []})
+        group["seeds"].append(trial["seed"])
+        group["evals"].append(read_csv(eval_csv))
+    if not groups:
+        raise ValueError(f"{sweep} holds no trial with evaluations yet")
+    points = []
+    for label, g in groups.items():
+        final = np.array([e["capture_rate"][-1] for e in g["evals"]])
+        value, low, high = stratified_bootstrap_iqm([final])
+        curves = {}
+        for axis, (column, scale, _) in AXES.items():
+            grid, ys = _curves(g["evals"], column, scale)
+            median, lo, hi = median_band(ys)
+            curves[axis] = {
+                "x": grid.tolist(),
+                "median": median.tolist(),
+                "low": [_finite(v) for v in lo],
+                "high": [_finite(v) for v in hi],
+            }
+        points.append(
+            {
+                "label": label,
+                "point": g["point"],
+                "seeds": g["seeds"],
+                "final_capture_rate": dict(zip(map(str, g["seeds"]), final.tolist(), strict=True)),
+                "iqm": value,
+                "iqm_ci95": [_finite(low), _finite(high)],
+                "curves": curves,
+            }
+        )
+    return {
+        "sweep": str(sweep),
+        "preset": definition["preset"]["name"],
+        "minutes": definition["minutes"],
+        "confidence": CONFIDENCE,
+        "interval": "stratified percentile bootstrap of the IQM over seeds, one task "
+        f"({RESAMPLES} resamples); curve bands: percentile bootstrap of the median",
+        "points": points,
+        "missing_trials": missing,
+    }
+
+
+def table(report: dict) -> str:
+    """Final greedy capture rate per seed and the IQM with its interval, as text."""
+    lines = []
+    for p in report["points"]:
+        lo, hi = p["iqm_ci95"]
+        interval = f"[{lo:.1%}, {hi:.1%}]" if lo is not None else "(n/a: < 2 seeds)"
+        seeds = "  ".join(f"seed {s}: {v:.1%}" for s, v in p["final_capture_rate"].items())
+        lines.append(f"{p['label']}: {seeds}  |  IQM {p['iqm']:.1%}  95 % CI {interval}")
+    return "\n".join(lines)
+
+
+def make_sweep_report(sweep: str | Path) -> list[Path]:
+    """Write the figures and ``sweep_report.json`` into the sweep folder; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sweep = Path(sweep)
+    report = aggregate(sweep)
+    written = []
+    for axis, (_, _, xlabel) in AXES.items():
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for i, p in enumerate(report["points"]):
+            c = p["curves"][axis]
+            x = np.array(c["x"])
+            ax.plot(x, 100 * np.array(c["median"]), color=f"C{i}", label=f"{p['label']} (median of {len(p['seeds'])})")
+            low = np.array([np.nan if v is None else v for v in c["low"]])
+            high = np.array([np.nan if v is None else v for v in c["high"]])
+            ax.fill_between(x, 100 * low, 100 * high, color=f"C{i}", alpha=0.25, lw=0)
+        ax.set_ylim(0, 100)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("greedy capture rate [%]")
+        ax.set_title(f"{report['preset']}: median across seeds, 95 % bootstrap band", fontsize=9)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        written.append(save_figure(fig, sweep / f"sweep_capture_vs_{axis}.png", plt))
+
+    fig, ax = plt.subplots(figsize=(7, 1.2 + 0.5 * len(report["points"])))
+    for i, p in enumerate(report["points"]):
+        values = 100 * np.array(list(p["final_capture_rate"].values()))
+        ax.plot(values, np.full(len(values), i), "o", color="0.5", ms=4)
+        lo, hi = p["iqm_ci95"]
+        if lo is not None:
+            ax.plot([100 * lo, 100 * hi], [i, i], color=f"C{i}", lw=3, alpha=0.6)
+        ax.plot([100 * p["iqm"]], [i], "D", color=f"C{i}", ms=7)
+    ax.set_yticks(range(len(report["points"])), [p["label"] for p in report["points"]], fontsize=7)
+    ax.set_xlim(0, 100)
+    ax.set_xlabel("final greedy capture rate [%]: seeds (dots), IQM (diamond), 95 % CI (bar)")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    written.append(save_figure(fig, sweep / "sweep_final_capture.png", plt))
+
+    path = sweep / "sweep_report.json"
+    path.write_text(json.dumps(report, indent=2))
+    written.append(path)
+    return written
