@@ -4,27 +4,24 @@ machine (one CPU per node, loopback only): rollout workers on both nodes, checkp
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
 import threading
 import time
 
-import numpy as np
 import pytest
 import torch
 
 ray = pytest.importorskip("ray")
 
 from support.ray_cluster import two_node_cluster  # noqa: E402
+from support.run_checks import check_bookkeeping, rows  # noqa: E402
 
 from app.cli import main  # noqa: E402
 from policies.presets import get_preset  # noqa: E402
 
 PRESET = get_preset("fast")
-N_STEP = PRESET.n_step
-ENVS_PER_WORKER = PRESET.num_envs // 2
 
 
 @pytest.fixture(scope="module")
@@ -39,34 +36,6 @@ def _train(address, out, minutes, *extra):
     return main(args)
 
 
-def _rows(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def _check_bookkeeping(out):
-    """Replay, counters, ledger and episode log agree: every transition and episode once."""
-    ckpt = torch.load(out / "checkpoint.pt", weights_only=True)
-    ledger = json.loads((out / "workers.json").read_text())["workers"]
-    episodes = _rows(out / "episodes.csv")
-    with np.load(out / "replay.npz") as replay:
-        size, total = int(replay["size"]), int(replay["total_added"])
-        done = replay["done"][:size]
-        rows = np.concatenate([replay["obs"][:size], replay["action"][:size]], axis=1)
-    assert size == total > 0  # nothing overwritten in this tiny run
-    assert total == sum(w["transitions"] for w in ledger)
-    assert ckpt["env_steps"] == sum(w["env_steps"] for w in ledger)
-    assert ckpt["episodes"] == sum(w["episodes"] for w in ledger) == len(episodes)
-    assert [int(r["episode"]) for r in episodes] == list(range(1, len(episodes) + 1))
-    assert len(np.unique(rows, axis=0)) == size  # no transition stored twice
-    # Each ended episode drains min(length, N) transitions with done = 1, in the same block.
-    assert int(done.sum()) == sum(min(int(r["length"]), N_STEP) for r in episodes)
-    for w in ledger:  # steps still in the N-step windows: at most N per env and start
-        assert 0 <= w["env_steps"] - w["transitions"] <= N_STEP * ENVS_PER_WORKER * (w["start"] + 1)
-        assert sum(int(r["worker"]) == w["worker"] for r in episodes) == w["episodes"]
-    return ckpt, ledger
-
-
 @pytest.fixture(scope="module")
 def first_run(cluster, tmp_path_factory):
     out = tmp_path_factory.mktemp("ray") / "run"
@@ -79,7 +48,7 @@ def test_workers_on_both_nodes_write_checkpoint_and_csvs(first_run):
     for name in ("checkpoint.pt", "replay.npz", "episodes.csv", "critic_loss.csv", "eval.csv", "best_actor.pt"):
         assert (out / name).is_file(), name
     assert json.loads((out / "config.json").read_text())["actors"] == 2
-    ckpt, ledger = _check_bookkeeping(out)
+    ckpt, ledger = check_bookkeeping(out)
     assert ckpt["wall_time"] >= 15.0 and ckpt["learner"]["updates"] > 0
     assert len({w["node"] for w in ledger}) == 2, ledger  # one worker per node
     assert {w["ip"] for w in ledger} == {"127.0.0.1"}  # loopback only
@@ -87,7 +56,7 @@ def test_workers_on_both_nodes_write_checkpoint_and_csvs(first_run):
     # The update-to-data ratio of the preset holds: updates earned by the env steps after warm-up.
     ratio = ckpt["learner"]["updates"] / ckpt["env_steps"]
     assert 0 < ratio <= PRESET.updates_per_step / PRESET.num_envs
-    assert len(_rows(out / "eval.csv")) >= 2
+    assert len(rows(out / "eval.csv")) >= 2
 
 
 def test_resume_goes_on_after_a_worker_is_killed(cluster, first_run):
@@ -113,7 +82,7 @@ def test_resume_goes_on_after_a_worker_is_killed(cluster, first_run):
     killer.join()
     assert "pid" in killed, "worker 0 never delivered a block"
 
-    after, ledger = _check_bookkeeping(out)
+    after, ledger = check_bookkeeping(out)
     assert after["wall_time"] >= 30.0
     assert after["learner"]["updates"] > before["learner"]["updates"]
     assert after["env_steps"] > before["env_steps"]

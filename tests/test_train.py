@@ -1,18 +1,16 @@
-"""``capturelab train`` end to end: a tiny real run writes a resumable checkpoint and
-metrics, and ``--resume`` continues it."""
+"""``capturelab train`` end to end (in-process worker): a tiny real run writes a resumable
+checkpoint and metrics, and ``--resume`` continues it, dropping log rows written after the
+checkpoint (as a killed run leaves them) so that nothing is counted twice."""
 
 import csv
 
 import torch
+from support.run_checks import check_bookkeeping
+from support.run_checks import rows as _rows
 
 from app.cli import main
 from policies.registry import load_policy
 from policies.train import EPISODE_COLUMNS
-
-
-def _rows(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
 
 
 def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
@@ -37,6 +35,13 @@ def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
     policy = load_policy(out / "best_actor.pt")
     assert policy(torch.zeros(3, 16).numpy()).shape == (3, 6)
 
+    ckpt, ledger = check_bookkeeping(out)
+    assert [w["worker"] for w in ledger] == [0] and ckpt["episodes"] == len(episodes)
+
+    # A killed run may have logged past its checkpoint; --resume drops those rows.
+    with open(out / "episodes.csv", "a", newline="") as f:
+        csv.writer(f).writerow([len(episodes) + 1, *["0"] * (len(EPISODE_COLUMNS) - 1)])
+
     # A second run into the same folder without --resume is refused, not overwritten.
     assert main(args + ["--minutes", "0.1"]) == 2
     assert "--resume" in capsys.readouterr().err
@@ -52,3 +57,4 @@ def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
     assert second["episodes"] == len(more)
     assert len(_rows(out / "eval.csv")) >= 3
     assert len(_rows(out / "critic_loss.csv")) > 0
+    check_bookkeeping(out)

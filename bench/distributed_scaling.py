@@ -1,0 +1,178 @@
+"""Scaling of training with K rollout workers: env-steps/s collected, learner updates/s and the
+update-to-data ratio for K = 0, 1, 2, and collection alone per worker, all in one run.
+
+    .venv/bin/python bench/distributed_scaling.py [--preset fast] [--seconds 30] [--collect-seconds 10]
+
+1. Baselines without Ray: the learner alone (updates/s on random replay, 1 and 2 torch threads)
+   and one ``CaptureEnv`` of each worker batch size stepped alone (random actions).
+2. The real trainer (:class:`policies.train.Trainer`, the preset's update-to-data ratio) for
+   ``--seconds`` each: K = 0 (in process, 2 threads as ``capturelab train`` defaults to, and 1
+   thread), then K = 1 and K = 2 Ray workers on a local Ray with a 1-thread learner (one core
+   for the learner, one for the worker). Rates come from the run's own CSVs after warm-up:
+   the median over windows of about 5 s.
+3. Collection alone (no learner): K = 1, 2 workers of the real pool returning blocks as fast as
+   they can, on the local Ray and on a simulated two-node cluster (one CPU per node); per
+   worker against ``CaptureEnv`` of its batch size alone.
+
+Goals (2 cores): K = 1 learner updates/s >= 1.15x the in-process loop's and within 10 % of the
+learner alone; collection per worker >= 80 % of the env alone for K = 1, 2 (and across nodes).
+The machine may be shared: figures of one run compare with each other, rerun when contended.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+import numpy as np
+import torch
+from learner_throughput import random_replay, time_updates
+
+from policies.d4pg import Actor, Learner
+from policies.presets import get_preset
+from policies.raycluster import connect
+from policies.train import Trainer
+from policies.workers import env_shares
+from sim import params as P
+from sim.env import CaptureEnv
+from support.ray_cluster import two_node_cluster
+
+WINDOW_S = 5.0
+"""Width of the rate windows of a training run [s]."""
+
+
+def env_alone(n: int, seconds: float, repeats: int) -> float:
+    """Median env-steps/s of one CaptureEnv(n) stepped alone with random actions."""
+    rates = []
+    for r in range(repeats):
+        env = CaptureEnv(n, seed=r, auto_reset=True)
+        env.reset()
+        rng = np.random.default_rng(r)
+        actions = [rng.uniform(-1, 1, (n, 6)) * P.ACTION_BOUNDS for _ in range(16)]
+        steps, start = 0, time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            env.step(actions[steps % 16])
+            steps += 1
+        rates.append(n * steps / (time.perf_counter() - start))
+    return statistics.median(rates)
+
+
+def learner_alone(preset, threads: int, repeats: int, updates: int = 200) -> float:
+    torch.set_num_threads(threads)
+    learner, replay = Learner(preset), random_replay(100_000)
+    time_updates(learner, replay, 20)
+    return statistics.median(time_updates(learner, replay, updates) for _ in range(repeats))
+
+
+def _column(path: Path, x: str, y: str) -> tuple[np.ndarray, np.ndarray]:
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return np.array([float(r[x]) for r in rows]), np.array([float(r[y]) for r in rows])
+
+
+def windowed_rates(out: Path) -> dict:
+    """Median env-steps/s, updates/s and update-to-data ratio over ~5 s windows after warm-up."""
+    t_u, updates = _column(out / "critic_loss.csv", "wall_time", "updates")
+    t_s, steps = _column(out / "episodes.csv", "wall_time", "env_steps")
+    if len(t_u) < 2 or t_u[-1] - t_u[0] < WINDOW_S:
+        return {"env_steps_s": np.nan, "updates_s": np.nan, "utd": np.nan, "windows": 0}
+    edges = np.arange(t_u[0], t_u[-1], WINDOW_S)
+    u = np.interp(edges, t_u, updates)
+    s = np.interp(edges, t_s, steps)
+    du, ds = np.diff(u), np.diff(s)
+    return {
+        "env_steps_s": float(np.median(ds / WINDOW_S)),
+        "updates_s": float(np.median(du / WINDOW_S)),
+        "utd": float((u[-1] - u[0]) / (s[-1] - s[0])),
+        "windows": len(du),
+    }
+
+
+def train_run(preset, actors: int, threads: int, seconds: float) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = Trainer(preset, Path(tmp) / "run", seed=1, threads=threads, actors=actors, progress=False)
+        trainer.run(seconds / 60.0)
+        return windowed_rates(trainer.out)
+
+
+def collect_alone(preset, count: int, seconds: float) -> float:
+    """Env-steps/s per worker of ``count`` Ray workers collecting blocks without a learner."""
+    from policies.ray_workers import RayWorkers
+
+    ledger = [{"start": 0, "restarts": 0} for _ in range(count)]
+    pool = RayWorkers(preset, 0, count, ledger)
+    pool.publish(Actor(preset.hidden))
+    steps, start = 0, None
+    try:
+        while start is None or time.perf_counter() - start < seconds:
+            for i in sorted(pool.idle):
+                pool.submit(i, 0)
+            blocks, _ = pool.wait(timeout=1.0)
+            if start is None:  # the first blocks include start-up; count from here on
+                start = time.perf_counter() if blocks else None
+                continue
+            steps += sum(b.env_steps for b in blocks)
+        return steps / (time.perf_counter() - start) / count
+    finally:
+        pool.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="fast")
+    parser.add_argument("--seconds", type=float, default=30.0, help="training time of each K [s]")
+    parser.add_argument("--collect-seconds", type=float, default=10.0, help="collection-alone time [s]")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats of the baselines")
+    args = parser.parse_args()
+    base = get_preset(args.preset)
+    preset = base.with_changes(eval_episodes=16, eval_every_s=1e9, checkpoint_every_s=1e9)
+    utd = preset.updates_per_step / preset.num_envs
+    batch = {k: len(env_shares(preset, k)[0]) for k in (1, 2)}
+    print(f"preset {preset.name}: {preset.num_envs} envs, target update-to-data ratio {utd:.5f}", flush=True)
+
+    alone = {threads: learner_alone(preset, threads, args.repeats) for threads in (1, 2)}
+    env = {n: env_alone(n, 1.5, args.repeats) for n in sorted(set(batch.values()))}
+    print(f"learner alone: {alone[1]:.1f} updates/s (1 thread), {alone[2]:.1f} (2 threads)")
+    for n, rate in env.items():
+        print(f"CaptureEnv({n}) alone: {rate:.0f} env-steps/s")
+
+    runs = {}
+    for label, actors, threads in (("K=0, 2 threads", 0, 2), ("K=0, 1 thread", 0, 1)):
+        runs[label] = train_run(preset, actors, threads, args.seconds)
+    ray = connect(None, num_cpus=2)
+    for k in (1, 2):
+        runs[f"K={k}, 1 thread"] = train_run(preset, k, 1, args.seconds)
+    print(f"\ntraining, {args.seconds:.0f} s each, medians of {WINDOW_S:.0f}-s windows after warm-up")
+    print(f"{'':16} {'env-steps/s':>12} {'updates/s':>10} {'UTD':>9} {'vs UTD':>7}")
+    for label, r in runs.items():
+        print(
+            f"{label:16} {r['env_steps_s']:>12.0f} {r['updates_s']:>10.1f} {r['utd']:>9.5f} {r['utd'] / utd:>7.3f}"
+        )
+
+    collect = {f"local K={k}": (collect_alone(preset, k, args.collect_seconds), batch[k]) for k in (1, 2)}
+    ray.shutdown()
+    with two_node_cluster() as address:
+        ray = connect(address, num_cpus=2)
+        collect["2 nodes K=2"] = (collect_alone(preset, 2, args.collect_seconds), batch[2])
+        ray.shutdown()
+    print("\ncollection alone (no learner), per worker")
+    for label, (rate, n) in collect.items():
+        print(f"{label:12} {rate:>9.0f} env-steps/s per worker = {rate / env[n]:.0%} of CaptureEnv({n}) alone")
+
+    k0, k1 = runs["K=0, 2 threads"]["updates_s"], runs["K=1, 1 thread"]["updates_s"]
+    print("\ngoals")
+    print(f"K=1 updates/s / in-process (2 threads): {k1 / k0:.2f}x (goal >= 1.15)")
+    print(f"K=1 updates/s / learner alone (1 thread): {k1 / alone[1]:.0%} (goal >= 90 %)")
+    for label, (rate, n) in collect.items():
+        print(f"collection {label}: {rate / env[n]:.0%} of the env alone (goal >= 80 %)")
+
+
+if __name__ == "__main__":
+    main()
