@@ -3,8 +3,9 @@ update-to-data ratio for K = 0, 1, 2, and collection alone per worker, all in on
 
     .venv/bin/python bench/distributed_scaling.py [--preset fast] [--seconds 30] [--collect-seconds 10]
 
-1. Baselines without Ray: the learner alone (updates/s on random replay, 1 and 2 torch threads)
-   and one ``CaptureEnv`` of each worker batch size stepped alone (random actions).
+1. Baselines without Ray: the learner alone (updates/s on random replay, 1 and 2 torch threads,
+   timed before and after the training runs) and one ``CaptureEnv`` of each worker batch size
+   stepped alone (random actions, timed just before and after each collection).
 2. The real trainer (:class:`policies.train.Trainer`, the preset's update-to-data ratio) for
    ``--seconds`` each: K = 0 (in process, 2 threads as ``capturelab train`` defaults to, and 1
    thread), then K = 1 and K = 2 Ray workers on a local Ray with a 1-thread learner (one core
@@ -34,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import numpy as np
 import torch
 from learner_throughput import random_replay, time_updates
+from support.ray_cluster import two_node_cluster
 
 from policies.d4pg import Actor, Learner
 from policies.presets import get_preset
@@ -42,7 +44,6 @@ from policies.train import Trainer
 from policies.workers import env_shares
 from sim import params as P
 from sim.env import CaptureEnv
-from support.ray_cluster import two_node_cluster
 
 WINDOW_S = 5.0
 """Width of the rate windows of a training run [s]."""
@@ -124,11 +125,24 @@ def collect_alone(preset, count: int, seconds: float) -> float:
         pool.close()
 
 
+def collection_ratio(preset, count: int, seconds: float, repeats: int) -> tuple[float, float, float]:
+    """Median over ``repeats`` of (per-worker env-steps/s, the env alone, their ratio); the env
+    alone is timed just before and after each collection, so both see the same machine load."""
+    n = len(env_shares(preset, count)[0])
+    runs = []
+    for _ in range(repeats):
+        before = env_alone(n, 2.0, 1)
+        rate = collect_alone(preset, count, seconds)
+        alone = (before + env_alone(n, 2.0, 1)) / 2
+        runs.append((rate, alone, rate / alone))
+    return tuple(statistics.median(r[i] for r in runs) for i in range(3))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="fast")
     parser.add_argument("--seconds", type=float, default=30.0, help="training time of each K [s]")
-    parser.add_argument("--collect-seconds", type=float, default=10.0, help="collection-alone time [s]")
+    parser.add_argument("--collect-seconds", type=float, default=8.0, help="collection-alone time [s]")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the baselines")
     args = parser.parse_args()
     base = get_preset(args.preset)
@@ -137,41 +151,38 @@ def main() -> None:
     batch = {k: len(env_shares(preset, k)[0]) for k in (1, 2)}
     print(f"preset {preset.name}: {preset.num_envs} envs, target update-to-data ratio {utd:.5f}", flush=True)
 
-    alone = {threads: learner_alone(preset, threads, args.repeats) for threads in (1, 2)}
-    env = {n: env_alone(n, 1.5, args.repeats) for n in sorted(set(batch.values()))}
-    print(f"learner alone: {alone[1]:.1f} updates/s (1 thread), {alone[2]:.1f} (2 threads)")
-    for n, rate in env.items():
-        print(f"CaptureEnv({n}) alone: {rate:.0f} env-steps/s")
-
+    before = {threads: learner_alone(preset, threads, args.repeats) for threads in (1, 2)}
     runs = {}
     for label, actors, threads in (("K=0, 2 threads", 0, 2), ("K=0, 1 thread", 0, 1)):
         runs[label] = train_run(preset, actors, threads, args.seconds)
     ray = connect(None, num_cpus=2)
     for k in (1, 2):
         runs[f"K={k}, 1 thread"] = train_run(preset, k, 1, args.seconds)
+    after = {threads: learner_alone(preset, threads, args.repeats) for threads in (1, 2)}
+    alone = {t: (before[t] + after[t]) / 2 for t in (1, 2)}  # timed before and after the training runs
+    print(f"learner alone: {alone[1]:.1f} updates/s (1 thread), {alone[2]:.1f} (2 threads)")
     print(f"\ntraining, {args.seconds:.0f} s each, medians of {WINDOW_S:.0f}-s windows after warm-up")
     print(f"{'':16} {'env-steps/s':>12} {'updates/s':>10} {'UTD':>9} {'vs UTD':>7}")
     for label, r in runs.items():
-        print(
-            f"{label:16} {r['env_steps_s']:>12.0f} {r['updates_s']:>10.1f} {r['utd']:>9.5f} {r['utd'] / utd:>7.3f}"
-        )
+        print(f"{label:16} {r['env_steps_s']:>12.0f} {r['updates_s']:>10.1f} {r['utd']:>9.5f} {r['utd'] / utd:>7.3f}")
 
-    collect = {f"local K={k}": (collect_alone(preset, k, args.collect_seconds), batch[k]) for k in (1, 2)}
+    collect = {f"local K={k}": collection_ratio(preset, k, args.collect_seconds, args.repeats) for k in (1, 2)}
     ray.shutdown()
     with two_node_cluster() as address:
         ray = connect(address, num_cpus=2)
-        collect["2 nodes K=2"] = (collect_alone(preset, 2, args.collect_seconds), batch[2])
+        collect["2 nodes K=2"] = collection_ratio(preset, 2, args.collect_seconds, args.repeats)
         ray.shutdown()
-    print("\ncollection alone (no learner), per worker")
-    for label, (rate, n) in collect.items():
-        print(f"{label:12} {rate:>9.0f} env-steps/s per worker = {rate / env[n]:.0%} of CaptureEnv({n}) alone")
+    print(f"\ncollection alone (no learner), per worker, median of {args.repeats}")
+    for label, (rate, alone_rate, ratio) in collect.items():
+        n = batch[2 if "K=2" in label else 1]
+        print(f"{label:12} {rate:>9.0f} env-steps/s per worker; CaptureEnv({n}) alone {alone_rate:.0f}: {ratio:.0%}")
 
     k0, k1 = runs["K=0, 2 threads"]["updates_s"], runs["K=1, 1 thread"]["updates_s"]
     print("\ngoals")
     print(f"K=1 updates/s / in-process (2 threads): {k1 / k0:.2f}x (goal >= 1.15)")
     print(f"K=1 updates/s / learner alone (1 thread): {k1 / alone[1]:.0%} (goal >= 90 %)")
-    for label, (rate, n) in collect.items():
-        print(f"collection {label}: {rate / env[n]:.0%} of the env alone (goal >= 80 %)")
+    for label, (_, _, ratio) in collect.items():
+        print(f"collection {label}: {ratio:.0%} of the env alone (goal >= 80 %)")
 
 
 if __name__ == "__main__":
