@@ -70,7 +70,6 @@ def test_resume_goes_on_after_a_worker_is_killed(cluster, first_run):
         while time.monotonic() < deadline:  # wait for this session's worker 0 to deliver a block
             entry = json.loads((out / "workers.json").read_text())["workers"][0]
             if entry["start"] == old["start"] + 1 and entry["pid"] != old["pid"]:
-                time.sleep(2.0)
                 os.kill(entry["pid"], signal.SIGKILL)
                 killed["pid"] = entry["pid"]
                 return
@@ -78,12 +77,12 @@ def test_resume_goes_on_after_a_worker_is_killed(cluster, first_run):
 
     killer = threading.Thread(target=kill_worker_0)
     killer.start()
-    assert _train(cluster, out, 0.5, "--resume") == 0
+    assert _train(cluster, out, 0.6, "--resume") == 0
     killer.join()
     assert "pid" in killed, "worker 0 never delivered a block"
 
     after, ledger = check_bookkeeping(out)
-    assert after["wall_time"] >= 30.0
+    assert after["wall_time"] >= 36.0
     assert after["learner"]["updates"] > before["learner"]["updates"]
     assert after["env_steps"] > before["env_steps"]
     worker0 = ledger[0]
