@@ -155,7 +155,7 @@ def main() -> None:
     runs = {}
     for label, actors, threads in (("K=0, 2 threads", 0, 2), ("K=0, 1 thread", 0, 1)):
         runs[label] = train_run(preset, actors, threads, args.seconds)
-    ray = connect(None, num_cpus=2)
+    ray, _ = connect(None, num_cpus=2)
     for k in (1, 2):
         runs[f"K={k}, 1 thread"] = train_run(preset, k, 1, args.seconds)
     after = {threads: learner_alone(preset, threads, args.repeats) for threads in (1, 2)}
@@ -169,7 +169,7 @@ def main() -> None:
     collect = {f"local K={k}": collection_ratio(preset, k, args.collect_seconds, args.repeats) for k in (1, 2)}
     ray.shutdown()
     with two_node_cluster() as address:
-        ray = connect(address, num_cpus=2)
+        ray, _ = connect(address, num_cpus=2)
         collect["2 nodes K=2"] = collection_ratio(preset, 2, args.collect_seconds, args.repeats)
         ray.shutdown()
     print(f"\ncollection alone (no learner), per worker, median of {args.repeats}")

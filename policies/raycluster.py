@@ -65,23 +65,25 @@ def probe(address: str) -> None:
 
 
 def connect(address: str | None, num_cpus: int):
-    """Start a local Ray with ``num_cpus`` CPUs (``address`` None) or join ``address``.
+    """Start a local Ray with ``num_cpus`` CPUs (``address`` None) or join ``address``; a Ray
+    already started in this process is used as it is.
 
-    Returns the ``ray`` module; raises :class:`RayUnavailable` with a one-line reason."""
+    Returns ``(ray module, started)``, ``started`` telling whether this call started or joined
+    Ray (and so should shut it down); raises :class:`RayUnavailable` with a one-line reason."""
     if address is None:
         keep_on_loopback()
     ray = require_ray()
     if ray.is_initialized():
-        return ray
+        return ray, False
     if address is None:
         ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, logging_level="WARNING")
-        return ray
+        return ray, True
     probe(address)
     try:
         ray.init(address=address, logging_level="WARNING")
     except ConnectionError as exc:
         raise RayUnavailable(f"cannot join the Ray cluster at --ray {address!r}: {exc}") from None
-    return ray
+    return ray, True
 
 
 def cluster_cpus(ray) -> float:

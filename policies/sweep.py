@@ -219,10 +219,20 @@ def main(args) -> int:
     except SweepError as exc:
         return _error(str(exc))
 
+    minutes = definition["minutes"]
+    todo = [t for t in definition["trials"] if not finished(out, t, minutes)]
+    print(
+        f"sweep {out}: {len(definition['trials'])} trials ({len(definition['trials']) - len(todo)} already "
+        f"finished), {definition['threads']} CPU(s) and {definition['actors']} worker(s) each, {minutes:g} min each",
+        file=sys.stderr,
+    )
+    if not todo:
+        return _done(out, definition)
+
     from .raycluster import RayUnavailable, cluster_cpus, connect
 
     try:
-        ray = connect(args.ray, num_cpus=os.cpu_count() or 1)
+        ray, started = connect(args.ray, num_cpus=os.cpu_count() or 1)
     except RayUnavailable as exc:
         return _error(str(exc))
     try:
@@ -233,20 +243,20 @@ def main(args) -> int:
             )
         out.mkdir(parents=True, exist_ok=True)
         sweep_json.write_text(json.dumps(definition, indent=2))
-        return _run(ray, out, definition)
+        return _run(ray, out, definition, todo)
     finally:
-        ray.shutdown()
+        if started:
+            ray.shutdown()
 
 
-def _run(ray, out: Path, definition: dict) -> int:
+def _done(out: Path, definition: dict) -> int:
+    print(json.dumps({"out": str(out), "trials": len(definition["trials"]), "report": f"capturelab report {out}"}))
+    return 0
+
+
+def _run(ray, out: Path, definition: dict, todo: list[dict]) -> int:
+    """Run the trials ``todo`` as Ray tasks; 0 when all finished, 1 when some failed."""
     minutes, threads = definition["minutes"], definition["threads"]
-    todo = [t for t in definition["trials"] if not finished(out, t, minutes)]
-    skipped = len(definition["trials"]) - len(todo)
-    print(
-        f"sweep {out}: {len(definition['trials'])} trials ({skipped} already finished), "
-        f"{threads} CPU(s) and {definition['actors']} worker(s) each, {minutes:g} min each",
-        file=sys.stderr,
-    )
     task = ray.remote(max_retries=TASK_RETRIES)(run_trial).options(num_cpus=threads)
     pending = {
         task.remote(str(out.resolve()), t, definition["preset"], minutes, threads, definition["actors"]): t
@@ -274,5 +284,4 @@ def _run(ray, out: Path, definition: dict) -> int:
     if failed:
         print(f"capturelab sweep: {len(failed)} trial(s) failed: {', '.join(failed)}; --resume retries them")
         return 1
-    print(json.dumps({"out": str(out), "trials": len(definition["trials"]), "report": f"capturelab report {out}"}))
-    return 0
+    return _done(out, definition)

@@ -442,16 +442,17 @@ def main(args) -> int:
         return _error(f"--actors {args.actors} exceeds the {preset.num_envs} envs of preset {preset.name!r}")
     if args.ray is not None and args.actors == 0:
         return _error(f"--ray {args.ray} joins a cluster for rollout workers; give --actors K >= 1 as well")
-    ray = None
+    ray, started = None, False
     if args.actors:
         from .raycluster import RayUnavailable, cluster_cpus, connect
 
         try:
-            ray = connect(args.ray, num_cpus=max(os.cpu_count() or 1, args.actors))
+            ray, started = connect(args.ray, num_cpus=max(os.cpu_count() or 1, args.actors))
         except RayUnavailable as exc:
             return _error(str(exc))
         if cluster_cpus(ray) < args.actors:
-            ray.shutdown()
+            if started:
+                ray.shutdown()
             return _error(f"--actors {args.actors} needs {args.actors} CPUs; the Ray cluster has {cluster_cpus(ray):g}")
     out = Path(args.out)
     created = not out.exists()
@@ -469,7 +470,7 @@ def main(args) -> int:
                 shutil.rmtree(out, ignore_errors=True)  # nothing resumable was written
             raise
     finally:
-        if ray is not None:
+        if started:
             ray.shutdown()
     print(
         json.dumps(

@@ -20,14 +20,19 @@ from support.run_checks import check_bookkeeping, rows  # noqa: E402
 
 from app.cli import main  # noqa: E402
 from policies.presets import get_preset  # noqa: E402
+from policies.raycluster import connect  # noqa: E402
 
 PRESET = get_preset("fast")
 
 
 @pytest.fixture(scope="module")
 def cluster():
+    """The cluster's address, this process connected to it as the driver (the commands reuse
+    that connection and leave it open)."""
     with two_node_cluster() as address:
+        connect(address, num_cpus=2)
         yield address
+        ray.shutdown()
 
 
 def _train(address, out, minutes, *extra):

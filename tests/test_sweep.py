@@ -9,9 +9,10 @@ import json
 
 import pytest
 
-pytest.importorskip("ray")
+ray = pytest.importorskip("ray")
 
-from app.cli import main
+from app.cli import main  # noqa: E402
+from policies.raycluster import connect  # noqa: E402
 
 
 def _last_eval(path):
@@ -19,7 +20,16 @@ def _last_eval(path):
         return list(csv.DictReader(f))[-1]
 
 
-def test_two_seed_sweep_is_aggregated_and_resumable(tmp_path, capsys):
+@pytest.fixture
+def local_ray():
+    """Ray started locally (on 127.0.0.1) the way the commands start it; they reuse it."""
+    _, started = connect(None, num_cpus=2)
+    assert started
+    yield
+    ray.shutdown()
+
+
+def test_two_seed_sweep_is_aggregated_and_resumable(tmp_path, capsys, local_ray):
     out = tmp_path / "sweep"
     args = ["sweep", "--preset", "paper", "--seeds", "1,2", "--minutes", "0.1", "--out", str(out)]
     assert main([*args, "--eval-episodes", "8"]) == 0
