@@ -65,11 +65,19 @@ def env_alone(n: int, seconds: float, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def learner_alone(preset, threads: int, repeats: int, updates: int = 200) -> float:
+def learner_alone(preset, threads: int, repeats: int, seconds: float = 3.0) -> float:
+    """Median updates/s of the preset's learner on random replay, ``repeats`` timings of ``seconds``."""
     torch.set_num_threads(threads)
     learner, replay = Learner(preset), random_replay(100_000)
-    time_updates(learner, replay, 20)
-    return statistics.median(time_updates(learner, replay, updates) for _ in range(repeats))
+    time_updates(learner, replay, 10)
+    rates = []
+    for _ in range(repeats):
+        updates, start = 0, time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            learner.update(replay.sample(preset.batch_size))
+            updates += 1
+        rates.append(updates / (time.perf_counter() - start))
+    return statistics.median(rates)
 
 
 def _column(path: Path, x: str, y: str) -> tuple[np.ndarray, np.ndarray]:
