@@ -24,7 +24,7 @@ import torch
 
 from .d4pg import Actor
 from .presets import Preset
-from .workers import Block, RolloutWorker, env_shares
+from .workers import Block, RolloutWorker, WorkerFailure, env_shares
 
 BLOCK_ENV_STEPS = 2048
 """Env steps per block and worker (rounded up to whole batched steps)."""
@@ -74,7 +74,7 @@ class RayWorkers:
             ray.get([h.placement.remote() for h in self.handles], timeout=START_TIMEOUT_S)
         except ray.exceptions.GetTimeoutError:
             self.close()
-            raise RuntimeError(
+            raise WorkerFailure(
                 f"{count} rollout workers (1 CPU each) were not all started within {START_TIMEOUT_S:.0f} s; "
                 f"the Ray cluster offers {ray.cluster_resources().get('CPU', 0):g} CPUs"
             ) from None
@@ -138,7 +138,7 @@ class RayWorkers:
         entry["restarts"] += 1
         entry["start"] += 1
         if entry["restarts"] > MAX_RESTARTS:
-            raise RuntimeError(f"rollout worker {index} died {entry['restarts']} times; giving up")
+            raise WorkerFailure(f"rollout worker {index} died {entry['restarts']} times; giving up")
         return f"worker {index} {why}; Ray restarted it (restart {entry['restarts']})"
 
     def close(self) -> None:

@@ -51,7 +51,7 @@ from .presets import Preset, get_preset
 from .registry import ActorPolicy
 from .replay import ReplayBuffer
 from .rollout import run_greedy_episodes
-from .workers import Block, LocalWorkers
+from .workers import Block, LocalWorkers, WorkerFailure
 
 EVAL_SEED = 20_211_125
 """Seed of the fixed greedy evaluation set used during training (disjoint from evaluate's default)."""
@@ -465,9 +465,12 @@ def main(args) -> int:
             print(f"resuming with the run's own preset {trainer.preset.name!r}", file=sys.stderr)
         try:
             trainer.run(args.minutes)
-        except Exception:
+        except Exception as exc:
             if created and not trainer.checkpoint_path.exists():
                 shutil.rmtree(out, ignore_errors=True)  # nothing resumable was written
+            if isinstance(exc, WorkerFailure):
+                print(f"capturelab train: error: {exc}", file=sys.stderr)
+                return 1
             raise
     finally:
         if started:

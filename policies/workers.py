@@ -34,6 +34,10 @@ return, :class:`~sim.task.Outcome` code, post-capture rate [rad/s], target spin 
 length [steps] and the exploration-noise scale of its environment."""
 
 
+class WorkerFailure(RuntimeError):
+    """Rollout workers that cannot be started, or that keep dying; the message says which."""
+
+
 def env_shares(preset: Preset, num_workers: int) -> list[np.ndarray]:
     """Noise scales of each worker's environments, (n_i,) each: the preset's geometric spread
     from ``noise_max`` to ``noise_min`` over ``num_envs`` envs, dealt round-robin so that every
