@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import statistics
 import sys
 import tempfile
@@ -158,6 +159,7 @@ def main() -> None:
     utd = preset.updates_per_step / preset.num_envs
     batch = {k: len(env_shares(preset, k)[0]) for k in (1, 2)}
     print(f"preset {preset.name}: {preset.num_envs} envs, target update-to-data ratio {utd:.5f}", flush=True)
+    print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)", flush=True)
 
     before = {threads: learner_alone(preset, threads, args.repeats) for threads in (1, 2)}
     runs = {}
@@ -185,6 +187,7 @@ def main() -> None:
         n = batch[2 if "K=2" in label else 1]
         print(f"{label:12} {rate:>9.0f} env-steps/s per worker; CaptureEnv({n}) alone {alone_rate:.0f}: {ratio:.0%}")
 
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     k0, k1 = runs["K=0, 2 threads"]["updates_s"], runs["K=1, 1 thread"]["updates_s"]
     print("\ngoals")
     print(f"K=1 updates/s / in-process (2 threads): {k1 / k0:.2f}x (goal >= 1.15)")
