@@ -1,7 +1,7 @@
 """Scaling of training with K rollout workers: env-steps/s collected, learner updates/s and the
 update-to-data ratio for K = 0, 1, 2, and collection alone per worker, all in one run.
 
-    .venv/bin/python bench/distributed_scaling.py [--preset fast] [--seconds 30] [--collect-seconds 10]
+    .venv/bin/python bench/distributed_scaling.py [--preset fast] [--seconds 20] [--rounds 3] [--collect-seconds 8]
 
 1. Baselines without Ray: the learner alone (updates/s on random replay, 1 and 2 torch threads,
    timed before and after the training runs) and one ``CaptureEnv`` of each worker batch size
@@ -10,7 +10,8 @@ update-to-data ratio for K = 0, 1, 2, and collection alone per worker, all in on
    ``--seconds`` each: K = 0 (in process, 2 threads as ``capturelab train`` defaults to, and 1
    thread), then K = 1 and K = 2 Ray workers on a local Ray with a 1-thread learner (one core
    for the learner, one for the worker). Rates come from the run's own CSVs after warm-up:
-   the median over windows of about 5 s.
+   the median over windows of about 5 s. ``--rounds`` rounds interleave all of them (and the
+   learner alone), and the goals use the median of per-round ratios.
 3. Collection alone (no learner): K = 1, 2 workers of the real pool returning blocks as fast as
    they can, on the local Ray and on a simulated two-node cluster (one CPU per node); per
    worker against ``CaptureEnv`` of its batch size alone.
@@ -147,12 +148,22 @@ def collection_ratio(preset, count: int, seconds: float, repeats: int) -> tuple[
     return tuple(statistics.median(r[i] for r in runs) for i in range(3))
 
 
+CONFIGS = (("K=0, 2 threads", 0, 2), ("K=0, 1 thread", 0, 1), ("K=1, 1 thread", 1, 1), ("K=2, 1 thread", 2, 1))
+"""Training runs of each round: label, rollout workers, learner threads."""
+
+
+def _median(values) -> float:
+    values = [v for v in values if np.isfinite(v)]
+    return statistics.median(values) if values else float("nan")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="fast")
-    parser.add_argument("--seconds", type=float, default=30.0, help="training time of each K [s]")
+    parser.add_argument("--seconds", type=float, default=20.0, help="training time of each run [s]")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of the training runs (interleaved)")
     parser.add_argument("--collect-seconds", type=float, default=8.0, help="collection-alone time [s]")
-    parser.add_argument("--repeats", type=int, default=3, help="repeats of the baselines")
+    parser.add_argument("--repeats", type=int, default=3, help="repeats of each collection measurement")
     args = parser.parse_args()
     base = get_preset(args.preset)
     preset = base.with_changes(eval_episodes=16, eval_every_s=1e9, checkpoint_every_s=1e9)
@@ -161,20 +172,21 @@ def main() -> None:
     print(f"preset {preset.name}: {preset.num_envs} envs, target update-to-data ratio {utd:.5f}", flush=True)
     print(f"load average at start: {os.getloadavg()[0]:.1f} ({os.cpu_count()} CPUs)", flush=True)
 
-    before = {threads: learner_alone(preset, threads, args.repeats) for threads in (1, 2)}
-    runs = {}
-    for label, actors, threads in (("K=0, 2 threads", 0, 2), ("K=0, 1 thread", 0, 1)):
-        runs[label] = train_run(preset, actors, threads, args.seconds)
-    ray, _ = connect(None, num_cpus=2)
-    for k in (1, 2):
-        runs[f"K={k}, 1 thread"] = train_run(preset, k, 1, args.seconds)
-    after = {threads: learner_alone(preset, threads, args.repeats) for threads in (1, 2)}
-    alone = {t: (before[t] + after[t]) / 2 for t in (1, 2)}  # timed before and after the training runs
-    print(f"learner alone: {alone[1]:.1f} updates/s (1 thread), {alone[2]:.1f} (2 threads)")
-    print(f"\ntraining, {args.seconds:.0f} s each, medians of {WINDOW_S:.0f}-s windows after warm-up")
+    ray, _ = connect(None, num_cpus=2)  # idle while K = 0 runs
+    rounds = []
+    for _ in range(args.rounds):  # each round times everything once, so that ratios compare like with like
+        row = {f"alone {t}": learner_alone(preset, t, 1) for t in (1, 2)}
+        for label, actors, threads in CONFIGS:
+            row[label] = train_run(preset, actors, threads, args.seconds)
+        rounds.append(row)
+        print(f"round {len(rounds)} done, load average {os.getloadavg()[0]:.1f}", flush=True)
+    alone = {t: _median(r[f"alone {t}"] for r in rounds) for t in (1, 2)}
+    print(f"\nlearner alone: {alone[1]:.1f} updates/s (1 thread), {alone[2]:.1f} (2 threads); median of {args.rounds}")
+    print(f"training, {args.seconds:.0f} s each, medians over {args.rounds} rounds of {WINDOW_S:.0f}-s window medians")
     print(f"{'':16} {'env-steps/s':>12} {'updates/s':>10} {'UTD':>9} {'vs UTD':>7}")
-    for label, r in runs.items():
-        print(f"{label:16} {r['env_steps_s']:>12.0f} {r['updates_s']:>10.1f} {r['utd']:>9.5f} {r['utd'] / utd:>7.3f}")
+    for label, _, _ in CONFIGS:
+        m = {key: _median(r[label][key] for r in rounds) for key in ("env_steps_s", "updates_s", "utd")}
+        print(f"{label:16} {m['env_steps_s']:>12.0f} {m['updates_s']:>10.1f} {m['utd']:>9.5f} {m['utd'] / utd:>7.3f}")
 
     collect = {f"local K={k}": collection_ratio(preset, k, args.collect_seconds, args.repeats) for k in (1, 2)}
     ray.shutdown()
@@ -186,14 +198,20 @@ def main() -> None:
     for label, (rate, alone_rate, ratio) in collect.items():
         n = batch[2 if "K=2" in label else 1]
         print(f"{label:12} {rate:>9.0f} env-steps/s per worker; CaptureEnv({n}) alone {alone_rate:.0f}: {ratio:.0%}")
-
     print(f"load average at the end: {os.getloadavg()[0]:.1f}")
-    k0, k1 = runs["K=0, 2 threads"]["updates_s"], runs["K=1, 1 thread"]["updates_s"]
-    print("\ngoals")
-    print(f"K=1 updates/s / in-process (2 threads): {k1 / k0:.2f}x (goal >= 1.15)")
-    print(f"K=1 updates/s / learner alone (1 thread): {k1 / alone[1]:.0%} (goal >= 90 %)")
-    for label, (_, _, ratio) in collect.items():
-        print(f"collection {label}: {ratio:.0%} of the env alone (goal >= 80 %)")
+
+    def ratio(num, den):  # median over rounds of a per-round ratio
+        return _median(num(r) / den(r) for r in rounds)
+
+    print("\ngoals (per-round ratios, median)")
+    k1 = lambda r: r["K=1, 1 thread"]["updates_s"]  # noqa: E731
+    print(
+        f"K=1 updates/s / in-process, 2 threads: {ratio(k1, lambda r: r['K=0, 2 threads']['updates_s']):.2f}x (>= 1.15)"
+    )
+    print(f"K=1 updates/s / in-process, 1 thread: {ratio(k1, lambda r: r['K=0, 1 thread']['updates_s']):.2f}x")
+    print(f"K=1 updates/s / learner alone, 1 thread: {ratio(k1, lambda r: r['alone 1']):.0%} (>= 90 %)")
+    for label, (_, _, share) in collect.items():
+        print(f"collection {label}: {share:.0%} of the env alone (>= 80 %)")
 
 
 if __name__ == "__main__":
