@@ -123,7 +123,7 @@ def collect_alone(preset, count: int, seconds: float) -> float:
     steps, start = 0, None
     try:
         while start is None or time.perf_counter() - start < seconds:
-            for i in sorted(pool.idle):
+            for i in pool.free():
                 pool.submit(i, 0)
             blocks, _ = pool.wait(timeout=1.0)
             if start is None:  # the first blocks include start-up; count from here on

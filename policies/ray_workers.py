@@ -7,8 +7,9 @@
 * :meth:`RayWorkers.publish` puts the learner's actor weights into the object store once per
   version (``ray.put``); every later ``collect`` call names the newest version and the worker
   loads it if it is newer than its own.
-* The trainer decides when an idle worker starts its next block (back-pressure) and waits for
-  blocks with ``ray.wait`` (:meth:`RayWorkers.wait`).
+* The trainer decides when a worker starts its next block (back-pressure) and waits for
+  blocks with ``ray.wait`` (:meth:`RayWorkers.wait`). Each worker may hold :data:`IN_FLIGHT`
+  calls, so that it starts its next block at once instead of waiting for the learner's reply.
 * Fault tolerance: Ray restarts a dead worker (its process killed, its node lost); the call in
   flight fails and its block is dropped, never half-counted. The worker's next call starts it
   anew with a new start number (fresh environments and seeds). After :data:`MAX_RESTARTS`
@@ -18,6 +19,7 @@
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import torch
@@ -30,6 +32,8 @@ BLOCK_ENV_STEPS = 2048
 """Env steps per block and worker (rounded up to whole batched steps)."""
 START_TIMEOUT_S = 300.0
 """How long the workers may take to be placed and started [s] (a cluster short of CPUs never places them)."""
+IN_FLIGHT = 2
+"""Calls queued per worker (the next block is already asked for while one is collected)."""
 RETRY_S = 1.0
 """Pause before a lost worker is sent its next block (Ray answers "unavailable" while it restarts) [s]."""
 MAX_RESTARTS = 20
@@ -42,6 +46,7 @@ class _RayRolloutWorker(RolloutWorker):
     def __init__(self, *args, **kwargs):
         torch.set_num_threads(1)
         super().__init__(*args, **kwargs)
+        self.life = os.getpid()
 
     def placement(self) -> dict:
         import ray
@@ -80,7 +85,7 @@ class RayWorkers:
             ) from None
         self.weights = None
         self.version = 0
-        self.idle = set(range(count))
+        self.in_flight = [0] * count
         self.lost: dict[int, float] = {}
         """Workers whose last call failed, with the time from which to try them again."""
 
@@ -89,11 +94,15 @@ class RayWorkers:
         self.weights = self.ray.put({k: v.detach().numpy().copy() for k, v in actor.state_dict().items()})
         self.version += 1
 
+    def free(self) -> list[int]:
+        """Worker indices, one per free call slot (see :data:`IN_FLIGHT`)."""
+        return [i for i in range(self.count) for _ in range(IN_FLIGHT - self.in_flight[i])]
+
     def submit(self, index: int, env_steps: int) -> None:
-        """Start worker ``index``'s next block (it must be idle; a lost one waits for :data:`RETRY_S`)."""
+        """Ask worker ``index`` for its next block (a lost worker is asked again after :data:`RETRY_S`)."""
         if time.monotonic() < self.lost.get(index, 0.0):
             return
-        self.idle.discard(index)
+        self.in_flight[index] += 1
         ref = self.handles[index].collect.remote(
             self.block_steps, env_steps, self.ledger[index]["start"], self.weights, self.version
         )
@@ -112,7 +121,7 @@ class RayWorkers:
         blocks, notices = [], []
         for ref in ready:
             index = self.pending.pop(ref)
-            self.idle.add(index)
+            self.in_flight[index] -= 1
             try:
                 block = ray.get(ref)
             except ray.exceptions.RayActorError as exc:
@@ -124,7 +133,7 @@ class RayWorkers:
                 continue
             self.lost.pop(index, None)
             if block.placement is not None:
-                # A worker that died while idle comes back unnoticed by any call: its first block
+                # A worker that died with no call in flight comes back unnoticed: its first block
                 # then rebuilds envs for a start number it had already used.
                 if self.ledger[index].get("began") == block.start:
                     notices.append(self.restarted(index, "died while idle"))

@@ -5,7 +5,7 @@ Ray actors (``--actors K``, see docs/distributed-training.md). The learner (this
 owns the replay buffer; workers return blocks of N-step transitions
 (:class:`~policies.workers.Block`). The preset's update-to-data ratio
 (``updates_per_step`` updates per batched step of ``num_envs`` env steps) holds for any K:
-collected env steps earn update credit, the learner spends it, and an idle worker starts
+collected env steps earn update credit, the learner spends it, and a worker is asked for
 its next block only while the credit owed stays below one block per worker (back-pressure).
 In process, a block is one batched step, which makes this the classic loop "one env step,
 then ``updates_per_step`` updates". Distributed, the workers' actor weights are refreshed
@@ -368,7 +368,7 @@ class Trainer:
         last_row = {}
         try:
             while self.wall_time < budget:
-                for i in sorted(pool.idle):
+                for i in pool.free():
                     if credit <= credit_cap:
                         pool.submit(i, self.env_steps)
                 blocks, notices = pool.wait(timeout=0.0 if credit >= 1 else WAIT_S)

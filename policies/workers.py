@@ -85,8 +85,8 @@ class RolloutWorker:
     ``actor``: act with this module (the in-process learner's actor, always current); without
     it the worker holds its own :class:`~policies.d4pg.Actor` and loads the weights that
     :meth:`collect` is given. The environments are built on the first :meth:`collect` of each
-    start number, seeded from ``(seed, index, start)``, so a restarted worker (a new start) does
-    not replay the episodes of its previous life.
+    start number, seeded from ``(seed, index, start, life)``, so a restarted worker does not
+    replay the episodes of its previous life.
     """
 
     def __init__(self, preset: Preset, index: int, num_workers: int, seed: int, actor: Actor | None = None):
@@ -105,8 +105,13 @@ class RolloutWorker:
         """Where this worker runs: process id and node (``local`` outside a cluster)."""
         return {"pid": os.getpid(), "node": "local"}
 
+    life = 0
+    """Mixed into the seeds; a Ray actor sets its process id, so that a restarted process never
+    replays the draws of its previous life, even under the same start number."""
+
     def _begin(self, start: int) -> None:
-        env_seed, noise_seed = np.random.SeedSequence([self.seed, self.index, start]).generate_state(2)
+        entropy = [self.seed, self.index, start, self.life]
+        env_seed, noise_seed = np.random.SeedSequence(entropy).generate_state(2)
         self.env = CaptureEnv(self.num_envs, variant=self.preset.variant, seed=int(env_seed), auto_reset=True)
         self.noise_rng = np.random.default_rng(int(noise_seed))
         self.window = NStepWindow(self.num_envs, self.preset.n_step, self.preset.gamma)
@@ -191,20 +196,21 @@ class LocalWorkers:
         self.worker = RolloutWorker(preset, 0, 1, seed, actor=actor)
         self.num_envs = [self.worker.num_envs]
         self.ledger = ledger
-        self.idle = {0}
         self._ready: list[Block] = []
 
     def publish(self, actor: Actor) -> None:
         """Nothing to send: the worker acts with the learner's actor itself."""
 
+    def free(self) -> list[int]:
+        """The worker, while its block has not been taken by :meth:`wait`."""
+        return [] if self._ready else [0]
+
     def submit(self, index: int, env_steps: int) -> None:
-        self.idle.discard(index)
         self._ready.append(self.worker.collect(self.block_steps, env_steps, self.ledger[index]["start"]))
 
     def wait(self, timeout: float) -> tuple[list[Block], list[str]]:
         """Blocks collected since the last call, and failure notices (none in process)."""
         ready, self._ready = self._ready, []
-        self.idle.add(0)
         return ready, []
 
     def close(self) -> None:
