@@ -80,6 +80,23 @@ def observe(q: np.ndarray, qd: np.ndarray, target_pose: np.ndarray, target_vel: 
     return ((raw - P.OBSERVATION_MEAN) / P.OBSERVATION_HALF_RANGE).astype(np.float32)
 
 
+def state_from_observation(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Undo :func:`observe`: ``(q (N, 6), qd (N, 6), target_pose (N, 3), target_vel (N, 3))``
+    from observations (N, 16), in SI units.
+
+    ``q_c`` and ``q_t`` come back wrapped to [0, 2 pi) and [q_c, q_c + 2 pi), as observed. The
+    target's linear velocity is not observed and comes back as zero (the target does not
+    translate in the analytic model); its spin is.
+    """
+    raw = np.asarray(obs, dtype=float) * P.OBSERVATION_HALF_RANGE + P.OBSERVATION_MEAN
+    q = np.concatenate([raw[:, 0:3], raw[:, 6:9]], axis=1)
+    qd = np.concatenate([raw[:, 3:6], raw[:, 9:12]], axis=1)
+    target_pose = raw[:, 0:3] + raw[:, 13:16]
+    target_vel = np.zeros_like(target_pose)
+    target_vel[:, 2] = raw[:, 12]
+    return q, qd, target_pose, target_vel
+
+
 def docking_angle_penalty(q: np.ndarray, target_pose: np.ndarray, variant: P.TaskVariant) -> np.ndarray:
     """The docking-angle term of Eq. 5 (before subtraction), (N,)."""
     alpha3 = end_effector_angle(q)

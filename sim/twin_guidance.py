@@ -24,7 +24,7 @@ import numpy as np
 from . import params as P
 from .initial_conditions import InitialConditions
 from .kinematics import end_effector, rotate
-from .task import wrap_angle
+from .task import state_from_observation, wrap_angle
 
 DEFAULT_KP = np.array([0.1, 0.1, 0.2, 0.25, 0.25, 0.25])
 """Proportional gains [1/s^2] on (x_c, y_c, q_c, q1, q2, q3)."""
@@ -35,15 +35,10 @@ END_EFFECTOR_AT_ZERO = end_effector(np.zeros((1, 6)))[0]
 
 
 def observed_state(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Undo the observation's normalisation: ``(q (6,), qd (6,), target_pose (3,), target_spin)``.
-
-    ``q_c`` comes back wrapped to [0, 2 pi), as observed.
-    """
-    raw = np.asarray(obs, dtype=float) * P.OBSERVATION_HALF_RANGE + P.OBSERVATION_MEAN
-    q = np.concatenate([raw[0:3], raw[6:9]])
-    qd = np.concatenate([raw[3:6], raw[9:12]])
-    target_pose = np.array([raw[0] + raw[13], raw[1] + raw[14], raw[2] + raw[15]])
-    return q, qd, target_pose, float(raw[12])
+    """Undo the observation's normalisation for one observation (16,): ``(q (6,), qd (6,),
+    target_pose (3,), target_spin)`` (see :func:`sim.task.state_from_observation`)."""
+    q, qd, target_pose, target_vel = state_from_observation(np.asarray(obs)[None])
+    return q[0], qd[0], target_pose[0], float(target_vel[0, 2])
 
 
 def docked_goal(target_pose: np.ndarray, target_spin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
