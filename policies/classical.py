@@ -54,6 +54,11 @@ HEADING_STEP = math.radians(20.0)
 JOINT_TARGET_LIMIT = math.radians(85.0)
 K_JOINT = 1.0
 POSTURE_FAR = True
+BEND_NOMINAL = math.radians(50.0)
+K_BEND = 0.2
+LIMIT_AWARE = True
+LIMIT_BAND = math.radians(5.0)
+K_LIMIT = 0.5
 USE_ACTUAL_RATE = True
 GENTLE = False
 WRIST_SCALE = False
@@ -251,6 +256,14 @@ class ClassicalGuidance:
         jtw = ja.transpose(0, 2, 1) * w[:, None, :]
         resid = v_task - (ja @ qd_pre[..., None])[..., 0]
         qd_arm = qd_pre + np.linalg.solve(jtw @ ja + DAMPING**2 * np.eye(3), jtw @ resid[..., None])[..., 0]
+        if LIMIT_AWARE:
+            at_limit = (np.abs(q[:, 3:6]) > P.JOINT_LIMIT - LIMIT_BAND) & (np.sign(qd_arm) == np.sign(q[:, 3:6]))
+            ja_free = ja * ~at_limit[:, None, :]
+            qd_fixed = np.where(at_limit, -K_LIMIT * np.sign(q[:, 3:6]) * LIMIT_BAND, 0.0)
+            jtw = ja_free.transpose(0, 2, 1) * w[:, None, :]
+            resid = v_task - (ja @ qd_fixed[..., None])[..., 0]
+            qd_free = np.linalg.solve(jtw @ ja_free + DAMPING**2 * np.eye(3), jtw @ resid[..., None])[..., 0]
+            qd_arm = np.where(at_limit, qd_fixed, qd_free)
         if POSTURE_FAR:
             far = np.clip((r_ee - NEAR_RADIUS - BLEND_WIDTH) / BLEND_WIDTH, 0.0, 1.0)[:, None]
             qd_arm = far * qd_pre + (1 - far) * qd_arm
@@ -263,7 +276,9 @@ class ClassicalGuidance:
         # ---- base translation: station keeping on the circle, phased to the window
         e_t = _perp(e_r)
         misturn = np.clip(np.abs(wrap_angle(qc_star - q[:, 2])) / ATTITUDE_READY, 0.0, 1.0)
-        v_r = np.clip(K_RADIAL * (STATION_RADIUS + RETREAT * misturn - rho), -BASE_SPEED, BASE_SPEED)
+        bend_err = np.where(reach_cap, np.abs(j_cap[:, 1]) - BEND_NOMINAL, 0.0) * (r_ee < NEAR_RADIUS)
+        rho_goal = STATION_RADIUS + RETREAT * misturn + K_BEND * np.clip(bend_err, -0.5, 0.5)
+        v_r = np.clip(K_RADIAL * (rho_goal - rho), -BASE_SPEED, BASE_SPEED)
         omega_max = BASE_SPEED / rho
         omega_f = np.clip(spin, -omega_max, omega_max)
         slip = spin - omega_f
@@ -290,7 +305,7 @@ class ClassicalGuidance:
         omega_cmd = np.where(inner | (in_window & (np.abs(slip) > 1e-9)), hold, omega_cmd)
         v_t = np.clip(omega_cmd * rho, -BASE_SPEED, BASE_SPEED)
         v_cmd = _cap(v_r[:, None] * e_r + v_t[:, None] * e_t, BASE_SPEED)
-        extent = P.PLATFORM_HALF_SIDE * (np.abs(np.cos(q[:, 2])) + np.abs(np.sin(q[:, 2])))
+        extent = np.full(n, P.PLATFORM_HALF_SIDE * math.sqrt(2.0))
         lo = q[:, :2] - extent[:, None] - TABLE_MARGIN
         hi = np.array([P.TABLE_X, P.TABLE_Y]) - q[:, :2] - extent[:, None] - TABLE_MARGIN
         v_cmd = np.clip(v_cmd, -K_TABLE * np.maximum(lo, 0), K_TABLE * np.maximum(hi, 0))
