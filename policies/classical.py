@@ -1,149 +1,238 @@
-"""A classical capture-then-detumble guidance: model-based, no learning.
+"""``classical``: a model-based capture-then-detumble guidance, written from textbook control.
 
-prototype
+No learning: every number below is a geometric fact of the system, a limit of
+:mod:`sim.params`, or a gain. The guidance reads the full state back from the 16-D observation
+(:func:`sim.task.state_from_observation`) and outputs the same six desired accelerations as the
+learned policy, within :data:`sim.params.ACTION_BOUNDS`, at 5 Hz, through the same feed-forward
+controller (:mod:`sim.controller`). Every step is vectorised over a batch of N environments.
+
+Approach (``policy(obs)``), in four coupled parts
+--------------------------------------------------
+1. **Capture windows** (computed once, :func:`capture_windows`). With the base on a stand-off
+   circle of radius :data:`STATION_RADIUS` about the target, the arm can reach along the docking
+   cone's axis (from :data:`READY_STANDOFF` out to :data:`CAPTURE_STANDOFF` from the port) with
+   every joint inside +/-90 deg only when the base sits in a window of polar angle ``delta``
+   measured from the cone's axis; the window depends on the elbow's sign (the shoulder sits off
+   the base's centre line). Closed-form inverse kinematics over a grid gives both windows.
+2. **Stand-off and phasing** (base translation). The base keeps the stand-off radius and moves
+   round the circle so that the spinning port's window comes to it: a time-optimal ("square
+   root") braking law in the relative angle, towards the nearest window edge when the base can
+   co-rotate with the target (|spin| <= max base speed / radius), otherwise towards a point just
+   before the edge the port will enter by, arriving co-rotating at full speed so the port slips
+   through the window slowly. The elbow (hence window) that gives the earliest capture is chosen
+   from the phasing time, the base's turn and the time to flip the elbow.
+3. **Base attitude**: the attitude that leaves the arm the most joint margin for the whole final
+   approach from the stand-off point (grid over the attitude, parabolic refinement), tracked with
+   the target's spin as feed-forward.
+4. **End-effector** (inverse differential kinematics). Far from the target, the arm is shaped
+   in joint space towards the inverse-kinematics posture of the ready pose. Near it, a damped
+   least-squares resolved-rate law on the arm Jacobian (:func:`sim.kinematics.link_jacobians`),
+   which skips joints at their limits, drives the end-effector to a goal that never crosses the
+   target: round a safe circle until it is in the approach corridor (a funnel about the cone's
+   axis), then along the axis onto the port, advancing only while aligned (lateral offset and
+   heading within tolerance) and matching the port's velocity and spin (feed-forward). Capture
+   is the task's: the end-effector within :data:`sim.params.DOCKING_RADIUS` of the port.
+
+Detumble (``policy.post_capture(obs)``)
+---------------------------------------
+After the pin (pymunk twin), the chaser, its locked arm and the target are one rigid body. The
+detumble law reads that body's centre-of-mass velocity and spin from the observation (the target
+moves rigidly with the base) and commands a base force and torque within
+:data:`sim.params.EFFORT_LIMITS`: ``F = -M v / T_v`` per axis, and the torque about the combined
+centre of mass ``-I w / T_w``, produced by the base torque together with the force's moment;
+rotation has priority (the force is scaled down when the base torque cannot cancel its moment).
+
+Fuel and rest are defined in :mod:`sim.params` (:data:`~sim.params.THRUSTER_LEVER_ARM`,
+:data:`~sim.params.REST_ANGULAR_RATE`, :data:`~sim.params.REST_LINEAR_SPEED`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from sim import params as P
 from sim.kinematics import POINT_LEVERS, end_effector, end_effector_angle, link_jacobians, rotate
+from sim.momentum import angular_momentum, combined_centre_of_mass, linear_momentum, true_masses
 from sim.task import state_from_observation, wrap_angle
 
-_AXIS = P.DOCKING_CONE_CORNERS.mean(axis=0) - P.DOCKING_PORT
-PORT_AXIS = _AXIS / np.linalg.norm(_AXIS)
+# ----------------------------------------------------------------------------- geometry
+_MOUTH = P.DOCKING_CONE_CORNERS.mean(axis=0) - P.DOCKING_PORT
+PORT_AXIS = _MOUTH / np.linalg.norm(_MOUTH)
+"""The docking cone's axis in the target frame, pointing out of the cone (unit)."""
 AXIS_ANGLE = math.atan2(PORT_AXIS[1], PORT_AXIS[0])
-AXIS_PERP = np.array([-PORT_AXIS[1], PORT_AXIS[0]])
+"""Angle of :data:`PORT_AXIS` in the target frame [rad]; the end-effector docks pointing the other way."""
+AXIS_NORMAL = np.array([-PORT_AXIS[1], PORT_AXIS[0]])
 
 STATION_RADIUS = 0.9
-CAPTURE_STANDOFF = 0.03
-WINDOW_MARGIN = math.radians(8.0)
+"""Stand-off radius of the base about the target's centre [m]: the circle stays on the table."""
 READY_STANDOFF = 0.16
+"""Where the final approach starts: this far out along the axis from the port [m]."""
+CAPTURE_STANDOFF = 0.03
+"""Innermost point of the final approach used in the reachability analysis [m]."""
 SAFE_RADIUS = 0.40
+"""Outside the corridor the end-effector stays this far from the target's centre [m] (cone mouth: 0.30 m)."""
+WINDOW_MARGIN = math.radians(8.0)
+"""Joint margin to +/-90 deg that defines a capture window [rad]."""
+
+# ----------------------------------------------------------------------------- gains and limits
+BASE_SPEED = 0.095
+"""Base speed command limit [m/s] (the controller's gate is at 0.1)."""
+BASE_POLAR_ACCEL = 0.015
+"""Polar angular acceleration the phasing plans with [rad/s^2] (about 0.014 m/s^2 at the station)."""
+K_RADIAL = 0.3
+"""Radial speed per metre of radius error [1/s]."""
+K_PHASE = 0.5
+"""Polar rate per radian near the phasing goal [1/s]."""
+K_BASE_VELOCITY = 1.0
+"""Base acceleration per m/s of velocity error [1/s]."""
+RETREAT = 0.15
+"""Extra stand-off while the base attitude is far from its goal [m]."""
+ATTITUDE_READY = math.radians(30.0)
+"""Attitude error at which the full retreat applies [rad]."""
+BEND_NOMINAL = math.radians(50.0)
+"""Elbow bend the base's radius adapts to at capture [rad]."""
+K_BEND = 0.2
+"""Stand-off change per radian of elbow-bend error [m/rad]."""
+ENTRY_MARGIN = math.radians(8.0)
+"""Co-rotating port: the base stops this far inside the window's nearest edge [rad]."""
+PRE_ENTRY = math.radians(5.0)
+"""Slipping port: the base arrives co-rotating this far before the entry edge [rad]."""
+EXIT_MARGIN = math.radians(5.0)
+"""Slipping port: it is still followed this far past the exit edge [rad]."""
+TABLE_MARGIN = 0.03
+"""Clearance kept between the base's square and the table's edge [m]."""
+K_TABLE = 0.5
+"""Largest outward base speed per metre of clearance left [1/s]."""
+
+RATE_FRACTION = 0.8
+"""Commanded rates stay within this fraction of the controller's velocity gate."""
+K_ATTITUDE = 0.5
+"""Base rate per radian of attitude error [1/s]."""
+ATTITUDE_GRID = np.radians(np.arange(-180.0, 180.0, 5.0))
+"""Attitude offsets searched for the best base attitude [rad]."""
+JOINT_SOFT_LIMIT = math.radians(80.0)
+"""Joint angle scale of the attitude cost and limit of the posture [rad]."""
+W_BASE_TURN = 0.3
+"""Attitude cost of a half turn of the base (in units of the joint cost)."""
+K_POSTURE = 0.5
+"""Joint rate per radian of posture error [1/s]."""
+NEAR_RADIUS = 0.55
+"""Within this distance of the target's centre the end-effector task has full weight [m]..."""
+BLEND_WIDTH = 0.15
+"""... fading out over this band [m], beyond which only the posture drives the arm."""
+HEADING_LENGTH = 0.3
+"""Length that weighs the heading against position in the end-effector task [m/rad]."""
+K_EE = 1.0
+"""End-effector speed per metre of position error [1/s]..."""
+EE_SPEED = 0.06
+"""... up to this speed [m/s] (plus the goal's own velocity)."""
+K_HEADING = 1.0
+"""End-effector rate per radian of heading error [1/s]."""
+DAMPING = 0.05
+"""Damping of the least-squares inverse [m]."""
+LIMIT_BAND = math.radians(5.0)
+"""A joint this close to +/-90 deg stops moving outwards [rad]..."""
+MIN_BEND = math.radians(15.0)
+"""... and the elbow stops straightening below this bend (no elbow flip near the target) [rad]."""
+K_LIMIT = 0.5
+"""Inward joint rate per radian at a limit [1/s]."""
+K_JOINT_VELOCITY = 2.0
+"""Joint acceleration per rad/s of rate error [1/s]."""
+FLIP_RADIUS = 0.6
+"""The elbow may flip only while the end-effector is farther than this from the target [m] ..."""
+FLIP_SPIN_FRACTION = 1.0
+"""... and the target spins slowly enough for the base to co-rotate (times this fraction)."""
+
 ARC_STEP = math.radians(20.0)
+"""Outside the corridor the goal leads the end-effector round the safe circle by this angle [rad]."""
 FUNNEL_WIDTH = 0.03
 FUNNEL_SLOPE = 0.6
 FUNNEL_LENGTH = 0.5
+"""The corridor: |lateral| < FUNNEL_WIDTH + FUNNEL_SLOPE * s, 0 < s < FUNNEL_LENGTH [m], s along the axis."""
 CARROT = 0.03
+"""While aligned the goal leads the end-effector along the axis by this much [m] (about 3 cm/s)."""
 LATERAL_TOLERANCE = 0.01
-HEADING_TOLERANCE = math.radians(15.0)
 LATERAL_SLOPE = 0.15
+"""Aligned: lateral offset below LATERAL_TOLERANCE + LATERAL_SLOPE * s [m] ..."""
+HEADING_TOLERANCE = math.radians(15.0)
+"""... and heading error below this [rad]. Twice that holds; four times that backs off."""
 REACH_MARGIN = math.radians(3.0)
-BASE_SPEED = 0.095
-EE_SPEED = 0.06
-K_RADIAL = 0.3
-K_PHASE = 0.5
-K_BASE_VEL = 1.0
-K_EE = 1.0
-K_HEADING = 1.0
-K_JOINT_VEL = 2.0
-K_ATTITUDE = 0.5
-DAMPING = 0.05
-RATE_FRACTION = 0.8
-TABLE_MARGIN = 0.03
-K_TABLE = 0.5
-QC_OFFSETS = np.radians(np.arange(-180.0, 180.0, 5.0))
-JOINT_SOFT_LIMIT = math.radians(80.0)
-W_BASE_TURN = 0.3
+"""The final approach needs the capture pose reachable with this joint margin [rad] ..."""
+WINDOW_OVERRUN = math.radians(30.0)
+"""... and the base at most this far outside the window [rad]."""
+
+DETUMBLE_TIME = 0.6
+"""Time constant of the detumble law for both spin and drift [s]."""
+DETUMBLE_FRACTION = 0.9
+"""Share of the base's effort limits the detumble law uses."""
+
 _L1, _L2, _L3 = P.LINK_LENGTH
-MAX_STRETCH = math.cos(math.radians(10.0))
-HEADING_STEP = math.radians(20.0)
-JOINT_TARGET_LIMIT = math.radians(85.0)
-K_JOINT = 1.0
-POSTURE_FAR = True
-BEND_NOMINAL = math.radians(50.0)
-K_BEND = 0.2
-LIMIT_AWARE = True
-LIMIT_BAND = math.radians(5.0)
-K_LIMIT = 0.5
-USE_ACTUAL_RATE = True
-GENTLE = False
-WRIST_SCALE = False
-K_PRESHAPE = 0.5
-NEAR_RADIUS = 0.55
-BLEND_WIDTH = 0.15
-OMEGA_ACCEL = 0.015
-HEADING_LENGTH = 0.3
-ATTITUDE_READY = math.radians(30.0)
-RETREAT = 0.15
-ENTRY_MARGIN = math.radians(8.0)
-FINAL_BASE_ACCEL = 0.004
+_MAX_STRETCH = math.cos(math.radians(10.0))
 
 
+# ----------------------------------------------------------------------------- kinematics
 def arm_ik(base_xy, q_c, ee, ee_angle, elbow):
-    """Closed-form planar IK of the 3-link arm for a base position and attitude and an ee pose.
-    Shapes broadcast; returns joints (..., 3) and whether the wrist is within reach."""
-    sh = base_xy + P.SHOULDER_DISTANCE * np.stack([np.cos(q_c + P.SHOULDER_ANGLE), np.sin(q_c + P.SHOULDER_ANGLE)], -1)
+    """Closed-form inverse kinematics of the planar 3-link arm.
+
+    ``base_xy`` (..., 2) and ``q_c`` (...) place the base [m, rad]; ``ee`` (..., 2) and
+    ``ee_angle`` (...) are the end-effector's position and pointing angle [m, rad]; ``elbow``
+    (...) is +1 or -1, the sign of q2. Shapes broadcast. Returns joints (..., 3) [rad] and
+    whether the wrist is within reach (...); out of reach, the elbow is bent by at least 10 deg
+    and the arm points at the wrist.
+    """
+    shoulder = base_xy + P.SHOULDER_DISTANCE * np.stack(
+        [np.cos(q_c + P.SHOULDER_ANGLE), np.sin(q_c + P.SHOULDER_ANGLE)], -1
+    )
     wrist = ee - _L3 * np.stack([np.cos(ee_angle), np.sin(ee_angle)], -1)
-    d = wrist - sh
-    r = np.hypot(d[..., 0], d[..., 1])
-    c2 = (r**2 - _L1**2 - _L2**2) / (2 * _L1 * _L2)
+    d = wrist - shoulder
+    c2 = (d[..., 0] ** 2 + d[..., 1] ** 2 - _L1**2 - _L2**2) / (2 * _L1 * _L2)
     reach = (c2 >= -1.0) & (c2 <= 1.0)
-    q2 = elbow * np.arccos(np.clip(c2, -1.0, MAX_STRETCH))
+    q2 = elbow * np.arccos(np.clip(c2, -1.0, _MAX_STRETCH))
     a1 = np.arctan2(d[..., 1], d[..., 0]) - np.arctan2(_L2 * np.sin(q2), _L1 + _L2 * np.cos(q2))
     q1 = wrap_angle(a1 - q_c - math.pi / 2)
     q3 = wrap_angle(ee_angle - a1 - q2)
     return np.stack([q1, q2, q3], -1), reach
 
 
-def _pose_margin(base_xy, q_c, standoff, elbow):
-    """Smallest joint margin to +/-90 deg [rad] of the arm reaching the port of a target at the
-    origin whose docking axis points along +x, from base position base_xy (..., 2) and attitude
-    q_c (...); -1 where out of reach or where the base or elbow would be inside the target."""
-    q_t = -AXIS_ANGLE
-    port = rotate(np.array([q_t]), P.DOCKING_PORT)[0]
-    ee = port + standoff * np.array([1.0, 0.0])
-    joints, reach = arm_ik(base_xy, q_c, ee, math.pi, elbow)
-    margin = P.JOINT_LIMIT - np.abs(joints).max(-1)
-    return np.where(reach, margin, -1.0)
+def _approach_pose(target_pose: np.ndarray, standoff: float) -> tuple[np.ndarray, np.ndarray]:
+    """End-effector position (N, 2) and heading (N,) ``standoff`` [m] out along the cone's axis."""
+    position = target_pose[:, :2] + rotate(target_pose[:, 2], P.DOCKING_PORT + standoff * PORT_AXIS)
+    return position, target_pose[:, 2] + AXIS_ANGLE + math.pi
 
 
-def capture_windows(radius: float = 0.9, step: float = math.radians(2.0)) -> dict:
-    """For each elbow sign: (best, lo, hi) relative base polar angle [rad] around the docking
-    axis where the whole final approach is comfortably reachable from one base pose."""
+def capture_windows(radius: float = STATION_RADIUS, step: float = math.radians(2.0)) -> dict[float, tuple]:
+    """For each elbow sign (+1.0, -1.0): ``(best, lo, hi)``, the base's polar angle about the
+    target measured from the cone's axis [rad] with the most joint margin, and the window round
+    it where, from one base pose at ``radius`` [m] (its attitude searched), the arm reaches both
+    ends of the final approach with every joint at least :data:`WINDOW_MARGIN` inside its limit."""
     deltas = np.arange(-math.pi, math.pi, step)
-    qcs = np.arange(-math.pi, math.pi, step)
+    attitudes = np.arange(-math.pi, math.pi, step)
+    target = np.zeros((1, 3))
+    target[0, 2] = -AXIS_ANGLE  # the axis points along +x
     base = radius * np.stack([np.cos(deltas), np.sin(deltas)], -1)[:, None, :]
-    out = {}
+    windows = {}
     for elbow in (1.0, -1.0):
-        m = np.minimum(
-            _pose_margin(base, qcs[None, :], CAPTURE_STANDOFF, elbow),
-            _pose_margin(base, qcs[None, :], READY_STANDOFF, elbow),
-        ).max(axis=1)
-        k = int(np.argmax(m))
-        lo = hi = k
-        while m[(lo - 1) % len(m)] >= WINDOW_MARGIN and lo - k > -len(m):
+        margins = []
+        for standoff in (CAPTURE_STANDOFF, READY_STANDOFF):
+            ee, heading = _approach_pose(target, standoff)
+            joints, reach = arm_ik(base, attitudes[None, :], ee[0], heading[0], elbow)
+            margins.append(np.where(reach, P.JOINT_LIMIT - np.abs(joints).max(-1), -1.0))
+        margin = np.minimum(*margins).max(axis=1)
+        k = int(np.argmax(margin))
+        lo, hi = k, k
+        while margin[(lo - 1) % len(margin)] >= WINDOW_MARGIN and k - lo < len(margin):
             lo -= 1
-        while m[(hi + 1) % len(m)] >= WINDOW_MARGIN and hi - k < len(m):
+        while margin[(hi + 1) % len(margin)] >= WINDOW_MARGIN and hi - k < len(margin):
             hi += 1
-        out[elbow] = (float(deltas[k]), float(deltas[k] + (lo - k) * step), float(deltas[k] + (hi - k) * step))
-    return out
+        windows[elbow] = (float(deltas[k]), float(deltas[k] + (lo - k) * step), float(deltas[k] + (hi - k) * step))
+    return windows
 
 
-WRIST_TORQUE_FRACTION = 0.8
-
-
-def wrist_feasible(q, qd, action):
-    """Scale every acceleration but the wrist's so that the controller's wrist torque stays
-    within its limit (the wrist motor is 100x weaker than the others)."""
-    from sim.controller import feedforward_effort, gate_action
-
-    a1 = gate_action(qd, action)
-    a0 = a1.copy()
-    a0[:, 2:5] = 0.0
-    t1 = feedforward_effort(q, qd, a1)[:, 5]
-    t0 = feedforward_effort(q, qd, a0)[:, 5]
-    limit = WRIST_TORQUE_FRACTION * P.EFFORT_LIMITS[5]
-    slope = t1 - t0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        hi = np.where(slope > 0, (limit - t0) / slope, (-limit - t0) / slope)
-    lam = np.where(np.abs(t1) <= limit, 1.0, np.clip(np.nan_to_num(hi, nan=0.0), 0.0, 1.0))
-    out = action.copy()
-    out[:, 2:5] *= lam[:, None]
-    return out
+WINDOWS = capture_windows()
+"""The capture windows at :data:`STATION_RADIUS`, by elbow sign (see :func:`capture_windows`)."""
 
 
 def _cross(a, b):
@@ -155,165 +244,288 @@ def _perp(v):
 
 
 def _cap(v, limit):
-    mag = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v * np.minimum(1.0, limit / np.maximum(mag, 1e-12))
+    """Scale rows of v (..., 2) down to norm ``limit``."""
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v * np.minimum(1.0, limit / np.maximum(norm, 1e-12))
 
 
-WINDOWS = capture_windows(STATION_RADIUS)
+def _dls(jac, v, w=None):
+    """Damped least squares: argmin |W^1/2 (J x - v)|^2 + DAMPING^2 |x|^2, batched; jac (N, m, k), v (N, m)."""
+    jt = jac.transpose(0, 2, 1) if w is None else jac.transpose(0, 2, 1) * w[:, None, :]
+    k = jac.shape[2]
+    return np.linalg.solve(jt @ jac + DAMPING**2 * np.eye(k), jt @ v[..., None])[..., 0]
+
+
+def check_observation(obs) -> np.ndarray:
+    """``obs`` as a float array (N, 16), or ValueError naming the first bad value."""
+    a = np.asarray(obs, dtype=float)
+    if a.ndim != 2 or a.shape[1] != len(P.OBSERVATION_NAMES):
+        raise ValueError(f"observations must have shape (N, {len(P.OBSERVATION_NAMES)}), got {a.shape}")
+    if not np.isfinite(a).all():
+        i, j = np.argwhere(~np.isfinite(a))[0]
+        raise ValueError(f"observation[{i}, {j}] ({P.OBSERVATION_NAMES[j]}) = {a[i, j]} is not finite")
+    return a
+
+
+# ----------------------------------------------------------------------------- the guidance
+@dataclass
+class Plan:
+    """Per-environment quantities of one guidance step (each (N,) unless noted), for inspection.
+
+    ``elbow`` the chosen elbow sign; ``delta`` the base's polar angle from the cone's axis [rad];
+    ``in_window``; ``in_corridor``; ``aligned`` (the final approach may advance); ``axial``,
+    ``lateral`` the end-effector's offsets from the port along and across the axis [m];
+    ``heading_error`` [rad]; ``attitude_goal`` the base attitude goal [rad].
+    """
+
+    elbow: np.ndarray
+    delta: np.ndarray
+    in_window: np.ndarray
+    in_corridor: np.ndarray
+    aligned: np.ndarray
+    axial: np.ndarray
+    lateral: np.ndarray
+    heading_error: np.ndarray
+    attitude_goal: np.ndarray
 
 
 class ClassicalGuidance:
+    """The classical capture-then-detumble guidance (see the module docstring).
+
+    ``guidance(obs (N, 16))`` -> actions (N, 6) [m/s^2, rad/s^2] within the bounds;
+    ``guidance.post_capture(obs (N, 16))`` -> base effort (N, 3) = [F_x, F_y, tau_c] [N, N m]
+    within :data:`sim.params.EFFORT_LIMITS`. NaN, infinite or misshapen observations raise
+    ``ValueError``. Stateless: each step depends on the observation alone.
+    """
+
     name = "classical"
 
-    def __call__(self, obs):
-        q, qd, tp, tv = state_from_observation(obs)
+    def __call__(self, obs) -> np.ndarray:
+        return self.plan(obs)[0]
+
+    # ------------------------------------------------------------------ approach
+    def plan(self, obs) -> tuple[np.ndarray, Plan]:
+        """Actions (N, 6) and the :class:`Plan` behind them."""
+        q, qd, target_pose, target_vel = state_from_observation(check_observation(obs))
         n = len(q)
-        rows = np.arange(n)
-        spin = tv[:, 2]
-        r_t = tp[:, :2]
-        d = q[:, :2] - r_t
-        rho = np.hypot(d[:, 0], d[:, 1])
-        beta = np.arctan2(d[:, 1], d[:, 0])
-        e_r = d / rho[:, None]
-        v_c = qd[:, :2]
-        beta_rate = _cross(d, v_c) / rho**2
-        elbow = np.where(q[:, 4] >= 0.0, 1.0, -1.0)
-        w_c = np.where(elbow > 0, WINDOWS[1.0][0], WINDOWS[-1.0][0])
-        w_lo = np.where(elbow > 0, WINDOWS[1.0][1], WINDOWS[-1.0][1])
-        w_hi = np.where(elbow > 0, WINDOWS[1.0][2], WINDOWS[-1.0][2])
-        psi = tp[:, 2] + AXIS_ANGLE
-        delta = wrap_angle(beta - psi)
+        spin = target_vel[:, 2]
+        r_t = target_pose[:, :2]
+        offset = q[:, :2] - r_t
+        rho = np.hypot(offset[:, 0], offset[:, 1])
+        e_r = offset / rho[:, None]
+        beta = np.arctan2(offset[:, 1], offset[:, 0])
+        beta_rate = _cross(offset, qd[:, :2]) / rho**2
+        delta = wrap_angle(beta - (target_pose[:, 2] + AXIS_ANGLE))
+        station = r_t + STATION_RADIUS * e_r
+        p_e, phi_e = end_effector(q), end_effector_angle(q)
+        r_ee = np.linalg.norm(p_e - r_t, axis=1)
+        current_elbow = np.where(q[:, 4] >= 0.0, 1.0, -1.0)
+
+        # each elbow's window, phasing and attitude; keep the one that captures soonest
+        options = {e: self._option(e, q, target_pose, spin, delta, rho, beta_rate, station) for e in (1.0, -1.0)}
+        cost = {}
+        for e, opt in options.items():
+            flip = np.where(
+                current_elbow == e,
+                0.0,
+                np.where(
+                    (r_ee > FLIP_RADIUS) & (np.abs(spin) * STATION_RADIUS <= BASE_SPEED * FLIP_SPIN_FRACTION),
+                    2 * np.abs(q[:, 4]) / (RATE_FRACTION * P.VELOCITY_LIMITS[4]),
+                    np.inf,
+                ),
+            )
+            turn = np.abs(wrap_angle(opt["attitude"] - q[:, 2])) / (RATE_FRACTION * P.VELOCITY_LIMITS[2])
+            cost[e] = np.maximum(np.maximum(opt["phase_time"], turn), flip)
+        use_plus = cost[1.0] <= cost[-1.0]
+        opt = {k: np.where(use_plus, options[1.0][k], options[-1.0][k]) for k in options[1.0]}
+        elbow = np.where(use_plus, 1.0, -1.0)
+        flipping = elbow != current_elbow
+        w_lo, w_hi = opt["lo"], opt["hi"]
+
+        # the virtual target attitude: the real one inside the window, else turned to the window's edge
         delta_v = np.clip(delta, w_lo, w_hi)
         in_window = delta == delta_v
-        q_tv = tp[:, 2] + (delta - delta_v)
+        q_tv = target_pose[:, 2] + (delta - delta_v)
         frame_rate = np.where(in_window, spin, beta_rate)
+        virtual = np.stack([r_t[:, 0], r_t[:, 1], q_tv], 1)
 
-        # ---- end-effector goal in the (virtual) target frame
-        p_e = end_effector(q)
-        phi_e = end_effector_angle(q)
+        # ---- end-effector goal
         p_body = rotate(-q_tv, p_e - r_t)
         rel = p_body - P.DOCKING_PORT
-        s_cur = rel @ PORT_AXIS
-        x_l = rel @ AXIS_PERP
-        phi_g = q_tv + AXIS_ANGLE + math.pi
-        e_phi = wrap_angle(phi_g - phi_e)
-        in_funnel = (s_cur > 0.0) & (s_cur < FUNNEL_LENGTH) & (np.abs(x_l) < FUNNEL_WIDTH + FUNNEL_SLOPE * s_cur)
-        # permission for the final approach: the capture pose is reachable from here within the joint limits
-        capture_now = r_t + rotate(tp[:, 2], P.DOCKING_PORT + CAPTURE_STANDOFF * PORT_AXIS)
-        j_cap, reach_cap = arm_ik(q[:, :2], q[:, 2], capture_now, tp[:, 2] + AXIS_ANGLE + math.pi, elbow)
-        reachable = reach_cap & (np.abs(j_cap).max(-1) < P.JOINT_LIMIT - REACH_MARGIN) & (np.abs(delta - delta_v) < math.radians(30.0))
-        tolerance = LATERAL_TOLERANCE + LATERAL_SLOPE * np.maximum(s_cur, 0.0)
-        mis = np.maximum(np.abs(x_l) / tolerance, np.abs(e_phi) / HEADING_TOLERANCE)
-        mis = np.where(reachable, mis, np.inf)
-        advance = CARROT * np.clip(2.0 - mis, 0.0, 1.0)
-        floor = READY_STANDOFF * np.clip(mis - 3.0, 0.0, 1.0)
-        s_goal = np.clip(s_cur - advance, floor, READY_STANDOFF)
-        funnel_goal = P.DOCKING_PORT + s_goal[:, None] * PORT_AXIS
+        axial, lateral = rel @ PORT_AXIS, rel @ AXIS_NORMAL
+        phi_goal = q_tv + AXIS_ANGLE + math.pi
+        heading_error = wrap_angle(phi_goal - phi_e)
+        in_corridor = (axial > 0.0) & (axial < FUNNEL_LENGTH) & (np.abs(lateral) < FUNNEL_WIDTH + FUNNEL_SLOPE * axial)
+        capture_pose, capture_heading = _approach_pose(target_pose, CAPTURE_STANDOFF)
+        j_cap, reach_cap = arm_ik(q[:, :2], q[:, 2], capture_pose, capture_heading, current_elbow)
+        reachable = reach_cap & (np.abs(j_cap).max(-1) < P.JOINT_LIMIT - REACH_MARGIN) & ~flipping
+        reachable &= np.abs(delta - delta_v) < WINDOW_OVERRUN
+        tolerance = LATERAL_TOLERANCE + LATERAL_SLOPE * np.maximum(axial, 0.0)
+        misalignment = np.maximum(np.abs(lateral) / tolerance, np.abs(heading_error) / HEADING_TOLERANCE)
+        misalignment = np.where(reachable, misalignment, np.inf)
+        advance = CARROT * np.clip(2.0 - misalignment, 0.0, 1.0)
+        floor = READY_STANDOFF * np.clip(misalignment - 3.0, 0.0, 1.0)
+        s_goal = np.clip(axial - advance, floor, READY_STANDOFF)
+        corridor_goal = P.DOCKING_PORT + s_goal[:, None] * PORT_AXIS
         ready = P.DOCKING_PORT + READY_STANDOFF * PORT_AXIS
-        theta_ready = math.atan2(ready[1], ready[0])
-        r_arc = max(SAFE_RADIUS, float(np.hypot(*ready)))
         theta = np.arctan2(p_body[:, 1], p_body[:, 0])
-        turn = wrap_angle(theta_ready - theta)
-        near = np.abs(turn) <= ARC_STEP
-        theta_g = theta + np.clip(turn, -ARC_STEP, ARC_STEP)
-        arc_goal = np.where(near[:, None], ready, r_arc * np.stack([np.cos(theta_g), np.sin(theta_g)], 1))
-        goal_body = np.where(in_funnel[:, None], funnel_goal, arc_goal)
-        goal_rel = rotate(q_tv, goal_body)
+        turn = wrap_angle(math.atan2(ready[1], ready[0]) - theta)
+        arc_radius = max(SAFE_RADIUS, float(np.linalg.norm(ready)))
+        theta_goal = theta + np.clip(turn, -ARC_STEP, ARC_STEP)
+        arc_goal = np.where(
+            (np.abs(turn) <= ARC_STEP)[:, None],
+            ready,
+            arc_radius * np.stack([np.cos(theta_goal), np.sin(theta_goal)], 1),
+        )
+        goal_rel = rotate(q_tv, np.where(in_corridor[:, None], corridor_goal, arc_goal))
         goal = r_t + goal_rel
-        v_goal = frame_rate[:, None] * _perp(goal_rel)
+        goal_velocity = frame_rate[:, None] * _perp(goal_rel)
 
-        # ---- base attitude goal: best attitude for the ready pose from here (grid + parabola)
-        ready_world = r_t + rotate(q_tv, ready)
-        capture_world = r_t + rotate(q_tv, P.DOCKING_PORT + CAPTURE_STANDOFF * PORT_AXIS)
-        station = r_t + STATION_RADIUS * e_r
-        qc_grid = q[:, 2:3] + QC_OFFSETS
-        cost = W_BASE_TURN * np.abs(QC_OFFSETS) / math.pi
-        for pose in (ready_world, capture_world):
-            joints, reach = arm_ik(station[:, None], qc_grid, pose[:, None], phi_g[:, None], elbow[:, None])
-            cost = cost + np.where(reach, ((np.abs(joints) / JOINT_SOFT_LIMIT) ** 4).sum(-1), 1e3)
-        k = np.argmin(cost, axis=1)
-        kk = len(QC_OFFSETS)
-        c0, cm, cp = cost[rows, k], cost[rows, (k - 1) % kk], cost[rows, (k + 1) % kk]
-        curv = cm - 2 * c0 + cp
-        shift = np.where(curv > 1e-12, 0.5 * (cm - cp) / np.maximum(curv, 1e-12), 0.0)
-        step = QC_OFFSETS[1] - QC_OFFSETS[0]
-        qc_star = qc_grid[rows, k] + np.clip(shift, -0.5, 0.5) * step
+        # ---- base attitude: the chosen option's goal, the frame's rotation as feed-forward
+        rate_c = RATE_FRACTION * P.VELOCITY_LIMITS[2]
+        qd_c = np.clip(frame_rate + K_ATTITUDE * wrap_angle(opt["attitude"] - q[:, 2]), -rate_c, rate_c)
 
-        # ---- arm: joint-space pre-shaping far from the target, resolved rate near it
-        pre, _ = arm_ik(station, qc_star, ready_world, phi_g, elbow)
-        pre = np.clip(pre, -JOINT_SOFT_LIMIT, JOINT_SOFT_LIMIT)
-        qd_pre = K_PRESHAPE * (pre - q[:, 3:6])
+        # ---- arm: posture far away, limit-aware resolved rate near the target
+        ready_pose, ready_heading = _approach_pose(virtual, READY_STANDOFF)
+        posture, _ = arm_ik(station, opt["attitude"], ready_pose, ready_heading, elbow)
+        qd_posture = K_POSTURE * (np.clip(posture, -JOINT_SOFT_LIMIT, JOINT_SOFT_LIMIT) - q[:, 3:6])
         jv, _ = link_jacobians(q, POINT_LEVERS["end_effector"][None])
-        jac = np.concatenate([jv[:, 0, :, 2:6], np.ones((n, 1, 4))], 1)  # (n, 3, 4): (x, y, phi) by (q_c, q1..3)
-        qd_c_des = frame_rate + K_ATTITUDE * wrap_angle(qc_star - q[:, 2])
-        qd_c_des = np.clip(qd_c_des, -RATE_FRACTION * P.VELOCITY_LIMITS[2], RATE_FRACTION * P.VELOCITY_LIMITS[2])
-        v_task = np.concatenate([v_goal + _cap(K_EE * (goal - p_e), EE_SPEED) - v_c, (frame_rate + K_HEADING * e_phi)[:, None]], 1)
-        v_task = v_task - jac[:, :, 0] * (qd[:, 2:3] if USE_ACTUAL_RATE else qd_c_des[:, None])
-        ja = jac[:, :, 1:]
-        r_ee = np.hypot(p_body[:, 0], p_body[:, 1])
-        blend = np.clip((r_ee - NEAR_RADIUS) / BLEND_WIDTH, 0.0, 1.0)
-        w = np.stack([np.ones(n), np.ones(n), (1 - blend) * HEADING_LENGTH**2], 1)
-        jtw = ja.transpose(0, 2, 1) * w[:, None, :]
-        resid = v_task - (ja @ qd_pre[..., None])[..., 0]
-        qd_arm = qd_pre + np.linalg.solve(jtw @ ja + DAMPING**2 * np.eye(3), jtw @ resid[..., None])[..., 0]
-        if LIMIT_AWARE:
-            at_limit = (np.abs(q[:, 3:6]) > P.JOINT_LIMIT - LIMIT_BAND) & (np.sign(qd_arm) == np.sign(q[:, 3:6]))
-            ja_free = ja * ~at_limit[:, None, :]
-            qd_fixed = np.where(at_limit, -K_LIMIT * np.sign(q[:, 3:6]) * LIMIT_BAND, 0.0)
-            jtw = ja_free.transpose(0, 2, 1) * w[:, None, :]
-            resid = v_task - (ja @ qd_fixed[..., None])[..., 0]
-            qd_free = np.linalg.solve(jtw @ ja_free + DAMPING**2 * np.eye(3), jtw @ resid[..., None])[..., 0]
-            qd_arm = np.where(at_limit, qd_fixed, qd_free)
-        if POSTURE_FAR:
-            far = np.clip((r_ee - NEAR_RADIUS - BLEND_WIDTH) / BLEND_WIDTH, 0.0, 1.0)[:, None]
-            qd_arm = far * qd_pre + (1 - far) * qd_arm
-        lim = RATE_FRACTION * P.VELOCITY_LIMITS[3:]
-        scale = np.min(lim / np.maximum(np.abs(qd_arm), 1e-12), axis=1, keepdims=True)
-        qd_arm = qd_arm * np.minimum(1.0, scale)
-        qd_des = np.concatenate([qd_c_des[:, None], qd_arm], 1)
-        a_arm = K_JOINT_VEL * (qd_des - qd[:, 2:6])
+        jac = np.concatenate([jv[:, 0, :, 2:6], np.ones((n, 1, 4))], 1)  # (x, y, heading) by (q_c, q1, q2, q3)
+        v_task = np.concatenate(
+            [goal_velocity + _cap(K_EE * (goal - p_e), EE_SPEED) - qd[:, :2], (frame_rate + K_HEADING * heading_error)[:, None]],
+            1,
+        )
+        v_task = v_task - jac[:, :, 0] * qd[:, 2:3]
+        qd_arm = self._resolved_rate(q, jac[:, :, 1:], v_task, r_ee, current_elbow)
+        far = np.clip((r_ee - NEAR_RADIUS - BLEND_WIDTH) / BLEND_WIDTH, 0.0, 1.0)
+        far = np.where(flipping, 1.0, far)[:, None]
+        qd_arm = far * qd_posture + (1 - far) * qd_arm
+        rate_arm = RATE_FRACTION * P.VELOCITY_LIMITS[3:]
+        qd_arm = qd_arm * np.minimum(1.0, np.min(rate_arm / np.maximum(np.abs(qd_arm), 1e-12), axis=1, keepdims=True))
+        a_rot = K_JOINT_VELOCITY * (np.concatenate([qd_c[:, None], qd_arm], 1) - qd[:, 2:6])
 
-        # ---- base translation: station keeping on the circle, phased to the window
-        e_t = _perp(e_r)
-        misturn = np.clip(np.abs(wrap_angle(qc_star - q[:, 2])) / ATTITUDE_READY, 0.0, 1.0)
-        bend_err = np.where(reach_cap, np.abs(j_cap[:, 1]) - BEND_NOMINAL, 0.0) * (r_ee < NEAR_RADIUS)
-        rho_goal = STATION_RADIUS + RETREAT * misturn + K_BEND * np.clip(bend_err, -0.5, 0.5)
+        # ---- base translation: stand-off radius (adapted to the arm's bend), phasing, table edge
+        misturn = np.clip(np.abs(wrap_angle(opt["attitude"] - q[:, 2])) / ATTITUDE_READY, 0.0, 1.0)
+        bend_error = np.where(reach_cap & (r_ee < NEAR_RADIUS), np.abs(j_cap[:, 1]) - BEND_NOMINAL, 0.0)
+        rho_goal = STATION_RADIUS + RETREAT * misturn + K_BEND * np.clip(bend_error, -0.5, 0.5)
         v_r = np.clip(K_RADIAL * (rho_goal - rho), -BASE_SPEED, BASE_SPEED)
+        v_t = np.clip(opt["polar_rate"] * rho, -BASE_SPEED, BASE_SPEED)
+        v_cmd = _cap(v_r[:, None] * e_r + v_t[:, None] * _perp(e_r), BASE_SPEED)
+        extent = P.PLATFORM_HALF_SIDE * math.sqrt(2.0) + TABLE_MARGIN
+        room_low = np.maximum(q[:, :2] - extent, 0.0)
+        room_high = np.maximum(np.array([P.TABLE_X, P.TABLE_Y]) - q[:, :2] - extent, 0.0)
+        v_cmd = np.clip(v_cmd, -K_TABLE * room_low, K_TABLE * room_high)
+        a_xy = -(v_t**2 / rho)[:, None] * e_r + K_BASE_VELOCITY * (v_cmd - qd[:, :2])
+
+        action = np.clip(np.concatenate([a_xy, a_rot], 1), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
+        plan = Plan(
+            elbow=elbow,
+            delta=delta,
+            in_window=in_window,
+            in_corridor=in_corridor,
+            aligned=misalignment <= 1.0,
+            axial=axial,
+            lateral=lateral,
+            heading_error=heading_error,
+            attitude_goal=opt["attitude"],
+        )
+        return action, plan
+
+    @staticmethod
+    def _option(elbow, q, target_pose, spin, delta, rho, beta_rate, station) -> dict:
+        """One elbow's window, phasing command and base attitude goal (each (N,))."""
+        n = len(q)
+        best, lo, hi = WINDOWS[elbow]
+        lo, hi = np.full(n, lo), np.full(n, hi)
         omega_max = BASE_SPEED / rho
         omega_f = np.clip(spin, -omega_max, omega_max)
         slip = spin - omega_f
+        slipping = np.abs(slip) > 1e-9
+        sign = np.sign(slip)
+        entry, exit_ = np.where(sign > 0, hi, lo), np.where(sign > 0, lo, hi)
+        pre = entry + sign * PRE_ENTRY
 
-        def phase_time(ek):
-            closing = omega_max - np.sign(ek) * spin
-            ok = (closing > 1e-6) & (np.sign(ek) * slip <= 0)
-            reverse = np.abs(np.sign(ek) * omega_max - beta_rate) / OMEGA_ACCEL
-            return np.where(ok, np.abs(ek) / np.maximum(closing, 1e-6) + 0.5 * reverse, np.inf)
+        def phase_time(e):
+            closing = omega_max - np.sign(e) * spin
+            ok = (closing > 1e-6) & (np.sign(e) * slip <= 0)
+            reverse = np.abs(np.sign(e) * omega_max - beta_rate) / BASE_POLAR_ACCEL
+            return np.where(ok, np.abs(e) / np.maximum(closing, 1e-6) + 0.5 * reverse, np.inf)
 
-        best_t = np.full(n, np.inf)
-        e_sel = np.zeros(n)
-        for edge in (w_lo + ENTRY_MARGIN, w_hi - ENTRY_MARGIN):
+        best_time, e_goal = np.full(n, np.inf), np.zeros(n)
+        for edge, use in ((lo + ENTRY_MARGIN, ~slipping), (hi - ENTRY_MARGIN, ~slipping), (pre, slipping)):
             e0 = wrap_angle(edge - delta)
-            for ek in (e0, e0 - 2 * math.pi * np.sign(e0)):
-                tk = phase_time(ek)
-                better = tk < best_t
-                best_t = np.where(better, tk, best_t)
-                e_sel = np.where(better, ek, e_sel)
-        brake = np.minimum(np.sqrt(slip**2 + 2 * OMEGA_ACCEL * np.abs(e_sel)), np.abs(slip) + K_PHASE * np.abs(e_sel))
-        omega_cmd = spin + np.sign(e_sel) * brake
-        inner = (delta > w_lo + ENTRY_MARGIN) & (delta < w_hi - ENTRY_MARGIN)
-        hold = omega_f
-        omega_cmd = np.where(inner | (in_window & (np.abs(slip) > 1e-9)), hold, omega_cmd)
-        v_t = np.clip(omega_cmd * rho, -BASE_SPEED, BASE_SPEED)
-        v_cmd = _cap(v_r[:, None] * e_r + v_t[:, None] * e_t, BASE_SPEED)
-        extent = np.full(n, P.PLATFORM_HALF_SIDE * math.sqrt(2.0))
-        lo = q[:, :2] - extent[:, None] - TABLE_MARGIN
-        hi = np.array([P.TABLE_X, P.TABLE_Y]) - q[:, :2] - extent[:, None] - TABLE_MARGIN
-        v_cmd = np.clip(v_cmd, -K_TABLE * np.maximum(lo, 0), K_TABLE * np.maximum(hi, 0))
-        a_ff = -(v_t**2 / rho)[:, None] * e_r
-        gentle = np.where(in_funnel & reachable & GENTLE, FINAL_BASE_ACCEL, P.ACTION_BOUNDS[0])[:, None]
-        a_base = a_ff + np.clip(K_BASE_VEL * (v_cmd - v_c), -gentle, gentle)
-        action = np.clip(np.concatenate([a_base, a_arm], 1), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
-        if WRIST_SCALE:
-            action = wrist_feasible(q, qd, action)
-        self.debug = dict(delta=delta, in_window=in_window, in_funnel=in_funnel, s=s_cur, x=x_l, ephi=e_phi, s_goal=s_goal, qc_star=qc_star, near=near, elbow=elbow)
-        return np.clip(action, -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
+            for e in (e0, e0 - 2 * math.pi * np.sign(e0)):
+                t = np.where(use, phase_time(e), np.inf)
+                better = t < best_time
+                best_time, e_goal = np.where(better, t, best_time), np.where(better, e, e_goal)
+        brake = np.minimum(np.sqrt(slip**2 + 2 * BASE_POLAR_ACCEL * np.abs(e_goal)), np.abs(slip) + K_PHASE * np.abs(e_goal))
+        polar_rate = spin + np.sign(e_goal) * brake
+        inner = ~slipping & (delta > lo + ENTRY_MARGIN) & (delta < hi - ENTRY_MARGIN)
+        passing = slipping & (sign * wrap_angle(pre - delta) >= 0) & (sign * wrap_angle(delta - exit_) >= -EXIT_MARGIN)
+        holding = inner | passing
+        polar_rate = np.where(holding, omega_f, polar_rate)
+        phase = np.where(holding, 0.0, best_time)
+
+        # the attitude with the most joint margin for the whole final approach from the stand-off point
+        delta_v = np.clip(delta, lo, hi)
+        virtual = target_pose.copy()
+        virtual[:, 2] += delta - delta_v
+        attitudes = q[:, 2:3] + ATTITUDE_GRID
+        cost = W_BASE_TURN * np.abs(ATTITUDE_GRID) / math.pi
+        for standoff in (READY_STANDOFF, CAPTURE_STANDOFF):
+            pose, heading = _approach_pose(virtual, standoff)
+            joints, reach = arm_ik(station[:, None], attitudes, pose[:, None], heading[:, None], elbow)
+            cost = cost + np.where(reach, ((np.abs(joints) / JOINT_SOFT_LIMIT) ** 4).sum(-1), 1e3)
+        k = np.argmin(cost, axis=1)
+        rows, size = np.arange(n), len(ATTITUDE_GRID)
+        c0, cm, cp = cost[rows, k], cost[rows, (k - 1) % size], cost[rows, (k + 1) % size]
+        curvature = cm - 2 * c0 + cp
+        shift = np.where(curvature > 1e-12, 0.5 * (cm - cp) / np.maximum(curvature, 1e-12), 0.0)
+        attitude = attitudes[rows, k] + np.clip(shift, -0.5, 0.5) * (ATTITUDE_GRID[1] - ATTITUDE_GRID[0])
+        return {"lo": lo, "hi": hi, "phase_time": phase, "polar_rate": polar_rate, "attitude": attitude}
+
+    @staticmethod
+    def _resolved_rate(q, jac, v_task, r_ee, elbow) -> np.ndarray:
+        """Joint rates (N, 3) for the end-effector task ``v_task`` (N, 3) = (v_x, v_y, heading
+        rate) with the arm Jacobian ``jac`` (N, 3, 3); a joint at a limit (or the elbow near
+        straight) that the solution would push further is held and the rest solved again."""
+        blend = np.clip((r_ee - NEAR_RADIUS) / BLEND_WIDTH, 0.0, 1.0)
+        weights = np.stack([np.ones_like(blend), np.ones_like(blend), (1 - blend) * HEADING_LENGTH**2], 1)
+        joints = q[:, 3:6]
+        rates = _dls(jac, v_task, weights)
+        held = (np.abs(joints) > P.JOINT_LIMIT - LIMIT_BAND) & (np.sign(rates) == np.sign(joints))
+        straight = (elbow * joints[:, 1] < MIN_BEND) & (elbow * rates[:, 1] < 0)
+        held[:, 1] |= straight
+        hold_rates = np.where(held, -K_LIMIT * LIMIT_BAND * np.sign(joints), 0.0)
+        hold_rates[:, 1] = np.where(straight, K_LIMIT * LIMIT_BAND * elbow, hold_rates[:, 1])
+        free_jac = jac * ~held[:, None, :]
+        free = _dls(free_jac, v_task - (jac @ hold_rates[..., None])[..., 0], weights)
+        return np.where(held, hold_rates, free)
+
+    # ------------------------------------------------------------------ detumble
+    def post_capture(self, obs) -> np.ndarray:
+        """Base effort (N, 3) = [F_x, F_y, tau_c] [N, N m] that brings the captured, rigidly
+        joined body to rest (see the module docstring); within the effort limits."""
+        q, qd, target_pose, target_vel = state_from_observation(check_observation(obs))
+        spin = qd[:, 2]
+        target_vel[:, :2] = qd[:, :2] + spin[:, None] * _perp(target_pose[:, :2] - q[:, :2])
+        target_vel[:, 2] = spin
+        masses, _ = true_masses(len(q))
+        total_mass = masses.sum(1)
+        momentum = angular_momentum(q, qd, target_pose, target_vel)
+        p = linear_momentum(q, qd, target_vel)["total"]
+        v_com = p / total_mass[:, None]
+        lever = q[:, :2] - combined_centre_of_mass(q, target_pose)
+        force_max = DETUMBLE_FRACTION * P.EFFORT_LIMITS[0:2]
+        torque_max = DETUMBLE_FRACTION * P.EFFORT_LIMITS[2]
+        force = np.clip(-total_mass[:, None] * v_com / DETUMBLE_TIME, -force_max, force_max)
+        torque = -momentum["total"] / DETUMBLE_TIME  # wanted about the combined centre of mass
+        moment = _cross(lever, force)
+        # the base torque makes up the rest of the wanted torque; scale the force so it can
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bounds = np.sort(np.stack([(torque - torque_max) / moment, (torque + torque_max) / moment]), axis=0)
+        scale = np.where(np.abs(moment) > 1e-12, np.clip(1.0, bounds[0], bounds[1]), 1.0)
+        scale = np.clip(np.nan_to_num(scale, nan=0.0), 0.0, 1.0)
+        force = force * scale[:, None]
+        tau_c = np.clip(torque - scale * moment, -torque_max, torque_max)
+        return np.concatenate([force, tau_c[:, None]], 1)

@@ -9,6 +9,10 @@ Exactly as the original code flew it (``original-system.md`` section 4):
 3. per-axis clipping to :data:`sim.params.EFFORT_LIMITS`.
 
 Shapes: q, qd, action, returned effort are (N, 6); units as in :mod:`sim.dynamics`.
+
+Fuel (:func:`thruster_impulse`) is what the base's thrusters spend: the impulse of the base
+force plus the base torque over the thrusters' lever arm, integral of (|F| + |tau_c| / r) dt
+[N s], r = :data:`sim.params.THRUSTER_LEVER_ARM`; the joint motors are electric.
 """
 
 from __future__ import annotations
@@ -34,3 +38,13 @@ def control_effort(q: np.ndarray, qd: np.ndarray, action: np.ndarray, dt: float 
     """The full controller: gate, feed-forward, per-axis saturation. Returns u (N, 6)."""
     u = feedforward_effort(q, qd, gate_action(qd, action), dt)
     return np.clip(u, -P.EFFORT_LIMITS, P.EFFORT_LIMITS)
+
+
+def thruster_impulse(force_impulse, base_torque_impulse):
+    """Fuel [N s] from the integrals of |F| dt [N s] and |tau_c| dt [N m s] (arrays or floats)."""
+    return np.asarray(force_impulse) + np.asarray(base_torque_impulse) / P.THRUSTER_LEVER_ARM
+
+
+def base_impulses(u: np.ndarray, dt: float = P.CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
+    """The integrals of |F| dt [N s] and |tau_c| dt [N m s] of efforts u (N, 6) held for ``dt`` [s], each (N,)."""
+    return np.hypot(u[:, 0], u[:, 1]) * dt, np.abs(u[:, 2]) * dt

@@ -227,6 +227,20 @@ TABLE4_POST_CAPTURE_RATE_DEG_S = {"ic1": -1.5, "ic2": 0.5, "ic3": 1.0}
 """Paper Fig. 6: measured mean post-capture rates on the hardware [deg/s] (for comparison only)."""
 
 
+# --------------------------------------------------------------------------------------
+# After capture: the combined body at rest, and the fuel a guidance spends
+# --------------------------------------------------------------------------------------
+REST_ANGULAR_RATE = 0.1 * DEG
+"""The combined body is at rest when its spin is below this [rad/s] ..."""
+REST_LINEAR_SPEED = 1e-3
+"""... and its centre of mass moves slower than this [m/s]."""
+DETUMBLE_DURATION = 20.0
+"""How long a post-capture (detumble) guidance may take to bring the combined body to rest [s]."""
+THRUSTER_LEVER_ARM = PLATFORM_HALF_SIDE
+"""Lever arm of the base's attitude thrusters [m]: a base torque tau costs the thrust |tau| / r.
+Fuel is counted as the thruster impulse: integral of (|F| + |tau_c| / r) dt [N s]; the joint
+motors are electric and cost no fuel."""
+
 @dataclass(frozen=True)
 class TaskVariant:
     """A named reading of the task where paper and original code differ.
