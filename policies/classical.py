@@ -58,6 +58,8 @@ from sim.kinematics import POINT_LEVERS, end_effector, end_effector_angle, link_
 from sim.momentum import angular_momentum, combined_centre_of_mass, linear_momentum, true_masses
 from sim.task import state_from_observation, wrap_angle
 
+from .registry import Policy
+
 # ----------------------------------------------------------------------------- geometry
 _MOUTH = P.DOCKING_CONE_CORNERS.mean(axis=0) - P.DOCKING_PORT
 PORT_AXIS = _MOUTH / np.linalg.norm(_MOUTH)
@@ -289,7 +291,7 @@ class Plan:
     attitude_goal: np.ndarray
 
 
-class ClassicalGuidance:
+class ClassicalGuidance(Policy):
     """The classical capture-then-detumble guidance (see the module docstring).
 
     ``guidance(obs (N, 16))`` -> actions (N, 6) [m/s^2, rad/s^2] within the bounds;
@@ -392,7 +394,10 @@ class ClassicalGuidance:
         jv, _ = link_jacobians(q, POINT_LEVERS["end_effector"][None])
         jac = np.concatenate([jv[:, 0, :, 2:6], np.ones((n, 1, 4))], 1)  # (x, y, heading) by (q_c, q1, q2, q3)
         v_task = np.concatenate(
-            [goal_velocity + _cap(K_EE * (goal - p_e), EE_SPEED) - qd[:, :2], (frame_rate + K_HEADING * heading_error)[:, None]],
+            [
+                goal_velocity + _cap(K_EE * (goal - p_e), EE_SPEED) - qd[:, :2],
+                (frame_rate + K_HEADING * heading_error)[:, None],
+            ],
             1,
         )
         v_task = v_task - jac[:, :, 0] * qd[:, 2:3]
@@ -458,7 +463,9 @@ class ClassicalGuidance:
                 t = np.where(use, phase_time(e), np.inf)
                 better = t < best_time
                 best_time, e_goal = np.where(better, t, best_time), np.where(better, e, e_goal)
-        brake = np.minimum(np.sqrt(slip**2 + 2 * BASE_POLAR_ACCEL * np.abs(e_goal)), np.abs(slip) + K_PHASE * np.abs(e_goal))
+        brake = np.minimum(
+            np.sqrt(slip**2 + 2 * BASE_POLAR_ACCEL * np.abs(e_goal)), np.abs(slip) + K_PHASE * np.abs(e_goal)
+        )
         polar_rate = spin + np.sign(e_goal) * brake
         inner = ~slipping & (delta > lo + ENTRY_MARGIN) & (delta < hi - ENTRY_MARGIN)
         passing = slipping & (sign * wrap_angle(pre - delta) >= 0) & (sign * wrap_angle(delta - exit_) >= -EXIT_MARGIN)

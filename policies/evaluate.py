@@ -17,6 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from sim import params as P
+from sim.controller import thruster_impulse
+from sim.initial_conditions import InitialConditions
+from sim.momentum import SYSTEM_MASSES
 from sim.realism import get_realism
 from sim.task import Outcome
 
@@ -28,15 +31,29 @@ SPIN_BIN_DEG_S = 2.0
 """Width of the target-spin bins of the capture-rate breakdown [deg/s]."""
 
 
-def pymunk_episodes(policy, num_episodes: int, seed: int, log=None) -> EpisodeResults:
-    """``num_episodes`` greedy episodes in the pymunk twin, one after another."""
+def pymunk_episodes(
+    policy, num_episodes: int, seed: int, log=None, initial_conditions: InitialConditions | None = None
+) -> EpisodeResults:
+    """``num_episodes`` greedy episodes in the pymunk twin, one after another, from seeded Table 3
+    draws (or from the given starts, one episode each). A policy with a post-capture phase
+    (``policy.post_capture``) goes on after a capture until the combined body is at rest, for at
+    most :data:`sim.params.DETUMBLE_DURATION`; the results then hold the time to rest and the
+    detumble's fuel."""
+    if initial_conditions is not None:
+        num_episodes = len(initial_conditions)
     episode = EPISODES["pymunk"]()
+    world = episode.world
     res = EpisodeResults(*(np.zeros(num_episodes) for _ in range(5)))
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
-    episode.world.rng = np.random.default_rng(seed)
+    res.approach_fuel = np.zeros(num_episodes)
+    detumbles = policy.post_capture is not None
+    if detumbles:
+        res.rest_time = np.full(num_episodes, np.nan)
+        res.detumble_fuel = np.full(num_episodes, np.nan)
+    world.rng = np.random.default_rng(seed)
     start = time.perf_counter()
     for i in range(num_episodes):
-        obs = episode.reset()
+        obs = episode.reset(None if initial_conditions is None else initial_conditions.subset(i))
         res.target_spin[i] = episode.rates()[2]
         for _ in range(P.MAX_EPISODE_STEPS):
             obs, _, done, info = episode.step(policy(obs[None])[0])
@@ -44,12 +61,46 @@ def pymunk_episodes(policy, num_episodes: int, seed: int, log=None) -> EpisodeRe
                 break
         res.ret[i], res.outcome[i] = info["episode_return"], info["outcome"]
         res.post_capture_rate[i], res.length[i] = info["post_capture_rate"], info["episode_length"]
+        res.approach_fuel[i] = fuel_spent(world)
+        if detumbles and world.captured:
+            res.rest_time[i], res.detumble_fuel[i] = detumble(world, policy, obs)
         if log and ((i + 1) % 10 == 0 or i + 1 == num_episodes):
             log(
                 f"pymunk episode {i + 1}/{num_episodes}: capture {res.captured[: i + 1].mean():.1%} "
                 f"({time.perf_counter() - start:.0f} s)"
             )
     return res
+
+
+def fuel_spent(world) -> float:
+    """The thruster impulse a twin ``world`` has spent since its reset [N s]."""
+    fuel = world.telemetry()["fuel"]
+    return float(thruster_impulse(fuel["force"], fuel["base_torque"]))
+
+
+def combined_motion(world) -> tuple[float, float]:
+    """Speed of the combined centre of mass [m/s] and spin h / I about it [rad/s] of a twin ``world``."""
+    tel = world.telemetry()
+    speed = float(np.hypot(*tel["linear_momentum"]["total"]) / SYSTEM_MASSES.sum())
+    return speed, tel["angular_momentum"]["total"] / tel["inertia_total"]
+
+
+def detumble(world, policy, obs) -> tuple[float, float]:
+    """Fly ``policy.post_capture`` on a captured twin ``world`` from observation ``obs`` (16,)
+    until the combined body is at rest (:data:`sim.params.REST_ANGULAR_RATE`,
+    :data:`sim.params.REST_LINEAR_SPEED`), for at most :data:`sim.params.DETUMBLE_DURATION`.
+    Returns the time to rest [s] (NaN if not at rest in time) and the fuel it spent [N s]."""
+    before = fuel_spent(world)
+    rest_time = np.nan
+    for k in range(round(P.DETUMBLE_DURATION / P.CONTROL_DT) + 1):
+        speed, spin = combined_motion(world)
+        if abs(spin) < P.REST_ANGULAR_RATE and speed < P.REST_LINEAR_SPEED:
+            rest_time = k * P.CONTROL_DT
+            break
+        if k * P.CONTROL_DT >= P.DETUMBLE_DURATION or not world.captured:
+            break
+        obs = world.step_post_capture(policy.post_capture(obs[None])[0])[0]
+    return rest_time, fuel_spent(world) - before
 
 
 def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]) -> dict:
@@ -89,7 +140,33 @@ def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["
         "mean_capture_time_s": float(res.length[captured].mean() * P.CONTROL_DT) if captured.any() else None,
         "capture_rate_by_spin_bin": bins,
         "outcomes": {o.label: int((res.outcome == o).sum()) for o in Outcome if o != Outcome.RUNNING},
+        **fuel_and_rest(res),
     }
+
+
+def fuel_and_rest(res: EpisodeResults) -> dict:
+    """Summary keys of the fuel and, where a detumble phase was flown, of the time to rest."""
+    out = {}
+
+    def stats(a):
+        return {"mean": round(float(np.mean(a)), 4), "median": round(float(np.median(a)), 4)} if len(a) else None
+
+    if res.approach_fuel is not None:
+        out["approach_fuel_n_s"] = {"all": stats(res.approach_fuel), "captured": stats(res.approach_fuel[res.captured])}
+    if res.rest_time is not None:
+        captured = res.captured
+        rest = res.rest_time[captured]
+        done = rest[np.isfinite(rest)]
+        out["detumble"] = {
+            "captures": int(captured.sum()),
+            "at_rest_within_s": P.DETUMBLE_DURATION,
+            "rest_rate": float(np.isfinite(rest).mean()) if len(rest) else None,
+            "time_to_rest_s": None
+            if not len(done)
+            else {**stats(done), "p90": round(float(np.percentile(done, 90)), 3)},
+            "fuel_n_s": stats(res.detumble_fuel[captured]),
+        }
+    return out
 
 
 def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None, realism: str = "nominal") -> dict:
@@ -132,6 +209,18 @@ def _table(summary: dict) -> str:
             for b in summary["capture_rate_by_spin_bin"]
         ),
     ]
+    if "approach_fuel_n_s" in summary and summary["approach_fuel_n_s"]["captured"]:
+        lines.append(
+            f"approach fuel     {summary['approach_fuel_n_s']['captured']['mean']:.3f} N s (mean over captures)"
+        )
+    detumble = summary.get("detumble")
+    if detumble and detumble["captures"]:
+        rest = detumble["time_to_rest_s"]
+        lines.append(
+            f"detumble          at rest within {detumble['at_rest_within_s']:.0f} s: {detumble['rest_rate']:.1%} of captures"
+            + (f", median {rest['median']:.1f} s (p90 {rest['p90']:.1f} s)" if rest else "")
+            + f", fuel {detumble['fuel_n_s']['mean']:.3f} N s (mean)"
+        )
     for e in summary.get("experiments", []):
         lines.append(
             f"  {e['name']:<16} {e['outcome']:<9} t={e['capture_time_s']} s  "

@@ -1,9 +1,13 @@
-"""Policies by name: the shipped D4PG actor, the two baselines, or a weights file.
+"""Policies by name: the shipped D4PG actor, the classical guidance, the two baselines, or a weights file.
 
 ``load_policy(name_or_path)`` returns a :class:`Policy`: a callable mapping observations
 (N, 16) float32 to actions (N, 6) in SI units [m/s^2, rad/s^2], within the action bounds.
+A policy with a post-capture (detumble) phase also has ``post_capture(obs (N, 16)) -> base
+effort (N, 3)`` [N, N m] (see :meth:`sim.twin.TwinWorld.act_post_capture`); for the others
+``post_capture`` is None and guidance stops at capture.
 
 * ``"d4pg"``: the shipped actor, ``policies/trained/d4pg.pt``;
+* ``"classical"``: the model-based capture-then-detumble guidance of :mod:`policies.classical`;
 * ``"zero"``: no guidance (all-zero desired accelerations);
 * ``"random"``: the original's exploration noise around zero, N(0, (2/3)|bound|) clipped;
 * the stem of another weights file in ``policies/trained/`` (``"NAME"`` for ``NAME.pt``);
@@ -30,9 +34,11 @@ NOISE_SIGMA = (2.0 / 3.0) * P.ACTION_BOUNDS
 
 
 class Policy:
-    """A named guidance policy: ``policy(obs (N,16)) -> actions (N,6)`` [SI]."""
+    """A named guidance policy: ``policy(obs (N,16)) -> actions (N,6)`` [SI]; ``post_capture``
+    is None, or the detumble law ``obs (N,16) -> base effort (N,3)`` [N, N m]."""
 
     name: str = "policy"
+    post_capture = None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -101,9 +107,9 @@ def load_actor(path: str | Path) -> Actor:
 
 
 def available_policies() -> list[str]:
-    """Names accepted by :func:`load_policy`: ``d4pg`` (once its weights are shipped), the two
-    baselines, then the stem of every other weights file in ``policies/trained/``."""
-    names = ["zero", "random"]
+    """Names accepted by :func:`load_policy`: ``d4pg`` (once its weights are shipped), the
+    classical guidance, the two baselines, then the stem of every other weights file in ``policies/trained/``."""
+    names = ["classical", "zero", "random"]
     if SHIPPED_WEIGHTS.is_file():
         names.insert(0, "d4pg")
     return names + sorted(p.stem for p in TRAINED_DIR.glob("*.pt") if p.stem not in names)
@@ -112,6 +118,10 @@ def available_policies() -> list[str]:
 def load_policy(name_or_path: str | Path, seed: int | None = None) -> Policy:
     """Resolve a policy name or weights path (``seed`` seeds the ``random`` baseline)."""
     key = str(name_or_path)
+    if key == "classical":
+        from .classical import ClassicalGuidance
+
+        return ClassicalGuidance()
     if key == "zero":
         return ZeroPolicy()
     if key == "random":

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import params as P
+from sim.controller import base_impulses, thruster_impulse
 from sim.env import CaptureEnv
 from sim.initial_conditions import InitialConditions
 from sim.task import Outcome
@@ -23,13 +24,20 @@ PolicyFn = Callable[[np.ndarray], np.ndarray]
 class EpisodeResults:
     """Per-episode results, each (E,): ``ret`` (unshaped Eq. 5 return), ``outcome``
     (:class:`~sim.task.Outcome` codes), ``post_capture_rate`` [rad/s] at the last step
-    (meaningful where captured), ``target_spin`` [rad/s], ``length`` [steps]."""
+    (meaningful where captured), ``target_spin`` [rad/s], ``length`` [steps];
+    ``approach_fuel``: the thruster impulse spent until the episode's end [N s]
+    (:func:`sim.controller.thruster_impulse`); where a detumble phase was flown (pymunk twin),
+    ``rest_time`` [s] from capture until the combined body is at rest (NaN: not within
+    :data:`sim.params.DETUMBLE_DURATION`, or not captured) and ``detumble_fuel`` [N s]."""
 
     ret: np.ndarray
     outcome: np.ndarray
     post_capture_rate: np.ndarray
     target_spin: np.ndarray
     length: np.ndarray
+    approach_fuel: np.ndarray | None = None
+    rest_time: np.ndarray | None = None
+    detumble_fuel: np.ndarray | None = None
 
     @property
     def captured(self) -> np.ndarray:
@@ -53,9 +61,11 @@ def run_greedy_episodes(
     finished = np.zeros(num_episodes, dtype=bool)
     res = EpisodeResults(*(np.zeros(num_episodes) for _ in range(5)))
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
+    res.approach_fuel = np.zeros(num_episodes)
     spin = env.target_vel[:, 2].copy()
     for _ in range(P.MAX_EPISODE_STEPS):
         obs, _, terminated, truncated, info = env.step(policy(obs))
+        res.approach_fuel += np.where(finished, 0.0, thruster_impulse(*base_impulses(info["effort"])))
         new = (terminated | truncated) & ~finished
         res.ret[new] = info["episode_return"][new]
         res.outcome[new] = info["outcome"][new]

@@ -19,7 +19,8 @@ steps. ``info`` holds, per environment: ``outcome`` (:class:`~sim.task.Outcome` 
 0 while running), ``collision``, ``h_cmt`` [N m s] and ``post_capture_rate`` [rad/s] at the
 post-step state (at capture: the combined body's spin), ``docking_distance`` [m],
 ``target_spin`` [rad/s], ``episode_return`` and ``episode_length`` (for finished envs),
-``task_reward`` (the unshaped reward) and, with ``auto_reset``, ``final_observation``.
+``task_reward`` (the unshaped reward), ``effort`` (the controller's effort u held over the
+step, (N, 6) [N, N m]) and, with ``auto_reset``, ``final_observation``.
 """
 
 from __future__ import annotations
@@ -222,6 +223,7 @@ class CaptureEnv:
             "episode_length": self.steps.copy(),
             "task_reward": result.reward,
             "joints_clamped": clamped,
+            "effort": u,
         }
         self.needs_reset |= done
         self._measure()

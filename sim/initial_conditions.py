@@ -63,6 +63,16 @@ class InitialConditions:
                 f"unknown Table 4 initial condition {name!r}; expected one of {sorted(P.TABLE4_INITIAL_CONDITIONS)}"
             ) from None
 
+    def subset(self, index) -> InitialConditions:
+        """The starts at ``index`` (an int, a slice or an index array) as a new batch."""
+        index = [index] if np.ndim(index) == 0 and not isinstance(index, slice) else index
+        return InitialConditions(
+            q=self.q[index].copy(),
+            target_pose=self.target_pose[index].copy(),
+            target_spin=self.target_spin[index].copy(),
+            qd=self.qd[index].copy(),
+        )
+
     def as_fields(self, i: int = 0) -> dict[str, float]:
         """Start ``i`` as named scalar fields."""
         values = [*self.q[i], *self.target_pose[i], self.target_spin[i]]

@@ -241,6 +241,7 @@ THRUSTER_LEVER_ARM = PLATFORM_HALF_SIDE
 Fuel is counted as the thruster impulse: integral of (|F| + |tau_c| / r) dt [N s]; the joint
 motors are electric and cost no fuel."""
 
+
 @dataclass(frozen=True)
 class TaskVariant:
     """A named reading of the task where paper and original code differ.

@@ -21,6 +21,14 @@ After the episode ends (any outcome), guidance stops: ``act``/``step`` still adv
 physics, with zero effort, and report reward 0, ``terminated = truncated = False`` and
 outcome 0, so an outcome is reported once. Capture also zeroes any held effort.
 
+Post-capture guidance: a guidance with a detumble phase goes on after the pin with
+``act_post_capture(base_effort)`` / ``step_post_capture(base_effort)``: a base force and torque
+[F_x, F_y, tau_c] held over a 0.2 s step like ``act``'s effort, clipped to the controller's
+effort limits, accepted only while captured (a live loop calls it in place of ``act`` when the
+world is captured and the guidance declares a post-capture phase). The transitions are the
+after-episode ones (h_cmt and the post-capture rate measured from the bodies); fuel goes on
+accumulating in the telemetry.
+
 Differences from the analytic model (by design)
 -----------------------------------------------
 * Joint limits are pymunk ``RotaryLimitJoint``s at +/-90 deg: inelastic and momentum-conserving,
@@ -318,20 +326,41 @@ class TwinWorld:
         """
         self._require_scene()
         a = np.clip(finite_vector("action", action, 6), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
-        if self._period_left:
-            raise ValueError(
-                f"a guidance step is in progress ({self._period_left * self.config.substep:.3f} s left): "
-                "advance() until guidance_due"
-            )
+        self._require_idle()
         if self._episode_over or self.captured:
             effort = np.zeros(6)
         else:
             q, qd, _, _ = self.generalised_state()
             effort = control_effort(q[None], qd[None], a[None])[0]
+        self._start_step(effort)
+        return effort.copy()
+
+    def act_post_capture(self, base_effort) -> np.ndarray:
+        """Start a 0.2 s post-capture guidance step holding the base effort ``base_effort`` (3,) =
+        [F_x, F_y, tau_c] [N, N m] on the captured body (finite values beyond
+        :data:`sim.params.EFFORT_LIMITS` are clipped to them; the locked joints get no torque).
+        Refused (ValueError) unless the target is captured. Returns the held effort u (6,)."""
+        self._require_scene()
+        e = finite_vector("base effort", base_effort, 3)
+        if not self.captured:
+            raise ValueError("post-capture guidance needs a captured target (the pin is not made)")
+        self._require_idle()
+        u = np.zeros(6)
+        u[:3] = np.clip(e, -P.EFFORT_LIMITS[:3], P.EFFORT_LIMITS[:3])
+        self._start_step(u)
+        return u.copy()
+
+    def _require_idle(self) -> None:
+        if self._period_left:
+            raise ValueError(
+                f"a guidance step is in progress ({self._period_left * self.config.substep:.3f} s left): "
+                "advance() until guidance_due"
+            )
+
+    def _start_step(self, effort: np.ndarray) -> None:
         self._hold(effort)
         self._period_left = self.config.substeps_per_step
         self._step_contacts_from = self._contact_count
-        return effort.copy()
 
     def hold_effort(self, effort) -> None:
         """Hold a generalised effort u = [F_x, F_y, tau_c, tau_1, tau_2, tau_3] (6,) [N, N m]
@@ -387,8 +416,16 @@ class TwinWorld:
         """One 0.2 s guidance step: ``act(action)`` then exactly one step of physics.
         Returns ``(obs (16,), reward, terminated, truncated, info)``."""
         self.act(action)
-        n = self._period_left
-        self._run(n)
+        return self._complete_step()
+
+    def step_post_capture(self, base_effort):
+        """One 0.2 s post-capture guidance step: ``act_post_capture(base_effort)`` then one step of
+        physics. Returns the transition, as :meth:`step` does after the episode."""
+        self.act_post_capture(base_effort)
+        return self._complete_step()
+
+    def _complete_step(self):
+        self._run(self._period_left)
         return self._finish_step()
 
     def _finish_step(self):
