@@ -111,7 +111,7 @@ K_TABLE = 0.5
 
 RATE_FRACTION = 0.8
 """Commanded rates stay within this fraction of the controller's velocity gate."""
-K_ATTITUDE = 0.5
+K_ATTITUDE = 0.25
 """Base rate per radian of attitude error [1/s]."""
 ATTITUDE_GRID = np.radians(np.arange(-180.0, 180.0, 5.0))
 """Attitude offsets searched for the best base attitude [rad]."""
@@ -205,11 +205,13 @@ def _approach_pose(target_pose: np.ndarray, standoff: float) -> tuple[np.ndarray
     return position, target_pose[:, 2] + AXIS_ANGLE + math.pi
 
 
-def capture_windows(radius: float = STATION_RADIUS, step: float = math.radians(2.0)) -> dict[float, tuple]:
-    """For each elbow sign (+1.0, -1.0): ``(best, lo, hi)``, the base's polar angle about the
-    target measured from the cone's axis [rad] with the most joint margin, and the window round
-    it where, from one base pose at ``radius`` [m] (its attitude searched), the arm reaches both
-    ends of the final approach with every joint at least :data:`WINDOW_MARGIN` inside its limit."""
+def capture_windows(
+    radius: float = STATION_RADIUS, step: float = math.radians(2.0)
+) -> dict[float, tuple[float, float]]:
+    """For each elbow sign (+1.0, -1.0): the window ``(lo, hi)`` of the base's polar angle about
+    the target, measured from the cone's axis [rad], round the angle with the most joint margin,
+    where from one base pose at ``radius`` [m] (its attitude searched) the arm reaches both ends
+    of the final approach with every joint at least :data:`WINDOW_MARGIN` inside its limit."""
     deltas = np.arange(-math.pi, math.pi, step)
     attitudes = np.arange(-math.pi, math.pi, step)
     target = np.zeros((1, 3))
@@ -229,7 +231,7 @@ def capture_windows(radius: float = STATION_RADIUS, step: float = math.radians(2
             lo -= 1
         while margin[(hi + 1) % len(margin)] >= WINDOW_MARGIN and hi - k < len(margin):
             hi += 1
-        windows[elbow] = (float(deltas[k]), float(deltas[k] + (lo - k) * step), float(deltas[k] + (hi - k) * step))
+        windows[elbow] = (float(deltas[k] + (lo - k) * step), float(deltas[k] + (hi - k) * step))
     return windows
 
 
@@ -440,7 +442,7 @@ class ClassicalGuidance(Policy):
     def _option(elbow, q, target_pose, spin, delta, rho, beta_rate, station) -> dict:
         """One elbow's window, phasing command and base attitude goal (each (N,))."""
         n = len(q)
-        best, lo, hi = WINDOWS[elbow]
+        lo, hi = WINDOWS[elbow]
         lo, hi = np.full(n, lo), np.full(n, hi)
         omega_max = BASE_SPEED / rho
         omega_f = np.clip(spin, -omega_max, omega_max)
