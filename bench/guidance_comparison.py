@@ -90,7 +90,9 @@ def table(rows: list[dict]) -> str:
         if "rest_rate" in r:
             rest = f"{r['rest_median']:.1f} s ({r['rest_p90']:.1f} s), {r['rest_rate']:.1%}"
         detumble = f"{r['detumble_fuel']:.2f}" if "detumble_fuel" in r else "—"
-        spin = "—" if math.isnan(r["spin_abs"]) else f"{r['spin_abs']:.2f} ({r['spin_mean']:+.2f} ± {r['spin_std']:.2f})"
+        spin = (
+            "—" if math.isnan(r["spin_abs"]) else f"{r['spin_abs']:.2f} ({r['spin_mean']:+.2f} ± {r['spin_std']:.2f})"
+        )
         fuel = "—" if math.isnan(r["approach_fuel"]) else f"{r['approach_fuel']:.2f}"
         lines.append(
             f"| {r['policy']} | {r['sim']} | {r['episodes']} | {r['capture_rate']:.1%} | {spin} | {rest} | {fuel} | {detumble} |"

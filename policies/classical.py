@@ -19,8 +19,8 @@ Approach (``policy(obs)``), in four coupled parts
    root") braking law in the relative angle, towards the nearest window edge when the base can
    co-rotate with the target (|spin| <= max base speed / radius), otherwise towards a point just
    before the edge the port will enter by, arriving co-rotating at full speed so the port slips
-   through the window slowly. The elbow (hence window) that gives the earliest capture is chosen
-   from the phasing time, the base's turn and the time to flip the elbow.
+   through the window slowly. The window is the one of the arm's elbow sign: the elbow never
+   flips (that would swing the straightened arm through the space round the base).
 3. **Base attitude**: the attitude that leaves the arm the most joint margin for the whole final
    approach from the stand-off point (grid over the attitude, parabolic refinement), tracked with
    the target's spin as feed-forward.
@@ -143,10 +143,6 @@ K_LIMIT = 0.5
 """Inward joint rate per radian at a limit [1/s]."""
 K_JOINT_VELOCITY = 2.0
 """Joint acceleration per rad/s of rate error [1/s]."""
-FLIP_RADIUS = 0.6
-"""The elbow may flip only while the end-effector is farther than this from the target [m] ..."""
-FLIP_SPIN_FRACTION = 1.0
-"""... and the target spins slowly enough for the base to co-rotate (times this fraction)."""
 
 ARC_STEP = math.radians(20.0)
 """Outside the corridor the goal leads the end-effector round the safe circle by this angle [rad]."""
@@ -323,27 +319,10 @@ class ClassicalGuidance(Policy):
         station = r_t + STATION_RADIUS * e_r
         p_e, phi_e = end_effector(q), end_effector_angle(q)
         r_ee = np.linalg.norm(p_e - r_t, axis=1)
-        current_elbow = np.where(q[:, 4] >= 0.0, 1.0, -1.0)
+        elbow = np.where(q[:, 4] >= 0.0, 1.0, -1.0)
 
-        # each elbow's window, phasing and attitude; keep the one that captures soonest
-        options = {e: self._option(e, q, target_pose, spin, delta, rho, beta_rate, station) for e in (1.0, -1.0)}
-        cost = {}
-        for e, opt in options.items():
-            flip = np.where(
-                current_elbow == e,
-                0.0,
-                np.where(
-                    (r_ee > FLIP_RADIUS) & (np.abs(spin) * STATION_RADIUS <= BASE_SPEED * FLIP_SPIN_FRACTION),
-                    2 * np.abs(q[:, 4]) / (RATE_FRACTION * P.VELOCITY_LIMITS[4]),
-                    np.inf,
-                ),
-            )
-            turn = np.abs(wrap_angle(opt["attitude"] - q[:, 2])) / (RATE_FRACTION * P.VELOCITY_LIMITS[2])
-            cost[e] = np.maximum(np.maximum(opt["phase_time"], turn), flip)
-        use_plus = cost[1.0] <= cost[-1.0]
-        opt = {k: np.where(use_plus, options[1.0][k], options[-1.0][k]) for k in options[1.0]}
-        elbow = np.where(use_plus, 1.0, -1.0)
-        flipping = elbow != current_elbow
+        # the window of the arm's elbow sign, the phasing towards it and the base attitude goal
+        opt = self._option(elbow, q, target_pose, spin, delta, rho, beta_rate, station)
         w_lo, w_hi = opt["lo"], opt["hi"]
 
         # the virtual target attitude: the real one inside the window, else turned to the window's edge
@@ -361,8 +340,8 @@ class ClassicalGuidance(Policy):
         heading_error = wrap_angle(phi_goal - phi_e)
         in_corridor = (axial > 0.0) & (axial < FUNNEL_LENGTH) & (np.abs(lateral) < FUNNEL_WIDTH + FUNNEL_SLOPE * axial)
         capture_pose, capture_heading = _approach_pose(target_pose, CAPTURE_STANDOFF)
-        j_cap, reach_cap = arm_ik(q[:, :2], q[:, 2], capture_pose, capture_heading, current_elbow)
-        reachable = reach_cap & (np.abs(j_cap).max(-1) < P.JOINT_LIMIT - REACH_MARGIN) & ~flipping
+        j_cap, reach_cap = arm_ik(q[:, :2], q[:, 2], capture_pose, capture_heading, elbow)
+        reachable = reach_cap & (np.abs(j_cap).max(-1) < P.JOINT_LIMIT - REACH_MARGIN)
         reachable &= np.abs(delta - delta_v) < WINDOW_OVERRUN
         tolerance = LATERAL_TOLERANCE + LATERAL_SLOPE * np.maximum(axial, 0.0)
         misalignment = np.maximum(np.abs(lateral) / tolerance, np.abs(heading_error) / HEADING_TOLERANCE)
@@ -403,9 +382,9 @@ class ClassicalGuidance(Policy):
             1,
         )
         v_task = v_task - jac[:, :, 0] * qd[:, 2:3]
-        qd_arm = self._resolved_rate(q, jac[:, :, 1:], v_task, r_ee, current_elbow)
+        qd_arm = self._resolved_rate(q, jac[:, :, 1:], v_task, r_ee, elbow)
         far = np.clip((r_ee - NEAR_RADIUS - BLEND_WIDTH) / BLEND_WIDTH, 0.0, 1.0)
-        far = np.where(flipping, 1.0, far)[:, None]
+        far = far[:, None]
         qd_arm = far * qd_posture + (1 - far) * qd_arm
         rate_arm = RATE_FRACTION * P.VELOCITY_LIMITS[3:]
         qd_arm = qd_arm * np.minimum(1.0, np.min(rate_arm / np.maximum(np.abs(qd_arm), 1e-12), axis=1, keepdims=True))
@@ -440,10 +419,11 @@ class ClassicalGuidance(Policy):
 
     @staticmethod
     def _option(elbow, q, target_pose, spin, delta, rho, beta_rate, station) -> dict:
-        """One elbow's window, phasing command and base attitude goal (each (N,))."""
+        """The window of each environment's elbow sign ``elbow`` (N,), the phasing command towards
+        it and the base attitude goal (each (N,))."""
         n = len(q)
-        lo, hi = WINDOWS[elbow]
-        lo, hi = np.full(n, lo), np.full(n, hi)
+        lo = np.where(elbow > 0, WINDOWS[1.0][0], WINDOWS[-1.0][0])
+        hi = np.where(elbow > 0, WINDOWS[1.0][1], WINDOWS[-1.0][1])
         omega_max = BASE_SPEED / rho
         omega_f = np.clip(spin, -omega_max, omega_max)
         slip = spin - omega_f
@@ -483,7 +463,7 @@ class ClassicalGuidance(Policy):
         cost = W_BASE_TURN * np.abs(ATTITUDE_GRID) / math.pi
         for standoff in (READY_STANDOFF, CAPTURE_STANDOFF):
             pose, heading = _approach_pose(virtual, standoff)
-            joints, reach = arm_ik(station[:, None], attitudes, pose[:, None], heading[:, None], elbow)
+            joints, reach = arm_ik(station[:, None], attitudes, pose[:, None], heading[:, None], elbow[:, None])
             cost = cost + np.where(reach, ((np.abs(joints) / JOINT_SOFT_LIMIT) ** 4).sum(-1), 1e3)
         k = np.argmin(cost, axis=1)
         rows, size = np.arange(n), len(ATTITUDE_GRID)
