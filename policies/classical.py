@@ -68,7 +68,7 @@ AXIS_ANGLE = math.atan2(PORT_AXIS[1], PORT_AXIS[0])
 """Angle of :data:`PORT_AXIS` in the target frame [rad]; the end-effector docks pointing the other way."""
 AXIS_NORMAL = np.array([-PORT_AXIS[1], PORT_AXIS[0]])
 
-STATION_RADIUS = 0.9
+STATION_RADIUS = 0.875
 """Stand-off radius of the base about the target's centre [m]: the circle stays on the table."""
 READY_STANDOFF = 0.16
 """Where the final approach starts: this far out along the axis from the port [m]."""
@@ -80,7 +80,7 @@ WINDOW_MARGIN = math.radians(8.0)
 """Joint margin to +/-90 deg that defines a capture window [rad]."""
 
 # ----------------------------------------------------------------------------- gains and limits
-BASE_SPEED = 0.095
+BASE_SPEED = 0.099
 """Base speed command limit [m/s] (the controller's gate is at 0.1)."""
 BASE_POLAR_ACCEL = 0.015
 """Polar angular acceleration the phasing plans with [rad/s^2] (about 0.014 m/s^2 at the station)."""
@@ -137,8 +137,9 @@ DAMPING = 0.05
 """Damping of the least-squares inverse [m]."""
 LIMIT_BAND = math.radians(5.0)
 """A joint this close to +/-90 deg stops moving outwards [rad]..."""
-MIN_BEND = math.radians(15.0)
-"""... and the elbow stops straightening below this bend (no elbow flip near the target) [rad]."""
+MIN_BEND = math.radians(45.0)
+"""... and the elbow is kept bent at least this much [rad]: a straight elbow is a singularity, and
+past it the elbow would flip and the arm swing through the space round the base."""
 K_LIMIT = 0.5
 """Inward joint rate per radian at a limit [1/s]."""
 K_JOINT_VELOCITY = 2.0
@@ -235,6 +236,17 @@ WINDOWS = capture_windows()
 """The capture windows at :data:`STATION_RADIUS`, by elbow sign (see :func:`capture_windows`)."""
 
 
+def _corridor_coordinates(ee: np.ndarray, target_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The end-effector's offsets (N,) from the port along and across the cone's axis [m]."""
+    rel = rotate(-target_pose[:, 2], ee - target_pose[:, :2]) - P.DOCKING_PORT
+    return rel @ PORT_AXIS, rel @ AXIS_NORMAL
+
+
+def _in_corridor(axial: np.ndarray, lateral: np.ndarray) -> np.ndarray:
+    """Inside the approach corridor (the funnel about the cone's axis)."""
+    return (axial > 0.0) & (axial < FUNNEL_LENGTH) & (np.abs(lateral) < FUNNEL_WIDTH + FUNNEL_SLOPE * axial)
+
+
 def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
@@ -325,24 +337,30 @@ class ClassicalGuidance(Policy):
         opt = self._option(elbow, q, target_pose, spin, delta, rho, beta_rate, station)
         w_lo, w_hi = opt["lo"], opt["hi"]
 
-        # the virtual target attitude: the real one inside the window, else turned to the window's edge
+        # the final approach may go on while the capture pose is reachable from here and the base
+        # is not too far out of the window
         delta_v = np.clip(delta, w_lo, w_hi)
         in_window = delta == delta_v
-        q_tv = target_pose[:, 2] + (delta - delta_v)
-        frame_rate = np.where(in_window, spin, beta_rate)
-        virtual = np.stack([r_t[:, 0], r_t[:, 1], q_tv], 1)
-
-        # ---- end-effector goal
-        p_body = rotate(-q_tv, p_e - r_t)
-        rel = p_body - P.DOCKING_PORT
-        axial, lateral = rel @ PORT_AXIS, rel @ AXIS_NORMAL
-        phi_goal = q_tv + AXIS_ANGLE + math.pi
-        heading_error = wrap_angle(phi_goal - phi_e)
-        in_corridor = (axial > 0.0) & (axial < FUNNEL_LENGTH) & (np.abs(lateral) < FUNNEL_WIDTH + FUNNEL_SLOPE * axial)
         capture_pose, capture_heading = _approach_pose(target_pose, CAPTURE_STANDOFF)
         j_cap, reach_cap = arm_ik(q[:, :2], q[:, 2], capture_pose, capture_heading, elbow)
         reachable = reach_cap & (np.abs(j_cap).max(-1) < P.JOINT_LIMIT - REACH_MARGIN)
         reachable &= np.abs(delta - delta_v) < WINDOW_OVERRUN
+        axial, lateral = _corridor_coordinates(p_e, target_pose)
+        engaged = reachable & _in_corridor(axial, lateral)
+
+        # the virtual target attitude: the real one inside the window or once engaged in its
+        # corridor, else turned to the window's edge (the end-effector waits there)
+        real = in_window | engaged
+        q_tv = np.where(real, target_pose[:, 2], target_pose[:, 2] + (delta - delta_v))
+        frame_rate = np.where(real, spin, beta_rate)
+        virtual = np.stack([r_t[:, 0], r_t[:, 1], q_tv], 1)
+
+        # ---- end-effector goal
+        p_body = rotate(-q_tv, p_e - r_t)
+        axial, lateral = _corridor_coordinates(p_e, virtual)
+        phi_goal = q_tv + AXIS_ANGLE + math.pi
+        heading_error = wrap_angle(phi_goal - phi_e)
+        in_corridor = _in_corridor(axial, lateral)
         tolerance = LATERAL_TOLERANCE + LATERAL_SLOPE * np.maximum(axial, 0.0)
         misalignment = np.maximum(np.abs(lateral) / tolerance, np.abs(heading_error) / HEADING_TOLERANCE)
         misalignment = np.where(reachable, misalignment, np.inf)
@@ -388,6 +406,11 @@ class ClassicalGuidance(Policy):
         qd_arm = far * qd_posture + (1 - far) * qd_arm
         rate_arm = RATE_FRACTION * P.VELOCITY_LIMITS[3:]
         qd_arm = qd_arm * np.minimum(1.0, np.min(rate_arm / np.maximum(np.abs(qd_arm), 1e-12), axis=1, keepdims=True))
+        # the elbow keeps its sign: below the minimum bend it is driven back, whatever the mode
+        bend = elbow * q[:, 4]
+        qd_arm[:, 1] = np.where(
+            bend < MIN_BEND, elbow * np.maximum(elbow * qd_arm[:, 1], K_LIMIT * (MIN_BEND - bend)), qd_arm[:, 1]
+        )
         a_rot = K_JOINT_VELOCITY * (np.concatenate([qd_c[:, None], qd_arm], 1) - qd[:, 2:6])
 
         # ---- base translation: stand-off radius (adapted to the arm's bend), phasing, table edge
