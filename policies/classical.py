@@ -125,7 +125,7 @@ NEAR_RADIUS = 0.55
 """Within this distance of the target's centre the end-effector task has full weight [m]..."""
 BLEND_WIDTH = 0.15
 """... fading out over this band [m], beyond which only the posture drives the arm."""
-HEADING_LENGTH = 0.3
+HEADING_LENGTH = 0.05
 """Length that weighs the heading against position in the end-effector task [m/rad]."""
 K_EE = 1.0
 """End-effector speed per metre of position error [1/s]..."""
