@@ -20,18 +20,22 @@ Approach (``policy(obs)``), in four coupled parts
    co-rotate with the target (|spin| <= max base speed / radius), otherwise towards a point just
    before the edge the port will enter by, arriving co-rotating at full speed so the port slips
    through the window slowly. The window is the one of the arm's elbow sign: the elbow never
-   flips (that would swing the straightened arm through the space round the base).
+   flips (that would swing the straightened arm through the space round the base). The radius
+   follows the elbow's bend at the capture pose, and the base backs off while it is still turning.
 3. **Base attitude**: the attitude that leaves the arm the most joint margin for the whole final
    approach from the stand-off point (grid over the attitude, parabolic refinement), tracked with
-   the target's spin as feed-forward.
+   the rotation of the frame the arm works in as feed-forward.
 4. **End-effector** (inverse differential kinematics). Far from the target, the arm is shaped
    in joint space towards the inverse-kinematics posture of the ready pose. Near it, a damped
    least-squares resolved-rate law on the arm Jacobian (:func:`sim.kinematics.link_jacobians`),
    which skips joints at their limits, drives the end-effector to a goal that never crosses the
    target: round a safe circle until it is in the approach corridor (a funnel about the cone's
    axis), then along the axis onto the port, advancing only while aligned (lateral offset and
-   heading within tolerance) and matching the port's velocity and spin (feed-forward). Capture
-   is the task's: the end-effector within :data:`sim.params.DOCKING_RADIUS` of the port.
+   heading within tolerance) and matching the port's velocity and spin (feed-forward). The
+   heading has a light weight in the task (:data:`HEADING_LENGTH`): the wrist's 0.0002 N m motor
+   cannot hold a stiff heading loop, and fighting it swings the arm. The elbow is kept bent
+   (:data:`MIN_BEND`). Capture is the task's: the end-effector within
+   :data:`sim.params.DOCKING_RADIUS` of the port.
 
 Detumble (``policy.post_capture(obs)``)
 ---------------------------------------
@@ -39,8 +43,9 @@ After the pin (pymunk twin), the chaser, its locked arm and the target are one r
 detumble law reads that body's centre-of-mass velocity and spin from the observation (the target
 moves rigidly with the base) and commands a base force and torque within
 :data:`sim.params.EFFORT_LIMITS`: ``F = -M v / T_v`` per axis, and the torque about the combined
-centre of mass ``-I w / T_w``, produced by the base torque together with the force's moment;
-rotation has priority (the force is scaled down when the base torque cannot cancel its moment).
+centre of mass ``-I w / T_w`` (both T = :data:`DETUMBLE_TIME`), produced by the base torque
+together with the force's moment; rotation has priority (the force is scaled down when the base
+torque cannot cancel its moment).
 
 Fuel and rest are defined in :mod:`sim.params` (:data:`~sim.params.THRUSTER_LEVER_ARM`,
 :data:`~sim.params.REST_ANGULAR_RATE`, :data:`~sim.params.REST_LINEAR_SPEED`).
@@ -334,8 +339,8 @@ class ClassicalGuidance(Policy):
         elbow = np.where(q[:, 4] >= 0.0, 1.0, -1.0)
 
         # the window of the arm's elbow sign, the phasing towards it and the base attitude goal
-        opt = self._option(elbow, q, target_pose, spin, delta, rho, beta_rate, station)
-        w_lo, w_hi = opt["lo"], opt["hi"]
+        phase = self._phasing(elbow, q, target_pose, spin, delta, rho, beta_rate, station)
+        w_lo, w_hi = phase["lo"], phase["hi"]
 
         # the final approach may go on while the capture pose is reachable from here and the base
         # is not too far out of the window
@@ -382,13 +387,13 @@ class ClassicalGuidance(Policy):
         goal = r_t + goal_rel
         goal_velocity = frame_rate[:, None] * _perp(goal_rel)
 
-        # ---- base attitude: the chosen option's goal, the frame's rotation as feed-forward
+        # ---- base attitude: its goal, with the rotation of the frame the arm works in as feed-forward
         rate_c = RATE_FRACTION * P.VELOCITY_LIMITS[2]
-        qd_c = np.clip(frame_rate + K_ATTITUDE * wrap_angle(opt["attitude"] - q[:, 2]), -rate_c, rate_c)
+        qd_c = np.clip(frame_rate + K_ATTITUDE * wrap_angle(phase["attitude"] - q[:, 2]), -rate_c, rate_c)
 
         # ---- arm: posture far away, limit-aware resolved rate near the target
         ready_pose, ready_heading = _approach_pose(virtual, READY_STANDOFF)
-        posture, _ = arm_ik(station, opt["attitude"], ready_pose, ready_heading, elbow)
+        posture, _ = arm_ik(station, phase["attitude"], ready_pose, ready_heading, elbow)
         qd_posture = K_POSTURE * (np.clip(posture, -JOINT_SOFT_LIMIT, JOINT_SOFT_LIMIT) - q[:, 3:6])
         jv, _ = link_jacobians(q, POINT_LEVERS["end_effector"][None])
         jac = np.concatenate([jv[:, 0, :, 2:6], np.ones((n, 1, 4))], 1)  # (x, y, heading) by (q_c, q1, q2, q3)
@@ -414,11 +419,11 @@ class ClassicalGuidance(Policy):
         a_rot = K_JOINT_VELOCITY * (np.concatenate([qd_c[:, None], qd_arm], 1) - qd[:, 2:6])
 
         # ---- base translation: stand-off radius (adapted to the arm's bend), phasing, table edge
-        misturn = np.clip(np.abs(wrap_angle(opt["attitude"] - q[:, 2])) / ATTITUDE_READY, 0.0, 1.0)
+        misturn = np.clip(np.abs(wrap_angle(phase["attitude"] - q[:, 2])) / ATTITUDE_READY, 0.0, 1.0)
         bend_error = np.where(reach_cap & (r_ee < NEAR_RADIUS), np.abs(j_cap[:, 1]) - BEND_NOMINAL, 0.0)
         rho_goal = STATION_RADIUS + RETREAT * misturn + K_BEND * np.clip(bend_error, -0.5, 0.5)
         v_r = np.clip(K_RADIAL * (rho_goal - rho), -BASE_SPEED, BASE_SPEED)
-        v_t = np.clip(opt["polar_rate"] * rho, -BASE_SPEED, BASE_SPEED)
+        v_t = np.clip(phase["polar_rate"] * rho, -BASE_SPEED, BASE_SPEED)
         v_cmd = _cap(v_r[:, None] * e_r + v_t[:, None] * _perp(e_r), BASE_SPEED)
         extent = P.PLATFORM_HALF_SIDE * math.sqrt(2.0) + TABLE_MARGIN
         room_low = np.maximum(q[:, :2] - extent, 0.0)
@@ -436,12 +441,12 @@ class ClassicalGuidance(Policy):
             axial=axial,
             lateral=lateral,
             heading_error=heading_error,
-            attitude_goal=opt["attitude"],
+            attitude_goal=phase["attitude"],
         )
         return action, plan
 
     @staticmethod
-    def _option(elbow, q, target_pose, spin, delta, rho, beta_rate, station) -> dict:
+    def _phasing(elbow, q, target_pose, spin, delta, rho, beta_rate, station) -> dict:
         """The window of each environment's elbow sign ``elbow`` (N,), the phasing command towards
         it and the base attitude goal (each (N,))."""
         n = len(q)

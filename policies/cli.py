@@ -57,7 +57,7 @@ def register(subparsers) -> None:
     train.set_defaults(func=_train)
 
     ev = subparsers.add_parser("evaluate", help="greedy evaluation of a policy")
-    ev.add_argument("--policy", default="d4pg", help="d4pg, zero, random, or a .pt actor/checkpoint path")
+    ev.add_argument("--policy", default="d4pg", help="d4pg, classical, zero, random, or a .pt actor/checkpoint path")
     ev.add_argument("--episodes", type=_positive(int), default=1000)
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--sim", choices=("analytic", "pymunk"), default="analytic")

@@ -12,11 +12,12 @@ from policies.classical import WINDOWS, ClassicalGuidance, arm_ik
 from policies.evaluate import evaluate
 from policies.registry import available_policies, load_policy
 from sim import params as P
+from sim.controller import base_impulses, thruster_impulse
 from sim.env import CaptureEnv
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import end_effector, end_effector_angle
 from sim.momentum import SYSTEM_MASSES
-from sim.task import Outcome
+from sim.task import Outcome, observe, state_from_observation, wrap_angle
 from sim.twin import TwinWorld
 
 STEPS_TO_REST = round(P.DETUMBLE_DURATION / P.CONTROL_DT)
@@ -141,3 +142,25 @@ def test_classical_is_registered_and_evaluates_in_both_simulators():
     assert twin["outcomes"]["captured"] == 1 and twin["detumble"]["rest_rate"] == 1.0
     assert 0 < twin["detumble"]["time_to_rest_s"]["median"] <= P.DETUMBLE_DURATION
     assert evaluate("zero", 1, 4, "pymunk")["approach_fuel_n_s"]["all"]["mean"] == 0.0
+
+
+def test_the_state_comes_back_from_the_observation_and_fuel_is_the_thruster_impulse():
+    env = CaptureEnv(50, seed=2)
+    obs = env.reset()
+    env.qd[:] = np.random.default_rng(3).uniform(-0.05, 0.05, (50, 6))
+    q, qd, target_pose, target_vel = state_from_observation(observe(env.q, env.qd, env.target_pose, env.target_vel))
+    np.testing.assert_allclose(q[:, [0, 1, 3, 4, 5]], env.q[:, [0, 1, 3, 4, 5]], atol=1e-6)
+    np.testing.assert_allclose(wrap_angle(q[:, 2] - env.q[:, 2]), 0.0, atol=1e-6)
+    np.testing.assert_allclose(wrap_angle(target_pose[:, 2] - env.target_pose[:, 2]), 0.0, atol=1e-6)
+    np.testing.assert_allclose(qd, env.qd, atol=1e-6)
+    np.testing.assert_allclose(target_vel[:, 2], env.target_vel[:, 2], atol=1e-7)
+    assert obs.shape == (50, 16)
+
+    u = np.array([[0.3, 0.4, 0.015, 0.01, 0.0, 0.0]])
+    assert thruster_impulse(*base_impulses(u)) == pytest.approx(0.5 * 0.2 + 0.015 * 0.2 / P.THRUSTER_LEVER_ARM)
+    world = TwinWorld()
+    world.reset(InitialConditions.table4("ic1"))
+    world.hold_effort(u[0])
+    world.advance(1.0)
+    fuel = world.telemetry()["fuel"]
+    assert thruster_impulse(fuel["force"], fuel["base_torque"]) == pytest.approx(5 * 0.2 * (0.5 + 0.1), rel=1e-6)
