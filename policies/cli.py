@@ -64,8 +64,10 @@ def register(subparsers) -> None:
     ev.add_argument(
         "--realism",
         choices=sorted(REALISM),
-        default="nominal",
-        help="evaluation condition of the analytic model: sensor noise, actuation delay, target mass, wide spin",
+        default="ideal",
+        help="evaluation condition (sim/realism.py, docs/realism.md): sensor noise, delay, target mass, wide spin "
+        "in either sim; thrusters, pressure drop, plume, slope, bearing drag, joint friction, centre-of-mass "
+        "offsets and spot-lab (all of the lab's) in the pymunk twin",
     )
     ev.add_argument("--json", action="store_true", help="print one JSON object alone on stdout")
     ev.add_argument("--experiments", action="store_true", help="also run Table 4 ICs and the perturbation runs")

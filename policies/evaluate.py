@@ -1,7 +1,9 @@
 """``capturelab evaluate``: greedy episodes of a policy on seeded Table 3 draws.
 
 The analytic model runs all episodes as one batch; the pymunk twin runs them one after
-another (a ``TwinWorld`` seeded with ``--seed`` draws its starts in sequence). With
+another (a ``TwinWorld`` seeded with ``--seed`` draws its starts in sequence). ``--realism``
+names an evaluation condition of :mod:`sim.realism`; the lab physics ones (thrusters, plume,
+slope, drag, friction, centre-of-mass offsets, ``spot-lab``) need ``--sim pymunk``. With
 ``--json`` the summary is one JSON object alone on stdout and progress goes to stderr.
 """
 
@@ -17,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from sim import params as P
-from sim.realism import get_realism
+from sim.realism import Realism, get_realism
 from sim.task import Outcome
 
 from .experiments import EPISODES, run_experiments
@@ -28,15 +30,15 @@ SPIN_BIN_DEG_S = 2.0
 """Width of the target-spin bins of the capture-rate breakdown [deg/s]."""
 
 
-def pymunk_episodes(policy, num_episodes: int, seed: int, log=None) -> EpisodeResults:
-    """``num_episodes`` greedy episodes in the pymunk twin, one after another."""
-    episode = EPISODES["pymunk"]()
-    res = EpisodeResults(*(np.zeros(num_episodes) for _ in range(5)))
+def pymunk_episodes(policy, num_episodes: int, seed: int, log=None, realism: str | Realism = "ideal") -> EpisodeResults:
+    """``num_episodes`` greedy episodes in the pymunk twin under ``realism``, one after another;
+    the results include each episode's fuel (the commanded base force's integral of |F| dt)."""
+    episode = EPISODES["pymunk"](realism=realism)
+    res = EpisodeResults(*(np.zeros(num_episodes) for _ in range(5)), fuel=np.zeros(num_episodes))
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
-    episode.world.rng = np.random.default_rng(seed)
     start = time.perf_counter()
     for i in range(num_episodes):
-        obs = episode.reset()
+        obs = episode.reset(seed=seed if i == 0 else None)
         res.target_spin[i] = episode.rates()[2]
         for _ in range(P.MAX_EPISODE_STEPS):
             obs, _, done, info = episode.step(policy(obs[None])[0])
@@ -44,6 +46,7 @@ def pymunk_episodes(policy, num_episodes: int, seed: int, log=None) -> EpisodeRe
                 break
         res.ret[i], res.outcome[i] = info["episode_return"], info["outcome"]
         res.post_capture_rate[i], res.length[i] = info["post_capture_rate"], info["episode_length"]
+        res.fuel[i] = episode.world.telemetry()["fuel"]["force"]
         if log and ((i + 1) % 10 == 0 or i + 1 == num_episodes):
             log(
                 f"pymunk episode {i + 1}/{num_episodes}: capture {res.captured[: i + 1].mean():.1%} "
@@ -89,23 +92,27 @@ def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["
         "mean_capture_time_s": float(res.length[captured].mean() * P.CONTROL_DT) if captured.any() else None,
         "capture_rate_by_spin_bin": bins,
         "outcomes": {o.label: int((res.outcome == o).sum()) for o in Outcome if o != Outcome.RUNNING},
+        "mean_fuel_N_s": None if res.fuel is None else float(res.fuel.mean()),
     }
 
 
-def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None, realism: str = "nominal") -> dict:
+def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None, realism: str | Realism = "ideal") -> dict:
     """Summary dict of ``episodes`` greedy episodes of ``policy_name`` in ``sim`` under the
-    evaluation condition ``realism`` (:data:`sim.realism.REALISM`; analytic model only)."""
+    evaluation condition ``realism`` (:data:`sim.realism.REALISM`; lab physics needs the twin)."""
     condition = get_realism(realism)
-    if sim == "pymunk" and condition.name != "nominal":
-        raise ValueError(f"realism {condition.name!r} applies to the analytic model; use --sim analytic")
+    if sim not in EPISODES:
+        raise ValueError(f"unknown sim {sim!r}; expected one of {sorted(EPISODES)}")
+    if sim == "analytic" and condition.twin_physics:
+        raise ValueError(
+            f"realism {condition.name!r} has lab physics only the twin has ({', '.join(condition.twin_physics)}); "
+            "use --sim pymunk"
+        )
     policy = load_policy(policy_name, seed=seed)
     start = time.perf_counter()
     if sim == "analytic":
         res = run_greedy_episodes(policy, episodes, seed=seed, realism=condition)
-    elif sim == "pymunk":
-        res = pymunk_episodes(policy, episodes, seed, log)
     else:
-        raise ValueError(f"unknown sim {sim!r}; expected 'analytic' or 'pymunk'")
+        res = pymunk_episodes(policy, episodes, seed, log, condition)
     out = {
         "policy": policy_name,
         "sim": sim,
@@ -124,6 +131,11 @@ def _table(summary: dict) -> str:
         f"capture rate      {summary['capture_rate']:.1%}",
         f"mean return       {summary['mean_return']:.1f}  (std {summary['return_std']:.1f})",
         f"post-capture rate {summary['post_capture_rate_deg_s']['mean']} +/- {summary['post_capture_rate_deg_s']['std']} deg/s",
+        *(
+            [f"fuel              {summary['mean_fuel_N_s']:.3f} N s per episode"]
+            if summary["mean_fuel_N_s"] is not None
+            else []
+        ),
         "outcomes          " + ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items()),
         "capture by spin   "
         + "  ".join(
@@ -148,7 +160,9 @@ def main(args) -> int:
         summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log, args.realism)
         if args.experiments:
             figures = Path(args.figures) if args.figures else Path("out") / "experiments"
-            summary["experiments"] = run_experiments(load_policy(args.policy, seed=args.seed), args.sim, figures, log)
+            summary["experiments"] = run_experiments(
+                load_policy(args.policy, seed=args.seed), args.sim, figures, log, realism=args.realism
+            )
     except ValueError as exc:
         print(f"capturelab evaluate: error: {exc}", file=sys.stderr)
         return 2

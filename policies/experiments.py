@@ -16,7 +16,8 @@ Experiments (:func:`run_experiments`)
   impulse of m_base * 0.05 N s on the base).
 * ``stop_and_turn``: IC 2, at t = 8 s the target's spin is stopped and its attitude turned
   by +60 deg about its centre.
-Each run reports captured, outcome, capture time, post-capture rate and return, and can
+Under a ``realism`` condition (:mod:`sim.realism`, e.g. ``spot-lab`` in the twin) every run flies
+with its imperfections. Each run reports captured, outcome, capture time, post-capture rate and return, and can
 draw a Fig. 6-style plot of the angular rates against time (in pymunk the captured
 assembly then coasts for 5 s without guidance, so the plot shows the combined spin).
 """
@@ -32,6 +33,7 @@ import numpy as np
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.initial_conditions import InitialConditions
+from sim.realism import Realism
 from sim.task import Outcome
 
 PERTURBATION_TIME = 8.0
@@ -52,8 +54,8 @@ class AnalyticEpisode:
 
     sim = "analytic"
 
-    def __init__(self, variant: str = P.DEFAULT_VARIANT):
-        self.env = CaptureEnv(1, variant=variant)
+    def __init__(self, variant: str = P.DEFAULT_VARIANT, realism: str | Realism = "ideal", seed: int | None = None):
+        self.env = CaptureEnv(1, variant=variant, realism=realism, seed=seed)
 
     def reset(self, ic: InitialConditions | None = None, seed: int | None = None) -> np.ndarray:
         return self.env.reset(seed=seed, initial_conditions=ic)[0]
@@ -79,10 +81,10 @@ class TwinEpisode:
 
     sim = "pymunk"
 
-    def __init__(self, variant: str = P.DEFAULT_VARIANT):
+    def __init__(self, variant: str = P.DEFAULT_VARIANT, realism: str | Realism = "ideal", seed: int | None = None):
         from sim.twin import TwinWorld  # pymunk is only needed here
 
-        self.world = TwinWorld(variant)
+        self.world = TwinWorld(variant, realism=realism, seed=seed)
 
     def reset(self, ic: InitialConditions | None = None, seed: int | None = None) -> np.ndarray:
         return self.world.reset(initial_conditions=ic, seed=seed)
@@ -176,9 +178,12 @@ def jittered(ic_name: str, trial: int) -> InitialConditions:
     return InitialConditions.from_fields(**fields)
 
 
-def run_experiments(policy, sim: str = "analytic", figures: str | Path | None = None, log=None) -> list[dict]:
-    """Table 4 x 5 trials and the two perturbation runs; writes ``<figures>/<name>.png`` when given."""
-    episode = EPISODES[sim]()
+def run_experiments(
+    policy, sim: str = "analytic", figures: str | Path | None = None, log=None, realism: str | Realism = "ideal"
+) -> list[dict]:
+    """Table 4 x 5 trials and the two perturbation runs under ``realism`` (its draws seeded with 0);
+    writes ``<figures>/<name>.png`` when given."""
+    episode = EPISODES[sim](realism=realism, seed=0)
     plans = [(f"{ic}_trial{k}", ic, k, None) for ic in P.TABLE4_INITIAL_CONDITIONS for k in range(TRIALS)]
     plans += [
         ("push", "ic2", 0, lambda e: e.push_chaser(PUSH_DELTA_V)),

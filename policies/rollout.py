@@ -23,13 +23,15 @@ PolicyFn = Callable[[np.ndarray], np.ndarray]
 class EpisodeResults:
     """Per-episode results, each (E,): ``ret`` (unshaped Eq. 5 return), ``outcome``
     (:class:`~sim.task.Outcome` codes), ``post_capture_rate`` [rad/s] at the last step
-    (meaningful where captured), ``target_spin`` [rad/s], ``length`` [steps]."""
+    (meaningful where captured), ``target_spin`` [rad/s], ``length`` [steps] and, where the
+    simulator measures it, ``fuel`` [N s] (the commanded base force's integral of |F| dt)."""
 
     ret: np.ndarray
     outcome: np.ndarray
     post_capture_rate: np.ndarray
     target_spin: np.ndarray
     length: np.ndarray
+    fuel: np.ndarray | None = None
 
     @property
     def captured(self) -> np.ndarray:

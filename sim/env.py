@@ -30,7 +30,7 @@ from . import params as P
 from .controller import control_effort
 from .dynamics import clamp_joints, integrate
 from .initial_conditions import InitialConditions, sample
-from .realism import Realism, get_realism
+from .realism import ActionDelay, Realism, get_realism
 from .task import Outcome, evaluate, observe
 
 
@@ -49,10 +49,12 @@ class CaptureEnv:
     collision_penalty: training-only shaping [reward] subtracted on collision; the
         returned ``reward`` includes it, ``info['task_reward']`` and episode returns do not.
     realism: an evaluation condition of :mod:`sim.realism` (name or instance; default
-        ``"nominal"``, the model as trained): sensor noise on what the policy and the
+        ``"ideal"``, the model as trained): sensor noise on what the policy and the
         controller measure, actuation delay, target mass/inertia errors, target-spin range.
         Its random draws use their own generator (seeded from ``seed``), so the starts of a
-        seed are the same under every condition.
+        seed are the same under every condition. A condition with lab physics that only the
+        pymunk twin has (thrusters, plume, slope, drag, friction, centre-of-mass offsets) is
+        refused with a ValueError naming them.
     """
 
     def __init__(
@@ -66,7 +68,7 @@ class CaptureEnv:
         original_momentum_bugs: bool = False,
         reject_zone_starts: bool = True,
         collision_penalty: float = 0.0,
-        realism: str | Realism = "nominal",
+        realism: str | Realism = "ideal",
     ):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -82,6 +84,11 @@ class CaptureEnv:
         self.reject_zone_starts = reject_zone_starts
         self.collision_penalty = float(collision_penalty)
         self.realism = get_realism(realism)
+        if self.realism.twin_physics:
+            raise ValueError(
+                f"realism {self.realism.name!r} has lab physics the analytic model does not have "
+                f"({', '.join(self.realism.twin_physics)}); fly it in the pymunk twin (sim.twin.TwinWorld)"
+            )
         self.rng = np.random.default_rng(seed)
         self.realism_rng = self._realism_generator(seed)
         n = self.num_envs
@@ -95,8 +102,8 @@ class CaptureEnv:
         self.needs_reset = np.ones(n, dtype=bool)
         self.target_scale = np.ones((n, 2))
         """Per-episode factors on the target's mass and inertia (N, 2), from the realism condition."""
-        self.pending_actions = np.zeros((self.realism.action_delay_steps, n, 6))
-        """Actions waiting out the actuation delay (d, N, 6), oldest first."""
+        self.delay = ActionDelay(self.realism.action_delay_steps, n)
+        """Actions waiting out the actuation delay."""
         self.measured = (self.q, self.qd, self.target_pose, self.target_vel)
         """The state as measured at the last observation: q, qd (N, 6), target pose and velocity (N, 3)."""
 
@@ -145,7 +152,7 @@ class CaptureEnv:
         self.episode_return[mask] = 0.0
         self.needs_reset[mask] = False
         self.target_scale[mask] = self.realism.draw_target_scales(self.realism_rng, k)
-        self.pending_actions[:, mask] = 0.0
+        self.delay.clear(mask)
 
     def _measure(self) -> None:
         """Take the measurement that the next observation and control step use."""
@@ -154,15 +161,6 @@ class CaptureEnv:
     def observation(self) -> np.ndarray:
         """Normalised observations (N, 16) float32 of the state as last measured."""
         return observe(*self.measured)
-
-    def _delayed(self, actions: np.ndarray) -> np.ndarray:
-        """The actions to apply now: ``actions`` themselves, or the oldest waiting ones under a delay."""
-        if not len(self.pending_actions):
-            return actions
-        applied = self.pending_actions[0].copy()
-        self.pending_actions[:-1] = self.pending_actions[1:]
-        self.pending_actions[-1] = actions
-        return applied
 
     def check_action(self, actions) -> np.ndarray:
         """Validate and clip a batch of actions; returns a float64 (N, 6) copy."""
@@ -187,7 +185,7 @@ class CaptureEnv:
             self._reset_where(self.needs_reset)
             self._measure()
         q_measured, qd_measured = self.measured[:2]
-        u = control_effort(q_measured, qd_measured, self._delayed(a))
+        u = control_effort(q_measured, qd_measured, self.delay(a))
         self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps)
         clamped = clamp_joints(self.q, self.qd)
         self.target_pose += self.target_vel * P.CONTROL_DT

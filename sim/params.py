@@ -226,6 +226,24 @@ TABLE4_INITIAL_CONDITIONS = {
 TABLE4_POST_CAPTURE_RATE_DEG_S = {"ic1": -1.5, "ic2": 0.5, "ic3": 1.0}
 """Paper Fig. 6: measured mean post-capture rates on the hardware [deg/s] (for comparison only)."""
 
+# --------------------------------------------------------------------------------------
+# The laboratory's actuators (the lab imperfections of sim.realism; docs/realism.md)
+# --------------------------------------------------------------------------------------
+THRUSTERS_PER_PLATFORM = 8
+"""Miniature air thrusters on each platform (paper, Experiments)."""
+MINIMUM_IMPULSE_BIT = 1.76e-3
+"""Smallest impulse one thruster delivers [N s] (paper, Experiments)."""
+THRUSTER_FORCE = 0.25
+"""Thrust of one open thruster at full supply pressure [N]. Not published: two thrusters push along
+each body axis, so this gives the 0.5 N per axis of :data:`EFFORT_LIMITS`, which the original code
+names an experimental limit."""
+THRUSTER_MODULATION_PERIOD = 0.1
+"""Pulse-width modulation period of the thrusters [s] (a modelling choice: two periods per guidance step)."""
+PLUME_HALF_ANGLE = 12 * DEG
+"""Half angle of a thruster's plume cone [rad] (the spreading of a free turbulent air jet, about 0.2 m/m)."""
+PLATFORM_HEIGHT = 0.3
+"""Height of the target's side faces that a plume meets [m] (not published; taken equal to the side)."""
+
 
 @dataclass(frozen=True)
 class TaskVariant:

@@ -1,11 +1,13 @@
-"""Evaluation conditions for the laboratory's imperfections that the training model leaves out.
+"""Evaluation conditions: the laboratory's imperfections that the training model leaves out.
 
-The paper (Discussion) lists what its simulator did not model and the hardware had; the
-conditions here put a measured size on four of them, for robustness evaluation of a trained
-policy (``capturelab evaluate --realism NAME``). Each is a frozen :class:`Realism`, defined
-once here and applied by :class:`sim.env.CaptureEnv`; ``docs/realism.md`` gives the numbers
-and where they come from.
+The paper (Discussion) lists what its simulator did not model and the hardware had. Each
+condition here is a frozen :class:`Realism`, defined once, that puts a physically stated size on
+some of them; ``docs/realism.md`` gives every number and where it comes from. The analytic model
+(:class:`sim.env.CaptureEnv`) applies the sensing and target conditions; the pymunk twin
+(:class:`sim.twin.TwinWorld`, through :mod:`sim.lab_physics`) applies all of them.
 
+Sensing and target (both simulators)
+-------------------------------------
 * **Sensor noise**: independent Gaussian noise on every measured quantity at every guidance
   step: the motion-capture poses of the chaser base and the target (position, attitude), the
   arm's joint encoders, and the rates derived from them. The measured state is what both the
@@ -16,14 +18,31 @@ and where they come from.
 * **Target mass and inertia errors**: per episode, the target's mass and moment of inertia
   are scaled by independent uniform factors in [1 - s, 1 + s]. In the analytic model the
   target's motion is prescribed, so this changes the momentum of the system, hence the
-  capture reward's momentum term and the post-capture spin, not the approach itself.
+  capture reward's momentum term and the post-capture spin, not the approach itself; in the
+  twin the target's body has the drawn mass and inertia.
 * **Target spin range**: the half range of the target-spin draw of Table 3 [rad/s].
+
+Lab physics (the twin only)
+---------------------------
+* **Discrete thrusters** (:mod:`sim.thrusters`): the base's force and torque come from eight
+  on/off thrusters with a minimum impulse bit, pulse-width modulated over a period, through a
+  control allocation; optionally the supply pressure drops as more thrusters open.
+* **Plume impingement** (:mod:`sim.plume`): the chaser's jets push the target inside their cones.
+* **Table slope**: a constant acceleration of every body along a direction of the table.
+* **Air-bearing drag**: every body's linear and angular velocity decays at one rate [1/s].
+* **Joint friction**: Coulomb and viscous torques at the arm's three joints.
+* **Centre-of-mass offsets**: each platform's centre of mass sits off its geometric centre,
+  which is what the motion capture tracks, the thrusters are laid out about and the
+  controller takes for the centre of mass.
+
+Bad values raise ``ValueError`` naming the field and the value (:meth:`Realism.__post_init__`,
+the one rule for every way in: names, the CLI, the live world, the web API).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -36,8 +55,70 @@ MAX_TARGET_SPIN_HALF_RANGE = math.radians(30.0)
 
 
 @dataclass(frozen=True)
+class Level:
+    """What a field of :class:`Realism` accepts: a kind (``number``, ``count``, ``switch`` or a
+    ``vectorN``), an inclusive range [low, high] (``low`` excluded when ``positive``) and its unit."""
+
+    kind: str
+    low: float = 0.0
+    high: float = math.inf
+    unit: str = ""
+    positive: bool = False
+
+    @property
+    def size(self) -> int | None:
+        return int(self.kind[len("vector") :]) if self.kind.startswith("vector") else None
+
+
+LEVELS = {
+    "position_noise": Level("number", 0.0, 0.1, "m"),
+    "attitude_noise": Level("number", 0.0, 0.2, "rad"),
+    "joint_noise": Level("number", 0.0, 0.2, "rad"),
+    "velocity_noise": Level("number", 0.0, 0.1, "m/s"),
+    "attitude_rate_noise": Level("number", 0.0, 0.2, "rad/s"),
+    "joint_rate_noise": Level("number", 0.0, 0.2, "rad/s"),
+    "action_delay_steps": Level("count", 0, MAX_ACTION_DELAY_STEPS, "guidance steps"),
+    "target_mass_spread": Level("number", 0.0, 0.99, "-"),
+    "target_spin_half_range": Level("number", 0.0, MAX_TARGET_SPIN_HALF_RANGE, "rad/s"),
+    "discrete_thrusters": Level("switch"),
+    "thruster_force": Level("number", 0.0, 2.0, "N", positive=True),
+    "minimum_impulse_bit": Level("number", 0.0, 0.05, "N s"),
+    "modulation_period": Level("number", 0.0, P.CONTROL_DT, "s", positive=True),
+    "pressure_drop": Level("number", 0.0, 1.0, "-"),
+    "plume_efficiency": Level("number", 0.0, 1.0, "-"),
+    "plume_half_angle": Level("number", 0.0, math.radians(45.0), "rad", positive=True),
+    "table_slope": Level("number", 0.0, 0.01, "m/s^2"),
+    "table_slope_direction": Level("number", -math.pi, math.pi, "rad"),
+    "bearing_drag_rate": Level("number", 0.0, 1.0, "1/s"),
+    "joint_coulomb_friction": Level("vector3", 0.0, 0.05, "N m"),
+    "joint_viscous_friction": Level("vector3", 0.0, 0.1, "N m s/rad"),
+    "chaser_com_offset": Level("vector2", -0.05, 0.05, "m"),
+    "target_com_offset": Level("vector2", -0.05, 0.05, "m"),
+}
+"""The accepted levels of every setting of :class:`Realism` (for validation and for interfaces)."""
+
+TWIN_PHYSICS = (
+    "discrete_thrusters",
+    "pressure_drop",
+    "plume_efficiency",
+    "table_slope",
+    "bearing_drag_rate",
+    "joint_coulomb_friction",
+    "joint_viscous_friction",
+    "chaser_com_offset",
+    "target_com_offset",
+)
+"""Settings that switch on physics only the twin has (off at their default)."""
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool | np.bool_)
+
+
+@dataclass(frozen=True)
 class Realism:
-    """One evaluation condition. Noise values are standard deviations, per guidance step.
+    """One evaluation condition, every imperfection off by default. Noise values are standard
+    deviations, per guidance step; :data:`LEVELS` gives each field's range and unit.
 
     Attributes
     ----------
@@ -51,6 +132,23 @@ class Realism:
     action_delay_steps: actuation delay [guidance steps of 0.2 s].
     target_mass_spread: s, target mass and inertia factors drawn in [1 - s, 1 + s] [-].
     target_spin_half_range: half range of the target-spin draw [rad/s].
+    discrete_thrusters: the base's force and torque come from the on/off thrusters.
+    thruster_force: thrust of one open thruster at full supply pressure [N].
+    minimum_impulse_bit: smallest impulse of one thruster pulse [N s].
+    modulation_period: pulse-width modulation period [s]; divides the 0.2 s guidance step.
+    pressure_drop: kappa: with n thrusters open each gives F (1 + kappa) / (1 + kappa n) [-]
+        (acts on discrete thrusters only).
+    plume_efficiency: eta, the share of the intercepted jet momentum the target takes up [-]
+        (0: no plume). The jets are the allocated thrusters' (continuous duties without
+        discrete_thrusters).
+    plume_half_angle: half angle of a jet's cone [rad].
+    table_slope: g sin(slope), the acceleration of every body down the table [m/s^2].
+    table_slope_direction: direction of that acceleration in the table frame, from +x [rad].
+    bearing_drag_rate: k, every body's linear and angular velocity decays as exp(-k t) [1/s].
+    joint_coulomb_friction: Coulomb friction torque at joints 1..3 (3,) [N m].
+    joint_viscous_friction: viscous friction at joints 1..3 (3,) [N m s/rad].
+    chaser_com_offset, target_com_offset: each platform's centre of mass in its body frame,
+        from its geometric centre (2,) [m].
     """
 
     name: str
@@ -64,28 +162,95 @@ class Realism:
     action_delay_steps: int = 0
     target_mass_spread: float = 0.0
     target_spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]
+    discrete_thrusters: bool = False
+    thruster_force: float = P.THRUSTER_FORCE
+    minimum_impulse_bit: float = P.MINIMUM_IMPULSE_BIT
+    modulation_period: float = P.THRUSTER_MODULATION_PERIOD
+    pressure_drop: float = 0.0
+    plume_efficiency: float = 0.0
+    plume_half_angle: float = P.PLUME_HALF_ANGLE
+    table_slope: float = 0.0
+    table_slope_direction: float = 0.0
+    bearing_drag_rate: float = 0.0
+    joint_coulomb_friction: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    joint_viscous_friction: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    chaser_com_offset: tuple[float, float] = (0.0, 0.0)
+    target_com_offset: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
+        if not isinstance(self.name, str) or not isinstance(self.description, str):
+            raise ValueError(f"realism name and description must be text, got {self.name!r}, {self.description!r}")
         for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in ("name", "description"):
-                continue
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"realism {self.name!r}: {f.name} must be a finite number >= 0, got {value!r}")
-        if int(self.action_delay_steps) != self.action_delay_steps or self.action_delay_steps > MAX_ACTION_DELAY_STEPS:
-            raise ValueError(
-                f"realism {self.name!r}: action_delay_steps must be an integer in 0..{MAX_ACTION_DELAY_STEPS}, "
-                f"got {self.action_delay_steps!r}"
+            if f.name in LEVELS:
+                object.__setattr__(self, f.name, self._checked(f.name, getattr(self, f.name), LEVELS[f.name]))
+        ratio = P.CONTROL_DT / self.modulation_period
+        if abs(ratio - round(ratio)) > 1e-9 * ratio:
+            self._refuse("modulation_period", self.modulation_period, f"a whole fraction of the {P.CONTROL_DT} s step")
+        if self.minimum_impulse_bit / self.thruster_force > self.modulation_period:
+            self._refuse(
+                "minimum_impulse_bit",
+                self.minimum_impulse_bit,
+                f"at most thruster_force x modulation_period = {self.thruster_force * self.modulation_period:g} N s",
             )
-        if self.target_mass_spread >= 1.0:
-            raise ValueError(
-                f"realism {self.name!r}: target_mass_spread must be below 1, got {self.target_mass_spread!r}"
-            )
-        if self.target_spin_half_range > MAX_TARGET_SPIN_HALF_RANGE:
-            raise ValueError(
-                f"realism {self.name!r}: target_spin_half_range must be at most "
-                f"{MAX_TARGET_SPIN_HALF_RANGE:.4f} rad/s, got {self.target_spin_half_range!r}"
-            )
+
+    def _refuse(self, field: str, value, requirement: str):
+        raise ValueError(f"realism {self.name!r}: {field} must be {requirement}, got {value!r}")
+
+    def _checked(self, field: str, value, level: Level):
+        if level.kind == "switch":
+            if not isinstance(value, bool | np.bool_):
+                self._refuse(field, value, "true or false")
+            return bool(value)
+        span = f"in {'(' if level.positive else '['}{level.low:g}, {level.high:g}] {level.unit}"
+        if level.size is not None:
+            items = tuple(value) if isinstance(value, list | tuple | np.ndarray) else None
+            if items is None or len(items) != level.size or not all(_is_real(v) for v in items):
+                self._refuse(field, value, f"{level.size} numbers {span}")
+            for v in items:
+                if not (math.isfinite(v) and level.low <= v <= level.high):
+                    self._refuse(field, value, f"{level.size} finite numbers each {span}")
+            return tuple(float(v) for v in items)
+        if not _is_real(value) or not math.isfinite(value):
+            self._refuse(field, value, f"a finite number {span}")
+        if level.kind == "count" and int(value) != value:
+            self._refuse(field, value, f"an integer {span}")
+        if not (level.low <= value <= level.high) or (level.positive and value <= level.low):
+            self._refuse(field, value, f"{span}")
+        return int(value) if level.kind == "count" else float(value)
+
+    # ------------------------------------------------------------------ reading it
+    def with_changes(self, **changes) -> Realism:
+        """A validated copy with some settings changed (``name``/``description`` included);
+        an unknown setting raises ValueError naming it."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ValueError(f"unknown realism setting(s) {unknown}; expected some of {sorted(known)}")
+        return replace(self, **changes)
+
+    def settings(self) -> dict:
+        """Every setting (JSON-ready: tuples as lists), name and description included."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in fields(self)}
+
+    @property
+    def twin_physics(self) -> tuple[str, ...]:
+        """The settings switched on here that only the pymunk twin applies."""
+        ideal = REALISM["ideal"]
+        on = tuple(f for f in TWIN_PHYSICS if getattr(self, f) != getattr(ideal, f))
+        return on if self.discrete_thrusters else tuple(f for f in on if f != "pressure_drop")
+
+    @property
+    def thrusters_used(self) -> bool:
+        """The allocation runs: discrete thrusters, or jets for the plume."""
+        return self.discrete_thrusters or self.plume_efficiency > 0
+
+    @property
+    def slope_acceleration(self) -> tuple[float, float]:
+        """The table slope's acceleration of every body (2,) [m/s^2]."""
+        if self.table_slope == 0:
+            return (0.0, 0.0)
+        a, d = self.table_slope, self.table_slope_direction
+        return (a * math.cos(d), a * math.sin(d))
 
     @property
     def noisy(self) -> bool:
@@ -132,31 +297,126 @@ class Realism:
         return rng.uniform(1.0 - s, 1.0 + s, size=(n, 2))
 
 
+class ActionDelay:
+    """The actuation delay line of N environments: actions wait ``steps`` guidance steps.
+
+    ``pending`` (steps, N, 6) holds the waiting actions, oldest first (zeros at the start).
+    """
+
+    def __init__(self, steps: int, n: int):
+        self.pending = np.zeros((steps, n, 6))
+
+    def __call__(self, actions: np.ndarray) -> np.ndarray:
+        """Queue ``actions`` (N, 6); return the ones to apply now (themselves without delay)."""
+        if not len(self.pending):
+            return actions
+        applied = self.pending[0].copy()
+        self.pending[:-1] = self.pending[1:]
+        self.pending[-1] = actions
+        return applied
+
+    def clear(self, mask=slice(None)) -> None:
+        """Forget the waiting actions of the environments in ``mask``."""
+        self.pending[:, mask] = 0.0
+
+
+# The laboratory's values, each defined once (docs/realism.md gives their sources).
+LAB_SENSOR_NOISE = dict(
+    position_noise=0.005,
+    attitude_noise=math.radians(0.5),
+    joint_noise=math.radians(0.2),
+    velocity_noise=0.005,
+    attitude_rate_noise=math.radians(0.5),
+    joint_rate_noise=math.radians(0.2),
+)
+LAB_DELAY = dict(action_delay_steps=1)
+LAB_THRUSTERS = dict(discrete_thrusters=True)
+LAB_PRESSURE_DROP = dict(discrete_thrusters=True, pressure_drop=0.1)
+LAB_PLUME = dict(plume_efficiency=0.5)
+LAB_SLOPE = dict(table_slope=1e-4, table_slope_direction=math.radians(-135.0))
+LAB_BEARING_DRAG = dict(bearing_drag_rate=1e-3)
+LAB_JOINT_FRICTION = dict(
+    joint_coulomb_friction=tuple(0.05 * P.EFFORT_LIMITS[3:]),
+    joint_viscous_friction=tuple(0.05 * P.EFFORT_LIMITS[3:] / P.VELOCITY_LIMITS[3:]),
+)
+LAB_COM_OFFSET = dict(chaser_com_offset=(0.004, -0.003), target_com_offset=(-0.003, 0.004))
+
+_ms = 1e3 * P.MINIMUM_IMPULSE_BIT
 REALISM = {
     r.name: r
     for r in (
-        Realism("nominal", "the training model as it is"),
+        Realism("ideal", "the training model as it is"),
         Realism(
             "sensor_noise",
             "motion-capture and encoder noise: 5 mm and 0.5 deg on poses, 0.2 deg on joints, "
             "5 mm/s, 0.5 deg/s and 0.2 deg/s on the rates",
-            position_noise=0.005,
-            attitude_noise=math.radians(0.5),
-            joint_noise=math.radians(0.2),
-            velocity_noise=0.005,
-            attitude_rate_noise=math.radians(0.5),
-            joint_rate_noise=math.radians(0.2),
+            **LAB_SENSOR_NOISE,
         ),
-        Realism("delay", "a 0.2 s actuation delay (one guidance step)", action_delay_steps=1),
+        Realism("delay", "a 0.2 s actuation delay (one guidance step)", **LAB_DELAY),
         Realism("target_mass", "target mass and inertia each off by up to 20 %", target_mass_spread=0.2),
         Realism(
             "wide_spin",
             "target spin drawn in +/-15 deg/s, beyond the +/-10 deg/s of training",
             target_spin_half_range=math.radians(15.0),
         ),
+        Realism(
+            "thrusters",
+            f"eight on/off thrusters of {P.THRUSTER_FORCE} N per platform, {_ms:.2f} mN s minimum impulse bit, "
+            f"{P.THRUSTER_MODULATION_PERIOD} s modulation, allocated by bounded least squares",
+            **LAB_THRUSTERS,
+        ),
+        Realism(
+            "pressure_drop",
+            f"the thrusters, with the supply pressure dropping as more open (kappa {LAB_PRESSURE_DROP['pressure_drop']})",
+            **LAB_PRESSURE_DROP,
+        ),
+        Realism(
+            "plume",
+            f"the chaser's jets push the target inside {math.degrees(P.PLUME_HALF_ANGLE):.0f} deg cones "
+            f"(efficiency {LAB_PLUME['plume_efficiency']})",
+            **LAB_PLUME,
+        ),
+        Realism("slope", f"the table slopes: {LAB_SLOPE['table_slope']:g} m/s^2 on every body", **LAB_SLOPE),
+        Realism(
+            "bearing_drag",
+            f"air-bearing drag: velocities decay at {LAB_BEARING_DRAG['bearing_drag_rate']:g} 1/s",
+            **LAB_BEARING_DRAG,
+        ),
+        Realism(
+            "joint_friction",
+            "Coulomb and viscous friction at the arm's joints, 5 % of their torques",
+            **LAB_JOINT_FRICTION,
+        ),
+        Realism("com_offset", "each platform's centre of mass 5 mm off its geometric centre", **LAB_COM_OFFSET),
+        Realism(
+            "spot-lab",
+            "all of the laboratory's imperfections at once: sensor noise, delay, thrusters with pressure drop, "
+            "plume, slope, bearing drag, joint friction, centre-of-mass offsets",
+            **LAB_SENSOR_NOISE,
+            **LAB_DELAY,
+            **LAB_PRESSURE_DROP,
+            **LAB_PLUME,
+            **LAB_SLOPE,
+            **LAB_BEARING_DRAG,
+            **LAB_JOINT_FRICTION,
+            **LAB_COM_OFFSET,
+        ),
     )
 }
-"""The named evaluation conditions."""
+"""The named evaluation conditions: ``ideal``, each imperfection alone, and ``spot-lab`` (all of the lab's)."""
+
+LAB_IMPERFECTIONS = (
+    "sensor_noise",
+    "delay",
+    "thrusters",
+    "pressure_drop",
+    "plume",
+    "slope",
+    "bearing_drag",
+    "joint_friction",
+    "com_offset",
+)
+"""The single conditions that ``spot-lab`` combines."""
 
 
 def get_realism(realism: str | Realism) -> Realism:

@@ -54,6 +54,8 @@ from . import params as P
 from .controller import control_effort
 from .geometry import point_on_table, square_within_table
 from .initial_conditions import InitialConditions, sample
+from .lab_physics import LabPhysics, check_substep
+from .realism import ActionDelay, Realism, get_realism
 from .task import Outcome, evaluate, observe, wrap_angle
 from .twin_scene import (
     BODY_NAMES,
@@ -63,6 +65,7 @@ from .twin_scene import (
     Scene,
     body_momenta,
     build_scene,
+    centre_of_gravity,
     docking_port_point,
     end_effector_point,
     generalised_state,
@@ -178,7 +181,12 @@ class TwinWorld:
     variant: task variant name or :class:`~sim.params.TaskVariant`, as for CaptureEnv.
     config: :class:`TwinConfig` (physics settings).
     seed: seed of the reset draws (``None``: fresh entropy).
-    original_momentum_bugs, reject_zone_starts, spin_half_range: as for CaptureEnv.
+    original_momentum_bugs, reject_zone_starts: as for CaptureEnv.
+    realism: an evaluation condition of :mod:`sim.realism` (name or instance; default ``"ideal"``,
+        the twin as it is): sensor noise on what the policy and the controller measure (one
+        frame per instant, :meth:`measured_state`), actuation delay, the target's mass and
+        spin draws, and the lab physics of :mod:`sim.lab_physics`. Its draws use their own
+        generator, seeded from ``seed`` as CaptureEnv's. :meth:`set_realism` changes it live.
     """
 
     def __init__(
@@ -189,15 +197,21 @@ class TwinWorld:
         seed: int | None = None,
         original_momentum_bugs: bool = False,
         reject_zone_starts: bool = True,
-        spin_half_range: float = P.RESET_HALF_RANGE["qd_t"],
+        realism: str | Realism = "ideal",
     ):
         self.variant = P.get_variant(variant)
         self.config = TwinConfig() if config is None else config
         self.original_momentum_bugs = original_momentum_bugs
         self.reject_zone_starts = reject_zone_starts
-        self.spin_half_range = float(spin_half_range)
+        self.realism = get_realism(realism)
+        check_substep(self.realism, self.config.substep)
         self.rng = np.random.default_rng(seed)
+        self.realism_rng = self._realism_generator(seed)
         self._scene: Scene | None = None
+
+    @staticmethod
+    def _realism_generator(seed: int | None) -> np.random.Generator:
+        return np.random.default_rng(None if seed is None else [seed, 1])
 
     # ------------------------------------------------------------------ episode
     def reset(self, initial_conditions: InitialConditions | None = None, seed: int | None = None) -> np.ndarray:
@@ -209,6 +223,7 @@ class TwinWorld:
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+            self.realism_rng = self._realism_generator(seed)
         if initial_conditions is not None:
             initial_conditions.validate()
             if len(initial_conditions) != 1:
@@ -219,7 +234,7 @@ class TwinWorld:
                 raise ValueError(f"initial conditions {initial_conditions.as_fields()} are infeasible: {problem}")
         else:
             while True:
-                ic = sample(self.rng, 1, self.variant, self.reject_zone_starts, self.spin_half_range)
+                ic = sample(self.rng, 1, self.variant, self.reject_zone_starts, self.realism.target_spin_half_range)
                 scene = self._build(ic)
                 if not self._overlap(scene, set(CHASER_BODY_NAMES)):
                     break
@@ -243,6 +258,12 @@ class TwinWorld:
 
     def _start(self, scene: Scene) -> None:
         self._scene = scene
+        self._target_scale = self.realism.draw_target_scales(self.realism_rng, 1)
+        self._lab = LabPhysics(self.realism, scene, self.config.substep)
+        self._lab.set_mass_properties(self._target_scale[0])
+        self._delay = ActionDelay(self.realism.action_delay_steps, 1)
+        self._frame, self._frame_time = None, -1
+        self._step_start = (np.zeros(6), np.zeros(6))
         self._substeps = 0
         self._effort = np.zeros(6)
         self._applied = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -271,6 +292,32 @@ class TwinWorld:
             pre_solve=self._in_docking_radius,
             separate=self._left_docking_radius,
         )
+
+    def set_realism(self, realism: str | Realism) -> None:
+        """Switch the evaluation condition live (a name or a :class:`~sim.realism.Realism`, validated
+        before anything changes). Noise, the lab physics and the thrusters act from the next
+        sub-step; a new delay starts empty (zero actions); the target's mass draw, the
+        centre-of-mass offsets and the spin range take effect at the next reset."""
+        condition = get_realism(realism)
+        check_substep(condition, self.config.substep)
+        self.realism = condition
+        if self._scene is None:
+            return
+        self._lab.detach()
+        self._lab = LabPhysics(condition, self._scene, self.config.substep)
+        self._lab.hold(self._effort)
+        self._delay = ActionDelay(condition.action_delay_steps, 1)
+        self._frame_time = -1
+
+    def lab_readout(self) -> dict:
+        """The lab physics now (plain data, SI): ``realism`` (its settings), ``thrusters_open`` (8,)
+        bool, ``on_times`` (8,) [s] of the present modulation period, ``desired_wrench`` and
+        ``achieved_wrench`` (3,) body frame [N, N, N m], ``plume_force`` (3,) world [N, N, N m],
+        ``thruster_impulse`` [N s], ``linear_impulse`` {thrusters, plume} (2,) [N s] and
+        ``angular_impulse`` {thrusters, plume} about the world origin [N m s] so far this episode.
+        The thrusters' layout is :data:`sim.thrusters.LAYOUT`."""
+        self._require_scene()
+        return {"realism": self.realism.settings(), **self._lab.telemetry()}
 
     def _require_scene(self) -> Scene:
         if self._scene is None:
@@ -306,9 +353,20 @@ class TwinWorld:
         """``(q (6,), qd (6,), target_pose (3,), target_vel (3,))`` measured from the bodies."""
         return generalised_state(self._require_scene())
 
+    def measured_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The state as the sensors read it now, the one the policy and the controller use:
+        :meth:`generalised_state` plus the condition's noise, one frame per simulated instant."""
+        if not self.realism.noisy:
+            return self.generalised_state()
+        if self._frame_time != self._substeps:
+            true = (x[None] for x in self.generalised_state())
+            self._frame = tuple(x[0] for x in self.realism.measure(self.realism_rng, *true))
+            self._frame_time = self._substeps
+        return self._frame
+
     def observation(self) -> np.ndarray:
         """The task's 16-D normalised observation (16,) float32 of the measured state."""
-        q, qd, tp, tv = self.generalised_state()
+        q, qd, tp, tv = self.measured_state()
         return observe(q[None], qd[None], tp[None], tv[None])[0]
 
     def act(self, action) -> np.ndarray:
@@ -323,11 +381,13 @@ class TwinWorld:
                 f"a guidance step is in progress ({self._period_left * self.config.substep:.3f} s left): "
                 "advance() until guidance_due"
             )
+        a = self._delay(a[None])[0]
         if self._episode_over or self.captured:
             effort = np.zeros(6)
         else:
-            q, qd, _, _ = self.generalised_state()
+            q, qd, _, _ = self.measured_state()
             effort = control_effort(q[None], qd[None], a[None])[0]
+        self._step_start = (a, self.generalised_state()[1])
         self._hold(effort)
         self._period_left = self.config.substeps_per_step
         self._step_contacts_from = self._contact_count
@@ -350,6 +410,7 @@ class TwinWorld:
         # A joint torque acts +tau on the child and -tau on the parent.
         self._applied = (fx, fy, tc - t1, t1 - t2, t2 - t3, t3)
         self._effort_on = bool(np.any(u != 0.0))
+        self._lab.hold(self._effort)
 
     def _flush_fuel(self) -> None:
         if self._active_substeps:
@@ -411,6 +472,7 @@ class TwinWorld:
                 np.array([self._steps]),
                 self.variant,
                 self.original_momentum_bugs,
+                target_scale=self._target_scale if self.realism.target_mass_spread else None,
             )
             outcome, reward = Outcome(int(result.outcome[0])), float(result.reward[0])
             collision = int(result.collision[0])
@@ -445,6 +507,8 @@ class TwinWorld:
             "captured": self.captured,
             "episode_over": self._episode_over,
             "effort": self._effort.copy(),
+            "desired_acceleration": self._step_start[0].copy(),
+            "achieved_acceleration": (qd - self._step_start[1]) / P.CONTROL_DT,
             "contacts": list(self._contacts)[-new:] if new else [],
         }
         terminated = outcome in (Outcome.CAPTURED, Outcome.COLLIDED, Outcome.OFF_TABLE)
@@ -464,17 +528,21 @@ class TwinWorld:
         scene = self._scene
         space, dt = scene.space, self.config.substep
         base, l1, l2, l3, _ = scene.ordered()
+        lab = self._lab
         for _ in range(n):
             if self._grab is not None:
                 self._move_mouse(dt)
             if self._effort_on:
                 fx, fy, t0, t1, t2, t3 = self._applied
-                base.force = (fx, fy)
-                base.torque = t0
+                if not lab.drives_base:
+                    base.force = (fx, fy)
+                    base.torque = t0
                 l1.torque = t1
                 l2.torque = t2
                 l3.torque = t3
                 self._active_substeps += 1
+            if lab.firing:
+                lab.substep()
             space.step(dt)
             self._substeps += 1
             if self._dock_pending:
@@ -668,7 +736,7 @@ class TwinWorld:
         if np.hypot(*j) > self.config.max_impulse:
             raise ValueError(f"impulse {j.tolist()} N s exceeds max_impulse = {self.config.max_impulse} N s")
         if point is None:
-            p = np.array(body.position)
+            p = np.array(centre_of_gravity(body))
         else:
             p = finite_vector("impulse point", point, 2)
             self._near_body(body, p, "impulse point")
@@ -736,7 +804,7 @@ class TwinWorld:
           midway_armed, over}; ``capture`` (None or {time, pin, predicted_rate});
         * ``grab`` (None or {body, goal, point}); ``docking_distance`` [m]; ``joints_at_limit``
           (3,); ``joint_separation`` [m] (largest pivot-anchor gap); ``contacts`` (events
-          {time, event begin|end, bodies, point}).
+          {time, event begin|end, bodies, point}); ``lab`` (:meth:`lab_readout`).
         """
         scene = self._require_scene()
         self._flush_fuel()
@@ -783,4 +851,5 @@ class TwinWorld:
             "joints_at_limit": (np.abs(q[3:]) >= P.JOINT_LIMIT - self.config.limit_tolerance).tolist(),
             "joint_separation": max(pivot_separation(j) for j in pivots),
             "contacts": list(self._contacts),
+            "lab": self.lab_readout(),
         }

@@ -189,6 +189,21 @@ def build_scene(
     return Scene(space, bodies, tuple(pivots), tuple(limits), {b: n for n, b in bodies.items()})
 
 
+def origin_velocity(body: pymunk.Body) -> pymunk.Vec2d:
+    """Velocity of a body's origin [m/s]: its centre of mass's, unless the centre of mass is offset
+    (:mod:`sim.lab_physics`), when the origin is the platform's geometric centre."""
+    if body.center_of_gravity == (0.0, 0.0):
+        return body.velocity
+    return body.velocity_at_world_point(body.position)
+
+
+def centre_of_gravity(body: pymunk.Body) -> pymunk.Vec2d:
+    """World position of a body's centre of mass [m] (its origin unless offset)."""
+    if body.center_of_gravity == (0.0, 0.0):
+        return body.position
+    return body.local_to_world(body.center_of_gravity)
+
+
 def generalised_state(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Read ``(q (6,), qd (6,), target_pose (3,), target_vel (3,))`` back from the bodies.
 
@@ -196,12 +211,12 @@ def generalised_state(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     angle is the child's angle minus its parent's, less the joint-zero offset.
     """
     base, l1, l2, l3, tgt = scene.ordered()
-    (x, y), (vx, vy) = base.position, base.velocity
+    (x, y), (vx, vy) = base.position, origin_velocity(base)
     a0, a1, a2, a3 = base.angle, l1.angle, l2.angle, l3.angle
     w0, w1, w2, w3 = base.angular_velocity, l1.angular_velocity, l2.angular_velocity, l3.angular_velocity
     q = np.array([x, y, a0, a1 - a0 - LIMIT_OFFSETS[0], a2 - a1, a3 - a2])
     qd = np.array([vx, vy, w0, w1 - w0, w2 - w1, w3 - w2])
-    (xt, yt), (vxt, vyt) = tgt.position, tgt.velocity
+    (xt, yt), (vxt, vyt) = tgt.position, origin_velocity(tgt)
     return q, qd, np.array([xt, yt, tgt.angle]), np.array([vxt, vyt, tgt.angular_velocity])
 
 
@@ -243,7 +258,7 @@ def body_momenta(scene: Scene) -> Momenta:
     bodies = scene.ordered()
     m = np.array([b.mass for b in bodies])
     inertia = np.array([b.moment for b in bodies])
-    p = np.array([tuple(b.position) for b in bodies])
+    p = np.array([tuple(centre_of_gravity(b)) for b in bodies])
     v = np.array([tuple(b.velocity) for b in bodies])
     w = np.array([b.angular_velocity for b in bodies])
     com = centre_of_mass(m, p)

@@ -43,19 +43,19 @@ def test_sensor_noise_has_the_stated_statistics_and_reaches_the_observation():
 
 
 def test_the_starts_of_a_seed_are_the_same_under_every_condition():
-    nominal = CaptureEnv(64, seed=11)
-    nominal.reset()
+    ideal = CaptureEnv(64, seed=11)
+    ideal.reset()
     for name in ("sensor_noise", "delay", "target_mass"):
         env = CaptureEnv(64, seed=11, realism=name)
         env.reset()
-        np.testing.assert_array_equal(env.q, nominal.q)
-        np.testing.assert_array_equal(env.target_vel, nominal.target_vel)
+        np.testing.assert_array_equal(env.q, ideal.q)
+        np.testing.assert_array_equal(env.target_vel, ideal.target_vel)
 
 
-def test_nominal_is_the_training_model_unchanged():
+def test_ideal_is_the_training_model_unchanged():
     rng = np.random.default_rng(0)
     a = CaptureEnv(32, seed=5, auto_reset=True)
-    b = CaptureEnv(32, seed=5, auto_reset=True, realism="nominal")
+    b = CaptureEnv(32, seed=5, auto_reset=True, realism="ideal")
     a.reset(), b.reset()
     for act in _actions(rng, 40, 32):
         oa, ra, *_ = a.step(act)
@@ -68,14 +68,14 @@ def test_the_delay_applies_each_action_one_guidance_step_later():
     rng = np.random.default_rng(1)
     steps = _actions(rng, 30, 8)
     delayed = CaptureEnv(8, seed=2, realism="delay")
-    nominal = CaptureEnv(8, seed=2)
-    delayed.reset(), nominal.reset()
+    ideal = CaptureEnv(8, seed=2)
+    delayed.reset(), ideal.reset()
     shifted = np.concatenate([np.zeros((1, 8, 6)), steps[:-1]])
     for k in range(len(steps)):
         delayed.step(steps[k])
-        nominal.step(shifted[k])
-        np.testing.assert_array_equal(delayed.q, nominal.q)
-        np.testing.assert_array_equal(delayed.qd, nominal.qd)
+        ideal.step(shifted[k])
+        np.testing.assert_array_equal(delayed.q, ideal.q)
+        np.testing.assert_array_equal(delayed.qd, ideal.qd)
         if delayed.needs_reset.any():
             break
     assert k > 5
@@ -92,11 +92,11 @@ def test_target_mass_and_inertia_are_scaled_per_episode_and_reach_the_momentum()
     _, _, _, _, info = env.step(np.zeros((2000, 6)))
     spin = env.target_vel[:, 2]
     np.testing.assert_allclose(info["h_cmt"], scale[:, 1] * SYSTEM_INERTIAS[4] * spin, rtol=1e-9, atol=1e-12)
-    nominal = CaptureEnv(2000, seed=4)
-    nominal.reset()
-    nominal.qd[:] = 0.0
-    _, _, _, _, info_nominal = nominal.step(np.zeros((2000, 6)))
-    np.testing.assert_allclose(info_nominal["h_cmt"], SYSTEM_INERTIAS[4] * spin, rtol=1e-9, atol=1e-12)
+    ideal = CaptureEnv(2000, seed=4)
+    ideal.reset()
+    ideal.qd[:] = 0.0
+    _, _, _, _, info_ideal = ideal.step(np.zeros((2000, 6)))
+    np.testing.assert_allclose(info_ideal["h_cmt"], SYSTEM_INERTIAS[4] * spin, rtol=1e-9, atol=1e-12)
     # a reset episode draws new factors
     before = env.target_scale[:10].copy()
     env.reset()
@@ -128,13 +128,15 @@ def test_a_bad_realism_value_is_a_clear_error(changes, field):
         Realism("custom", "a bad one", **changes)
 
 
-def test_unknown_conditions_and_the_twin_are_refused_by_name():
+def test_unknown_conditions_and_lab_physics_in_the_analytic_model_are_refused_by_name():
     with pytest.raises(ValueError, match="'bogus'.*sensor_noise"):
         get_realism("bogus")
     with pytest.raises(ValueError, match="'bogus'"):
         CaptureEnv(2, realism="bogus")
-    with pytest.raises(ValueError, match="'delay'.*analytic"):
-        evaluate("zero", 2, 0, "pymunk", realism="delay")
+    with pytest.raises(ValueError, match="'plume'.*plume_efficiency.*pymunk"):
+        evaluate("zero", 2, 0, "analytic", realism="plume")
+    with pytest.raises(ValueError, match="'spot-lab'.*table_slope.*TwinWorld"):
+        CaptureEnv(2, realism="spot-lab")
 
 
 def test_evaluate_reports_the_condition_and_its_spin_bins():
