@@ -39,14 +39,18 @@ import numpy as np
 import pymunk
 
 from . import params as P
-from .plume import jet_rays, plume_wrenches
+from .plume import jet_rays, may_reach, plume_wrenches
 from .realism import Realism
 from .thrusters import LAYOUT, Allocator, thrust_profile
 from .twin_scene import CHASER_BODY_NAMES, Scene
 
-PLUME_UPDATE_SUBSTEPS = 20
-"""How often the plume's geometry is re-evaluated [sub-steps] (20 ms at the default 1 ms: the
-platforms move under 2 mm and 0.3 deg relative to each other in that time)."""
+_set_force, _set_torque = pymunk.Body.force.fset, pymunk.Body.torque.fset
+"""pymunk routes attribute assignment on bodies through a typing mixin; the property setters called
+directly cost a third as much, which counts on the per-sub-step path."""
+
+PLUME_UPDATE_SUBSTEPS = 50
+"""How often the plume's geometry is re-evaluated [sub-steps] (50 ms at the default 1 ms: within the
+velocity gate the platforms move under 5 mm and 0.75 deg relative to each other in that time)."""
 
 
 def check_substep(realism: Realism, substep: float) -> int:
@@ -111,8 +115,7 @@ class LabPhysics:
         """Body-frame wrench asked of the thrusters this period (3,) [N, N, N m]."""
         self.achieved_wrench = np.zeros(3)
         """Period-average body-frame wrench the thrusters give about the true centre of mass (3,)."""
-        self.plume_force = (0.0, 0.0, 0.0)
-        """World force and torque of the plume on the target now (3,) [N, N, N m]."""
+        self._plume_rows = [(0.0, 0.0, 0.0, 0.0)]
         self._impulse = [0.0] * 6  # thrusters then plume: linear x, y [N s], angular about the origin [N m s]
         self.thruster_impulse = 0.0
         """Sum over the thrusters of thrust x time so far [N s] (the propellant's measure)."""
@@ -157,7 +160,7 @@ class LabPhysics:
         else:
             self.on_times[:] = 0.0
             self.desired_wrench[:] = self.achieved_wrench[:] = 0.0
-            self.plume_force = (0.0, 0.0, 0.0)
+            self._plume_rows = [(0.0, 0.0, 0.0, 0.0)]
 
     def _plan(self) -> None:
         """Allocate the period that starts now, at the base's present attitude."""
@@ -198,11 +201,12 @@ class LabPhysics:
             angle = base.angle
             c, s = math.cos(angle), math.sin(angle)
             wx, wy = c * fx - s * fy, s * fx + c * fy
-            base.force = (wx, wy)
-            base.torque = torque + self._reaction
-            x, y = base.position
+            _set_force(base, (wx, wy))
+            _set_torque(base, torque + self._reaction)
+            (x, y), (vx, vy) = base.position, base.velocity
             ox, oy = self._offsets[0]
-            x, y = x + c * ox - s * oy, y + s * ox + c * oy  # the centre of mass
+            # the centre of mass after pymunk's position update, where the force's moment acts
+            x, y = x + c * ox - s * oy + vx * dt, y + s * ox + c * oy + vy * dt
             imp = self._impulse
             imp[0] += wx * dt
             imp[1] += wy * dt
@@ -211,47 +215,62 @@ class LabPhysics:
         if self.realism.plume_efficiency:
             if k % PLUME_UPDATE_SUBSTEPS == 0:
                 self._plume_block(k)
-            fx, fy, torque = self.plume_force = self._plume_rows[k % PLUME_UPDATE_SUBSTEPS]
-            if fx or fy or torque:
-                target = self._target
-                target.force, target.torque = (fx, fy), torque
-                x, y = target.position
-                ox, oy = self._offsets[1]
-                if ox or oy:
-                    angle = target.angle
-                    c, s = math.cos(angle), math.sin(angle)
-                    x, y = x + c * ox - s * oy, y + s * ox + c * oy
+            fx, fy, torque, moment = self._plume_rows[k % PLUME_UPDATE_SUBSTEPS]
+            if moment or fx or fy:
+                _set_force(self._target, (fx, fy))
+                _set_torque(self._target, torque)
                 imp = self._impulse
                 imp[3] += fx * dt
                 imp[4] += fy * dt
-                imp[5] += (x * fy - y * fx + torque) * dt
+                imp[5] += moment
         self._k += 1
 
     def _plume_block(self, k: int) -> None:
         """The plume's push for sub-steps k .. k + PLUME_UPDATE_SUBSTEPS of this period, at the present geometry."""
         thrust = self._thrust[k : k + PLUME_UPDATE_SUBSTEPS]
-        if not thrust.any():
-            self._plume_rows = [(0.0, 0.0, 0.0)] * PLUME_UPDATE_SUBSTEPS
-            return
+        none = [(0.0, 0.0, 0.0, 0.0)] * len(thrust)
         base, target = self._base, self._target
         turn = base.angle - target.angle  # base frame -> target frame
         c, s = math.cos(turn), math.sin(turn)
         ct, st = math.cos(target.angle), math.sin(target.angle)
         dx, dy = base.position - target.position
+        ox, oy = ct * dx + st * dy, -st * dx + ct * dy  # the base's origin in the target frame
+        jets = []
+        for j in np.flatnonzero(thrust.any(axis=0)).tolist():
+            (px, py), (ex, ey) = LAYOUT.positions[j], -LAYOUT.directions[j]
+            nozzle = (ox + c * px - s * py, oy + s * px + c * py)
+            if may_reach(nozzle, (c * ex - s * ey, s * ex + c * ey), self.realism.plume_half_angle):
+                jets.append(j)
+        if not jets:
+            self._plume_rows = none
+            return
         to_target = np.array([[c, -s], [s, c]])
-        nozzles = LAYOUT.positions @ to_target.T + (ct * dx + st * dy, -st * dx + ct * dy)
-        per_thrust = plume_wrenches(
-            nozzles,
-            self._rays @ to_target.T,
+        per_thrust = np.zeros((len(LAYOUT.names), 3))
+        per_thrust[jets] = plume_wrenches(
+            LAYOUT.positions[jets] @ to_target.T + (ox, oy),
+            self._rays[jets] @ to_target.T,
             np.array(target.center_of_gravity),
             self.realism.plume_half_angle,
         )  # (K, 3) target frame
+        com = target.local_to_world(target.center_of_gravity)
         fx, fy, torque = (thrust @ per_thrust * self.realism.plume_efficiency).T
-        self._plume_rows = list(
-            zip((ct * fx - st * fy).tolist(), (st * fx + ct * fy).tolist(), torque.tolist(), strict=True)
-        )
+        fx, fy = ct * fx - st * fy, st * fx + ct * fy  # world frame
+        # angular impulse about the origin of each sub-step, at the centre of mass after pymunk's position
+        # update (extrapolated at the block's start velocity: the plume's own push is ~1e-8 m per block)
+        dt = self.dt
+        after = (np.arange(len(fx)) + 1.0) * dt
+        x, y = com.x + target.velocity.x * after, com.y + target.velocity.y * after
+        moment = (x * fy - y * fx + torque) * dt
+        self._plume_rows = list(zip(fx.tolist(), fy.tolist(), torque.tolist(), moment.tolist(), strict=True))
 
     # ------------------------------------------------------------------ readouts
+    @property
+    def plume_force(self) -> tuple[float, float, float]:
+        """World force and torque of the plume on the target in the present sub-step (3,) [N, N, N m]."""
+        if not (self.firing and self.realism.plume_efficiency):
+            return (0.0, 0.0, 0.0)
+        return self._plume_rows[(self._k % self.period_substeps) % PLUME_UPDATE_SUBSTEPS][:3]
+
     @property
     def linear_impulse(self) -> dict[str, np.ndarray]:
         """External linear impulse so far, of the thrusters and of the plume (2,) [N s]."""

@@ -36,6 +36,19 @@ def jet_rays(exhaust: np.ndarray, half_angle: float) -> np.ndarray:
     return np.stack([ex * ca - ey * sa, ex * sa + ey * ca], axis=-1)
 
 
+def may_reach(nozzle, exhaust, half_angle: float, half_side: float = P.PLATFORM_HALF_SIDE) -> bool:
+    """Whether a jet's cone can meet the target's square at all (a cheap test on its bounding circle).
+
+    ``nozzle`` (2,) [m] and unit ``exhaust`` (2,) in the target's frame (origin at the square's centre).
+    """
+    radius = half_side * math.sqrt(2.0)
+    distance = math.hypot(nozzle[0], nozzle[1])
+    if distance <= radius:
+        return True
+    cosine = -(exhaust[0] * nozzle[0] + exhaust[1] * nozzle[1]) / distance
+    return math.acos(max(-1.0, min(1.0, cosine))) <= half_angle + math.asin(radius / distance)
+
+
 def plume_wrenches(
     nozzles: np.ndarray,
     rays: np.ndarray,

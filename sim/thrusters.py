@@ -17,9 +17,10 @@ thrust, the duty cycles ``d`` in [0, 1] solve the bounded non-negative least-squ
     minimise |W (B d - w)|^2 + (epsilon F sum(d))^2,   0 <= d <= 1,
 
 with ``W`` weighting the torque row by 1 / (half side), so force and torque errors count alike, and a
-small fuel row that picks the least-fuel solution among the exact ones. SciPy's ``nnls`` solves it;
-when a duty comes out above 1 (the request is beyond the thrusters' reach) ``lsq_linear`` (BVLS) solves
-the bounded problem, giving the least-squares best fit. On-times are ``d T`` over the modulation
+small fuel row that picks the least-fuel solution among the exact ones. SciPy's ``nnls`` solves it,
+with an active set on the upper bound (:func:`bounded_nnls`) when a duty comes out above 1 (a request
+beyond the thrusters' reach then gets the least-squares best fit); ``lsq_linear`` (BVLS) is the
+fallback. On-times are ``d T`` over the modulation
 period ``T``; a thruster opens for at least the minimum impulse bit, so on-times shorter than
 ``MIB / F`` are each rounded to 0 or to that minimum, choosing among all roundings the one whose
 wrench error is smallest (in units of one impulse bit and one impulse bit times the lever arm).
@@ -124,10 +125,7 @@ class Allocator:
     def duties(self, wrench) -> np.ndarray:
         """Duty cycles (K,) in [0, 1] for the body-frame wrench (3,) [N, N, N m] (no impulse-bit rounding)."""
         rhs = np.append(np.asarray(wrench, dtype=float) * self.row_scale, 0.0)
-        d, _ = nnls(self._matrix, rhs)
-        if d.max() > 1.0:
-            d = lsq_linear(self._matrix, rhs, bounds=(0.0, 1.0), method="bvls").x
-        return np.clip(d, 0.0, 1.0)
+        return bounded_nnls(self._matrix, rhs)
 
     def on_times(self, wrench) -> np.ndarray:
         """On-times (K,) [s] in {0} U [MIB / F, T] for the body-frame wrench (3,) over one period."""
@@ -148,6 +146,37 @@ class Allocator:
         """|impulse error| over one period per axis (3,), in impulse bits (the torque in impulse bit x lever arm)."""
         err = (self.wrench(on_times) - np.asarray(wrench)) * self.period * self.row_scale
         return np.abs(err) / self.minimum_impulse_bit
+
+
+def bounded_nnls(matrix: np.ndarray, rhs: np.ndarray, max_rounds: int = 2 * P.THRUSTERS_PER_PLATFORM) -> np.ndarray:
+    """argmin |matrix x - rhs|^2 subject to 0 <= x <= 1, (K,).
+
+    An active set on the upper bound around SciPy's ``nnls``: variables that come out above 1 are
+    held at 1 and the rest solved again; a held one whose gradient says it should come down is
+    let go; the answer is returned once it meets the bounded problem's optimality (KKT)
+    conditions. It takes one ``nnls`` when nothing saturates and a few when something does; if it
+    has not converged in ``max_rounds`` it falls back to ``lsq_linear``'s BVLS (same optimum).
+    """
+    x, _ = nnls(matrix, rhs)
+    if x.max() <= 1.0:
+        return x
+    upper = x > 1.0
+    tolerance = 1e-12 * float(np.abs(matrix).max() ** 2 + np.abs(rhs).max() ** 2)
+    for _ in range(max_rounds):
+        free = np.flatnonzero(~upper)
+        x = upper.astype(float)
+        if len(free):
+            x[free], _ = nnls(matrix[:, free], rhs - matrix[:, upper].sum(axis=1))
+            over = free[x[free] > 1.0]
+            if len(over):
+                upper[over] = True
+                continue
+        gradient = matrix.T @ (matrix @ x - rhs)
+        release = np.flatnonzero(upper & (gradient > tolerance))
+        if not len(release):
+            return x
+        upper[release[np.argmax(gradient[release])]] = False
+    return np.clip(lsq_linear(matrix, rhs, bounds=(0.0, 1.0), method="bvls").x, 0.0, 1.0)
 
 
 def open_fractions(on_times: np.ndarray, substep: float, substeps: int) -> np.ndarray:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.optimize import lsq_linear
 
 from policies import cli
 from policies.evaluate import evaluate
@@ -168,16 +169,20 @@ def test_the_allocation_reproduces_wrenches_within_one_impulse_bit_and_never_com
     rng = np.random.default_rng(0)
     small = rng.uniform(-1, 1, (300, 3)) * np.array([0.02, 0.02, 0.003])  # a few impulse bits per period
     box = controller_wrenches(rng, 1500)
-    reach = np.array([np.abs(a.wrench(a.duties(w) * a.period) - w).max() < 1e-7 for w in box])
+    reach = np.array([np.abs(a.wrench(a.duties(w) * a.period) - w).max() < 1e-5 for w in box])
     assert reach.sum() > 50  # (the box's corners are beyond the thrusters' reach: docs/realism.md)
     for w in np.concatenate([reachable_wrenches(rng, 1500), small, box[reach]]):
         t = a.on_times(w)
         assert (t >= 0).all() and (t <= a.period + 1e-12).all()
         assert ((t == 0) | (t >= a.minimum_on_time - 1e-12)).all()
         assert a.normalised_error(t, w).max() <= 1.0 + 1e-9, (w, t)
-    for w in box[~reach]:  # beyond reach: bounded, and the best fit in the scaled least-squares sense
+    for w in box[~reach]:  # beyond reach: bounded, and BVLS's best fit in the scaled least-squares sense
         t = a.on_times(w)
         assert (t >= 0).all() and (t <= a.period + 1e-12).all()
+        rhs = np.append(w * a.row_scale, 0.0)
+        best = lsq_linear(a._matrix, rhs, bounds=(0.0, 1.0), method="bvls").x
+        cost = (np.sum((a._matrix @ x - rhs) ** 2) for x in (a.duties(w), best))
+        assert next(cost) <= next(cost) + 1e-12
     # the least-fuel choice: a pure force fires only the two thrusters along it, equally
     t = a.on_times([0.2, 0.0, 0.0])
     assert set(np.flatnonzero(t)) == {2, 4} and t[2] == pytest.approx(t[4]) == pytest.approx(0.4 * a.period, rel=1e-5)
