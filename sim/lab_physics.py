@@ -99,7 +99,6 @@ class LabPhysics:
         )
         self._base = scene.bodies["chaser"]
         self._target = scene.bodies["target"]
-        self._thrust_wrench = LAYOUT.wrench_matrix(realism.chaser_com_offset)  # (3, 8) about the true COM
         self._rays = jet_rays(-LAYOUT.directions, realism.plume_half_angle)  # (8, R, 2) base frame
         self.firing = False
         """The thrusters are in use for the held effort: call :meth:`substep` before every sub-step."""
@@ -107,7 +106,7 @@ class LabPhysics:
         """While firing, the thrusters (not the controller's ideal force) push the base."""
         self._effort = np.zeros(6)
         self._reaction = 0.0  # the shoulder motor's torque on the base [N m]
-        self._offsets = (realism.chaser_com_offset, realism.target_com_offset)
+        self._read_mass_properties()
         self._k = 0
         self.on_times = np.zeros(len(LAYOUT.names))
         """On-times of the current modulation period (K,) [s] (continuous duties x period without discrete thrusters)."""
@@ -138,6 +137,13 @@ class LabPhysics:
                 origin = body.position
                 body.center_of_gravity = offset
                 body.position = origin  # pymunk keeps the centre of mass where it was until the position is set
+        self._read_mass_properties()
+
+    def _read_mass_properties(self) -> None:
+        """The platforms' centre-of-mass offsets as the bodies have them (a live change of condition
+        keeps the episode's until the next reset)."""
+        self._offsets = (tuple(self._base.center_of_gravity), tuple(self._target.center_of_gravity))
+        self._thrust_wrench = LAYOUT.wrench_matrix(self._offsets[0])  # (3, 8) about the true centre of mass
 
     def detach(self) -> None:
         """Remove the friction constraints, the slope and the drag (mass properties stay to the next episode)."""

@@ -37,6 +37,11 @@ Differences from the analytic model (by design)
   ``capture_iterations`` sweeps for as long as the capture lasts. After
   :meth:`TwinWorld.release_capture` capture re-arms once the end-effector has left the radius.
 
+Evaluation conditions (:mod:`sim.realism`): sensor noise and actuation delay act in
+:meth:`TwinWorld.measured_state` and :meth:`TwinWorld.act`; the lab physics (thrusters, plume,
+slope, drag, joint friction, centre-of-mass offsets) is :mod:`sim.lab_physics`, set up with each
+scene and called before every physics sub-step while the thrusters are in use.
+
 Units are SI and radians throughout (angles in degrees appear only in error messages).
 """
 
@@ -472,7 +477,7 @@ class TwinWorld:
                 np.array([self._steps]),
                 self.variant,
                 self.original_momentum_bugs,
-                target_scale=self._target_scale if self.realism.target_mass_spread else None,
+                target_scale=self._target_scale if (self._target_scale != 1.0).any() else None,
             )
             outcome, reward = Outcome(int(result.outcome[0])), float(result.reward[0])
             collision = int(result.collision[0])
