@@ -1,7 +1,9 @@
 """``capturelab evaluate``: greedy episodes of a policy on seeded Table 3 draws.
 
 The analytic model runs all episodes as one batch; the pymunk twin runs them one after
-another (a ``TwinWorld`` seeded with ``--seed`` draws its starts in sequence). With
+another (a ``TwinWorld`` seeded with ``--seed`` draws its starts in sequence). ``--realism``
+names an evaluation condition of :mod:`sim.realism`; the lab physics ones (thrusters, plume,
+slope, drag, friction, centre-of-mass offsets, ``spot-lab``) need ``--sim pymunk``. With
 ``--json`` the summary is one JSON object alone on stdout and progress goes to stderr.
 """
 
@@ -20,7 +22,7 @@ from sim import params as P
 from sim.controller import thruster_impulse
 from sim.initial_conditions import InitialConditions
 from sim.momentum import SYSTEM_MASSES
-from sim.realism import get_realism
+from sim.realism import Realism, get_realism
 from sim.task import Outcome
 
 from .experiments import EPISODES, run_experiments
@@ -32,16 +34,21 @@ SPIN_BIN_DEG_S = 2.0
 
 
 def pymunk_episodes(
-    policy, num_episodes: int, seed: int, log=None, initial_conditions: InitialConditions | None = None
+    policy,
+    num_episodes: int,
+    seed: int,
+    log=None,
+    initial_conditions: InitialConditions | None = None,
+    realism: str | Realism = "ideal",
 ) -> EpisodeResults:
-    """``num_episodes`` greedy episodes in the pymunk twin, one after another, from seeded Table 3
-    draws (or from the given starts, one episode each). A policy with a post-capture phase
+    """``num_episodes`` greedy episodes in the pymunk twin under ``realism``, one after another, from
+    seeded Table 3 draws (or from the given starts, one episode each). A policy with a post-capture phase
     (``policy.post_capture``) goes on after a capture until the combined body is at rest, for at
     most :data:`sim.params.DETUMBLE_DURATION`; the results then hold the time to rest and the
     detumble's fuel."""
     if initial_conditions is not None:
         num_episodes = len(initial_conditions)
-    episode = EPISODES["pymunk"]()
+    episode = EPISODES["pymunk"](realism=realism)
     world = episode.world
     res = EpisodeResults(*(np.zeros(num_episodes) for _ in range(5)))
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
@@ -50,10 +57,10 @@ def pymunk_episodes(
     if detumbles:
         res.rest_time = np.full(num_episodes, np.nan)
         res.detumble_fuel = np.full(num_episodes, np.nan)
-    world.rng = np.random.default_rng(seed)
     start = time.perf_counter()
     for i in range(num_episodes):
-        obs = episode.reset(None if initial_conditions is None else initial_conditions.subset(i))
+        ic = None if initial_conditions is None else initial_conditions.subset(i)
+        obs = episode.reset(ic, seed=seed if i == 0 else None)
         res.target_spin[i] = episode.rates()[2]
         for _ in range(P.MAX_EPISODE_STEPS):
             obs, _, done, info = episode.step(policy(obs[None])[0])
@@ -169,20 +176,23 @@ def fuel_and_rest(res: EpisodeResults) -> dict:
     return out
 
 
-def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None, realism: str = "nominal") -> dict:
+def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None, realism: str | Realism = "ideal") -> dict:
     """Summary dict of ``episodes`` greedy episodes of ``policy_name`` in ``sim`` under the
-    evaluation condition ``realism`` (:data:`sim.realism.REALISM`; analytic model only)."""
+    evaluation condition ``realism`` (:data:`sim.realism.REALISM`; lab physics needs the twin)."""
     condition = get_realism(realism)
-    if sim == "pymunk" and condition.name != "nominal":
-        raise ValueError(f"realism {condition.name!r} applies to the analytic model; use --sim analytic")
+    if sim not in EPISODES:
+        raise ValueError(f"unknown sim {sim!r}; expected one of {sorted(EPISODES)}")
+    if sim == "analytic" and condition.twin_physics:
+        raise ValueError(
+            f"realism {condition.name!r} has lab physics only the twin has ({', '.join(condition.twin_physics)}); "
+            "use --sim pymunk"
+        )
     policy = load_policy(policy_name, seed=seed)
     start = time.perf_counter()
     if sim == "analytic":
         res = run_greedy_episodes(policy, episodes, seed=seed, realism=condition)
-    elif sim == "pymunk":
-        res = pymunk_episodes(policy, episodes, seed, log)
     else:
-        raise ValueError(f"unknown sim {sim!r}; expected 'analytic' or 'pymunk'")
+        res = pymunk_episodes(policy, episodes, seed, log, realism=condition)
     out = {
         "policy": policy_name,
         "sim": sim,
@@ -237,7 +247,9 @@ def main(args) -> int:
         summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log, args.realism)
         if args.experiments:
             figures = Path(args.figures) if args.figures else Path("out") / "experiments"
-            summary["experiments"] = run_experiments(load_policy(args.policy, seed=args.seed), args.sim, figures, log)
+            summary["experiments"] = run_experiments(
+                load_policy(args.policy, seed=args.seed), args.sim, figures, log, realism=args.realism
+            )
     except ValueError as exc:
         print(f"capturelab evaluate: error: {exc}", file=sys.stderr)
         return 2
