@@ -1,7 +1,8 @@
 """The ``capturelab`` command line.
 
 Subcommands are registered by the layer that owns them: :mod:`policies.cli` adds ``train``,
-``report`` and ``evaluate``; :mod:`app.serve` adds ``serve``.
+``report`` and ``evaluate``; :mod:`app.serve` adds ``serve``;
+:mod:`app.render` adds ``render``.
 """
 
 from __future__ import annotations
@@ -11,9 +12,9 @@ import sys
 
 import policies.cli
 
-from . import serve
+from . import render, serve
 
-SUBCOMMANDS = (policies.cli, serve)
+SUBCOMMANDS = (policies.cli, serve, render)
 """Modules exposing ``register(subparsers)``; each parser sets ``func(args) -> int``."""
 
 
