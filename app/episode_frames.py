@@ -36,6 +36,8 @@ from sim.initial_conditions import InitialConditions
 from sim.momentum import angular_momentum, linear_momentum
 from sim.task import Outcome
 
+from .telemetry import CHASER_COORDINATES, CHASER_RATES, TARGET_POSE, TARGET_RATES
+
 FRAME_RATE = 30.0
 """Frames per second of an exported video [Hz]."""
 SIMULATORS = ("pymunk", "analytic")
@@ -242,6 +244,56 @@ def _record_analytic(policy, ic, seed, frame_period, limit, progress):
 
 def _env_state(env: CaptureEnv) -> tuple[np.ndarray, ...]:
     return env.q[0].copy(), env.qd[0].copy(), env.target_pose[0].copy(), env.target_vel[0].copy()
+
+
+def episode_from_records(summary: dict, records: list[dict], frame_period: float = 1.0 / FRAME_RATE) -> RecordedEpisode:
+    """A live session's finished episode (its :class:`app.telemetry.EpisodeSummary` and its
+    :class:`app.telemetry.StepRecord` list, one per 0.2 s control step) as frames every
+    ``frame_period`` [s] from its first step's end.
+
+    The states between two steps are cubic Hermite interpolations of (q, qd), exact at every
+    step (as for the analytic simulator); the status, the pin and the measured spin are those
+    of the last step reached. ValueError when there are no records, they are not one control
+    step apart, or the period is not a positive number.
+    """
+    if not records:
+        raise ValueError(f"episode {summary.get('id')!r} has no control steps to replay")
+    if not (isinstance(frame_period, (int, float)) and math.isfinite(frame_period) and frame_period > 0):
+        raise ValueError(f"frame_period must be a positive number of seconds, got {frame_period!r}")
+    step_times = np.array([r["time"] for r in records], dtype=float)
+    if len(records) > 1 and np.abs(np.diff(step_times) - P.CONTROL_DT).max() > 1e-6:
+        raise ValueError(f"episode {summary.get('id')!r}: its records are not one control step apart")
+    columns = [
+        np.array([[r[k] for k in keys] for r in records], dtype=float)
+        for keys in (CHASER_COORDINATES, CHASER_RATES, TARGET_POSE, TARGET_RATES)
+    ]
+    start = step_times[0]
+    span = step_times[-1] - start
+    times = np.minimum(np.arange(math.ceil(span / frame_period - 1e-9) + 1) * frame_period, span)
+    q, qd = hermite(times, P.CONTROL_DT, columns[0], columns[1])
+    tp, tv = hermite(times, P.CONTROL_DT, columns[2], columns[3])
+    index = np.minimum(np.floor(times / P.CONTROL_DT + 1e-9).astype(int), len(records) - 1)
+    rows = [
+        (
+            start + t,
+            *state,
+            records[i]["status"],
+            records[i]["status"] == Outcome.CAPTURED.label,
+            records[i]["measured_spin"],
+        )
+        for t, *state, i in zip(times, q, qd, tp, tv, index, strict=True)
+    ]
+    label = summary["initial_condition"] if summary.get("seed") is None else f"seed {summary['seed']}"
+    return RecordedEpisode(
+        _frames(rows),
+        float(frame_period),
+        summary["policy"],
+        label,
+        "pymunk",
+        summary.get("outcome"),
+        summary.get("capture_time"),
+        summary.get("post_capture_rate_predicted"),
+    )
 
 
 def hermite(times: np.ndarray, period: float, x: np.ndarray, xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -22,6 +22,7 @@ import viser.uplot
 
 from sim import params as P
 
+from .gui_exports import EpisodeDownloads
 from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import LiveSession
 from .scene import COLOURS, GRID_CELL, MOMENTUM_ARROW_SCALE
@@ -345,6 +346,7 @@ class PlaygroundGui:
                 aspect=1.6,
             )
         with tabs.add_tab("Episodes"):
+            self.downloads = EpisodeDownloads(gui, self.session)
             self.history = gui.add_markdown(self._history_markdown([]))
         with tabs.add_tab("Learn"):
             gui.add_markdown(learn_markdown())
@@ -409,12 +411,13 @@ class PlaygroundGui:
             (self.auto_restart, _pressed),
             (self.policy, self.session.check_policy),
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
+            *self.downloads.inputs(),
         ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
         """Controls that act on the pressing tab alone (every tab may use them), with their rule
         and their action on that tab's client."""
-        return [(self.top_view, _pressed, self.on_top_view)]
+        return [(self.top_view, _pressed, self.on_top_view), *self.downloads.per_tab_inputs(_pressed)]
 
     def _seed_for_reset(self) -> int | None:
         """The seed box's value if a person typed one, else None (a fresh Table 3 draw)."""
@@ -534,6 +537,7 @@ class PlaygroundGui:
         if ids != self._history_ids:
             self._history_ids = ids
             self.history.content = self._history_markdown(episodes)
+            self.downloads.refresh(episodes)
         if self._plot_dirty:
             self._plot_dirty = False
             self.rate_plot.data = self.rates.data()

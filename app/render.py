@@ -1,13 +1,16 @@
-"""``capturelab render``: fly one episode headless and write it as an mp4 video or an animated GIF.
+"""``capturelab render``: fly one episode headless and write it as an mp4 video, an animated
+GIF or an interactive 3-D replay page.
 
     capturelab render --policy d4pg --start ic2 --out capture.mp4
     capturelab render --policy d4pg --start 7 --sim analytic --speed 4 --out seed7.mp4
     capturelab render --start ic1 --size 640x360 --duration 20 --out slide.gif
+    capturelab render --start ic2 --out capture.html
 
 Every argument is checked before anything runs: an unknown policy or start, a speed, size or
-duration out of range, or an output name that does not end in .mp4 or .gif stops the command
-with a message naming the value and exit status 2, and no file is written. Progress bars go to
-stderr; the file appears only once it is complete (see :mod:`app.video`).
+duration out of range, or an output name that does not end in .mp4, .gif or .html stops the
+command with a message naming the value and exit status 2, and no file is written. Progress
+bars go to stderr; the file appears only once it is complete (see :mod:`app.exports`). A replay
+plays in real time with its own speed control, so ``--speed`` and ``--size`` apply to videos.
 """
 
 from __future__ import annotations
@@ -20,9 +23,11 @@ from pathlib import Path
 from sim import params as P
 
 from .episode_frames import FRAME_RATE, SIMULATORS, TABLE4_STARTS, parse_start
-from .video import FORMATS, SPEED_RANGE, check_speed, output_format, parse_size
+from .exports import DEFAULT_SIZE as EXPORT_SIZE
+from .exports import FORMATS, REPLAY_SUFFIX, export_format, frame_period
+from .video import SPEED_RANGE, check_speed, parse_size
 
-DEFAULT_SIZE = "1280x720"
+DEFAULT_SIZE = "x".join(str(n) for n in EXPORT_SIZE)
 
 
 def _checked(parse):
@@ -68,15 +73,16 @@ def _duration(text: str) -> float:
 
 
 def _out(text: str) -> Path:
-    output_format(text)
+    export_format(text)
     return Path(text)
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "render",
-        help="fly one episode headless and write it as an mp4 video or an animated GIF",
-        description="Fly one episode headless and write the 2-D scene with its readouts as a video.",
+        help="fly one episode headless and write it as an mp4 video, an animated GIF or a 3-D replay page",
+        description="Fly one episode headless and write the 2-D scene with its readouts as a video, "
+        "or the 3-D scene as a self-contained replay page that plays offline.",
     )
     p.add_argument("--policy", type=_checked(_policy), default="d4pg", help="d4pg, zero, random, or a .pt weights file")
     p.add_argument(
@@ -101,20 +107,23 @@ def register(subparsers) -> None:
         default=None,
         help=f"stop after this many simulated seconds (default: the whole episode, at most {P.MAX_EPISODE_STEPS * P.CONTROL_DT:g} s)",
     )
-    p.add_argument("--out", type=_checked(_out), required=True, help=f"output file, {' or '.join(FORMATS)}")
+    p.add_argument("--out", type=_checked(_out), required=True, help=f"output file, {', '.join(FORMATS)}")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    import time
+
     import torch
     from tqdm import tqdm
 
     from .episode_frames import record_episode
-    from .scene2d import SceneRenderer
-    from .video import write_video
+    from .exports import write_export
 
     torch.set_num_threads(1)  # one small forward pass per 0.2 s: threads only add contention
     policy, (width, height) = args.policy, args.size
+    suffix = export_format(args.out)
+    started = time.perf_counter()
     with tqdm(total=None, unit=" s", desc="simulating", file=sys.stderr, leave=False) as bar:
 
         def progress(t: float) -> None:
@@ -124,24 +133,24 @@ def run(args) -> int:
             policy,
             args.start,
             sim=args.sim,
-            frame_period=args.speed / FRAME_RATE,
+            frame_period=frame_period(suffix, args.speed),
             duration=args.duration,
             progress=progress,
         )
-    renderer = SceneRenderer(width, height)
-    frames = tqdm(
-        renderer.render(episode, args.speed),
-        total=len(episode.frames),
-        unit=" frames",
-        desc="rendering",
-        file=sys.stderr,
-    )
-    count = write_video(frames, args.out, FRAME_RATE, renderer.palette())
+
+    def frames(pictures):
+        return tqdm(pictures, total=len(episode.frames), unit=" frames", desc="rendering", file=sys.stderr)
+
+    written = write_export(episode, args.out, size=(width, height), speed=args.speed, frames=frames)
     ending = episode.outcome or "cut short"
     if episode.capture_time is not None:
         ending += f" at {episode.capture_time:.1f} s"
+    if suffix == REPLAY_SUFFIX:
+        what = f"{episode.duration:.1f} s of 3-D replay, {written / 1e6:.2f} MB"
+    else:
+        what = f"{written} frames, {written / FRAME_RATE:.1f} s at {FRAME_RATE:g} fps, {width}x{height}"
     print(
-        f"wrote {args.out}: {count} frames, {count / FRAME_RATE:.1f} s at {FRAME_RATE:g} fps, {width}x{height}; "
-        f"{episode.policy} from {episode.start} in {episode.sim}: {ending}"
+        f"wrote {args.out}: {what}; {episode.policy} from {episode.start} in {episode.sim}: {ending}; "
+        f"{time.perf_counter() - started:.1f} s"
     )
     return 0

@@ -308,8 +308,9 @@ class PlaygroundScene:
         handle.points = np.array([[[start[0], start[1], z], [start[0] + vector[0], start[1] + vector[1], z]]])
         handle.visible = True
 
-    def update(self, frame: Frame) -> None:
-        """Redraw every moving node from ``frame`` (one atomic message batch)."""
+    def update(self, frame: Frame, now: float | None = None) -> None:
+        """Redraw every moving node from ``frame`` (one atomic message batch); ``now`` [s] is the
+        clock the trails are thinned by (default: wall time; a recording passes its own)."""
         q = frame.q[None, :]
         target_pose = frame.target_pose[None, :]
         ee = end_effector(q)[0]
@@ -340,7 +341,7 @@ class PlaygroundScene:
             else:
                 anchor, pointer = frame.drag
                 self._arrow(self.drag_arrow, anchor, pointer - anchor, ARROW_Z + 0.01)
-            now = time.monotonic()
+            now = time.monotonic() if now is None else now
             self.ee_trail.add(ee, now)
             self.port_trail.add(port, now)
 

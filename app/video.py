@@ -43,12 +43,13 @@ GIF_CUBE_LEVELS = 5
 """Levels per channel of the colour cube that fills a GIF palette after the named colours."""
 
 
-def output_format(path: str | Path) -> str:
-    """The format (``".mp4"`` or ``".gif"``) of an output path whose folder exists."""
+def output_format(path: str | Path, formats: Sequence[str] = FORMATS) -> str:
+    """The format (one of ``formats``: ``".mp4"`` or ``".gif"`` by default) of an output path
+    whose folder exists."""
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix not in FORMATS:
-        raise ValueError(f"unsupported output file {str(path)!r}: its name must end in {' or '.join(FORMATS)}")
+    if suffix not in formats:
+        raise ValueError(f"unsupported output file {str(path)!r}: its name must end in {' or '.join(formats)}")
     if not path.parent.is_dir():
         raise ValueError(f"output folder {str(path.parent)!r} does not exist")
     if path.is_dir():

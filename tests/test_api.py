@@ -15,7 +15,7 @@ import httpx
 import numpy as np
 import pytest
 import websockets.sync.client
-from support.sessions import TEST_SESSION, fresh_episode
+from support.sessions import TEST_SESSION, finish_an_episode, fresh_episode
 from support.waiting import wait_until
 
 from app.limits import MAX_STEPS_PER_REQUEST
@@ -234,24 +234,6 @@ def test_stream_pushes_every_control_step(live, api):
     assert len(steps) == 8
     np.testing.assert_allclose(np.diff([r["time"] for r in steps]), P.CONTROL_DT, atol=1e-9)
     assert [r["step"] for r in steps] == list(range(steps[0]["step"], steps[0]["step"] + 8))
-
-
-NEAR_THE_EDGE = dict(
-    x_c=0.3, y_c=1.2, q_c_deg=0.0, q1_deg=0.0, q2_deg=0.0, q3_deg=0.0, x_t=2.3, y_t=1.2, q_t_deg=0.0, qd_t_deg_per_s=3.0
-)
-"""A start 0.15 m from the table's left edge (the zero policy never thrusts)."""
-
-
-def finish_an_episode(api) -> dict:
-    """Push the chaser off the table's left edge and step until the episode ends; returns its summary."""
-    api.post("/api/pause")
-    assert api.post("/api/reset", json={"initial_conditions": NEAR_THE_EDGE}).status_code == 200
-    push = {"kind": "impulse", "body": "chaser", "impulse_x": -1.0, "impulse_y": 0.0}
-    assert api.post("/api/perturb", json=push).status_code == 200
-    reply = api.post("/api/step", json={"steps": MAX_STEPS_PER_REQUEST})
-    assert reply.status_code == 200 and reply.json()["state"]["outcome"] is not None
-    episode_id = reply.json()["state"]["episode_id"]
-    return api.get(f"/api/episodes/{episode_id}").json()
 
 
 def test_telemetry_csv_round_trips_to_the_recorded_outcome(live, api):

@@ -254,7 +254,8 @@ def test_a_failed_write_leaves_no_file_and_the_old_one_intact(tmp_path, suffix):
         (["--duration", "-1"], "-1"),
         (["--sim", "mujoco"], "mujoco"),
         (["--out", "{tmp}/clip.avi"], "clip.avi"),
-        (["--out", "{tmp}/clip.html"], "clip.html"),
+        (["--out", "{tmp}/clip.htm"], "clip.htm"),
+        (["--out", "{tmp}/missing/clip.html"], "missing"),
         (["--out", "{tmp}/missing/clip.mp4"], "missing"),
     ],
 )

@@ -1,11 +1,14 @@
 """Episodes and their telemetry: the finished episodes kept (``--history``), one episode's
-summary, and every control step of it as JSON or CSV."""
+summary, every control step of it as JSON or CSV, and the episode as an mp4 video or an
+interactive 3-D replay page (:mod:`app.exports`)."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Query
 from fastapi.responses import Response
 
+from ..episode_frames import episode_from_records
+from ..exports import EXPORT_SLOT, MEDIA_TYPES, export_bytes
 from ..recording import records_csv
 from ..telemetry import EpisodeSummary, EpisodeTelemetry
 from .context import WebContext, context
@@ -55,3 +58,32 @@ def telemetry(
             headers={"Content-Disposition": f'attachment; filename="{name}"'},
         )
     return data
+
+
+def exported(ctx: WebContext, episode_id: int, suffix: str) -> Response:
+    """A kept episode as a download of format ``suffix``; 503 while another export is made."""
+    data = kept(ctx, episode_id)
+    if not EXPORT_SLOT.acquire(blocking=False):
+        raise HTTPException(503, "another episode is being exported; try again when it is done")
+    try:
+        content = export_bytes(episode_from_records(data["episode"], data["records"]), suffix)
+    finally:
+        EXPORT_SLOT.release()
+    name = f"episode-{episode_id}-{data['episode']['outcome']}{suffix}"
+    return Response(
+        content, media_type=MEDIA_TYPES[suffix], headers={"Content-Disposition": f'attachment; filename="{name}"'}
+    )
+
+
+@router.get("/api/episodes/{episode_id}/video.mp4", responses={200: {"content": {"video/mp4": {}}}})
+def video(episode_id: int, ctx: WebContext = Depends(context)):
+    """A finished episode as an mp4 video of the 2-D scene with its readouts (1280x720, 30 fps,
+    real time; made on request: up to a minute for a long episode)."""
+    return exported(ctx, episode_id, ".mp4")
+
+
+@router.get("/api/episodes/{episode_id}/replay.html", responses={200: {"content": {"text/html": {}}}})
+def replay(episode_id: int, ctx: WebContext = Depends(context)):
+    """A finished episode as one self-contained page that plays it in 3-D offline (play/pause,
+    time slider, speed, orbit)."""
+    return exported(ctx, episode_id, ".html")

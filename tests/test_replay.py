@@ -1,0 +1,162 @@
+"""Interactive 3-D replays and the episode downloads: ``capturelab render --out FILE.html`` opens
+from a file:// URL in Chromium with the network cut off, shows the scene and viser's time slider,
+and seeking moves the bodies to the recorded state; the web API's video.mp4 and replay.html of a
+finished live episode are playable files, and bad ids or names are refused."""
+
+from __future__ import annotations
+
+import io
+import re
+
+import av
+import httpx
+import numpy as np
+import pytest
+from support.sessions import finish_an_episode
+from support.waiting import wait_until
+
+from app.cli import main
+from app.episode_frames import FRAME_RATE, episode_from_records, record_episode
+from app.exports import export_format
+from policies.registry import load_policy
+from sim import params as P
+
+DURATION = 6.0
+"""Simulated seconds of the replayed IC 2 episode [s]."""
+EMBED = "window.__VISER_EMBED_DATA__"
+JS_NODE_XY = "(name) => { const n = window.__viserMutable?.nodeRefFromName?.[name]; return n ? [n.position.x, n.position.y] : null; }"
+
+
+@pytest.fixture(scope="module")
+def replay_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("replay") / "ic2.html"
+    assert main(["render", "--policy", "d4pg", "--start", "ic2", "--duration", str(DURATION), "--out", str(path)]) == 0
+    return path
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    return record_episode(load_policy("d4pg"), "ic2", frame_period=1 / FRAME_RATE, duration=DURATION)
+
+
+def test_the_replay_is_one_page_with_the_recording_embedded(replay_file):
+    html = replay_file.read_text()
+    assert html.count(EMBED) == 1
+    assert not re.search(r"""(src|href)=["']https?://""", html), "the page must load nothing from the network"
+    assert replay_file.stat().st_size < 5e6
+    assert not list(replay_file.parent.glob(".*")), "no temporary file left beside it"
+
+
+def test_replay_opens_offline_and_seeking_shows_the_recorded_state(chromium, replay_file, recorded):
+    context = chromium.new_context(viewport={"width": 1000, "height": 700}, offline=True)
+    remote = []
+    context.route("http*://**", lambda route: (remote.append(route.request.url), route.abort()))
+    try:
+        page = context.new_page()
+        page.goto(replay_file.resolve().as_uri())
+        page.wait_for_function(f"() => ({JS_NODE_XY})('/chaser') !== null", timeout=20_000)
+        track = page.locator(".mantine-Slider-root")
+        assert track.is_visible(), "viser's playback bar has its time slider"
+        box = track.bounding_box()
+        seen = []
+        for share in (0.2, 0.8):
+            page.mouse.click(box["x"] + share * box["width"], box["y"] + box["height"] / 2)  # seeking pauses
+
+            def shown(share=share):
+                """The replay's time if the bodies are drawn where the recording has them then."""
+                t = float(page.locator("input[type=hidden]").first.input_value())
+                frame = max((f for f in recorded.frames if f.time <= t + 1e-9), key=lambda f: f.time)
+                chaser, target = page.evaluate(JS_NODE_XY, "/chaser"), page.evaluate(JS_NODE_XY, "/target")
+                at = np.allclose(chaser, frame.q[:2], atol=1e-3) and np.allclose(
+                    target, frame.target_pose[:2], atol=1e-3
+                )
+                return (t, frame) if at and abs(t - share * DURATION) < 0.1 * DURATION else None
+
+            t, frame = wait_until(shown, timeout=10.0) or pytest.fail(
+                f"the bodies never showed the state at {share:.0%}"
+            )
+            seen.append((t, frame.q[:2]))
+        assert seen[1][0] - seen[0][0] > 0.4 * DURATION
+        assert np.linalg.norm(np.subtract(seen[1][1], seen[0][1])) > 0.02, "the chaser moved between the two times"
+        assert remote == []
+    finally:
+        context.close()
+
+
+def test_render_refuses_an_unsupported_name_and_leaves_nothing(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["render", "--start", "ic2", "--out", str(tmp_path / "replay.htm")])
+    assert exc.value.code == 2
+    assert "must end in .mp4 or .gif or .html" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+    assert export_format(tmp_path / "Replay.HTML") == ".html"
+
+
+def test_live_records_become_frames_exact_at_every_step():
+    steps = 6
+    t = P.CONTROL_DT * np.arange(1, steps + 1)
+    records = [
+        {
+            **{k: float(np.sin(ti + j)) for j, k in enumerate(("x_c", "y_c", "q_c", "q1", "q2", "q3"))},
+            **{k: float(np.cos(ti + j)) for j, k in enumerate(("xd_c", "yd_c", "qd_c", "qd1", "qd2", "qd3"))},
+            "x_t": 2.0,
+            "y_t": 1.0,
+            "q_t": 0.1 * ti,
+            "xd_t": 0.0,
+            "yd_t": 0.0,
+            "qd_t": 0.1,
+            "time": float(ti),
+            "status": "captured" if i == steps - 1 else "approaching",
+            "measured_spin": None,
+        }
+        for i, ti in enumerate(t)
+    ]
+    summary = {
+        "id": 3,
+        "initial_condition": "ic1",
+        "seed": None,
+        "policy": "zero",
+        "outcome": "captured",
+        "capture_time": float(t[-1]),
+        "post_capture_rate_predicted": 0.1,
+    }
+    episode = episode_from_records(summary, records)
+    assert len(episode.frames) == round((t[-1] - t[0]) * FRAME_RATE) + 1
+    by_time = {round(f.time, 6): f for f in episode.frames}
+    for r in records:
+        f = by_time[round(r["time"], 6)]
+        np.testing.assert_allclose(f.q, [r[k] for k in ("x_c", "y_c", "q_c", "q1", "q2", "q3")], atol=1e-12)
+    assert episode.frames[-1].captured and not episode.frames[0].captured
+    with pytest.raises(ValueError, match="one control step apart"):
+        episode_from_records(summary, [records[0], records[2]])
+    with pytest.raises(ValueError, match="no control steps"):
+        episode_from_records(summary, [])
+
+
+@pytest.mark.playground()
+def test_api_serves_a_finished_episode_as_mp4_and_replay(playground):
+    with httpx.Client(base_url=playground.url, timeout=120.0) as api:
+        summary = finish_an_episode(api)
+        base = f"/api/episodes/{summary['id']}"
+
+        reply = api.get(f"{base}/video.mp4")
+        assert reply.status_code == 200 and reply.headers["content-type"] == "video/mp4"
+        assert f"episode-{summary['id']}-off_table.mp4" in reply.headers["content-disposition"]
+        with av.open(io.BytesIO(reply.content)) as container:
+            stream = container.streams.video[0]
+            assert (stream.width, stream.height) == (1280, 720) and stream.average_rate == FRAME_RATE
+            pictures = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+        span = summary["duration"] - P.CONTROL_DT  # from the first step's end to the last
+        assert len(pictures) == round(span * FRAME_RATE) + 1
+        assert np.abs(pictures[0].astype(int) - pictures[-1]).sum(-1).max() > 100, "the chaser moved"
+
+        reply = api.get(f"{base}/replay.html")
+        assert reply.status_code == 200 and reply.headers["content-type"].startswith("text/html")
+        assert reply.text.count(EMBED) == 1 and "attachment" in reply.headers["content-disposition"]
+
+        for bad in ("987654", "-1"):
+            assert api.get(f"/api/episodes/{bad}/video.mp4").status_code == 404
+            assert api.get(f"/api/episodes/{bad}/replay.html").status_code == 404
+        for bad in ("abc", "1.5", "..%2Fetc"):
+            assert api.get(f"/api/episodes/{bad}/replay.html").status_code in (404, 422)
+        assert api.get(base + "/video.mp4", headers={"Host": "evil.example"}).status_code == 403
