@@ -89,6 +89,7 @@ class EpisodeDownloads:
             finally:
                 EXPORT_SLOT.release()
             notice.remove()
-            client.send_file_download(f"episode-{episode_id}-{data['episode']['outcome']}{suffix}", content)
+            name = f"episode-{episode_id}-{data['episode']['outcome']}{suffix}"
+            client.send_file_download(name, content, save_immediately=True)
 
         return download

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import re
+from pathlib import Path
 
 import av
 import httpx
@@ -160,3 +161,20 @@ def test_api_serves_a_finished_episode_as_mp4_and_replay(playground):
         for bad in ("abc", "1.5", "..%2Fetc"):
             assert api.get(f"/api/episodes/{bad}/replay.html").status_code in (404, 422)
         assert api.get(base + "/video.mp4", headers={"Host": "evil.example"}).status_code == 403
+
+
+@pytest.mark.playground()
+def test_episodes_tab_downloads_the_chosen_episode(playground, playground_page):
+    page = playground_page
+    with httpx.Client(base_url=playground.url, timeout=30.0) as api:
+        summary = finish_an_episode(api)
+    page.get_by_role("tab", name="Episodes").click()
+    choice = page.get_by_role("combobox", name="Episode")
+    assert wait_until(lambda: choice.input_value().startswith(f"Episode {summary['id']} · off_table"), timeout=15.0)
+    button = page.get_by_role("button", name="Download 3-D replay")
+    assert wait_until(button.is_enabled, timeout=5.0)
+    with page.expect_download(timeout=60_000) as download:
+        button.click()
+    assert download.value.suggested_filename == f"episode-{summary['id']}-off_table.html"
+    html = Path(download.value.path()).read_text(encoding="utf-8")
+    assert html.count(EMBED) == 1
