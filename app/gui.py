@@ -27,6 +27,7 @@ from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import LiveSession
 from .scene import COLOURS, GRID_CELL, MOMENTUM_ARROW_SCALE
 from .schemas import ResetRequest, SpeedRequest, SpinRequest, check
+from .scrubber import ScrubberPanel
 
 IC_LABELS = {
     "random": "Random (Table 3 draw)",
@@ -347,6 +348,7 @@ class PlaygroundGui:
             )
         with tabs.add_tab("Episodes"):
             self.downloads = EpisodeDownloads(gui, self.session)
+            self.replay = ScrubberPanel(gui, self.session, self.downloads.choice, lambda: self.downloads.ids)
             self.history = gui.add_markdown(self._history_markdown([]))
         with tabs.add_tab("Learn"):
             gui.add_markdown(learn_markdown())
@@ -412,6 +414,7 @@ class PlaygroundGui:
             (self.policy, self.session.check_policy),
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
             *self.downloads.inputs(),
+            *self.replay.inputs(_pressed),
         ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
@@ -532,6 +535,7 @@ class PlaygroundGui:
         spin = min(max(round(deg(snap["target_spin"]) * 2) / 2, self.spin.min), self.spin.max)
         self._sync("spin", spin, lambda v: setattr(self.spin, "value", v))
 
+        self.replay.refresh()
         episodes = self.session.episodes()
         ids = tuple((e["id"], e["post_capture_rate_measured"]) for e in episodes)
         if ids != self._history_ids:

@@ -40,6 +40,11 @@ class EpisodeDownloads:
             for suffix, label in DOWNLOADS.items()
         }
 
+    @property
+    def ids(self) -> dict[str, int]:
+        """The dropdown's labels of the finished episodes listed, with their ids."""
+        return dict(self._ids)
+
     def _checked_choice(self, value) -> str:
         """The rule of the dropdown: one of the episodes listed."""
         if value not in self._ids:

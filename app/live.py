@@ -684,6 +684,12 @@ class LiveSession:
         with self.lock:
             return self._history.summaries()
 
+    def current_episode(self) -> EpisodeTelemetry:
+        """The current episode's summary so far and its records (copies)."""
+        with self.lock:
+            episode = self._episode
+            return {"episode": builtin(episode.summary), "records": [dict(r) for r in episode.records]}
+
     def episode(self, episode_id: int) -> EpisodeTelemetry:
         """One finished episode's summary and records (copies); KeyError for an id not kept."""
         with self.lock:

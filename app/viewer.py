@@ -137,7 +137,7 @@ class Playground:
         next_time = time.monotonic()
         while not self._stop.is_set():
             try:
-                self.scene.update(self.session.frame())
+                self.scene.update(self.gui.replay.scrubber.frame() or self.session.frame())
                 if k % panel_every == 0:
                     self.gui.refresh()
             except Exception:  # drawing must never take the server down

@@ -10,7 +10,7 @@ from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
-from support.browser import drag_mouse, fresh_start, node_screen_point
+from support.browser import drag_mouse, fresh_start, node_screen_point, number_box
 from support.waiting import wait_until
 
 from sim import params as P
@@ -26,16 +26,6 @@ def live(shared_playground):
     server, page = shared_playground
     fresh_start(server, page)
     return server, page
-
-
-def number_box(page, label: str):
-    """The number input beside a viser slider or number field labelled ``label``."""
-    return (
-        page.get_by_text(label, exact=True)
-        .locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
-        .locator("input:not([type='hidden'])")
-        .first
-    )
 
 
 def choose(page, label: str, option: str) -> None:

@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import io
 import re
+import time
 from pathlib import Path
 
 import av
 import httpx
 import numpy as np
 import pytest
+from support.browser import number_box
 from support.sessions import finish_an_episode
 from support.waiting import wait_until
 
@@ -178,3 +180,52 @@ def test_episodes_tab_downloads_the_chosen_episode(playground, playground_page):
     assert download.value.suggested_filename == f"episode-{summary['id']}-off_table.html"
     html = Path(download.value.path()).read_text(encoding="utf-8")
     assert html.count(EMBED) == 1
+
+
+JS_PIN_SHOWN = "() => window.__viserMutable?.nodeRefFromName?.['/pin']?.visible === true"
+
+
+@pytest.mark.playground()
+def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_world(playground, playground_page):
+    page, session = playground_page, playground.session
+    session.set_policy("d4pg")
+    session.reset("ic2")
+    session.set_speed(10.0)
+    assert wait_until(lambda: session.episodes(), timeout=60.0), "the IC 2 episode ends"
+    summary = session.episodes()[-1]
+    assert summary["outcome"] == "captured"
+    records = session.episode(summary["id"])["records"]
+    pinned = next(r for r in records if r["status"] == "captured")  # the first step's end after the capture
+
+    session.set_policy("zero")
+    session.set_speed(1.0)
+    session.reset("ic1")  # a new live episode, running
+    page.get_by_role("tab", name="Episodes").click()
+    choice = page.get_by_role("combobox", name="Episode")
+    assert wait_until(lambda: choice.input_value().startswith(f"Episode {summary['id']} · captured"), timeout=15.0)
+    page.get_by_role("button", name="Replay", exact=True).click()
+    assert wait_until(lambda: session.snapshot()["paused"], timeout=10.0), "the live world pauses"
+    live_time = session.snapshot()["time"]
+
+    box = number_box(page, "Time [s]")
+    box.fill(f"{pinned['time']:.3f}")
+    box.press("Enter")
+
+    def shown():
+        xy = page.evaluate(JS_NODE_XY, "/chaser")
+        return page.evaluate(JS_PIN_SHOWN) and np.allclose(xy, (pinned["x_c"], pinned["y_c"]), atol=1e-3)
+
+    assert wait_until(shown, timeout=10.0), "the scene shows the recorded state at the capture, with the pin"
+    assert page.get_by_text(f"t = {pinned['time']:.2f} s").is_visible()
+    time.sleep(0.5)
+    assert session.snapshot()["time"] == live_time, "the live world waits while the replay is shown"
+
+    page.get_by_role("button", name="Back to live").click()
+    assert wait_until(lambda: session.snapshot()["time"] > live_time + 0.2, timeout=10.0), "it runs on from there"
+    live = session.frame()
+    assert wait_until(
+        lambda: (
+            np.allclose(page.evaluate(JS_NODE_XY, "/chaser"), live.q[:2], atol=1e-3) and not page.evaluate(JS_PIN_SHOWN)
+        ),
+        timeout=10.0,
+    ), "the scene shows the live world again"

@@ -120,3 +120,13 @@ def fresh_start(server, page) -> None:
     page.get_by_role("tab", name="Control").click()
     policy = page.get_by_role("combobox", name="Policy")
     wait_until(lambda: policy.input_value() == "zero", timeout=15.0)  # the panel caught up with the session
+
+
+def number_box(page, label: str):
+    """The number input beside a viser slider or number field labelled ``label``."""
+    return (
+        page.get_by_text(label, exact=True)
+        .locator("xpath=ancestor::div[contains(@class,'Flex-root')][1]")
+        .locator("input:not([type='hidden'])")
+        .first
+    )
