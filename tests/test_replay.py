@@ -229,3 +229,26 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
         ),
         timeout=10.0,
     ), "the scene shows the live world again"
+
+
+@pytest.mark.playground()
+def test_playback_runs_at_the_chosen_rate_and_the_current_episode_can_be_replayed(playground):
+    from app.scrubber import Scrubber
+
+    session = playground.session
+    time.sleep(1.0)  # the live IC 1 episode has a few control steps
+    scrubber = Scrubber(session)
+    episode = scrubber.enter(None)  # the current episode: it pauses
+    assert session.snapshot()["paused"] and episode.outcome is None
+    start = scrubber.scene_frame().time
+    scrubber.rate = 0.25
+    scrubber.play(True)
+    began = time.monotonic()
+    time.sleep(0.4)
+    shown = scrubber.scene_frame().time
+    elapsed = time.monotonic() - began
+    assert shown - start == pytest.approx(0.25 * elapsed, abs=2 / FRAME_RATE)
+    scrubber.seek(1e9)
+    assert scrubber.scene_frame() is episode.frames[-1]
+    scrubber.leave()
+    assert scrubber.frame() is None and not session.snapshot()["paused"]
