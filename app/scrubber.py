@@ -26,8 +26,6 @@ from .live import Frame, LiveSession
 PLAYBACK_RATES = {"¼×": 0.25, "½×": 0.5, "1×": 1.0, "2×": 2.0, "4×": 4.0}
 """Replay speeds: simulated seconds per wall second."""
 CURRENT = "current episode"
-REPLAY_EPISODE_ID = -1
-"""The scene's episode id while a replay is drawn (its trails start afresh)."""
 
 
 def _deg(rate: float | None) -> str:
@@ -44,6 +42,9 @@ class Scrubber:
         self.playing = False
         self.rate = 1.0
         self._resume_live = False
+        self._entries = 0
+        """Replays entered so far: the scene's episode id while one is drawn is its negative,
+        so the trails start afresh on each (live ids are positive)."""
         self._clock = time.monotonic()
         self._lock = threading.Lock()
 
@@ -61,6 +62,7 @@ class Scrubber:
                 self._resume_live = not self.session.snapshot()["paused"]
             self.session.pause()
             self.episode, self.time, self.playing = episode, episode.frames[0].time, False
+            self._entries += 1
         return episode
 
     def leave(self) -> None:
@@ -107,7 +109,7 @@ class Scrubber:
         if f is None:
             return None
         return Frame(
-            REPLAY_EPISODE_ID, f.time, f.q, f.qd, f.target_pose, f.target_vel, f.linear_momentum, f.captured, None
+            -self._entries, f.time, f.q, f.qd, f.target_pose, f.target_vel, f.linear_momentum, f.captured, None
         )
 
 

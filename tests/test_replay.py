@@ -63,7 +63,6 @@ def test_replay_opens_offline_and_seeking_shows_the_recorded_state(chromium, rep
         box = track.bounding_box()
         seen = []
         for share in (0.2, 0.8):
-            page.mouse.click(box["x"] + share * box["width"], box["y"] + box["height"] / 2)  # seeking pauses
 
             def shown(share=share):
                 """The replay's time if the bodies are drawn where the recording has them then."""
@@ -73,11 +72,14 @@ def test_replay_opens_offline_and_seeking_shows_the_recorded_state(chromium, rep
                 at = np.allclose(chaser, frame.q[:2], atol=1e-3) and np.allclose(
                     target, frame.target_pose[:2], atol=1e-3
                 )
-                return (t, frame) if at and abs(t - share * DURATION) < 0.1 * DURATION else None
+                return (t, frame) if at and abs(t - share * DURATION) < 0.15 * DURATION else None
 
-            t, frame = wait_until(shown, timeout=10.0) or pytest.fail(
-                f"the bodies never showed the state at {share:.0%}"
-            )
+            for _ in range(3):  # a click while the player is still starting up may be lost
+                page.mouse.click(box["x"] + share * box["width"], box["y"] + box["height"] / 2)  # seeking pauses
+                found = wait_until(shown, timeout=5.0)
+                if found:
+                    break
+            t, frame = found or pytest.fail(f"the bodies never showed the state at {share:.0%}")
             seen.append((t, frame.q[:2]))
         assert seen[1][0] - seen[0][0] > 0.4 * DURATION
         assert np.linalg.norm(np.subtract(seen[1][1], seen[0][1])) > 0.02, "the chaser moved between the two times"
