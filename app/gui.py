@@ -22,10 +22,12 @@ import viser.uplot
 
 from sim import params as P
 
+from .gui_exports import EpisodeDownloads
 from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import LiveSession
 from .scene import COLOURS, GRID_CELL, MOMENTUM_ARROW_SCALE
 from .schemas import ResetRequest, SpeedRequest, SpinRequest, check
+from .scrubber import ScrubberPanel
 
 IC_LABELS = {
     "random": "Random (Table 3 draw)",
@@ -345,6 +347,8 @@ class PlaygroundGui:
                 aspect=1.6,
             )
         with tabs.add_tab("Episodes"):
+            self.downloads = EpisodeDownloads(gui, self.session)
+            self.replay = ScrubberPanel(gui, self.session, self.downloads.choice, lambda: self.downloads.ids)
             self.history = gui.add_markdown(self._history_markdown([]))
         with tabs.add_tab("Learn"):
             gui.add_markdown(learn_markdown())
@@ -409,12 +413,14 @@ class PlaygroundGui:
             (self.auto_restart, _pressed),
             (self.policy, self.session.check_policy),
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
+            *self.downloads.inputs(),
+            *self.replay.inputs(_pressed),
         ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
         """Controls that act on the pressing tab alone (every tab may use them), with their rule
         and their action on that tab's client."""
-        return [(self.top_view, _pressed, self.on_top_view)]
+        return [(self.top_view, _pressed, self.on_top_view), *self.downloads.per_tab_inputs(_pressed)]
 
     def _seed_for_reset(self) -> int | None:
         """The seed box's value if a person typed one, else None (a fresh Table 3 draw)."""
@@ -529,11 +535,13 @@ class PlaygroundGui:
         spin = min(max(round(deg(snap["target_spin"]) * 2) / 2, self.spin.min), self.spin.max)
         self._sync("spin", spin, lambda v: setattr(self.spin, "value", v))
 
+        self.replay.refresh()
         episodes = self.session.episodes()
         ids = tuple((e["id"], e["post_capture_rate_measured"]) for e in episodes)
         if ids != self._history_ids:
             self._history_ids = ids
             self.history.content = self._history_markdown(episodes)
+            self.downloads.refresh(episodes)
         if self._plot_dirty:
             self._plot_dirty = False
             self.rate_plot.data = self.rates.data()
