@@ -10,6 +10,7 @@ here, where a person reads or types an angle.
 from __future__ import annotations
 
 import math
+import re
 import string
 import threading
 from collections import deque
@@ -23,8 +24,9 @@ import viser.uplot
 from sim import params as P
 
 from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
-from .live import LiveSession
-from .scene import COLOURS, GRID_CELL, MOMENTUM_ARROW_SCALE
+from .live import RELEASED, LiveSession
+from .presentation import Presentation
+from .scene import COLOURS, GRAB_RADIUS_PX, GRID_CELL, MOMENTUM_ARROW_SCALE
 from .schemas import ResetRequest, SpeedRequest, SpinRequest, check
 
 IC_LABELS = {
@@ -44,6 +46,7 @@ STATUS_LABELS = {
     "approaching": "approaching",
     "mid_way": f"mid-way (inside {P.MIDWAY_RADIUS:g} m)",
     "captured": "captured",
+    RELEASED: "released: two free bodies drifting on together",
     "collided": "collided",
     "off_table": "off the table",
     "timeout": "timed out",
@@ -55,13 +58,41 @@ OUTCOME_NOTICES = {
     "timeout": ("Timeout", "yellow"),
 }
 """Notification title and colour per episode outcome."""
+RELEASE_NOTICE = (
+    "Capture released",
+    "The pin is open: chaser and target are two free bodies again. They drift on together because "
+    "they share one velocity at the moment of release; nothing pushes them apart.",
+)
+"""What every tab is told after "Release capture"."""
+CONTROL_LABELS = {
+    "release_capture": "“Release capture”",
+    "stop_target": "“Stop target spin”",
+    "set_target_spin": "the spin",
+    "grab": "a grab",
+    "drag_to": "a drag",
+}
+"""How a refusal names an action: the panel's words for it, not the code's."""
+CODE_CALL = re.compile(r"\b([A-Za-z_][A-Za-z0-9_]*)\(\)")
+SNAKE_CASE = re.compile(r"\b[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)+\b")
+
+
+def plain_language(message: str) -> str:
+    """A refusal's text for a person: no call syntax, no snake_case names (``release_capture()``
+    becomes “Release capture”); a leading ``name(): `` is dropped, the rest starts with a capital."""
+    text = re.sub(r"^\s*[A-Za-z_][A-Za-z0-9_]*\(\):\s*", "", message)
+    text = CODE_CALL.sub(lambda m: CONTROL_LABELS.get(m.group(1), m.group(1).replace("_", " ")), text)
+    text = SNAKE_CASE.sub(lambda m: CONTROL_LABELS.get(m.group(0), m.group(0).replace("_", " ")), text)
+    return text[:1].upper() + text[1:]
+
+
 GESTURES_HELP = (
     "**Perturb with the mouse**\n\n"
     "- **Drag** a platform or an arm link: a spring pulls it (force capped at {force:.0f} N) "
     "while the policy keeps flying.\n"
     "- **Shift + drag** a platform: move it rigidly (its arm or a captured target comes along).\n"
     "- **Ctrl + drag** a platform: rotate it rigidly about its centre.\n"
-    "- Drag empty table to orbit the camera; **Top view** puts it back."
+    "- A press within {grab_px:.0f} px of a body grabs it. The camera stays on the top view unless "
+    "**Orbit the camera** is on; **Top view** puts it back."
 )
 
 
@@ -192,10 +223,14 @@ class PlaygroundGui:
         session: LiveSession,
         on_top_view: Callable[[viser.ClientHandle], None],
         drag_force_limit: float,
+        presentation: Presentation,
+        on_orbit: Callable[[viser.ClientHandle], None],
     ):
         self.server = server
         self.session = session
         self.on_top_view = on_top_view
+        self.presentation = presentation
+        self.on_orbit = on_orbit
         self._synced: dict[str, object] = {}
         self._history_ids: tuple = ()
         self._plot_episode: int | None = None
@@ -216,7 +251,7 @@ class PlaygroundGui:
         try:
             fn()
         except ValueError as exc:
-            client.add_notification("Not applied", str(exc), auto_close_seconds=6.0, color="red")
+            client.add_notification("Not applied", plain_language(str(exc)), auto_close_seconds=6.0, color="red")
             self._synced.clear()
 
     def _build(self, drag_force_limit: float) -> None:
@@ -225,6 +260,17 @@ class PlaygroundGui:
         self.status = gui.add_markdown(self._status_line(snap))
         tabs = gui.add_tab_group()
         with tabs.add_tab("Control"):
+            self.present = gui.add_button(
+                "Presentation mode",
+                icon=viser.Icon.PRESENTATION,
+                hint="This tab only: the scene fills the window, large text and a heads-up overlay; press again to leave",
+            )
+            self.top_view = gui.add_button("Top view", icon=viser.Icon.CAMERA, hint="This tab only: look straight down")
+            self.orbit = gui.add_button(
+                "Orbit the camera",
+                icon=viser.Icon.ROTATE_360,
+                hint="This tab only: let a drag on empty table orbit the camera; press again to lock the top view",
+            )
             with gui.add_folder("Run"):
                 self.pause = gui.add_button(
                     "Pause", icon=viser.Icon.PLAYER_PAUSE, hint="Pause or resume the simulation"
@@ -258,8 +304,15 @@ class PlaygroundGui:
                     hint="Random start only: Reset uses a seed you typed, else draws a new one",
                 )
                 self.reset = gui.add_button("Reset", color="red", icon=viser.Icon.REFRESH)
+                self.keep_settings = gui.add_checkbox(
+                    "Keep my settings on Reset",
+                    False,
+                    hint="Reset starts the target at the spin slider's rate instead of the start's own",
+                )
                 self.auto_restart = gui.add_checkbox(
-                    "Auto-restart", snap["auto_restart"], hint="Start a new episode after one ends"
+                    "Auto-restart",
+                    snap["auto_restart"],
+                    hint="Start a new episode after one ends (off: the result stays on screen until you act)",
                 )
             with gui.add_folder("Guidance"):
                 self.policy = gui.add_dropdown(
@@ -298,8 +351,7 @@ class PlaygroundGui:
                 self.release = gui.add_button(
                     "Release capture", icon=viser.Icon.UNLINK, hint="Open the pin joint after a capture"
                 )
-                gui.add_markdown(GESTURES_HELP.format(force=drag_force_limit))
-            self.top_view = gui.add_button("Top view", icon=viser.Icon.CAMERA)
+                gui.add_markdown(GESTURES_HELP.format(force=drag_force_limit, grab_px=GRAB_RADIUS_PX))
         with tabs.add_tab("Readouts"):
             self.readouts = gui.add_markdown(self._readouts(snap))
             gui.add_markdown(legend_markdown())
@@ -367,7 +419,14 @@ class PlaygroundGui:
 
         @self.reset.on_click
         def _(event):
-            self._act(event, lambda: s.reset(IC_BY_LABEL[self.initial_condition.value], self._seed_for_reset()))
+            self._act(
+                event,
+                lambda: s.reset(
+                    IC_BY_LABEL[self.initial_condition.value],
+                    self._seed_for_reset(),
+                    target_spin=math.radians(self.spin.value) if self.keep_settings.value else None,
+                ),
+            )
 
         @self.initial_condition.on_update
         def _(event):
@@ -407,6 +466,7 @@ class PlaygroundGui:
             (self.initial_condition, _one_of("Start", tuple(IC_BY_LABEL))),
             (self.seed, lambda v: check(ResetRequest, preset="random", seed=v)),
             (self.auto_restart, _pressed),
+            (self.keep_settings, _pressed),
             (self.policy, self.session.check_policy),
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
         ]
@@ -414,7 +474,11 @@ class PlaygroundGui:
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
         """Controls that act on the pressing tab alone (every tab may use them), with their rule
         and their action on that tab's client."""
-        return [(self.top_view, _pressed, self.on_top_view)]
+        return [
+            (self.top_view, _pressed, self.on_top_view),
+            (self.present, _pressed, self.presentation.toggle),
+            (self.orbit, _pressed, self.on_orbit),
+        ]
 
     def _seed_for_reset(self) -> int | None:
         """The seed box's value if a person typed one, else None (a fresh Table 3 draw)."""
@@ -493,7 +557,8 @@ class PlaygroundGui:
                 f"| {e['duration']:.1f} | {e['episode_return']:+.1f} | {spin} |"
             )
         lines.append(
-            "\nSpin: the combined body's rate at capture, predicted (h_cmt / I_total) / measured (mean after capture)."
+            "\nSpin: the combined body's rate at capture, predicted (total angular momentum over the combined "
+            "moment of inertia) / measured (mean after capture)."
         )
         return "\n".join(lines)
 
@@ -509,6 +574,7 @@ class PlaygroundGui:
         """Bring the readouts, the status line, the controls and the plots up to date."""
         snap = self.session.snapshot()
         self.status.content = self._status_line(snap)
+        self.presentation.refresh(snap, STATUS_LABELS.get(snap["status"], snap["status"]))
         self.readouts.content = self._readouts(snap)
         self.policy_notice.content = self._notice(snap)
 
@@ -559,16 +625,14 @@ class PlaygroundGui:
         loop thread raced viser's own message flushing, seen once in a 10-minute soak)."""
         self.server.get_event_loop().call_soon_threadsafe(self._show_episode_notice, episode)
 
+    def notify_release(self) -> None:
+        """Tell every tab what a released capture does (on viser's event loop, like the episode notice)."""
+        self.server.get_event_loop().call_soon_threadsafe(self._show_notice, *RELEASE_NOTICE, "blue")
+
     def _show_episode_notice(self, episode: dict) -> None:
-        title, colour = OUTCOME_NOTICES.get(episode["outcome"], (episode["outcome"], "gray"))
-        body = f"Episode {episode['id']} after {episode['duration']:.1f} s, return {episode['episode_return']:+.1f}."
-        if episode["outcome"] == "captured":
-            body += (
-                f" Post-capture spin {fmt(deg(episode['post_capture_rate_predicted']), '+.2f')} °/s "
-                f"(h_cmt / I_total); the measured spin follows in Readouts."
-            )
-        elif episode.get("detail"):
-            body += f" {episode['detail']}."
+        self._show_notice(*episode_notice(episode))
+
+    def _show_notice(self, title: str, body: str, colour: str) -> None:
         for client_id, client in list(self.server.get_clients().items()):
             previous = self._episode_notices.pop(client_id, None)
             if previous is not None:  # one episode notice at a time, even at 10x with auto-restart
@@ -576,3 +640,17 @@ class PlaygroundGui:
             self._episode_notices[client_id] = client.add_notification(
                 title, body, auto_close_seconds=8.0, color=colour
             )
+
+
+def episode_notice(episode: dict) -> tuple[str, str, str]:
+    """(title, text, colour) of the notice at the end of ``episode`` (an episode summary)."""
+    title, colour = OUTCOME_NOTICES.get(episode["outcome"], (episode["outcome"], "gray"))
+    body = f"Episode {episode['id']} after {episode['duration']:.1f} s, return {episode['episode_return']:+.1f}."
+    if episode["outcome"] == "captured":
+        body += (
+            f" Predicted spin of the joined pair {fmt(deg(episode['post_capture_rate_predicted']), '+.2f')} °/s "
+            "(total angular momentum over the combined moment of inertia); the measured spin follows on screen."
+        )
+    elif episode.get("detail"):
+        body += f" {plain_language(str(episode['detail']))}."
+    return title, body, colour

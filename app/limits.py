@@ -14,6 +14,9 @@ TARGET_SPIN_LIMIT = 2 * P.TARGET_SPIN_TRAINING_RANGE
 """The playground lets the target spin up to twice the training range, +/-20 deg/s [rad/s]."""
 INITIAL_CONDITIONS = ("random", "ic1", "ic2", "ic3")
 """Named starts: a seeded Table 3 draw, or one of the paper's Table 4 cases."""
+DEMO_START = "ic2"
+"""The playground's default start: Table 4 IC 2, which the shipped policy captures in about 11 s
+(IC 1 takes about 50 s), so a class sees a capture quickly."""
 HISTORY_LIMIT = 50
 """Finished episodes kept for download unless told otherwise (``--history``)."""
 MAX_SEED = 2**32 - 1

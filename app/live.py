@@ -44,7 +44,7 @@ from sim.validation import finite_scalar
 from .episodes import Episode, EpisodeHistory, Phase
 from .events import EventBus, Listener
 from .guidance import DEFAULT_POLICY, Guidance
-from .limits import HISTORY_LIMIT, INITIAL_CONDITIONS, MAX_SEED, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
+from .limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, MAX_SEED, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .telemetry import EpisodeSummary, EpisodeTelemetry, Event, Snapshot, StepRecord, builtin, step_record
 
 log = logging.getLogger(__name__)
@@ -55,6 +55,8 @@ MAX_FRAME_WALL = 0.1
 """Longest wall interval one loop iteration catches up on [s]; longer stalls slow the sim down."""
 REALTIME_WINDOW = 60
 """Loop iterations over which the achieved speed is measured (about one second)."""
+RELEASED = "released"
+"""The status once a capture was released: two free bodies, drifting on with the velocity they shared."""
 
 
 @dataclass
@@ -130,7 +132,8 @@ class LiveSession:
     initial_condition: one of :data:`app.limits.INITIAL_CONDITIONS` for the first and later episodes.
     seed: seed of the first Table 3 draw (later random episodes draw fresh seeds, recorded).
     speed: simulated seconds per wall second, within :data:`app.limits.SPEED_RANGE`.
-    auto_restart: start a new episode by itself after one ends.
+    auto_restart: start a new episode by itself after one ends (default: hold the result on
+        screen until the next action).
     history_limit: finished episodes kept (oldest dropped).
     post_capture_s: simulated seconds the combined body is shown after a capture.
     restart_delay_s: wall seconds a frozen finished episode is shown before auto-restart.
@@ -141,10 +144,10 @@ class LiveSession:
         self,
         policy: str = DEFAULT_POLICY,
         *,
-        initial_condition: str = "ic1",
+        initial_condition: str = DEMO_START,
         seed: int | None = None,
         speed: float = 1.0,
-        auto_restart: bool = True,
+        auto_restart: bool = False,
         history_limit: int = HISTORY_LIMIT,
         post_capture_s: float = 10.0,
         restart_delay_s: float = 3.0,
@@ -356,25 +359,31 @@ class LiveSession:
             return "random", None, int(self._rng.integers(2**31)) if seed is None else int(seed)
         return initial_condition, InitialConditions.table4(initial_condition), None
 
-    def reset(self, initial_condition=None, seed: int | None = None) -> Snapshot:
+    def reset(self, initial_condition=None, seed: int | None = None, target_spin: float | None = None) -> Snapshot:
         """Start a new episode; returns the new :meth:`snapshot`.
 
         ``initial_condition``: ``None`` (the current choice), a name of
         :data:`app.limits.INITIAL_CONDITIONS` (which also becomes the choice for auto-restarts),
         :class:`InitialConditions` (one start) or a mapping of its named fields [m, rad, rad/s].
         ``seed`` seeds a ``"random"`` draw (``None``: a fresh seed, reported in the snapshot).
-        The unfinished episode is dropped.
+        ``target_spin`` [rad/s]: start the target at this spin instead of the start's own
+        (within +/-:data:`app.limits.TARGET_SPIN_LIMIT`). The unfinished episode is dropped.
         """
-        self._mutate(self._reset_locked, initial_condition, seed)
+        rate = None if target_spin is None else self._checked_spin(target_spin)
+        self._mutate(self._reset_locked, initial_condition, seed, rate)
         return self.snapshot()
 
-    def _reset_locked(self, initial_condition, seed) -> None:
+    def _reset_locked(self, initial_condition, seed, target_spin: float | None = None) -> None:
         label, ic, seed = self._resolve_start(initial_condition, seed)
         self._world.reset(initial_conditions=ic, seed=seed)  # validates; the world is unchanged on error
+        if target_spin is not None:
+            self._world.set_target_spin(target_spin)
         if label != "custom":
             self._initial_condition = label
         self._episodes_started += 1
         fields = ic.as_fields() if ic is not None else None
+        if fields is not None and target_spin is not None:
+            fields["qd_t"] = target_spin
         self._episode = Episode(self._episodes_started, label, seed, self._guidance.name, fields)
         self._substeps_left = 0
         self._substep_debt = 0.0
@@ -479,13 +488,18 @@ class LiveSession:
 
     # ----------------------------------------------------------------------------------
     # the target and the two perturbation experiments
-    def set_target_spin(self, rad_s: float) -> None:
-        """Set the free target's spin [rad/s], within +/-:data:`app.limits.TARGET_SPIN_LIMIT`; refused once captured."""
+    @staticmethod
+    def _checked_spin(rad_s) -> float:
         rate = finite_scalar("target spin", rad_s)
         if abs(rate) > TARGET_SPIN_LIMIT:
             raise ValueError(
                 f"target spin {math.degrees(rate):.2f} deg/s is beyond +/-{math.degrees(TARGET_SPIN_LIMIT):.0f} deg/s"
             )
+        return rate
+
+    def set_target_spin(self, rad_s: float) -> None:
+        """Set the free target's spin [rad/s], within +/-:data:`app.limits.TARGET_SPIN_LIMIT`; refused once captured."""
+        rate = self._checked_spin(rad_s)
 
         def apply():
             self._world.set_target_spin(rate)
@@ -642,7 +656,7 @@ class LiveSession:
                     "episode_id": episode.id,
                     "step": episode.control_steps,
                     "phase": episode.phase.value,
-                    "status": t["status"],
+                    "status": RELEASED if t["status"] == "captured" and not self._world.captured else t["status"],
                     "outcome": episode.summary["outcome"],
                     "paused": self._paused,
                     "speed": self._speed,

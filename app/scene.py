@@ -37,6 +37,16 @@ MOMENTUM_ARROW_SCALE = 1.0
 """Length of a linear-momentum arrow per unit momentum [m per kg m/s]."""
 MIN_ARROW_LENGTH = 0.01
 """Arrows shorter than this [m] are hidden (a zero vector has no direction)."""
+GRAB_MARGIN = 0.06
+"""Width of the invisible grab pad around each platform and arm link [m]: a press that
+close to a body grabs it."""
+GRAB_RADIUS_PX = 20
+"""What :data:`GRAB_MARGIN` is on screen in the top view of a 1280 x 800 window with the
+panel minimised, rounded down [px] (``bench/presentation_sizes.py`` measures it)."""
+IMPULSE_FADE_S = 2.5
+"""Wall time a push's impulse arrow takes to fade out [s]."""
+IMPULSE_ARROW_SCALE = 4.0
+"""Length of an impulse arrow per unit impulse [m per N s]."""
 TRAIL_POINTS = 600
 """Points kept in each trail."""
 TRAIL_SPACING = 0.004
@@ -128,14 +138,14 @@ class Trail:
 class PlaygroundScene:
     """Builds the scene once on ``server.scene`` and redraws it from frames.
 
-    ``nodes`` maps each body name of :data:`sim.twin_scene.BODY_NAMES` to its clickable scene node,
-    so the viewer can attach drag gestures to them.
+    ``nodes`` maps each body name of :data:`sim.twin_scene.BODY_NAMES` to its clickable scene
+    nodes (the body and its grab pad), so the viewer can attach drag gestures to them.
     """
 
     def __init__(self, server: viser.ViserServer):
         self.server = server
         self.scene = server.scene
-        self.nodes: dict[str, viser.SceneNodeHandle] = {}
+        self.nodes: dict[str, list[viser.SceneNodeHandle]] = {}
         self._episode_id: int | None = None
         self._build()
 
@@ -181,12 +191,16 @@ class PlaygroundScene:
 
         side = P.PLATFORM_SIDE
         self.chaser = s.add_frame("/chaser", show_axes=False)
-        self.nodes["chaser"] = s.add_box(
-            "/chaser/body",
-            color=COLOURS["chaser"],
-            dimensions=(side, side, PLATFORM_HEIGHT),
-            position=(0, 0, PLATFORM_HEIGHT / 2),
-        )
+        pad = side + 2 * GRAB_MARGIN
+        self.nodes["chaser"] = [
+            s.add_box(
+                "/chaser/body",
+                color=COLOURS["chaser"],
+                dimensions=(side, side, PLATFORM_HEIGHT),
+                position=(0, 0, PLATFORM_HEIGHT / 2),
+            ),
+            self._grab_pad("/chaser/grab_pad", (pad, pad), (0.0, 0.0)),
+        ]
         # A stripe along body +x shows the base's attitude.
         s.add_box(
             "/chaser/heading",
@@ -203,24 +217,32 @@ class PlaygroundScene:
             name = f"{parent}/joint{i}"
             self.joint_frames.append(s.add_frame(name, show_axes=False, position=origin))
             s.add_cylinder(f"{name}/pin", radius=0.02, height=0.024, color=COLOURS["joint"], position=(0, 0, 0.002))
-            self.nodes[f"link{i}"] = s.add_box(
-                f"{name}/link{i}",
-                color=COLOURS["arm"],
-                dimensions=(float(length), 0.028, 0.02),
-                position=(length / 2, 0, 0),
-            )
+            self.nodes[f"link{i}"] = [
+                s.add_box(
+                    f"{name}/link{i}",
+                    color=COLOURS["arm"],
+                    dimensions=(float(length), 0.028, 0.02),
+                    position=(length / 2, 0, 0),
+                ),
+                self._grab_pad(
+                    f"{name}/grab_pad", (float(length), 0.028 + 2 * GRAB_MARGIN), (length / 2, 0.0), 0.004 - ARM_Z
+                ),
+            ]
             parent, origin = name, (float(length), 0.0, 0.0)
         s.add_icosphere(
             f"{parent}/end_effector", radius=0.018, color=COLOURS["end_effector"], position=(origin[0], 0.0, 0.01)
         )
 
         self.target = s.add_frame("/target", show_axes=False)
-        self.nodes["target"] = s.add_box(
-            "/target/body",
-            color=COLOURS["target"],
-            dimensions=(side, side, PLATFORM_HEIGHT),
-            position=(0, 0, PLATFORM_HEIGHT / 2),
-        )
+        self.nodes["target"] = [
+            s.add_box(
+                "/target/body",
+                color=COLOURS["target"],
+                dimensions=(side, side, PLATFORM_HEIGHT),
+                position=(0, 0, PLATFORM_HEIGHT / 2),
+            ),
+            self._grab_pad("/target/grab_pad", (pad, pad), (0.0, 0.0)),
+        ]
         cone = np.array([P.DOCKING_CONE_CORNERS[0], P.DOCKING_PORT, P.DOCKING_CONE_CORNERS[1]])
         s.add_line_segments(
             "/target/cone", polyline_segments(cone, PLATFORM_HEIGHT + 0.004), COLOURS["cone"], thickness=0.012
@@ -283,6 +305,13 @@ class PlaygroundScene:
             head_radius=0.028,
             head_length=0.05,
             visible=False,
+        )
+
+    def _grab_pad(self, name: str, size: tuple[float, float], centre: tuple[float, float], z: float = 0.004):
+        """An invisible, clickable slab of ``size`` [m] around a body, centred at ``centre``, ``z``
+        [m] in its frame (just above the table)."""
+        return self.scene.add_box(
+            name, color=(255, 255, 255), dimensions=(*size, 0.004), position=(*centre, z), opacity=0.0
         )
 
     # ----------------------------------------------------------------------------------
@@ -351,6 +380,21 @@ def top_view_height(aspect: float) -> float:
     vertical = (P.TABLE_Y / 2 + VIEW_MARGIN) / half_tan
     horizontal = (P.TABLE_X / 2 + VIEW_MARGIN) / (half_tan * max(aspect, 0.2))
     return max(vertical, horizontal)
+
+
+def is_top_view(client: viser.ClientHandle, aspect: float, tolerance: float = 0.02) -> bool:
+    """Whether ``client``'s camera is (nearly) where :meth:`PlaygroundScene.set_top_view` puts it
+    for a canvas of ``aspect`` [m tolerance on position and look-at]."""
+    cx, cy = TABLE_CENTRE
+    expected = np.array([cx, cy - 0.001, top_view_height(aspect)])
+    try:
+        position, look_at = np.asarray(client.camera.position), np.asarray(client.camera.look_at)
+    except (AssertionError, ZeroDivisionError):
+        return True
+    return bool(
+        np.linalg.norm(position - expected) < tolerance * expected[2]
+        and np.linalg.norm(look_at[:2] - (cx, cy)) < tolerance
+    )
 
 
 def canvas_aspect(client: viser.ClientHandle) -> float:

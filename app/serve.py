@@ -16,7 +16,7 @@ import threading
 
 from .auth import ControlToken
 from .guidance import DEFAULT_POLICY
-from .limits import HISTORY_LIMIT, INITIAL_CONDITIONS, SPEED_RANGE
+from .limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, SPEED_RANGE
 from .server import DEFAULT_HOST, DEFAULT_PORT, PlaygroundServer, PortInUse, ServerOptions
 from .web.security import WILDCARD_HOSTS
 
@@ -60,9 +60,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--initial-condition",
-        default="ic1",
+        default=DEMO_START,
         choices=INITIAL_CONDITIONS,
-        help="start of the first episode (default ic1)",
+        help=f"start of the first episode (default {DEMO_START}: Table 4 IC 2, captured in about 11 s)",
+    )
+    parser.add_argument(
+        "--auto-restart",
+        action="store_true",
+        help="start a new episode by itself after one ends (default: hold the result until the next action)",
+    )
+    parser.add_argument(
+        "--present",
+        action="store_true",
+        help="open every tab in presentation mode: the scene fills the window, large text, a heads-up overlay",
     )
     parser.add_argument(
         "--speed",
@@ -148,7 +158,9 @@ def serve(args: argparse.Namespace) -> int:
                 options,
                 policy=args.policy,
                 initial_condition=args.initial_condition,
+                present=args.present,
                 speed=args.speed,
+                auto_restart=args.auto_restart,
                 history_limit=args.history,
             )
         except PortInUse as exc:

@@ -96,11 +96,12 @@ class PlaygroundServer:
 
     Construction validates everything (the session options, the token, the port, the
     recording folder: ``ValueError`` or :class:`PortInUse`) and binds the port; :meth:`start`
-    serves. Use as a context manager to start and stop. ``session_options`` pass to
+    serves. Use as a context manager to start and stop. ``present``: open every tab in
+    presentation mode (:mod:`app.presentation`). ``session_options`` pass to
     :class:`app.live.LiveSession`.
     """
 
-    def __init__(self, options: ServerOptions = ServerOptions(), **session_options):
+    def __init__(self, options: ServerOptions = ServerOptions(), *, present: bool = False, **session_options):
         self.options = options
         self.token = ControlToken.for_host(options.host, options.token)
         served = ServedNames(options.host, options.allow_hosts)
@@ -113,11 +114,13 @@ class PlaygroundServer:
             self._sock = bind(options.host, options.port)
             self.port: int = self._sock.getsockname()[1]
             relay_key = secrets.token_urlsafe(RELAY_KEY_BYTES)
-            self.viewer = Playground(self.session, relay_key=relay_key, announce_roles=self.token.required)
+            self.viewer = Playground(
+                self.session, relay_key=relay_key, announce_roles=self.token.required, present=present
+            )
             if options.record_dir is not None:
                 self.recorder = EpisodeRecorder(self.session, options.record_dir)
             context = WebContext(
-                self.session, self.token, self.viewer.guard, self.viewer.port, relay_key, Broadcaster()
+                self.session, self.token, self.viewer.guard, self.viewer.port, relay_key, Broadcaster(), present
             )
             self.app = create_app(context, served=served, allowed_origins=options.allow_origins)
             self._web = uvicorn.Server(

@@ -65,7 +65,7 @@ class Snapshot(TypedDict):
     episode_id: int
     step: Annotated[int, unit("control steps this episode, post-capture included")]
     phase: Annotated[str, unit("running | post_capture | finished")]
-    status: Annotated[str, unit("approaching | mid_way | captured | collided | off_table | timeout")]
+    status: Annotated[str, unit("approaching | mid_way | captured | released | collided | off_table | timeout")]
     outcome: Annotated[str | None, unit("how the episode ended; None while it runs")]
     paused: bool
     speed: Annotated[float, unit("simulated seconds per wall second")]

@@ -8,6 +8,11 @@ table plane):
 * Shift + drag: move the platform's whole assembly rigidly (``LiveSession.set_pose``);
 * Ctrl/Cmd + drag: rotate it rigidly about its centre.
 
+A press on a body's grab pad (:data:`app.scene.GRAB_MARGIN` around it, about
+:data:`GRAB_RADIUS_PX` on screen) grabs it; a press off the body itself pulls at its centre
+of mass. The camera stays on the top view unless the tab turned orbiting on ("Orbit the
+camera"); then a drag on empty table orbits it.
+
 Drags are kept on the table (and a moved platform wholly on it); a rigid move the physics
 refuses (overlap with the other body) is skipped and the next pointer position is tried.
 Gesture events are applied in arrival order by one worker thread, so viser's event loop never
@@ -27,9 +32,12 @@ import time
 import numpy as np
 import viser
 
+from sim.kinematics import body_positions
+
 from .gui import PlaygroundGui
 from .live import LiveSession
-from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table
+from .presentation import Presentation
+from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
 from .viewer_guard import ViewerGuard
 
 log = logging.getLogger(__name__)
@@ -42,6 +50,8 @@ PANEL_WIDTH = 420
 """Width of the docked control panel [px]; the scene's canvas is the rest of the window."""
 ASSEMBLY_OF = {"chaser": "chaser", "link1": "chaser", "link2": "chaser", "link3": "chaser", "target": "target"}
 """Which rigid assembly a Shift/Ctrl drag on a body moves."""
+BODY_INDEX = {"chaser": 0, "link1": 1, "link2": 2, "link3": 3}
+"""Row of each chaser-side body in :func:`sim.kinematics.body_positions`."""
 
 
 class Playground:
@@ -50,10 +60,11 @@ class Playground:
     Browser tabs reach it through the web server's relay, which sends ``relay_key``; every
     message a tab sends is checked by :attr:`guard` (:class:`app.viewer_guard.ViewerGuard`).
     ``announce_roles``: tell each tab whether it steers or watches (classroom mode).
+    ``present``: every new tab starts in presentation mode (:mod:`app.presentation`).
     ``port`` is the bound port.
     """
 
-    def __init__(self, session: LiveSession, *, relay_key: str, announce_roles: bool = False):
+    def __init__(self, session: LiveSession, *, relay_key: str, announce_roles: bool = False, present: bool = False):
         self.session = session
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own URL banner; serve prints one URL
             self.server = viser.ViserServer(host="127.0.0.1", port=0, label="capturelab", verbose=False)
@@ -70,11 +81,14 @@ class Playground:
             self.server.gui.main_panel.set_width(PANEL_WIDTH)
             self.scene = PlaygroundScene(self.server)
             self.scene.set_top_view()
+            self.presentation = Presentation(self.server, default=present)
             self.gui = PlaygroundGui(
                 self.server,
                 session,
                 self.scene.set_top_view,
                 drag_force_limit=session.drag_force_limit,
+                presentation=self.presentation,
+                on_orbit=self._toggle_orbit,
             )
             for handle, rule in self.gui.inputs():
                 self.guard.allow_input(handle, rule)
@@ -85,6 +99,8 @@ class Playground:
             raise
         self._gestures: queue.Queue = queue.Queue()
         self._rigid: dict[int, dict] = {}
+        self._orbiting: set[int] = set()
+        """Tabs that turned orbiting on."""
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._unsubscribe = session.subscribe(self._on_event)
@@ -97,9 +113,15 @@ class Playground:
             @client.camera.on_update
             def _(camera) -> None:  # fit the table to the canvas whenever its shape changes (panel, resize)
                 aspect = canvas_aspect(client)
-                if not fitted_aspect or abs(aspect - fitted_aspect[-1]) > 0.02:
+                moved = client.client_id not in self._orbiting and not is_top_view(client, aspect)
+                if moved or not fitted_aspect or abs(aspect - fitted_aspect[-1]) > 0.02:
                     fitted_aspect.append(aspect)
                     self.scene.set_top_view(client)
+
+            if self.presentation.default:
+                self.presentation.enter(client)
+
+        self.server.on_client_disconnect(lambda client: self._orbiting.discard(client.client_id))
 
     @property
     def port(self) -> int:
@@ -130,6 +152,20 @@ class Playground:
             self.gui.on_record(event["record"])
         elif event["type"] == "episode_end":
             self.gui.notify_episode_end(event["episode"])
+        elif event["type"] == "perturbation" and event["kind"] == "release_capture":
+            self.gui.notify_release()
+
+    def _toggle_orbit(self, client: viser.ClientHandle) -> None:
+        """Let ``client``'s tab orbit the camera, or lock it to the top view again."""
+        if client.client_id in self._orbiting:
+            self._orbiting.discard(client.client_id)
+            self.scene.set_top_view(client)
+            client.add_notification("Camera locked", "The camera stays on the top view.", auto_close_seconds=4.0)
+        else:
+            self._orbiting.add(client.client_id)
+            client.add_notification(
+                "Orbiting on", "Drag empty table to orbit the camera; press again to lock it.", auto_close_seconds=4.0
+            )
 
     def _render_loop(self) -> None:
         period, panel_every = 1.0 / RENDER_RATE, max(1, round(RENDER_RATE / PANEL_RATE))
@@ -150,9 +186,10 @@ class Playground:
     # ----------------------------------------------------------------------------------
     # gestures
     def _bind_gestures(self) -> None:
-        for body, node in self.scene.nodes.items():
-            for modifier, kind in ((None, "pull"), ("shift", "move"), ("cmd/ctrl", "rotate")):
-                node.on_drag("left", modifier=modifier)(self._gesture_handler(body, kind))
+        for body, nodes in self.scene.nodes.items():
+            for node in nodes:
+                for modifier, kind in ((None, "pull"), ("shift", "move"), ("cmd/ctrl", "rotate")):
+                    node.on_drag("left", modifier=modifier)(self._gesture_handler(body, kind))
 
     def _gesture_handler(self, body: str, kind: str):
         async def handler(event: viser.SceneNodeDragEvent) -> None:
@@ -190,12 +227,22 @@ class Playground:
 
     def _pull(self, body: str, phase: str, start: np.ndarray, pointer: np.ndarray) -> None:
         if phase == "start":
-            self.session.grab(body, start)
+            try:
+                self.session.grab(body, start)
+            except ValueError:  # pressed on the grab pad, off the body: pull at its centre of mass
+                self.session.grab(body, self._centre_of(body))
             self.session.drag_to(clamp_to_table(pointer))
         elif phase == "update":
             self.session.drag_to(clamp_to_table(pointer))
         else:
             self.session.release_grab()
+
+    def _centre_of(self, body: str) -> np.ndarray:
+        """Centre of mass of ``body`` now (x, y) [m]."""
+        frame = self.session.frame()
+        if body == "target":
+            return np.array(frame.target_pose[:2])
+        return body_positions(frame.q[None, :])[0][BODY_INDEX[body]]
 
     def _rigid_gesture(
         self, assembly: str, kind: str, phase: str, client_id: int, start: np.ndarray, pointer: np.ndarray

@@ -29,6 +29,7 @@ class WebContext:
     viewer_port: int
     relay_key: str
     broadcaster: Broadcaster
+    present: bool = False
 
 
 def context(connection: HTTPConnection) -> WebContext:

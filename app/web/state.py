@@ -22,6 +22,7 @@ def info(ctx: WebContext = Depends(context)):
         "token_required": ctx.token.required,
         "policy": policy,
         "model_card": "/model-card/" if model_card_path(policy) else None,
+        "present": ctx.present,
     }
 
 

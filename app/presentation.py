@@ -1,0 +1,153 @@
+"""Presentation mode: the scene for a class on a projector.
+
+A tab in presentation mode has its control panel minimised to viser's strip (so the scene's
+canvas takes nearly the whole window), every panel text scaled up to at least
+:data:`MIN_TEXT_PX` at high contrast, and a heads-up overlay floating over the scene: the
+time, the status, each body's angular momentum about the combined centre of mass drawn as
+bars on one scale (so a class can compare them), the spin the joined pair would have if
+captured now (paper Eq. 6: ``h_total / I_total``) and, after a capture, the measured spin.
+
+Each tab chooses for itself (the panel's "Presentation mode" button); ``capturelab serve
+--present`` starts every new tab in it. The overlay is refreshed with the panel's readouts.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import viser
+
+from .scene import COLOURS
+from .telemetry import Snapshot
+
+MIN_TEXT_PX = 20
+"""Smallest text a presentation-mode tab shows [CSS px]."""
+TEXT_SCALE = 1.6
+"""Factor on viser's text and control sizes in presentation mode (its smallest text is 12.5 px)."""
+HUD_TEXT_PX = 24
+"""Text size of the heads-up overlay [CSS px]."""
+HUD_WIDTH = 460
+"""Width of the heads-up overlay [CSS px]."""
+BAR_FLOOR = 1e-4
+"""Smallest full-scale of the angular-momentum bars [N m s] (a world at rest draws empty bars)."""
+HUD_CLASS = "capturelab-hud"
+"""CSS class of the overlay's content (tests and style sheets find it by this name)."""
+
+PRESENT_STYLE = f"""<style>
+:root {{ --mantine-scale: {TEXT_SCALE}; --mantine-color-dimmed: #e8ecf2; --mantine-color-text: #ffffff; }}
+body *:not(.{HUD_CLASS}, .{HUD_CLASS} *) {{ font-size: max({MIN_TEXT_PX}px, 1em) !important; }}
+.mantine-Text-root, .mantine-InputWrapper-label, .mantine-Slider-markLabel, .mantine-Input-input,
+.mantine-Tabs-tab, .mantine-Button-label, .mantine-Checkbox-label, .mantine-Notification-title,
+.mantine-Notification-description, .mantine-Paper-root p, .mantine-Paper-root li, .mantine-Paper-root td {{
+  color: #ffffff !important; }}
+.{HUD_CLASS} {{ font-size: {HUD_TEXT_PX}px; line-height: 1.35; color: #ffffff; font-variant-numeric: tabular-nums; }}
+.{HUD_CLASS} .bar {{ display: grid; grid-template-columns: 5.2em 1fr 5.4em; align-items: center; gap: 0.3em; }}
+.{HUD_CLASS} .track {{ position: relative; height: 0.8em; background: #2a3140; border-radius: 0.2em; }}
+.{HUD_CLASS} .track i {{ position: absolute; top: 0; bottom: 0; border-radius: 0.2em; }}
+.{HUD_CLASS} .track b {{ position: absolute; left: 50%; top: -0.15em; bottom: -0.15em; width: 2px; background: #fff; }}
+.{HUD_CLASS} .spin {{ font-weight: 700; }}
+</style>"""
+"""The style sheet of a presentation-mode tab (a style element in its overlay applies to the page)."""
+
+
+def _colour(key: str) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*COLOURS[key])
+
+
+BARS = (("chaser", "chaser", "chaser"), ("target", "target", "target"), ("total", "total", "p_total"))
+"""(label, angular-momentum key, colour key) of each bar."""
+
+
+def _number(x: float | None, spec: str) -> str:
+    return "—" if x is None or not math.isfinite(x) else format(x, spec)
+
+
+def hud_html(snap: Snapshot, status_label: str) -> str:
+    """The overlay's content for ``snap``: time, status, the angular-momentum bars [N m s] on one
+    scale, the predicted and the measured post-capture spin [deg/s]."""
+    h = snap["angular_momentum"]
+    values = {key: h.get(key) for _, key, _ in BARS}
+    finite = [abs(v) for v in values.values() if v is not None and math.isfinite(v)]
+    scale = max([BAR_FLOOR, *finite])
+    rows = []
+    for label, key, colour in BARS:
+        v = values[key]
+        frac = 0.0 if v is None or not math.isfinite(v) else max(-1.0, min(1.0, v / scale))
+        left = 50.0 + min(0.0, frac) * 50.0
+        rows.append(
+            f"<div class='bar' data-body='{key}'><span>{label}</span><span class='track'>"
+            f"<i style='left:{left:.1f}%;width:{abs(frac) * 50:.1f}%;background:{_colour(colour)}'></i><b></b>"
+            f"</span><span>{_number(v, '+.4f')}</span></div>"
+        )
+    predicted = snap["post_capture_rate_predicted"]
+    measured = snap["post_capture_rate_measured"]
+    deg = math.degrees
+    return (
+        f"<div class='{HUD_CLASS}'>"
+        f"<div><b>t = {snap['time']:.1f} s</b> · <span data-hud='status'>{status_label}</span></div>"
+        f"<div>Angular momentum about the combined centre of mass [N·m·s]</div>{''.join(rows)}"
+        f"<div class='spin' data-hud='predicted'>Spin if captured now: "
+        f"{_number(None if predicted is None else deg(predicted), '+.2f')} °/s</div>"
+        f"<div data-hud='measured'>Measured spin after capture: "
+        f"{_number(None if measured is None else deg(measured), '+.2f')} °/s</div>"
+        "</div>"
+    )
+
+
+class Presentation:
+    """Which tabs are in presentation mode, and their overlays.
+
+    ``default``: new tabs start in presentation mode (``capturelab serve --present``)."""
+
+    def __init__(self, server: viser.ViserServer, *, default: bool = False):
+        self.server = server
+        self.default = default
+        self._overlays: dict[int, tuple[viser.PanelHandle, viser.GuiHtmlHandle]] = {}
+        self._lock = threading.Lock()
+        server.on_client_disconnect(lambda client: self._forget(client.client_id))
+
+    def active(self, client_id: int) -> bool:
+        with self._lock:
+            return client_id in self._overlays
+
+    def toggle(self, client: viser.ClientHandle) -> None:
+        """Turn presentation mode on or off for ``client``'s tab."""
+        if self.active(client.client_id):
+            self.leave(client)
+        else:
+            self.enter(client)
+
+    def enter(self, client: viser.ClientHandle) -> None:
+        """Minimise ``client``'s panel to its strip, enlarge its text, float the overlay over the scene."""
+        if self.active(client.client_id):
+            return
+        panel = client.gui.add_panel()
+        with panel.add_tab("Now"):
+            client.gui.add_html(PRESENT_STYLE)
+            content = client.gui.add_html(f"<div class='{HUD_CLASS}'>…</div>")
+        panel.float(x=-16, y=16, width=HUD_WIDTH)
+        client.gui.main_panel.minimize()
+        with self._lock:
+            self._overlays[client.client_id] = (panel, content)
+
+    def leave(self, client: viser.ClientHandle) -> None:
+        """Back to the ordinary layout for ``client``'s tab."""
+        overlay = self._forget(client.client_id)
+        if overlay is not None:
+            overlay[0].remove()
+            client.gui.main_panel.expand()
+
+    def _forget(self, client_id: int):
+        with self._lock:
+            return self._overlays.pop(client_id, None)
+
+    def refresh(self, snap: Snapshot, status_label: str) -> None:
+        """Write ``snap`` into every overlay."""
+        with self._lock:
+            overlays = list(self._overlays.values())
+        if not overlays:
+            return
+        html = hud_html(snap, status_label)
+        for _, content in overlays:
+            content.content = html
