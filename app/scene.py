@@ -37,12 +37,12 @@ MOMENTUM_ARROW_SCALE = 1.0
 """Length of a linear-momentum arrow per unit momentum [m per kg m/s]."""
 MIN_ARROW_LENGTH = 0.01
 """Arrows shorter than this [m] are hidden (a zero vector has no direction)."""
-GRAB_MARGIN = 0.06
+GRAB_MARGIN = 0.09
 """Width of the invisible grab pad around each platform and arm link [m]: a press that
 close to a body grabs it."""
 GRAB_RADIUS_PX = 20
-"""What :data:`GRAB_MARGIN` is on screen in the top view of a 1280 x 800 window with the
-panel minimised, rounded down [px] (``bench/presentation_sizes.py`` measures it)."""
+"""What :data:`GRAB_MARGIN` is on screen in the top view of a 1280 x 800 window with the panel
+docked [px] (more in presentation mode; ``bench/presentation_sizes.py`` measures it)."""
 IMPULSE_FADE_S = 2.5
 """Wall time a push's impulse arrow takes to fade out [s]."""
 IMPULSE_ARROW_SCALE = 4.0
@@ -59,6 +59,8 @@ SHOULDER_LOCAL = (P.SHOULDER_DISTANCE * math.cos(P.SHOULDER_ANGLE), P.SHOULDER_D
 JOINT_ZERO_TURNS = np.array([math.pi / 2, 0.0, 0.0])
 """Turn of each link relative to its parent at q_i = 0 [rad] (the arm points along base +y)."""
 PLATFORM_HEIGHT = 0.05
+LINK_WIDTH = 0.028
+"""Drawn width of an arm link [m]."""
 ARM_Z = PLATFORM_HEIGHT + 0.02
 MARKER_Z = PLATFORM_HEIGHT + 0.05
 ARROW_Z = PLATFORM_HEIGHT + 0.08
@@ -221,11 +223,11 @@ class PlaygroundScene:
                 s.add_box(
                     f"{name}/link{i}",
                     color=COLOURS["arm"],
-                    dimensions=(float(length), 0.028, 0.02),
+                    dimensions=(float(length), LINK_WIDTH, 0.02),
                     position=(length / 2, 0, 0),
                 ),
                 self._grab_pad(
-                    f"{name}/grab_pad", (float(length), 0.028 + 2 * GRAB_MARGIN), (length / 2, 0.0), 0.004 - ARM_Z
+                    f"{name}/grab_pad", (float(length), LINK_WIDTH + 2 * GRAB_MARGIN), (length / 2, 0.0), 0.004 - ARM_Z
                 ),
             ]
             parent, origin = name, (float(length), 0.0, 0.0)

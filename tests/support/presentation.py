@@ -1,0 +1,51 @@
+"""Measuring what a class sees in a tab: the scene canvas's share of the window, the size of
+every visible text, the heads-up overlay's text, the pixel size of scene parts."""
+
+from __future__ import annotations
+
+import math
+
+from app.scene import LINK_WIDTH
+from sim import params as P
+
+from .browser import node_screen_point
+
+JS_LAYOUT = """() => {
+  const canvas = window.__viserMutable.canvas.getBoundingClientRect();
+  const texts = [];
+  for (const el of document.querySelectorAll('body *')) {
+    const own = [...el.childNodes].some(n => n.nodeType === 3 && n.textContent.trim());
+    const r = el.getBoundingClientRect();
+    const style = getComputedStyle(el);
+    if (!own || r.width === 0 || r.height === 0 || style.visibility === 'hidden') continue;
+    if (r.right < 0 || r.bottom < 0 || r.left > innerWidth || r.top > innerHeight) continue;
+    texts.push([el.textContent.trim().slice(0, 40), parseFloat(style.fontSize), style.color]);
+  }
+  const hud = document.querySelector('.capturelab-hud');
+  return {canvas_width: canvas.width, canvas_height: canvas.height, window_width: innerWidth,
+          texts, hud: hud ? hud.innerText : null};
+}"""
+
+
+def layout(page) -> dict:
+    """``canvas_width``, ``canvas_height``, ``window_width`` [px], ``texts`` (text, font size [px],
+    colour) of every visible element with text of its own, ``hud`` (the overlay's text or None)."""
+    return page.evaluate(JS_LAYOUT)
+
+
+def pixels_per_metre(page) -> float:
+    """Screen pixels per table metre in the current view (from the chaser body's frame)."""
+    a = node_screen_point(page, "/chaser/body")
+    b = node_screen_point(page, "/chaser/body", (0.5, 0.0))
+    return math.dist(a, b) / 0.5
+
+
+def scene_sizes(page) -> dict:
+    """Pixel sizes a class would look for: a platform's side, an arm link's width, the capture ring's diameter."""
+    scale = pixels_per_metre(page)
+    return {
+        "platform_px": P.PLATFORM_SIDE * scale,
+        "link_width_px": LINK_WIDTH * scale,
+        "capture_ring_px": 2 * P.DOCKING_RADIUS * scale,
+        "pixels_per_metre": scale,
+    }
