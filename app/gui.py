@@ -152,12 +152,13 @@ def legend_markdown() -> str:
         ("p_total", "total linear momentum (from the COM)"),
         ("pin", "the pin joint, once captured"),
         ("drag", "the spring force of a drag"),
+        ("impulse", "a push or an impulse (fades out)"),
     ]
     rows = "\n".join(f"- <span style='color:{rgb_hex(COLOURS[key])}'>■</span> {text}" for key, text in items)
     return f"**Legend** (1 m of arrow = {1 / MOMENTUM_ARROW_SCALE:g} kg·m/s)\n\n{rows}"
 
 
-def _pressed(value) -> bool:
+def pressed(value) -> bool:
     """The rule of a button press or a checkbox: a boolean."""
     if not isinstance(value, bool):
         raise ValueError(f"expected true or false, got {excerpt(value)}")
@@ -461,12 +462,12 @@ class PlaygroundGui:
         rule for the same input (:mod:`app.schemas`, the session's policy catalogue)."""
         buttons = (self.pause, self.step, self.reset, self.push, self.stop_target, self.release)
         return [
-            *((button, _pressed) for button in buttons),
+            *((button, pressed) for button in buttons),
             (self.speed, lambda v: check(SpeedRequest, factor=v)),
             (self.initial_condition, _one_of("Start", tuple(IC_BY_LABEL))),
             (self.seed, lambda v: check(ResetRequest, preset="random", seed=v)),
-            (self.auto_restart, _pressed),
-            (self.keep_settings, _pressed),
+            (self.auto_restart, pressed),
+            (self.keep_settings, pressed),
             (self.policy, self.session.check_policy),
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
         ]
@@ -475,9 +476,9 @@ class PlaygroundGui:
         """Controls that act on the pressing tab alone (every tab may use them), with their rule
         and their action on that tab's client."""
         return [
-            (self.top_view, _pressed, self.on_top_view),
-            (self.present, _pressed, self.presentation.toggle),
-            (self.orbit, _pressed, self.on_orbit),
+            (self.top_view, pressed, self.on_top_view),
+            (self.present, pressed, self.presentation.toggle),
+            (self.orbit, pressed, self.on_orbit),
         ]
 
     def _seed_for_reset(self) -> int | None:

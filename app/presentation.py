@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 
 import viser
 
@@ -98,10 +99,19 @@ def hud_html(snap: Snapshot, status_label: str) -> str:
 class Presentation:
     """Which tabs are in presentation mode, and their overlays.
 
-    ``default``: new tabs start in presentation mode (``capturelab serve --present``)."""
+    ``default``: new tabs start in presentation mode (``capturelab serve --present``).
+    ``allow(button, action)`` lets every tab press an overlay's button, ``action(client)``
+    running for the pressing tab (:meth:`app.viewer_guard.ViewerGuard.allow_per_tab`)."""
 
-    def __init__(self, server: viser.ViserServer, *, default: bool = False):
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        allow: Callable[[viser.GuiButtonHandle, Callable[[viser.ClientHandle], None]], None],
+        *,
+        default: bool = False,
+    ):
         self.server = server
+        self.allow = allow
         self.default = default
         self._overlays: dict[int, tuple[viser.PanelHandle, viser.GuiHtmlHandle]] = {}
         self._lock = threading.Lock()
@@ -126,6 +136,8 @@ class Presentation:
         with panel.add_tab("Now"):
             client.gui.add_html(PRESENT_STYLE)
             content = client.gui.add_html(f"<div class='{HUD_CLASS}'>…</div>")
+            leave = client.gui.add_button("Leave presentation mode", icon=viser.Icon.X)
+        self.allow(leave, self.leave)
         panel.float(x=-16, y=16, width=HUD_WIDTH)
         client.gui.main_panel.minimize()
         with self._lock:

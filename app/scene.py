@@ -45,7 +45,9 @@ GRAB_RADIUS_PX = 20
 docked [px] (more in presentation mode; ``bench/presentation_sizes.py`` measures it)."""
 IMPULSE_FADE_S = 2.5
 """Wall time a push's impulse arrow takes to fade out [s]."""
-IMPULSE_ARROW_SCALE = 4.0
+PUSH_ARROW_LENGTH = 0.5
+"""Length of the arrow the paper's push (experiment 1) draws [m]."""
+IMPULSE_ARROW_SCALE = PUSH_ARROW_LENGTH / float(np.linalg.norm(P.CHASER_MASS * P.PUSH_DELTA_V))
 """Length of an impulse arrow per unit impulse [m per N s]."""
 TRAIL_POINTS = 600
 """Points kept in each trail."""
@@ -85,6 +87,7 @@ COLOURS = {
     "p_total": (245, 245, 245),
     "pin": (255, 72, 200),
     "drag": (255, 140, 0),
+    "impulse": (255, 236, 80),
     "capture_ring": (72, 214, 120),
     "midway_ring": (110, 130, 150),
 }
@@ -149,6 +152,8 @@ class PlaygroundScene:
         self.scene = server.scene
         self.nodes: dict[str, list[viser.SceneNodeHandle]] = {}
         self._episode_id: int | None = None
+        self._impulse: tuple[float, np.ndarray, np.ndarray] | None = None
+        """(wall time, start (2,) [m], arrow (2,) [m]) of the last impulse still fading."""
         self._build()
 
     # ----------------------------------------------------------------------------------
@@ -299,6 +304,15 @@ class PlaygroundScene:
             )
             for key in ("chaser", "target", "total")
         }
+        self.impulse_arrow = s.add_arrows(
+            "/impulse",
+            np.zeros((1, 2, 3)),
+            COLOURS["impulse"],
+            shaft_radius=0.014,
+            head_radius=0.04,
+            head_length=0.07,
+            visible=False,
+        )
         self.drag_arrow = s.add_arrows(
             "/drag_force",
             np.zeros((1, 2, 3)),
@@ -315,6 +329,24 @@ class PlaygroundScene:
         return self.scene.add_box(
             name, color=(255, 255, 255), dimensions=(*size, 0.004), position=(*centre, z), opacity=0.0
         )
+
+    def show_impulse(self, start, impulse, now: float) -> None:
+        """Mark an impulse (2,) [N s] applied at ``start`` (2,) [m] with an arrow that fades out
+        over :data:`IMPULSE_FADE_S` of wall time from ``now`` [s, monotonic]."""
+        self._impulse = (now, np.asarray(start, dtype=float)[:2], IMPULSE_ARROW_SCALE * np.asarray(impulse)[:2])
+
+    def _draw_impulse(self, now: float) -> None:
+        if self._impulse is None:
+            return
+        born, start, vector = self._impulse
+        fade = 1.0 - (now - born) / IMPULSE_FADE_S
+        if fade <= 0.0:
+            self._impulse = None
+            self.impulse_arrow.visible = False
+            return
+        table, colour = np.array(COLOURS["table"]), np.array(COLOURS["impulse"])
+        self.impulse_arrow.colors = np.round(table + fade * (colour - table)).astype(np.uint8)[None, :]
+        self._arrow(self.impulse_arrow, start, vector, ARROW_Z + 0.02)
 
     # ----------------------------------------------------------------------------------
     def set_top_view(self, client: viser.ClientHandle | None = None) -> None:
@@ -372,6 +404,7 @@ class PlaygroundScene:
                 anchor, pointer = frame.drag
                 self._arrow(self.drag_arrow, anchor, pointer - anchor, ARROW_Z + 0.01)
             now = time.monotonic()
+            self._draw_impulse(now)
             self.ee_trail.add(ee, now)
             self.port_trail.add(port, now)
 

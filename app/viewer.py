@@ -34,7 +34,7 @@ import viser
 
 from sim.kinematics import body_positions
 
-from .gui import PlaygroundGui
+from .gui import PlaygroundGui, pressed
 from .live import LiveSession
 from .presentation import Presentation
 from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
@@ -81,7 +81,9 @@ class Playground:
             self.server.gui.main_panel.set_width(PANEL_WIDTH)
             self.scene = PlaygroundScene(self.server)
             self.scene.set_top_view()
-            self.presentation = Presentation(self.server, default=present)
+            self.presentation = Presentation(
+                self.server, lambda button, action: self.guard.allow_per_tab(button, pressed, action), default=present
+            )
             self.gui = PlaygroundGui(
                 self.server,
                 session,
@@ -154,6 +156,9 @@ class Playground:
             self.gui.notify_episode_end(event["episode"])
         elif event["type"] == "perturbation" and event["kind"] == "release_capture":
             self.gui.notify_release()
+        elif event["type"] == "perturbation" and "impulse" in event:
+            body = event.get("body", "chaser")
+            self.scene.show_impulse(self._centre_of(body), event["impulse"], time.monotonic())
 
     def _toggle_orbit(self, client: viser.ClientHandle) -> None:
         """Let ``client``'s tab orbit the camera, or lock it to the top view again."""

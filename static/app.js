@@ -87,9 +87,39 @@ function stream() {
   ws.onclose = () => window.setTimeout(stream, 2000);
 }
 
+const NARROW = window.matchMedia("(max-width: 1100px)");
+
+function setSide(open) {
+  const side = document.getElementById("side");
+  const toggle = document.getElementById("side-toggle");
+  side.classList.toggle("collapsed", !open);
+  toggle.textContent = open ? "«" : "»";
+  toggle.setAttribute("aria-expanded", String(open));
+}
+
+function pressViewerButton(label) {
+  // The viewer is served from this origin, so its panel's per-tab buttons can be pressed from here.
+  const doc = document.getElementById("viewer").contentDocument;
+  const button = doc && [...doc.querySelectorAll("button")].find((b) => b.textContent.trim() === label);
+  if (button) button.click();
+  return Boolean(button);
+}
+
+function setPresenting(on, { viewer = true } = {}) {
+  document.body.classList.toggle("present", on);
+  setSide(!on && !NARROW.matches);
+  if (viewer) pressViewerButton(on ? "Presentation mode" : "Leave presentation mode");
+}
+
 async function main() {
   const token = takeToken();
   const info = await fetchInfo();
+  setSide(!NARROW.matches);
+  document.getElementById("side-toggle").onclick = () =>
+    setSide(document.getElementById("side").classList.contains("collapsed"));
+  document.getElementById("present").onclick = () =>
+    setPresenting(!document.body.classList.contains("present"));
+  if (info.present) setPresenting(true, { viewer: false }); // serve --present starts the viewer in it too
   document.getElementById("viewer").src = viewerUrl(info.viser, token);
   showModelCard(info);
   await showAccess(info, token);

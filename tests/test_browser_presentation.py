@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from support.browser import drag_mouse, fresh_start, node_screen_point, wait_for_still_camera
+from support.browser import drag_mouse, fresh_start, node_screen_point, open_landing, wait_for_still_camera
 from support.presentation import layout, pixels_per_metre
 from support.waiting import wait_until
 
@@ -63,7 +63,7 @@ def test_presentation_mode_fills_the_window_with_large_text_and_a_live_overlay(l
     server, page = live
     session = server.session
     page.set_viewport_size({"width": viewport[0], "height": viewport[1]})
-    page.get_by_role("button", name="Presentation mode").click()
+    page.get_by_role("button", name="Presentation mode", exact=True).click()
     page.wait_for_selector(".capturelab-hud", timeout=10_000)
     page.wait_for_function("() => /t = \\d/.test(document.querySelector('.capturelab-hud').innerText)")
     time.sleep(1.0)  # the panel minimises and the canvas widens; the camera refits
@@ -87,11 +87,11 @@ def test_presentation_mode_fills_the_window_with_large_text_and_a_live_overlay(l
     assert later["predicted"] < first["predicted"]
     # the panel's text is large too, once the strip is opened
     the_client(server).gui.main_panel.expand()
-    page.get_by_role("button", name="Presentation mode").wait_for(timeout=10_000)
+    page.get_by_role("button", name="Presentation mode", exact=True).wait_for(timeout=10_000)
     time.sleep(0.5)
     small = [(text, px) for text, px, _ in layout(page)["texts"] if px < MIN_TEXT_PX]
     assert small == []
-    page.get_by_role("button", name="Presentation mode").click()  # leave
+    page.get_by_role("button", name="Presentation mode", exact=True).click()  # leave
     page.wait_for_selector(".capturelab-hud", state="detached", timeout=10_000)
 
 
@@ -218,3 +218,29 @@ def test_every_notification_text_is_free_of_code_words():
     notices = [episode_notice(summary)[1], episode_notice(dict(summary, outcome="collided", detail="arm_hit"))[1]]
     for text in [*refusals, *notices, *RELEASE_NOTICE]:
         assert not CODE_WORDS.search(text), text
+
+
+def test_the_landing_page_presents_and_its_side_column_and_links_stay_out_of_the_way(shared_playground, open_page):
+    server, _ = shared_playground
+    page, frame = open_landing(open_page, f"{server.url}/", viewport={"width": 1280, "height": 800})
+    links = page.locator("aside a[href]")
+    assert links.count() >= 2  # the model card link has no address for a policy without a card
+    assert all(links.nth(i).get_attribute("target") == "_blank" for i in range(links.count()))
+    page.click("#side-toggle")
+    assert "collapsed" in page.get_attribute("#side", "class")
+    page.click("#side-toggle")
+    assert "collapsed" not in page.get_attribute("#side", "class")
+    page.click("#present")
+    frame.wait_for_selector(".capturelab-hud", timeout=20_000)
+    assert "collapsed" in page.get_attribute("#side", "class")
+    time.sleep(1.0)
+    wait_for_still_camera(frame)
+    assert layout(frame)["canvas_width"] >= CANVAS_SHARE * 1280
+    outer = page.evaluate(
+        "() => [...document.querySelectorAll('header *')].filter(e => e.getBoundingClientRect().width > 0)"
+        ".map(e => parseFloat(getComputedStyle(e).fontSize))"
+    )
+    assert min(outer) >= MIN_TEXT_PX
+    page.click("#present")
+    frame.wait_for_selector(".capturelab-hud", state="detached", timeout=20_000)
+    assert "present" not in (page.get_attribute("body", "class") or "")
