@@ -138,7 +138,7 @@ class Presentation:
             content = client.gui.add_html(f"<div class='{HUD_CLASS}'>…</div>")
             leave = client.gui.add_button("Leave presentation mode", icon=viser.Icon.X)
         self.allow(leave, self.leave)
-        panel.float(x=-16, y=16, width=HUD_WIDTH)
+        panel.float(x=16, y=-16, width=HUD_WIDTH)
         client.gui.main_panel.minimize()
         with self._lock:
             self._overlays[client.client_id] = (panel, content)

@@ -66,14 +66,14 @@ def main() -> None:
             page, frame = open_landing(opener, f"{server.url}/", viewport={"width": width, "height": height})
             rows = {"ordinary": measure(page, frame)}
             if args.shot:
-                page.screenshot(path=str(Path(args.shot) / f"ordinary_{size}.png"))
+                page.screenshot(path=str(Path(args.shot) / f"landing_ordinary_{size}.png"))
             page.click("#present")
             frame.wait_for_selector(".capturelab-hud", timeout=20_000)
             time.sleep(1.0)
             wait_for_still_camera(frame)
             rows["presentation"] = measure(page, frame)
             if args.shot:
-                page.screenshot(path=str(Path(args.shot) / f"presentation_{size}.png"))
+                page.screenshot(path=str(Path(args.shot) / f"landing_presentation_{size}.png"))
             for name, row in rows.items():
                 cells = ", ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items())
                 print(f"{size} {name}: {cells}", flush=True)
