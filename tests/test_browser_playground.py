@@ -181,7 +181,9 @@ def test_trained_policy_captures_from_ic1_at_10x_and_shows_the_spin(playground, 
     assert session.snapshot()["status"] == "captured"
     page.get_by_text("Captured", exact=True).last.wait_for(timeout=20_000)
     predicted = session.episodes()[-1]["post_capture_rate_predicted"]
-    page.get_by_text(f"Post-capture spin {math.degrees(predicted):+.2f} °/s").last.wait_for(timeout=20_000)
+    page.get_by_text(f"Predicted spin of the joined pair {math.degrees(predicted):+.2f} °/s").last.wait_for(
+        timeout=20_000
+    )
     assert abs(math.degrees(predicted)) < 5.0  # the policy brought the pair nearly to rest
     assert wait_until(lambda: session.snapshot()["phase"] == "finished", timeout=10.0)  # post-capture time over
     page.get_by_role("tab", name="Readouts").click()

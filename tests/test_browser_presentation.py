@@ -18,7 +18,7 @@ from support.waiting import wait_until
 from app.gui import RELEASE_NOTICE, episode_notice, plain_language
 from app.live import LiveSession
 from app.presentation import MIN_TEXT_PX
-from app.scene import GRAB_MARGIN
+from app.scene import GRAB_MARGIN, IMPULSE_FADE_S
 from sim import params as P
 
 pytestmark = pytest.mark.browser
@@ -132,6 +132,15 @@ def test_a_press_15_px_off_a_moving_platform_grabs_it_and_the_camera_stays_on_to
     wait_for_still_camera(page)
     back = page.evaluate("() => window.__viserMutable.camera.position.toArray()")
     np.testing.assert_allclose(back, camera, atol=0.02)
+
+
+def test_a_push_leaves_an_arrow_that_fades(live):
+    _server, page = live
+    visible = "() => Boolean(window.__viserMutable.nodeRefFromName['/impulse']?.visible)"
+    assert not page.evaluate(visible)
+    page.get_by_role("button", name="Push chaser off course").click()
+    assert wait_until(lambda: page.evaluate(visible), timeout=10.0)
+    assert wait_until(lambda: not page.evaluate(visible), timeout=IMPULSE_FADE_S + 5.0)
 
 
 def test_keep_my_settings_starts_the_next_episode_at_the_sliders_spin(live):
