@@ -186,17 +186,16 @@ def test_a_capture_is_held_on_screen_and_release_says_what_happens(live):
     assert later["episode_id"] == episode and later["status"] == "captured"
     assert later["post_capture_rate_measured"] == snap["post_capture_rate_measured"]
     assert len(session.records()) > 0
-    status = page.get_by_text(re.compile(r"t = \d+\.\d s · captured"))
-    assert status.count() >= 1
+    page.get_by_text(re.compile(r"t = \d+\.\d s · captured")).first.wait_for(timeout=10_000)
     measured = f"{math.degrees(later['post_capture_rate_measured']):+.2f} °/s"
     page.get_by_role("tab", name="Readouts").click()
-    assert page.get_by_text(measured).count() >= 1
+    page.get_by_text(measured).first.wait_for(timeout=10_000)
     page.get_by_role("tab", name="Control").click()
     page.get_by_role("button", name="Release capture").click()
     assert wait_until(lambda: session.snapshot()["status"] == "released")
     assert not session.frame().captured
     page.get_by_text(RELEASE_NOTICE[0]).first.wait_for(timeout=10_000)
-    assert page.get_by_text(re.compile("released: two free bodies")).count() >= 1
+    page.get_by_text(re.compile("released: two free bodies")).first.wait_for(timeout=10_000)
     # pressing it again is refused in plain words
     page.get_by_role("button", name="Release capture").click()
     page.get_by_text("Not applied").first.wait_for(timeout=10_000)
