@@ -277,6 +277,8 @@ def test_a_read_only_tab_changes_nothing_not_even_a_control(world):
             ws.send(message)
         assert wait_until(lambda: any(n["title"] == "Watching (read-only)" for n in notifications(ws, 0.5)), 15)
         (client,) = world.viewer.server.get_clients().values()
+        ws.send(gui_update(gui.orbit, value=True))  # this tab turns orbiting on (the camera is locked otherwise)
+        assert wait_until(lambda: any(n["title"] == "Orbiting on" for n in notifications(ws, 0.5)), 15)
 
         def orbited():  # the person moves the camera away (the viewer fits the top view once first)
             ws.send(camera_message(position=(0.5, 0.5, 3.0)))
