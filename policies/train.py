@@ -190,7 +190,8 @@ class Trainer:
         episodes, updates, wall = self.episodes, self.learner.updates, self.wall_time
         self.episode_log = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS, lambda r: int(r["episode"]) <= episodes)
         self.loss_log = CsvLog(self.out / "critic_loss.csv", LOSS_COLUMNS, lambda r: int(r["updates"]) <= updates)
-        self.eval_log = CsvLog(self.out / "eval.csv", EVAL_COLUMNS, lambda r: float(r["wall_time"]) <= wall)
+        # eval rows hold the wall time rounded to 0.1 s
+        self.eval_log = CsvLog(self.out / "eval.csv", EVAL_COLUMNS, lambda r: float(r["wall_time"]) <= wall + 0.05)
         self.recent_return: list[float] = []
         self.recent_capture: list[bool] = []
         self.loss_sum, self.loss_n = 0.0, 0

@@ -82,12 +82,12 @@ def test_resume_goes_on_after_a_worker_is_killed(cluster, first_run):
 
     killer = threading.Thread(target=kill_worker_0)
     killer.start()
-    assert _train(cluster, out, 0.6, "--resume") == 0
+    assert _train(cluster, out, 0.7, "--resume") == 0
     killer.join()
     assert "pid" in killed, "worker 0 never delivered a block"
 
     after, ledger = check_bookkeeping(out)
-    assert after["wall_time"] >= 36.0
+    assert after["wall_time"] >= 42.0
     assert after["learner"]["updates"] > before["learner"]["updates"]
     assert after["env_steps"] > before["env_steps"]
     worker0 = ledger[0]
