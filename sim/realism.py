@@ -220,12 +220,14 @@ class Realism:
 
     # ------------------------------------------------------------------ reading it
     def with_changes(self, **changes) -> Realism:
-        """A validated copy with some settings changed (``name``/``description`` included);
-        an unknown setting raises ValueError naming it."""
+        """A validated copy with some settings changed (``name``/``description`` included; a changed
+        copy not given a name is called ``"custom"``); an unknown setting raises ValueError naming it."""
         known = {f.name for f in fields(self)}
         unknown = sorted(set(changes) - known)
         if unknown:
             raise ValueError(f"unknown realism setting(s) {unknown}; expected some of {sorted(known)}")
+        if changes and "name" not in changes:
+            changes["name"] = "custom"
         return replace(self, **changes)
 
     def settings(self) -> dict:

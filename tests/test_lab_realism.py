@@ -445,7 +445,7 @@ def test_set_realism_switches_the_lab_physics_live_and_back():
             world.advance(0.01)
             opened.append(world.lab_readout()["thrusters_open"])
     assert np.array(opened).any() and not np.array(opened).all()
-    world.set_realism(custom(plume_efficiency=0.2))
+    world.set_realism(IDEAL.with_changes(plume_efficiency=0.2))
     assert world.realism.name == "custom" and world.lab_readout()["realism"]["plume_efficiency"] == 0.2
     world.set_realism("ideal")
     assert len(space.constraints) == constraints and tuple(space.gravity) == (0.0, 0.0) and space.damping == 1.0
