@@ -31,7 +31,7 @@ from . import params as P
 from .controller import control_effort
 from .dynamics import clamp_joints, integrate
 from .initial_conditions import InitialConditions, sample
-from .realism import ActionDelay, Realism, get_realism
+from .realism import ActionDelay, Realism, get_realism, realism_generator
 from .task import Outcome, evaluate, observe
 
 
@@ -91,7 +91,7 @@ class CaptureEnv:
                 f"({', '.join(self.realism.twin_physics)}); fly it in the pymunk twin (sim.twin.TwinWorld)"
             )
         self.rng = np.random.default_rng(seed)
-        self.realism_rng = self._realism_generator(seed)
+        self.realism_rng = realism_generator(seed)
         n = self.num_envs
         self.q = np.zeros((n, 6))
         self.qd = np.zeros((n, 6))
@@ -108,10 +108,6 @@ class CaptureEnv:
         self.measured = (self.q, self.qd, self.target_pose, self.target_vel)
         """The state as measured at the last observation: q, qd (N, 6), target pose and velocity (N, 3)."""
 
-    @staticmethod
-    def _realism_generator(seed: int | None) -> np.random.Generator:
-        return np.random.default_rng(None if seed is None else [seed, 1])
-
     # ----------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, initial_conditions: InitialConditions | None = None) -> np.ndarray:
         """Start new episodes in every environment; returns observations (N, 16).
@@ -121,7 +117,7 @@ class CaptureEnv:
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
-            self.realism_rng = self._realism_generator(seed)
+            self.realism_rng = realism_generator(seed)
         if initial_conditions is not None:
             initial_conditions.validate()
             if len(initial_conditions) not in (1, self.num_envs):

@@ -299,6 +299,12 @@ class Realism:
         return rng.uniform(1.0 - s, 1.0 + s, size=(n, 2))
 
 
+def realism_generator(seed: int | None) -> np.random.Generator:
+    """The generator of a condition's random draws (noise, target factors) for a simulator seeded
+    with ``seed``: its own stream, so a seed gives the same starts under every condition."""
+    return np.random.default_rng(None if seed is None else [seed, 1])
+
+
 class ActionDelay:
     """The actuation delay line of N environments: actions wait ``steps`` guidance steps.
 

@@ -68,7 +68,7 @@ from .controller import control_effort
 from .geometry import point_on_table, square_within_table
 from .initial_conditions import InitialConditions, sample
 from .lab_physics import LabPhysics, check_substep
-from .realism import ActionDelay, Realism, get_realism
+from .realism import ActionDelay, Realism, get_realism, realism_generator
 from .task import Outcome, evaluate, observe, wrap_angle
 from .twin_scene import (
     BODY_NAMES,
@@ -219,12 +219,8 @@ class TwinWorld:
         self.realism = get_realism(realism)
         check_substep(self.realism, self.config.substep)
         self.rng = np.random.default_rng(seed)
-        self.realism_rng = self._realism_generator(seed)
+        self.realism_rng = realism_generator(seed)
         self._scene: Scene | None = None
-
-    @staticmethod
-    def _realism_generator(seed: int | None) -> np.random.Generator:
-        return np.random.default_rng(None if seed is None else [seed, 1])
 
     # ------------------------------------------------------------------ episode
     def reset(self, initial_conditions: InitialConditions | None = None, seed: int | None = None) -> np.ndarray:
@@ -236,7 +232,7 @@ class TwinWorld:
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
-            self.realism_rng = self._realism_generator(seed)
+            self.realism_rng = realism_generator(seed)
         if initial_conditions is not None:
             initial_conditions.validate()
             if len(initial_conditions) != 1:
