@@ -105,7 +105,8 @@ def _atomic_torch_save(obj, path: Path) -> None:
 class CsvLog:
     """Append-only CSV with a fixed header, flushed at every checkpoint.
 
-    An existing file must have the same header; of its rows only those for which
+    An existing file must have the same header, or a prefix of it (older runs; the missing
+    trailing columns are left empty in their rows); of its rows only those for which
     ``keep(row: dict[str, str])`` holds are kept (a resumed run drops what came after its
     checkpoint, a fresh run drops everything)."""
 
@@ -114,9 +115,12 @@ class CsvLog:
         if path.exists():
             with open(path, newline="") as f:
                 rows = list(csv.reader(f))
-            if rows and tuple(rows[0]) != columns:
+            header = tuple(rows[0]) if rows else columns
+            # A run written before trailing columns were added resumes: its rows get them empty.
+            if header != columns[: len(header)]:
                 raise ValueError(f"{path} has columns {rows[0]}, expected {list(columns)}")
-            rows = [r for r in rows[1:] if keep(dict(zip(columns, r, strict=False)))]
+            pad = [""] * (len(columns) - len(header))
+            rows = [r + pad for r in rows[1:] if keep(dict(zip(columns, r, strict=False)))]
         tmp = path.with_name(path.name + ".tmp")
         with open(tmp, "w", newline="") as f:
             csv.writer(f).writerows([columns, *rows])

@@ -4,6 +4,7 @@ checkpoint (as a killed run leaves them) so that nothing is counted twice."""
 
 import csv
 
+import pytest
 import torch
 from support.run_checks import check_bookkeeping
 from support.run_checks import rows as _rows
@@ -58,3 +59,28 @@ def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
     assert len(_rows(out / "eval.csv")) >= 3
     assert len(_rows(out / "critic_loss.csv")) > 0
     check_bookkeeping(out)
+
+
+def test_csv_log_resumes_a_log_written_before_trailing_columns_were_added(tmp_path):
+    from policies.train import CsvLog
+
+    path = tmp_path / "episodes.csv"
+    old_columns = EPISODE_COLUMNS[:-2]
+    with open(path, "w", newline="") as f:
+        csv.writer(f).writerows([old_columns, [str(i) for i in range(len(old_columns))]])
+    log = CsvLog(path, EPISODE_COLUMNS, keep=lambda row: True)
+    log.close()
+    header, row = _rows_raw(path)
+    assert tuple(header) == EPISODE_COLUMNS
+    assert row == [str(i) for i in range(len(old_columns))] + ["", ""]
+
+    other = tmp_path / "other.csv"
+    other.write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match=r"has columns \['a', 'b'\]"):
+        CsvLog(other, EPISODE_COLUMNS, keep=lambda row: True)
+    assert other.read_text() == "a,b\n1,2\n"
+
+
+def _rows_raw(path):
+    with open(path, newline="") as f:
+        return list(csv.reader(f))
