@@ -99,22 +99,65 @@ def _finite(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def aggregate(sweep: str | Path) -> dict:
-    """The report's numbers for every grid point (see the module docstring)."""
-    sweep = Path(sweep)
+def sweep_trials(sweep: Path) -> tuple[dict, list[dict]]:
+    """A sweep folder's definition and its trials as ``{"point", "seed", "dir"}`` (``dir`` absolute)."""
     definition = json.loads((sweep / "sweep.json").read_text())
+    trials = [{"point": t["point"], "seed": t["seed"], "dir": sweep / t["dir"]} for t in definition["trials"]]
+    return {"preset": definition["preset"]["name"], "minutes": definition["minutes"]}, trials
+
+
+def run_trials(runs: list[Path]) -> tuple[dict, list[dict]]:
+    """Separately trained run folders as the trials of one comparison: each run's point is its
+    preset's name and the fields it changed from that named preset (its ``config.json``)."""
+    from .presets import get_preset
+
+    trials, names, minutes = [], set(), []
+    for run in runs:
+        config_path = run / "config.json"
+        if not config_path.is_file():
+            raise ValueError(f"{run} is not a training run: {config_path} does not exist")
+        config = json.loads(config_path.read_text())
+        preset = config["preset"]
+        named = get_preset(preset["name"]).as_dict()
+        changed = {k: v for k, v in preset.items() if k != "name" and _plain(named.get(k)) != _plain(v)}
+        trials.append({"point": {"preset": preset["name"], **changed}, "seed": config["seed"], "dir": run})
+        names.add(preset["name"])
+        if (run / "eval.csv").is_file():
+            minutes.append(float(read_csv(run / "eval.csv")["wall_time"][-1]) / 60)
+    return {"preset": "+".join(sorted(names)), "minutes": max(minutes, default=None)}, trials
+
+
+def _plain(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def minutes_to(evals: dict, capture_rate: float) -> float | None:
+    """Wall time [min] of a run's first greedy evaluation at or above ``capture_rate`` (None: never)."""
+    reached = np.flatnonzero(evals["capture_rate"] >= capture_rate)
+    return float(evals["wall_time"][reached[0]]) / 60 if len(reached) else None
+
+
+def aggregate(sweep: str | Path | list) -> dict:
+    """The report's numbers for every grid point (see the module docstring) of a sweep folder,
+    or of a list of run folders (:func:`run_trials`)."""
+    if isinstance(sweep, list):
+        where = ", ".join(str(r) for r in sweep)
+        meta, trials = run_trials([Path(r) for r in sweep])
+    else:
+        sweep = where = Path(sweep)
+        meta, trials = sweep_trials(sweep)
     groups: dict[str, dict] = {}
     missing = []
-    for trial in definition["trials"]:
-        eval_csv = sweep / trial["dir"] / "eval.csv"
+    for trial in trials:
+        eval_csv = trial["dir"] / "eval.csv"
         if not eval_csv.is_file():
-            missing.append(trial["dir"])
+            missing.append(str(trial["dir"]))
             continue
         group = groups.setdefault(point_label(trial["point"]), {"point": trial["point"], "seeds": [], "evals": []})
         group["seeds"].append(trial["seed"])
         group["evals"].append(read_csv(eval_csv))
     if not groups:
-        raise ValueError(f"{sweep} holds no trial with evaluations yet")
+        raise ValueError(f"{where} holds no trial with evaluations yet")
     points = []
     for label, g in groups.items():
         final = np.array([e["capture_rate"][-1] for e in g["evals"]])
@@ -129,21 +172,28 @@ def aggregate(sweep: str | Path) -> dict:
                 "low": [_finite(v) for v in lo],
                 "high": [_finite(v) for v in hi],
             }
+        seeds = list(map(str, g["seeds"]))
         points.append(
             {
                 "label": label,
                 "point": g["point"],
                 "seeds": g["seeds"],
-                "final_capture_rate": dict(zip(map(str, g["seeds"]), final.tolist(), strict=True)),
+                "final_capture_rate": dict(zip(seeds, final.tolist(), strict=True)),
+                "best_capture_rate": dict(
+                    zip(seeds, [float(e["capture_rate"].max()) for e in g["evals"]], strict=True)
+                ),
+                "updates": dict(zip(seeds, [int(e["updates"][-1]) for e in g["evals"]], strict=True)),
+                "minutes": dict(zip(seeds, [float(e["wall_time"][-1]) / 60 for e in g["evals"]], strict=True)),
+                "minutes_to_95": dict(zip(seeds, [minutes_to(e, 0.95) for e in g["evals"]], strict=True)),
                 "iqm": value,
                 "iqm_ci95": [_finite(low), _finite(high)],
                 "curves": curves,
             }
         )
     return {
-        "sweep": str(sweep),
-        "preset": definition["preset"]["name"],
-        "minutes": definition["minutes"],
+        "sweep": str(where),
+        "preset": meta["preset"],
+        "minutes": meta["minutes"],
         "confidence": CONFIDENCE,
         "interval": "stratified percentile bootstrap of the IQM over seeds, one task "
         f"({RESAMPLES} resamples); curve bands: percentile bootstrap of the median",
@@ -158,20 +208,29 @@ def table(report: dict) -> str:
     for p in report["points"]:
         lo, hi = p["iqm_ci95"]
         interval = f"[{lo:.1%}, {hi:.1%}]" if lo is not None else "(n/a: < 2 seeds)"
-        seeds = "  ".join(f"seed {s}: {v:.1%}" for s, v in p["final_capture_rate"].items())
+        seeds = "  ".join(
+            f"seed {s}: {v:.1%} ({p['updates'][s]:,} updates, {p['minutes'][s]:.0f} min)"
+            for s, v in p["final_capture_rate"].items()
+        )
         lines.append(f"{p['label']}: {seeds}  |  IQM {p['iqm']:.1%}  95 % CI {interval}")
     return "\n".join(lines)
 
 
-def make_sweep_report(sweep: str | Path) -> list[Path]:
-    """Write the figures and ``sweep_report.json`` into the sweep folder; returns their paths."""
+def make_sweep_report(sweep: str | Path | list, out: str | Path | None = None) -> list[Path]:
+    """Write the figures and ``sweep_report.json`` into ``out`` (default: the sweep folder; a
+    list of run folders needs ``out``); returns their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sweep = Path(sweep)
     report = aggregate(sweep)
+    if out is None:
+        if isinstance(sweep, list):
+            raise ValueError("several run folders need an output folder (--out)")
+        out = sweep
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     written = []
     for axis, (_, _, xlabel) in AXES.items():
         fig, ax = plt.subplots(figsize=(7, 4))
@@ -189,7 +248,7 @@ def make_sweep_report(sweep: str | Path) -> list[Path]:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
         fig.tight_layout()
-        written.append(save_figure(fig, sweep / f"sweep_capture_vs_{axis}.png", plt))
+        written.append(save_figure(fig, out / f"sweep_capture_vs_{axis}.png", plt))
 
     fig, ax = plt.subplots(figsize=(7, 1.2 + 0.5 * len(report["points"])))
     for i, p in enumerate(report["points"]):
@@ -204,9 +263,9 @@ def make_sweep_report(sweep: str | Path) -> list[Path]:
     ax.set_xlabel("final greedy capture rate [%]: seeds (dots), IQM (diamond), 95 % CI (bar)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    written.append(save_figure(fig, sweep / "sweep_final_capture.png", plt))
+    written.append(save_figure(fig, out / "sweep_final_capture.png", plt))
 
-    path = sweep / "sweep_report.json"
+    path = out / "sweep_report.json"
     path.write_text(json.dumps(report, indent=2))
     written.append(path)
     return written

@@ -122,7 +122,9 @@ def register(subparsers) -> None:
     ev.set_defaults(func=_evaluate)
 
     rep = subparsers.add_parser(
-        "report", help="learning-curve figures of a run (Fig. 3a/3b/3c), or the aggregate of a sweep"
+        "report",
+        help="learning-curve figures of a run (Fig. 3a/3b/3c), or the aggregate of a sweep or of several runs",
     )
-    rep.add_argument("run", help="run folder or sweep folder")
+    rep.add_argument("run", nargs="+", help="run folder or sweep folder; several run folders: their aggregate")
+    rep.add_argument("--out", default=None, help="folder for the aggregate of several run folders")
     rep.set_defaults(func=_report)

@@ -1,5 +1,6 @@
 """``capturelab report runs/NAME``: figures like the paper's Fig. 3 from a run's CSV logs
-(a sweep folder, one with ``sweep.json``, gets the aggregate of :mod:`policies.aggregate`).
+(a sweep folder, one with ``sweep.json``, gets the aggregate of :mod:`policies.aggregate`;
+so do several run folders, ``capturelab report RUN1 RUN2 ... --out DIR``, seeds trained separately).
 
 * ``fig3a_learning_curve.png``: training episode return (unshaped), exponentially smoothed
   with factor 0.95, with the greedy evaluations on a second panel;
@@ -147,14 +148,17 @@ def save_figure(fig, path: Path, plt) -> Path:
 
 
 def main(args) -> int:
+    runs = list(args.run)
     try:
-        if (Path(args.run) / "sweep.json").is_file():
+        if len(runs) > 1 or (Path(runs[0]) / "sweep.json").is_file():
             from .aggregate import make_sweep_report, table
 
-            paths = make_sweep_report(args.run)
+            if len(runs) > 1 and args.out is None:
+                raise ValueError("several run folders need --out, the folder for their aggregate")
+            paths = make_sweep_report(runs if len(runs) > 1 else runs[0], args.out)
             print(table(json.loads(paths[-1].read_text())))
         else:
-            paths = make_report(args.run)
+            paths = make_report(runs[0])
         for path in paths:
             print(path)
     except ValueError as exc:

@@ -1,0 +1,63 @@
+"""``capturelab report`` over several separately trained run folders: seeds grouped by preset."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from app.cli import main
+from policies.aggregate import iqm
+from policies.presets import get_preset
+from policies.train import EVAL_COLUMNS
+
+
+def _run(folder, preset, seed, captures, minutes_per_eval=3.0):
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"preset": preset, "seed": seed, "threads": 1}))
+    with open(folder / "eval.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(EVAL_COLUMNS)
+        for i, c in enumerate(captures):
+            row = dict.fromkeys(EVAL_COLUMNS, 0.0)
+            row.update(
+                episodes=100 * i,
+                env_steps=1000 * (i + 1),
+                updates=500 * (i + 1),
+                wall_time=60 * minutes_per_eval * (i + 1),
+            )
+            row.update(capture_rate=c, mean_return=100 * c)
+            w.writerow([row[k] for k in EVAL_COLUMNS])
+    return folder
+
+
+def test_several_runs_are_grouped_by_preset_and_changed_fields(tmp_path, capsys):
+    v2 = get_preset("v2").as_dict()
+    finals = [0.90, 0.95, 0.80, 0.99]
+    runs = [_run(tmp_path / f"v2_s{i}", v2, i, [0.1, 0.5, f]) for i, f in enumerate(finals, 1)]
+    ablation = _run(tmp_path / "no_avg", {**v2, "actor_average_tau": 0.0}, 1, [0.2, 0.6, 0.7])
+
+    assert main(["report", *map(str, runs), str(ablation), "--out", str(tmp_path / "agg")]) == 0
+    out = capsys.readouterr().out
+    assert "preset=v2, actor_average_tau=0.0: seed 1: 70.0%" in out
+    assert (tmp_path / "agg" / "sweep_final_capture.png").stat().st_size > 0
+    report = json.loads((tmp_path / "agg" / "sweep_report.json").read_text())
+    points = {p["label"]: p for p in report["points"]}
+    assert set(points) == {"preset=v2", "preset=v2, actor_average_tau=0.0"}
+    main_point = points["preset=v2"]
+    assert main_point["final_capture_rate"] == {str(i): f for i, f in enumerate(finals, 1)}
+    assert main_point["iqm"] == pytest.approx(float(iqm(finals)))
+    lo, hi = main_point["iqm_ci95"]
+    assert min(finals) <= lo <= main_point["iqm"] <= hi <= max(finals)
+    assert main_point["minutes_to_95"] == {"1": None, "2": 9.0, "3": None, "4": 9.0}
+    assert main_point["updates"]["1"] == 1500
+
+
+def test_several_runs_need_an_output_folder_and_real_runs(tmp_path, capsys):
+    run = _run(tmp_path / "a", get_preset("v2").as_dict(), 1, [0.5])
+    assert main(["report", str(run), str(run)]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert main(["report", str(run), str(tmp_path / "nothing"), "--out", str(tmp_path / "agg")]) == 2
+    assert "nothing is not a training run" in capsys.readouterr().err
+    assert not (tmp_path / "agg").exists()
