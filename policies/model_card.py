@@ -136,6 +136,102 @@ def _experiments(card: dict) -> list[str]:
     return lines
 
 
+def _robustness(card: dict) -> list[str]:
+    robustness = card["evaluation"].get("robustness")
+    if not robustness:
+        return []
+    from sim.realism import get_realism
+
+    lines = [
+        "## Robustness (analytic, 1000 episodes, seed 0, evaluation conditions of `sim/realism.py`)",
+        "",
+        "| condition | what changes | capture | mean return | post-capture rate mean ± std [deg/s] | outcomes |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, s in {"ideal": card["evaluation"]["analytic"], **robustness}.items():
+        pc = s["post_capture_rate_deg_s"]
+        lines.append(
+            f"| `{name}` | {get_realism(name).description} | {_pct(s['capture_rate'])} | {s['mean_return']:.1f} | "
+            f"{_num(pc['mean'])} ± {_num(pc['std'])} | "
+            + ", ".join(f"{k} {v}" for k, v in s["outcomes"].items())
+            + " |"
+        )
+    wide = robustness.get("wide_spin")
+    if wide:
+        bins = wide["capture_rate_by_spin_bin"]
+        lines += [
+            "",
+            "Capture rate per 2 deg/s spin bin under `wide_spin` (training covered -10..+10 deg/s):",
+            "",
+            "| spin [deg/s] | "
+            + " | ".join(f"{b['spin_deg_s'][0]:+.0f}..{b['spin_deg_s'][1]:+.0f}" for b in bins)
+            + " |",
+            "|---|" + "---|" * len(bins),
+            "| capture | " + " | ".join(_pct(b["capture_rate"]) for b in bins) + " |",
+        ]
+    lines.append("")
+    return lines
+
+
+def _seeds(card: dict) -> list[str]:
+    seeds = card.get("seeds")
+    if not seeds:
+        return []
+    runs = " ".join(seeds["runs"])
+    lines = [
+        "## Seeds",
+        "",
+        *_wrapped(
+            "Final greedy capture rate of each seed (its last evaluation: 512 fixed analytic episodes kept out of "
+            f"replay), as `capturelab report {runs} --out DIR` prints it; interval: {seeds['interval']}."
+        ),
+        "",
+        "| preset | seed | final capture | best evaluation | updates | wall time [min] | first at ≥ 95 % [min] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for p in seeds["points"]:
+        for seed, final in p["final_capture_rate"].items():
+            lines.append(
+                f"| {p['label']} | {seed} | {_pct(final)} | {_pct(p['best_capture_rate'][seed])} | "
+                f"{p['updates'][seed]:,} | {p['minutes'][seed]:.0f} | {_num(p['minutes_to_95'][seed], '{:.0f}')} |"
+            )
+    for p in seeds["points"]:
+        lo, hi = p["iqm_ci95"]
+        interval = f"[{_pct(lo)}, {_pct(hi)}]" if lo is not None else "(needs ≥ 2 seeds)"
+        lines.append("")
+        lines.append(
+            f"IQM of the final capture rate, {p['label']}, {len(p['seeds'])} seeds: {_pct(p['iqm'])}, 95 % interval {interval}."
+        )
+    lines.append("")
+    return lines
+
+
+def _ablations(card: dict) -> list[str]:
+    rows = card.get("ablations")
+    if not rows:
+        return []
+    lines = [
+        "## Ablation: the averaged actor",
+        "",
+        *_wrapped(
+            "The same training run read out two ways at its final checkpoint (same budget, same critic): the Polyak "
+            "average of the actor that the preset keeps and evaluates, and the raw actor it averages; 1000 analytic "
+            "episodes each, seed 0."
+        ),
+        "",
+        "| run | seed | updates | tau | averaged: capture / return | raw: capture / return |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| `{r['run']}` | {r['seed']} | {r['updates']:,} | {r['actor_average_tau']:g} | "
+            f"{_pct(r['averaged']['capture_rate'])} / {r['averaged']['mean_return']:.1f} | "
+            f"{_pct(r['raw']['capture_rate'])} / {r['raw']['mean_return']:.1f} |"
+        )
+    lines.append("")
+    return lines
+
+
 def _notes(card: dict) -> list[str]:
     notes = card.get("notes") or []
     if not notes:
@@ -156,7 +252,9 @@ def render(card: dict) -> str:
         'bounds), loaded with `torch.load(..., weights_only=True)` by `policies.registry.load_policy("d4pg")`.',
         "",
     ]
-    lines += _training(card) + _evaluation(card) + _experiments(card) + _notes(card)
+    sections = (_training, _evaluation, _robustness, _seeds, _ablations, _experiments, _notes)
+    for section in sections:
+        lines += section(card)
     return "\n".join(lines)
 
 

@@ -95,14 +95,19 @@ def load_actor(path: str | Path) -> Actor:
         raise ValueError(f"policy weights file {path} is not a readable torch state dict: {exc}") from None
     if isinstance(state, dict) and "actor" in state and isinstance(state["actor"], dict):
         state = state["actor"]
+    return actor_from_state(state, f"policy weights file {path}")
+
+
+def actor_from_state(state, where: str) -> Actor:
+    """An :class:`Actor` holding the state dict ``state``; a bad one raises ``ValueError`` naming ``where``."""
     if not isinstance(state, dict) or "net.0.weight" not in state:
-        raise ValueError(f"policy weights file {path} does not hold an actor state dict")
+        raise ValueError(f"{where} does not hold an actor state dict")
     hidden = (state["net.0.weight"].shape[0], state["net.2.weight"].shape[0])
     actor = Actor(hidden)
     try:
         actor.load_state_dict(state)
     except RuntimeError as exc:
-        raise ValueError(f"policy weights file {path} does not match the actor network: {exc}") from None
+        raise ValueError(f"{where} does not match the actor network: {exc}") from None
     return actor
 
 

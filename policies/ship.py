@@ -1,6 +1,6 @@
 """Choose, evaluate and ship a trained actor as ``policies/trained/d4pg.pt`` with its model card.
 
-    .venv/bin/python -m policies.ship --run runs/NAME [--candidates 4] [--pymunk-episodes 200]
+    .venv/bin/python -m policies.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
 
 1. Selection: candidates are the ``--candidates`` snapshots with the best greedy
    evaluations in the run's ``eval.csv`` and weight averages of k consecutive snapshots
@@ -10,10 +10,17 @@
    (then mean return) wins. The reported figures use another seed, so they are not
    inflated by this choice.
 2. Evaluation of the chosen actor (the figures of the model card): analytic, 1000 episodes,
-   seed 0; the 200-episode analytic check the artifact test repeats; pymunk, 200 episodes,
+   seed 0; the 200-episode analytic check the artifact test repeats; pymunk, 300 episodes,
    seed 0; the Table 4 and perturbation experiments in both simulators (figures under
    ``policies/trained/figures/`` for the pymunk twin, ``out/experiments/`` for both).
-3. Writes ``d4pg.pt`` (actor state dict only), ``model_card.json`` and ``MODEL_CARD.md``, which
+   Robustness: the analytic evaluation conditions of :mod:`sim.realism` (sensor noise, delay,
+   target mass, wide spin), 1000 episodes each, seed 0.
+3. Seeds and ablation: ``--seed-runs`` names the other runs of the same preset (different
+   seeds); with the shipped run they give the per-seed table and the IQM with its 95 %
+   interval (:func:`policies.aggregate.aggregate`, what ``capturelab report`` prints). For
+   every such run with an averaged actor, the ablation of that lever at the same budget: its
+   final checkpoint's averaged and raw actors, 1000 analytic episodes each, seed 0.
+4. Writes ``d4pg.pt`` (actor state dict only), ``model_card.json`` and ``MODEL_CARD.md``, which
    :mod:`policies.model_card` renders from the JSON alone. The JSON starts with no ``notes`` and
    no ``learning_curve_figures``: add them to the JSON, then rerun ``python -m policies.model_card``.
 """
@@ -30,16 +37,21 @@ from pathlib import Path
 
 import torch
 
+from sim.realism import REALISM
+
+from .aggregate import aggregate
 from .d4pg import Actor
 from .evaluate import evaluate, summarise
 from .experiments import run_experiments
 from .model_card import write as write_model_card
-from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, load_actor, load_policy
+from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, actor_from_state, load_actor, load_policy
 from .rollout import run_greedy_episodes
 
 SELECTION_SEED = 777
 REPORT_SEED = 0
 GUARD_EPISODES = 200
+ROBUSTNESS = tuple(name for name, r in REALISM.items() if name != "ideal" and not r.twin_physics)
+"""The evaluation conditions the analytic model can run (the lab physics ones need the twin)."""
 PAPER = {
     "capture_rate": 29 / 35,
     "mean_return": 77.4,
@@ -102,6 +114,38 @@ def select(run: Path, count: int, windows: tuple[int, ...], ends: int) -> tuple[
     return best["candidate"], actors[best["candidate"]], table
 
 
+def seed_table(runs: list[Path]) -> dict:
+    """Per-seed final greedy capture rates and their IQM with its 95 % interval (no curves)."""
+    report = aggregate(runs)
+    return {
+        "runs": [str(r) for r in runs],
+        "interval": report["interval"],
+        "points": [{k: v for k, v in p.items() if k != "curves"} for p in report["points"]],
+    }
+
+
+def averaging_ablation(run: Path) -> dict | None:
+    """The averaged and the raw actor of ``run``'s final checkpoint, 1000 analytic episodes each
+    on seed 0 (None when the run keeps no averaged actor)."""
+    checkpoint = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
+    learner = checkpoint["learner"]
+    if "averaged_actor" not in learner:
+        return None
+    config = json.loads((run / "config.json").read_text())
+    row = {
+        "run": str(run),
+        "seed": config["seed"],
+        "updates": learner["updates"],
+        "actor_average_tau": config["preset"]["actor_average_tau"],
+    }
+    for label, key in (("averaged", "averaged_actor"), ("raw", "actor")):
+        actor = actor_from_state(learner[key], f"{run / 'checkpoint.pt'} entry {key!r}")
+        s = summarise(run_greedy_episodes(ActorPolicy(actor, label), 1000, seed=REPORT_SEED))
+        row[label] = {"capture_rate": s["capture_rate"], "mean_return": s["mean_return"]}
+        log(f"ablation {run.name} {label}: capture {s['capture_rate']:.1%}")
+    return row
+
+
 def machine() -> str:
     with open("/proc/cpuinfo") as f:
         cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), platform.processor())
@@ -116,7 +160,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description="choose, evaluate and ship a trained actor")
     parser.add_argument("--run", required=True)
     parser.add_argument("--candidates", type=int, default=4)
-    parser.add_argument("--pymunk-episodes", type=int, default=200)
+    parser.add_argument("--pymunk-episodes", type=int, default=300)
+    parser.add_argument("--seed-runs", nargs="*", default=[], help="other seeds' run folders of the same preset")
     parser.add_argument("--windows", default="3,4,5,6,7,8", help="snapshot-average sizes to try")
     parser.add_argument("--ends", type=int, default=3, help="averages end at each of the last N snapshots")
     args = parser.parse_args()
@@ -141,6 +186,13 @@ def main() -> int:
                 e["figure"] = str(Path(e["figure"]).relative_to(TRAINED_DIR)) if sim == "pymunk" else e["figure"]
     pymunk = evaluate("d4pg", args.pymunk_episodes, REPORT_SEED, "pymunk", log)
     log(f"pymunk {args.pymunk_episodes}: capture {pymunk['capture_rate']:.1%}")
+    robustness = {}
+    for name in ROBUSTNESS:
+        robustness[name] = evaluate("d4pg", 1000, REPORT_SEED, "analytic", realism=name)
+        log(f"analytic 1000 under {name}: capture {robustness[name]['capture_rate']:.1%}")
+    runs = [run, *map(Path, args.seed_runs)]
+    seeds = seed_table(runs)
+    ablations = [row for row in map(averaging_ablation, runs) if row is not None]
 
     checkpoint = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
     config = json.loads((run / "config.json").read_text())
@@ -172,7 +224,10 @@ def main() -> int:
             "analytic_guard": {"episodes": GUARD_EPISODES, "seed": REPORT_SEED, "capture_rate": guard["capture_rate"]},
             "pymunk": pymunk,
             "experiments": experiments,
+            "robustness": robustness,
         },
+        "seeds": seeds,
+        "ablations": ablations,
         "paper": PAPER,
         "learning_curve_figures": [],
         "notes": [],
