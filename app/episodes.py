@@ -1,7 +1,9 @@
 """Episodes of the live session: the phase machine of the current one and the history of
 finished ones (with their per-step records, for download and recording).
 
-Phases: :attr:`Phase.RUNNING` (guidance on), :attr:`Phase.POST_CAPTURE` (captured: no
+Phases: :attr:`Phase.RUNNING` (guidance on), :attr:`Phase.DETUMBLING` (captured, and the
+policy declares a post-capture phase: its detumble law flies until the combined body is at rest,
+:func:`policies.evaluate.detumble_verdict`), :attr:`Phase.POST_CAPTURE` (captured: no
 guidance, the combined body keeps the spin the physics gives it for a while), and
 :attr:`Phase.FINISHED` (collided, off the table, timed out, or the post-capture time is over:
 the picture is frozen until a reset).
@@ -17,11 +19,13 @@ import numpy as np
 
 from sim.task import Collision, Outcome
 
+from .runs import RecordedRun, RunStart
 from .telemetry import EpisodeSummary, InitialFields, StepRecord, builtin
 
 
 class Phase(StrEnum):
     RUNNING = "running"
+    DETUMBLING = "detumbling"
     POST_CAPTURE = "post_capture"
     FINISHED = "finished"
 
@@ -35,14 +39,31 @@ class Episode:
     """One episode's bookkeeping: its identity, phase, records and summary.
 
     ``label`` is the start's name (``random``, ``ic1``..``ic3``, or ``custom``); ``fields`` the
-    explicit start, if any; ``policy`` the policy's name at the reset.
+    explicit start, if any; ``policy`` the policy's name at the reset; ``start`` how the world
+    was started (the recorded run, :attr:`run`, begins there).
     """
 
-    def __init__(self, episode_id: int, label: str, seed: int | None, policy: str, fields: InitialFields | None):
+    def __init__(
+        self,
+        episode_id: int,
+        label: str,
+        seed: int | None,
+        policy: str,
+        fields: InitialFields | None,
+        start: RunStart | None = None,
+    ):
         self.id = episode_id
         self.phase = Phase.RUNNING
         self.records: list[StepRecord] = []
         """Every control step so far (it keeps growing through the post-capture time)."""
+        self.run = RecordedRun(start or RunStart(label, None, seed))
+        """The start and the command of every guidance step so far (:mod:`app.runs`)."""
+        self.detumble_steps = 0
+        """Post-capture guidance steps flown so far."""
+        self.fuel_at_capture: float | None = None
+        """Thruster impulse spent when a detumble began [N s]; None: no detumble phase."""
+        self.hold_from = math.inf
+        """Simulated time from which the post-capture time counts [s] (the capture, or the end of the detumble)."""
         self.perturbations = 0
         self.finished_at = math.inf
         """Wall time [s, time.monotonic()] at which the episode froze; inf while it flies."""
@@ -61,6 +82,8 @@ class Episode:
             "capture_time": None,
             "post_capture_rate_predicted": None,
             "post_capture_rate_measured": None,
+            "rest_time": None,
+            "detumble_fuel": None,
             "perturbations": 0,
         }
 
@@ -79,7 +102,7 @@ class Episode:
     def add(self, record: StepRecord) -> None:
         """Append a control step's record; after a capture, update the measured spin (their mean)."""
         self.records.append(record)
-        if self.phase is Phase.POST_CAPTURE:
+        if self.phase is Phase.POST_CAPTURE and self.fuel_at_capture is None:  # the spin the physics gives
             measured = [r["measured_spin"] for r in self.records if r["measured_spin"] is not None]
             if measured:
                 self.summary["post_capture_rate_measured"] = float(np.mean(measured))
@@ -102,8 +125,24 @@ class Episode:
         )
         if capture:
             self.phase = Phase.POST_CAPTURE
+            self.hold_from = capture["time"]
         else:
             self.freeze(now)
+
+    def start_detumble(self, fuel: float) -> None:
+        """The policy flies its post-capture phase from now (``fuel``: thruster impulse so far [N s])."""
+        self.phase = Phase.DETUMBLING
+        self.fuel_at_capture = fuel
+
+    def end_detumble(self, rest_time: float, fuel: float, now: float) -> None:
+        """The detumble is over at simulated time ``now`` [s]: ``rest_time`` from capture [s] (NaN:
+        not at rest in time, or released), ``fuel`` the thruster impulse so far [N s]; the
+        combined body is then shown for the post-capture time."""
+        self.summary.update(
+            rest_time=None if math.isnan(rest_time) else rest_time, detumble_fuel=fuel - self.fuel_at_capture
+        )
+        self.phase = Phase.POST_CAPTURE
+        self.hold_from = now
 
     def freeze(self, now: float) -> None:
         """Stop the physics (the post-capture time is over, or the task ended without a capture)."""

@@ -23,6 +23,7 @@ import viser.uplot
 
 from sim import params as P
 
+from .ghost_view import GhostPanel
 from .gui_exports import EpisodeDownloads
 from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import RELEASED, LiveSession
@@ -158,6 +159,19 @@ def legend_markdown() -> str:
     ]
     rows = "\n".join(f"- <span style='color:{rgb_hex(COLOURS[key])}'>■</span> {text}" for key, text in items)
     return f"**Legend** (1 m of arrow = {1 / MOMENTUM_ARROW_SCALE:g} kg·m/s)\n\n{rows}"
+
+
+def detumble_text(detumble: dict | None) -> str:
+    """The readout of a policy's post-capture phase (the snapshot's ``detumble`` entry)."""
+    if detumble is None:
+        return "—"
+    if detumble["active"]:
+        state = f"**detumbling**, {detumble['elapsed']:.1f} s since capture"
+    elif detumble["rest_time"] is not None:
+        state = f"at rest {detumble['rest_time']:.1f} s after capture"
+    else:
+        state = f"not at rest within {P.DETUMBLE_DURATION:g} s"
+    return f"{state}, fuel {detumble['fuel']:.3f} N·s"
 
 
 def pressed(value) -> bool:
@@ -402,6 +416,7 @@ class PlaygroundGui:
         with tabs.add_tab("Episodes"):
             self.downloads = EpisodeDownloads(gui, self.session)
             self.replay = ScrubberPanel(gui, self.session, self.downloads.choice, lambda: self.downloads.ids)
+            self.ghost = GhostPanel(gui, self.session, self.downloads.choice, lambda: self.downloads.ids)
             self.history = gui.add_markdown(self._history_markdown([]))
         with tabs.add_tab("Learn"):
             gui.add_markdown(learn_markdown())
@@ -476,6 +491,7 @@ class PlaygroundGui:
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
             *self.downloads.inputs(),
             *self.replay.inputs(pressed),
+            *self.ghost.inputs(pressed),
         ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
@@ -538,6 +554,7 @@ class PlaygroundGui:
             ),
             ("Kinetic energy", f"{snap['kinetic_energy'] * 1000:.2f} mJ"),
             ("Fuel used (impulse)", f"thrust {fuel['force']:.3f} N·s, torques {fuel['torque']:.4f} N·m·s"),
+            ("Detumble after capture", detumble_text(snap["detumble"])),
             ("End-effector to port", f"{snap['docking_distance']:.3f} m"),
             (f"Joints (limits ±{math.degrees(P.JOINT_LIMIT):.0f}°)", joints),
             ("Real time", f"{snap['realtime_factor']:.2f} of requested {snap['speed']:g}×"),
@@ -604,6 +621,7 @@ class PlaygroundGui:
         self._sync("spin", spin, lambda v: setattr(self.spin, "value", v))
 
         self.replay.refresh()
+        self.ghost.refresh(snap)
         episodes = self.session.episodes()
         ids = tuple((e["id"], e["post_capture_rate_measured"]) for e in episodes)
         if ids != self._history_ids:

@@ -107,3 +107,19 @@ class Guidance:
             action = np.zeros(len(P.ACTION_BOUNDS))
             apply(action)
             return action
+
+    def act_post_capture(self, observation: np.ndarray, apply: Callable[[np.ndarray], None]) -> np.ndarray | None:
+        """The policy's post-capture base effort (3,) [N, N m] for one observation (16,), handed to
+        ``apply``; None (nothing applied) when the policy has no post-capture phase, or when it
+        fails (then it is replaced by the fallback, with a notice, like :meth:`act`)."""
+        if self.policy.post_capture is None:
+            return None
+        try:
+            effort = np.asarray(self.policy.post_capture(observation[None]), dtype=float).reshape(3)
+            apply(effort)
+            return effort
+        except ValueError as exc:
+            log.warning("post-capture guidance of %r failed: %s", self.name, exc)
+            self.notice = f"Policy {self.name!r} failed after the capture ({exc}); switched to '{FALLBACK_POLICY}'."
+            self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
+            return None

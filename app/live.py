@@ -13,9 +13,16 @@ loop advances the physics in slices of whole physics sub-steps so the picture mo
 ``speed`` simulated seconds per wall second (:data:`app.limits.SPEED_RANGE`). The walk of
 one control step, from the policy to the scene, is told in ``docs/architecture.md``.
 
-After a capture the combined body keeps the spin the physics gives it for ``post_capture_s``
-simulated seconds; with ``auto_restart`` a new episode starts after that, or
-``restart_delay_s`` wall seconds after any other ending.
+After a capture, a policy that declares a post-capture phase (``policy.post_capture``, the
+classical guidance) goes on flying its detumble law until the combined body is at rest, as
+:func:`policies.evaluate.detumble` does in the twin (phase ``detumbling``); the learned policy
+stops at capture. Then the combined body is shown for ``post_capture_s`` simulated seconds; with
+``auto_restart`` a new episode starts after that, or ``restart_delay_s`` wall seconds after any
+other ending.
+
+Every episode records its start and each guidance step's command (:mod:`app.runs`), and a
+ghost run (:mod:`app.ghost`) can fly another guidance from a finished episode's start beside
+the live world, in step with it.
 
 Listeners (:meth:`LiveSession.subscribe`) receive the events of :data:`app.telemetry.Event`
 in the thread that caused them, after the lock is released.
@@ -33,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from policies.evaluate import detumble_verdict, fuel_spent
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import rotate
@@ -43,8 +51,10 @@ from sim.validation import finite_scalar
 
 from .episodes import Episode, EpisodeHistory, Phase
 from .events import EventBus, Listener
+from .ghost import GhostFrame, GhostRun, check_guidance
 from .guidance import DEFAULT_POLICY, Guidance
 from .limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, MAX_SEED, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
+from .runs import ACT, POST_CAPTURE, RecordedRun, RunStart, guidance_step
 from .telemetry import EpisodeSummary, EpisodeTelemetry, Event, Snapshot, StepRecord, builtin, step_record
 
 log = logging.getLogger(__name__)
@@ -182,6 +192,7 @@ class LiveSession:
         self._episode = Episode(0, "ic1", None, self._guidance.name, None)
         self._action = np.zeros(len(P.ACTION_BOUNDS))
         self._drag = DragLine()
+        self._ghost: GhostRun | None = None
         self._mutate(self._reset_locked, initial_condition, seed)
         self._events.discard()  # nobody listens yet
 
@@ -277,8 +288,7 @@ class LiveSession:
         self._substep_debt -= n
         simulated = self._advance_substeps(n)
         self._measure_realtime(wall_dt, simulated)
-        capture_time = episode.summary["capture_time"]
-        if episode.phase is Phase.POST_CAPTURE and self._world.time - capture_time >= self._post_capture_s:
+        if episode.phase is Phase.POST_CAPTURE and self._world.time - episode.hold_from >= self._post_capture_s:
             if self._auto_restart:
                 self._reset_locked(None, None)
             else:
@@ -300,6 +310,7 @@ class LiveSession:
                 self._begin_control_step()
             k = min(n - done, self._substeps_left)
             transition = self._world.advance(k * self._substep)
+            self._ghost_call(GhostRun.advance, k * self._substep)
             done += k
             self._substeps_left -= k
             if self._substeps_left == 0:
@@ -309,12 +320,44 @@ class LiveSession:
         return done * self._substep
 
     def _begin_control_step(self) -> None:
-        if self._episode.phase is Phase.RUNNING:
-            self._action = self._guidance.act(self._world.observation(), self._world.act)
-        else:  # captured: no guidance
-            self._action = np.zeros(len(P.ACTION_BOUNDS))
-            self._world.act(self._action)
-        self._substeps_left = self._world.config.substeps_per_step
+        episode, world = self._episode, self._world
+        self._action = np.zeros(len(P.ACTION_BOUNDS))
+        step = None
+        if episode.phase is Phase.RUNNING:
+            self._action = self._guidance.act(world.observation(), world.act)
+            step = guidance_step(ACT, self._action)
+        elif episode.phase is Phase.DETUMBLING and self._detumble_goes_on():
+            effort = self._guidance.act_post_capture(world.observation(), world.act_post_capture)
+            if effort is None:  # the policy now flying has no post-capture phase (or failed)
+                episode.end_detumble(math.nan, fuel_spent(world), world.time)
+            else:
+                step = guidance_step(POST_CAPTURE, effort)
+                episode.detumble_steps += 1
+        if step is None:  # captured: no (more) guidance
+            world.act(self._action)
+            step = guidance_step(ACT, self._action)
+        episode.run.steps.append(step)
+        self._ghost_call(GhostRun.begin_step)
+        self._substeps_left = world.config.substeps_per_step
+
+    def _detumble_goes_on(self) -> bool:
+        """Whether the detumble continues for another step; else record its end."""
+        verdict = detumble_verdict(self._world, self._episode.detumble_steps)
+        if verdict is not None:
+            self._episode.end_detumble(verdict, fuel_spent(self._world), self._world.time)
+        return verdict is None
+
+    def _ghost_call(self, method, *args) -> None:
+        """``method(ghost, *args)`` on the ghost run if there is one; a ghost that fails is dropped
+        (logged, with a notice), never the live world."""
+        if self._ghost is None:
+            return
+        try:
+            method(self._ghost, *args)
+        except Exception as exc:
+            log.exception("ghost run failed; dropping it")
+            self._ghost = None
+            self._guidance.notice = f"The ghost run stopped on an error and was cleared: {exc}"
 
     def _end_control_step(self, transition) -> None:
         _, reward, terminated, truncated, info = transition
@@ -333,6 +376,8 @@ class LiveSession:
         self._emit({"type": "step", "record": record})
         if episode.phase is Phase.RUNNING and (terminated or truncated):
             episode.end(info, telemetry, time.monotonic())
+            if episode.phase is Phase.POST_CAPTURE and self._guidance.policy.post_capture is not None:
+                episode.start_detumble(fuel_spent(self._world))
             self._history.add(episode)
             self._emit({"type": "episode_end", "episode": builtin(episode.summary)})
 
@@ -375,16 +420,16 @@ class LiveSession:
 
     def _reset_locked(self, initial_condition, seed, target_spin: float | None = None) -> None:
         label, ic, seed = self._resolve_start(initial_condition, seed)
-        self._world.reset(initial_conditions=ic, seed=seed)  # validates; the world is unchanged on error
-        if target_spin is not None:
-            self._world.set_target_spin(target_spin)
+        start = RunStart(label, ic, seed, target_spin)
+        start.apply(self._world)  # validates; the world is unchanged on error
+        self._ghost = None
         if label != "custom":
             self._initial_condition = label
         self._episodes_started += 1
         fields = ic.as_fields() if ic is not None else None
         if fields is not None and target_spin is not None:
             fields["qd_t"] = target_spin
-        self._episode = Episode(self._episodes_started, label, seed, self._guidance.name, fields)
+        self._episode = Episode(self._episodes_started, label, seed, self._guidance.name, fields, start)
         self._substeps_left = 0
         self._substep_debt = 0.0
         self._action = np.zeros(len(P.ACTION_BOUNDS))
@@ -485,6 +530,66 @@ class LiveSession:
             self._settings(policy=name)
 
         self._mutate(apply)
+
+    # ----------------------------------------------------------------------------------
+    # recorded runs and the ghost run ("Replay beside")
+    def recorded_run(self, episode_id: int) -> RecordedRun:
+        """The start and guidance commands of episode ``episode_id`` (a finished one kept, or the
+        current one), a copy; KeyError for any other id."""
+        with self.lock:
+            episode = self._episode if episode_id == self._episode.id else self._history.get(episode_id)
+            return episode.run.copy()
+
+    @staticmethod
+    def check_ghost_guidance(name) -> str:
+        """``name`` if a ghost can fly it (:data:`app.ghost.GHOST_GUIDANCE`), else ValueError naming it."""
+        return check_guidance(name)
+
+    def start_ghost(self, episode_id: int, guidance: str) -> Snapshot:
+        """Replay beside: a new live episode from finished episode ``episode_id``'s start, and a
+        ghost flying ``guidance`` (:data:`app.ghost.GHOST_GUIDANCE`) from the same start, in step.
+        KeyError for an episode not kept; ValueError (nothing changed) for an unknown guidance or
+        a policy that cannot be loaded. The next reset clears the ghost."""
+        check_guidance(guidance)
+
+        def apply():
+            run = self._history.get(episode_id).run.copy()
+            ghost = GhostRun(run, guidance, episode_id, self._world.config)
+            start = run.start
+            self._reset_locked(
+                start.initial_conditions if start.label == "custom" else start.label, start.seed, start.target_spin
+            )
+            self._ghost = ghost
+            self._settings(ghost=guidance)
+
+        self._mutate(apply)
+        return self.snapshot()
+
+    def clear_ghost(self) -> None:
+        """Remove the ghost run (nothing happens without one)."""
+
+        def apply():
+            self._ghost = None
+            self._settings(ghost=None)
+
+        self._mutate(apply)
+
+    def ghost_frame(self) -> GhostFrame | None:
+        """The ghost's bodies now, for drawing, or None without a ghost."""
+        with self.lock:
+            return None if self._ghost is None else self._ghost.frame()
+
+    def _detumble_state(self) -> dict | None:
+        episode = self._episode
+        if episode.fuel_at_capture is None:
+            return None
+        active = episode.phase is Phase.DETUMBLING
+        return {
+            "active": active,
+            "elapsed": episode.detumble_steps * P.CONTROL_DT,
+            "rest_time": episode.summary["rest_time"],
+            "fuel": fuel_spent(self._world) - episode.fuel_at_capture if active else episode.summary["detumble_fuel"],
+        }
 
     # ----------------------------------------------------------------------------------
     # the target and the two perturbation experiments
@@ -685,6 +790,8 @@ class LiveSession:
                     "last_action": self._action,
                     "grabbed": t["grab"]["body"] if t["grab"] else None,
                     "contacts": len(t["contacts"]),
+                    "detumble": self._detumble_state(),
+                    "ghost": None if self._ghost is None else self._ghost.summary(),
                 }
             )
 

@@ -24,6 +24,28 @@ def unit(description: str, unit_: str = "") -> FieldInfo:
 
 # --------------------------------------------------------------------------------------
 # the snapshot
+class DetumbleState(TypedDict):
+    """The post-capture guidance phase of a policy that declares one (classical)."""
+
+    active: Annotated[bool, unit("the detumble law is flying now")]
+    elapsed: Annotated[float, unit("time since the capture step", "s")]
+    rest_time: Annotated[float | None, unit("capture to rest; None while detumbling or when not at rest in time", "s")]
+    fuel: Annotated[float, unit("thruster impulse spent by the detumble", "N s")]
+
+
+class GhostState(TypedDict):
+    """The ghost run beside the live one ("Replay beside", :mod:`app.ghost`)."""
+
+    episode_id: Annotated[int, unit("the finished episode whose start it flies from")]
+    guidance: Annotated[str, unit("d4pg | classical | zero | recorded")]
+    time: Annotated[float, unit("the ghost world's time (the live time)", "s")]
+    status: Annotated[str, unit("approaching | mid_way | captured | collided | off_table | timeout")]
+    detumbling: bool
+    rest_time: Annotated[float | None, unit("capture to rest of its detumble, else None", "s")]
+    fuel: Annotated[float, unit("thruster impulse spent", "N s")]
+    docking_distance: Annotated[float, unit("end-effector to docking port", "m")]
+
+
 class PlatformState(TypedDict):
     """Pose and velocity of one platform's base in the table frame."""
 
@@ -64,7 +86,7 @@ class Snapshot(TypedDict):
     time: Annotated[float, unit("simulated time since the reset", "s")]
     episode_id: int
     step: Annotated[int, unit("control steps this episode, post-capture included")]
-    phase: Annotated[str, unit("running | post_capture | finished")]
+    phase: Annotated[str, unit("running | detumbling | post_capture | finished")]
     status: Annotated[str, unit("approaching | mid_way | captured | released | collided | off_table | timeout")]
     outcome: Annotated[str | None, unit("how the episode ended; None while it runs")]
     paused: bool
@@ -91,6 +113,8 @@ class Snapshot(TypedDict):
     last_action: Annotated[list[float], unit("desired accelerations a_x, a_y, a_c, a_1, a_2, a_3", "m/s^2, rad/s^2")]
     grabbed: Annotated[str | None, unit("body pulled by a drag, else None")]
     contacts: Annotated[int, unit("contact events this episode")]
+    detumble: DetumbleState | None
+    ghost: GhostState | None
 
 
 # --------------------------------------------------------------------------------------
@@ -226,6 +250,8 @@ class EpisodeSummary(TypedDict):
     capture_time: Annotated[float | None, unit("when the pin joint locked", "s")]
     post_capture_rate_predicted: Annotated[float | None, unit("h_cmt / I_total at capture", "rad/s")]
     post_capture_rate_measured: Annotated[float | None, unit("mean spin of the captured pair", "rad/s")]
+    rest_time: Annotated[float | None, unit("capture to rest in a detumble phase; None: none, or not at rest", "s")]
+    detumble_fuel: Annotated[float | None, unit("thruster impulse of the detumble phase", "N s")]
     perturbations: int
 
 

@@ -34,6 +34,7 @@ import viser
 
 from sim.kinematics import body_positions
 
+from .ghost_view import GhostScene
 from .gui import PlaygroundGui, pressed
 from .live import LiveSession
 from .presentation import Presentation
@@ -80,6 +81,7 @@ class Playground:
             self.server.gui.main_panel.dock_right()
             self.server.gui.main_panel.set_width(PANEL_WIDTH)
             self.scene = PlaygroundScene(self.server)
+            self.ghost = GhostScene(self.server)
             self.scene.set_top_view()
             self.presentation = Presentation(
                 self.server, lambda button, action: self.guard.allow_per_tab(button, pressed, action), default=present
@@ -178,7 +180,9 @@ class Playground:
         next_time = time.monotonic()
         while not self._stop.is_set():
             try:
-                self.scene.update(self.gui.replay.scrubber.frame() or self.session.frame())
+                replayed = self.gui.replay.scrubber.frame()
+                self.scene.update(replayed or self.session.frame())
+                self.ghost.update(None if replayed else self.session.ghost_frame())
                 if k % panel_every == 0:
                     self.gui.refresh()
             except Exception:  # drawing must never take the server down

@@ -98,16 +98,24 @@ def detumble(world, policy, obs) -> tuple[float, float]:
     :data:`sim.params.REST_LINEAR_SPEED`), for at most :data:`sim.params.DETUMBLE_DURATION`.
     Returns the time to rest [s] (NaN if not at rest in time) and the fuel it spent [N s]."""
     before = fuel_spent(world)
-    rest_time = np.nan
-    for k in range(round(P.DETUMBLE_DURATION / P.CONTROL_DT) + 1):
-        speed, spin = combined_motion(world)
-        if abs(spin) < P.REST_ANGULAR_RATE and speed < P.REST_LINEAR_SPEED:
-            rest_time = k * P.CONTROL_DT
-            break
-        if k * P.CONTROL_DT >= P.DETUMBLE_DURATION or not world.captured:
-            break
+    steps = 0
+    while (rest_time := detumble_verdict(world, steps)) is None:
         obs = world.step_post_capture(policy.post_capture(obs[None])[0])[0]
+        steps += 1
     return rest_time, fuel_spent(world) - before
+
+
+def detumble_verdict(world, steps: int) -> float | None:
+    """Where the detumble of a captured twin ``world`` stands after ``steps`` post-capture guidance
+    steps: None while it goes on, else the time to rest [s] (``steps`` x 0.2 s once the combined
+    body is at rest, :data:`sim.params.REST_ANGULAR_RATE` and :data:`sim.params.REST_LINEAR_SPEED`),
+    or NaN when it is not at rest within :data:`sim.params.DETUMBLE_DURATION` or was released."""
+    speed, spin = combined_motion(world)
+    if abs(spin) < P.REST_ANGULAR_RATE and speed < P.REST_LINEAR_SPEED:
+        return steps * P.CONTROL_DT
+    if steps * P.CONTROL_DT >= P.DETUMBLE_DURATION or not world.captured:
+        return math.nan
+    return None
 
 
 def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]) -> dict:

@@ -1,0 +1,174 @@
+"""The ghost run in the viewer: translucent copies of the chaser, its arm and the target drawn
+from :class:`app.ghost.GhostFrame` under ``/ghost``, and the Episodes tab's "Replay beside" controls.
+
+The copies use the live scene's geometry and colours (:mod:`app.scene`) at
+:data:`GHOST_OPACITY`; they have no grab pads (a drag never reaches the ghost) and are hidden
+while there is no ghost.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import viser
+
+from sim import params as P
+
+from .ghost import GHOST_GUIDANCE, GhostFrame, check_guidance
+from .live import LiveSession
+from .scene import ARM_Z, COLOURS, JOINT_ZERO_TURNS, LINK_WIDTH, PLATFORM_HEIGHT, SHOULDER_LOCAL, yaw_quaternion
+
+GHOST_OPACITY = 0.35
+"""Opacity of the ghost's bodies (0: invisible, 1: as the live ones)."""
+GHOST_LIFT = 0.003
+"""The ghost is drawn this much above the live bodies [m], so coinciding faces do not flicker."""
+GUIDANCE_LABELS = {
+    "d4pg": "learned (D4PG)",
+    "classical": "classical",
+    "zero": "no guidance",
+    "recorded": "its own commands",
+}
+
+
+class GhostScene:
+    """The ghost's nodes on ``server.scene`` (built once, hidden until :meth:`update` gets a frame)."""
+
+    def __init__(self, server: viser.ViserServer):
+        self.server = server
+        s = server.scene
+        side = P.PLATFORM_SIDE
+        self.root = s.add_frame("/ghost", show_axes=False, position=(0.0, 0.0, GHOST_LIFT), visible=False)
+        self.chaser = s.add_frame("/ghost/chaser", show_axes=False)
+        s.add_box(
+            "/ghost/chaser/body",
+            color=COLOURS["chaser"],
+            dimensions=(side, side, PLATFORM_HEIGHT),
+            position=(0, 0, PLATFORM_HEIGHT / 2),
+            opacity=GHOST_OPACITY,
+        )
+        self.joints = []
+        parent, origin = "/ghost/chaser", (*SHOULDER_LOCAL, ARM_Z)
+        for i, length in enumerate(P.LINK_LENGTH, start=1):
+            name = f"{parent}/joint{i}"
+            self.joints.append(s.add_frame(name, show_axes=False, position=origin))
+            s.add_box(
+                f"{name}/link{i}",
+                color=COLOURS["arm"],
+                dimensions=(float(length), LINK_WIDTH, 0.02),
+                position=(length / 2, 0, 0),
+                opacity=GHOST_OPACITY,
+            )
+            parent, origin = name, (float(length), 0.0, 0.0)
+        s.add_icosphere(
+            f"{parent}/end_effector",
+            radius=0.018,
+            color=COLOURS["end_effector"],
+            position=(origin[0], 0.0, 0.01),
+            opacity=GHOST_OPACITY,
+        )
+        self.target = s.add_frame("/ghost/target", show_axes=False)
+        s.add_box(
+            "/ghost/target/body",
+            color=COLOURS["target"],
+            dimensions=(side, side, PLATFORM_HEIGHT),
+            position=(0, 0, PLATFORM_HEIGHT / 2),
+            opacity=GHOST_OPACITY,
+        )
+        s.add_icosphere(
+            "/ghost/target/port",
+            radius=0.014,
+            color=COLOURS["port"],
+            position=(*P.DOCKING_PORT, PLATFORM_HEIGHT + 0.01),
+            opacity=GHOST_OPACITY,
+        )
+
+    def update(self, frame: GhostFrame | None) -> None:
+        """Pose the ghost's bodies from ``frame``, or hide them (None)."""
+        if frame is None:
+            if self.root.visible:
+                self.root.visible = False
+            return
+        with self.server.atomic():
+            self.root.visible = True
+            self.chaser.position = (frame.q[0], frame.q[1], 0.0)
+            self.chaser.wxyz = yaw_quaternion(frame.q[2])
+            for joint, turn in zip(self.joints, np.asarray(frame.q[3:6]) + JOINT_ZERO_TURNS, strict=True):
+                joint.wxyz = yaw_quaternion(turn)
+            self.target.position = (frame.target_pose[0], frame.target_pose[1], 0.0)
+            self.target.wxyz = yaw_quaternion(frame.target_pose[2])
+
+
+def ghost_readout(ghost: dict | None) -> str:
+    """The ghost's line under its controls (``ghost``: the snapshot's ``ghost`` entry)."""
+    if ghost is None:
+        return "No ghost. Pick a finished episode above, a guidance, then Replay beside."
+    rest = "" if ghost["rest_time"] is None else f", at rest {ghost['rest_time']:.1f} s after capture"
+    phase = " · detumbling" if ghost["detumbling"] else ""
+    return (
+        f"Ghost of episode {ghost['episode_id']} flying {GUIDANCE_LABELS[ghost['guidance']]}: "
+        f"t = {ghost['time']:.1f} s · {ghost['status'].replace('_', ' ')}{phase}{rest} · "
+        f"fuel {ghost['fuel']:.3f} N·s"
+    )
+
+
+class GhostPanel:
+    """The "Replay beside" controls, built where the panel's context is (inside the Episodes tab);
+    ``choice`` is the tab's episode dropdown and ``ids`` maps its labels to episode ids."""
+
+    def __init__(self, gui: viser.GuiApi, session: LiveSession, choice, ids: Callable[[], dict[str, int]]):
+        self.session = session
+        self._choice, self._ids = choice, ids
+        by_label = {label: name for name, label in GUIDANCE_LABELS.items() if name in GHOST_GUIDANCE}
+        self._by_label = by_label
+        with gui.add_folder("Replay beside"):
+            self.guidance = gui.add_dropdown(
+                "Ghost flies", tuple(by_label), initial_value=GUIDANCE_LABELS["classical"], hint="The ghost's guidance"
+            )
+            self.start = gui.add_button(
+                "Replay beside",
+                icon=viser.Icon.GHOST,
+                hint="Restart from the chosen episode's start, with a translucent ghost flying the guidance above",
+            )
+            self.clear = gui.add_button("Clear ghost", icon=viser.Icon.GHOST_OFF)
+            self.readout = gui.add_markdown(ghost_readout(None))
+        self._readout = self.readout.content
+
+        @self.start.on_click
+        def _(event):
+            self._person(event, self._start)
+
+        @self.clear.on_click
+        def _(event):
+            self._person(event, session.clear_ghost)
+
+    def _checked_guidance(self, value) -> str:
+        """The rule of the dropdown: one of its labels of a guidance a ghost can fly."""
+        if value not in self._by_label:
+            raise ValueError(f"Ghost flies: {value!r} is not one of {list(self._by_label)}")
+        return check_guidance(self._by_label[value])
+
+    def inputs(self, pressed: Callable[[object], object]) -> list[tuple]:
+        return [(self.guidance, self._checked_guidance), (self.start, pressed), (self.clear, pressed)]
+
+    def _start(self) -> None:
+        episode_id = self._ids().get(self._choice.value)
+        if episode_id is None:
+            raise ValueError("no finished episode is chosen")
+        self.session.start_ghost(episode_id, self._by_label[self.guidance.value])
+
+    @staticmethod
+    def _person(event, fn: Callable[[], object]) -> None:
+        """Run ``fn`` for a person's event; show errors to them."""
+        if event.client is None:
+            return
+        try:
+            fn()
+        except (KeyError, ValueError) as exc:
+            event.client.add_notification("No ghost", str(exc).strip("'\""), auto_close_seconds=6.0, color="red")
+
+    def refresh(self, snap: dict) -> None:
+        """Bring the readout up to date (``snap``: the session's snapshot)."""
+        text = ghost_readout(snap["ghost"])
+        if text != self._readout:
+            self._readout = self.readout.content = text
