@@ -9,17 +9,19 @@ import math
 import httpx
 import numpy as np
 import pytest
-from support.sessions import finish_an_episode
+from support.sessions import TEST_SESSION, finish_an_episode
 from support.waiting import wait_until
 
 from app.live import LiveSession
 from app.runs import ACT, POST_CAPTURE
+from app.server import PlaygroundServer, ServerOptions
 from policies.evaluate import combined_motion, pymunk_episodes
 from policies.registry import available_policies, load_policy
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 
 METRE_TOLERANCE = 1e-9
+TOKEN = "ghost-test-token-0123456789abcdef0123456789"
 
 
 def step_until(session: LiveSession, done, limit: int = P.MAX_EPISODE_STEPS + 200) -> list[dict]:
@@ -187,6 +189,21 @@ def test_ghost_over_the_web_api(playground):
         api.post("/api/ghost", json={"episode_id": finished["id"], "guidance": "zero"})
         assert api.post("/api/reset", json={"preset": "ic1"}).json()["ghost"] is None
         assert session.running and all(np.isfinite(a).all() for a in session.generalised_state())
+
+
+def test_in_classroom_mode_only_the_token_starts_or_clears_a_ghost():
+    with PlaygroundServer(ServerOptions(token=TOKEN), **TEST_SESSION) as server:
+        good = {"Authorization": f"Bearer {TOKEN}"}
+        with httpx.Client(base_url=server.url, headers=good, timeout=30.0) as teacher:
+            finished = finish_an_episode(teacher)
+        with httpx.Client(base_url=server.url, timeout=30.0) as api:
+            body = {"episode_id": finished["id"], "guidance": "classical"}
+            assert api.post("/api/ghost", json=body).status_code == 401
+            assert api.post("/api/ghost", json=body, headers={"Authorization": "Bearer nope"}).status_code == 403
+            assert server.session.snapshot()["ghost"] is None
+            assert api.post("/api/ghost", json=body, headers=good).status_code == 200
+            assert api.delete("/api/ghost").status_code == 401 and server.session.snapshot()["ghost"] is not None
+            assert api.get(f"/api/episodes/{finished['id']}/run").status_code == 200  # reading needs no token
 
 
 JS_NODE_VISIBLE = """(name) => {

@@ -262,6 +262,8 @@ def crafted(gui) -> list[bytes]:
         gui_update(gui.seed, value=1e308),
         gui_update(gui.initial_condition, value="bogus"),
         gui_update(gui.auto_restart, value=True),
+        gui_update(gui.ghost.start, value=True),
+        gui_update(gui.ghost.clear, value=True),
         drag_message("start", (1.2, 1.2), (1.6, 1.0)),
         drag_message("end", (1.2, 1.2), (1.6, 1.0)),
     ]
