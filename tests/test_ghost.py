@@ -153,6 +153,18 @@ def test_a_recorded_ghost_flies_in_step_with_the_live_rerun_and_never_touches_it
     assert session.snapshot()["ghost"] is None and session.ghost_frame() is None
 
 
+def test_a_classical_ghost_detumbles_like_the_live_classical_run(classical_ic1):
+    session, _, _ = classical_ic1
+    flown = next(e for e in session.episodes() if e["policy"] == "classical")
+    session.set_policy("zero")  # the live world now flies no guidance beside the ghost
+    session.start_ghost(flown["id"], "classical")
+    step_until(session, lambda s: s["ghost"]["rest_time"] is not None, limit=200)
+    ghost = session.snapshot()["ghost"]
+    assert ghost["status"] == "captured" and not ghost["detumbling"]
+    assert ghost["rest_time"] == pytest.approx(flown["rest_time"], abs=1e-12)
+    assert session.snapshot()["status"] != "captured" and ghost["time"] == session.time
+
+
 def test_ghost_over_the_web_api(playground):
     session = playground.session
     with httpx.Client(base_url=playground.url, timeout=30.0) as api:
