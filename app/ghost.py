@@ -7,7 +7,8 @@ slices, so the ghost's time is the live time. Nothing flows back: the ghost neve
 live world, and perturbations of the live world do not reach the ghost. Guidance
 (:data:`GHOST_GUIDANCE`): a policy of the registry (with its detumble phase after a capture,
 as in :func:`policies.evaluate.detumble`), or ``recorded``: the episode's own commands
-(:class:`app.runs.RecordedRun`), then zeros once they run out.
+(:class:`app.runs.RecordedRun`), then zeros once they run out (or where the live episode was
+perturbed into a capture the ghost has not made: its detumble commands need a captured ghost).
 """
 
 from __future__ import annotations
@@ -73,9 +74,10 @@ class GhostRun:
     def begin_step(self) -> None:
         """Start the ghost's next 0.2 s guidance step (the live world starts one now)."""
         world = self.world
-        if self._policy is None:
+        if self._policy is None:  # the recorded commands; a detumble command needs the ghost captured too
             step = self._commands[self._steps] if self._steps < len(self._commands) else None
-            step = step or guidance_step(ACT, np.zeros(len(P.ACTION_BOUNDS)))
+            if step is None or (step.kind == POST_CAPTURE and not world.captured):
+                step = guidance_step(ACT, np.zeros(len(P.ACTION_BOUNDS)))
         elif world.captured and self._policy.post_capture is not None and self._detumble_goes_on():
             step = guidance_step(POST_CAPTURE, self._policy.post_capture(world.observation()[None])[0])
             self._detumble_steps += 1

@@ -349,15 +349,14 @@ class LiveSession:
 
     def _ghost_call(self, method, *args) -> None:
         """``method(ghost, *args)`` on the ghost run if there is one; a ghost that fails is dropped
-        (logged, with a notice), never the live world."""
+        (logged; the snapshot's ``ghost`` becomes None), never the live world."""
         if self._ghost is None:
             return
         try:
             method(self._ghost, *args)
-        except Exception as exc:
+        except Exception:
             log.exception("ghost run failed; dropping it")
             self._ghost = None
-            self._guidance.notice = f"The ghost run stopped on an error and was cleared: {exc}"
 
     def _end_control_step(self, transition) -> None:
         _, reward, terminated, truncated, info = transition

@@ -100,8 +100,8 @@ class RecordedRun:
         }
 
     def replay(self, config: TwinConfig | None = None) -> TwinWorld:
-        """Fly the run again in a fresh twin (``config``: the live world's physics settings);
-        returns the world at the end of the last step."""
+        """Fly the run again in a fresh twin with realism off (``config``: the live world's physics
+        settings); returns the world at the end of the last step."""
         world = TwinWorld(config=config)
         self.start.apply(world)
         step_duration = world.config.substeps_per_step * world.config.substep  # as the live loop slices it
