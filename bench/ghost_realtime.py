@@ -1,15 +1,21 @@
 """Does the playground stay real-time at 10x with a ghost run beside the live one?
 
 A real :class:`app.server.PlaygroundServer` (live loop, viewer render thread, web server; no
-browser attached) flies the classical guidance from Table 4 IC 1. After one finished episode,
-each repeat runs the live world at ``--speed`` for ``--window`` wall seconds twice: alone (a
-plain reset), and with a ghost (``POST /api/ghost``'s session call: a second twin world flying
-``--ghost`` from the same start, in step). Both cover the approach, the capture, the detumble
-and the coast. The session's own real-time factor (achieved / requested simulated speed over
-about the last second) is sampled every 0.25 s after a warm-up; the medians and the 10th
-percentiles over all samples are printed, with and without the ghost. The factor stays 1 as long
-as the loop keeps up, so the CPU time the live loop's thread used per wall second of each window
-(its share of one core: the headroom left) is printed beside it.
+browser attached) flies the classical guidance from Table 4 IC 1, holding the captured body for
+60 s so that every window is flying. After one finished episode, each repeat runs the live world
+at ``--speed`` for ``--window`` wall seconds twice: alone (a plain reset), and with a ghost (the
+session call behind ``POST /api/ghost``: a second twin world flying ``--ghost`` from the same
+start, in step). Both cover the approach, the capture, the detumble and the coast.
+
+Printed per case, medians over the repeats:
+
+* CPU time per simulated second, of the live loop's thread and of the whole process (the viewer's
+  render thread and the web server included), and what the process needs at ``--speed``:
+  ``speed x CPU per simulated s`` cores; below 1, one free core keeps it real-time. CPU time is
+  robust to other jobs sharing the machine;
+* the achieved speed (simulated s per wall s) and the session's real-time factor (achieved /
+  requested over about the last second, the Readouts tab's figure); both are wall-clock
+  figures and fall when other jobs take the core.
 
     .venv/bin/python bench/ghost_realtime.py [--speed 10] [--repeats 3] [--window 4] [--ghost d4pg]
 """
@@ -21,13 +27,13 @@ import statistics
 import threading
 import time
 
-import numpy as np
-
 from app.server import PlaygroundServer
 
-WARM_UP_S = 1.2
-"""Wall time before sampling: the real-time window (about one second) fills first [s]."""
+WARM_UP_S = 1.0
+"""Wall time before a window: the session's real-time window (about one second) fills first [s]."""
 SAMPLE_PERIOD_S = 0.25
+HOLD_AFTER_CAPTURE_S = 60.0
+"""Simulated time the captured body is shown: long enough that no window ends the episode [s]."""
 
 
 def loop_cpu_clock() -> int:
@@ -36,57 +42,68 @@ def loop_cpu_clock() -> int:
     return time.pthread_getcpuclockid(thread.ident)
 
 
-def sample_realtime(session, window: float) -> tuple[list[float], float]:
-    """Resume, then the session's real-time factor every SAMPLE_PERIOD_S for ``window`` wall
-    seconds; returns the samples and the loop thread's CPU seconds per wall second."""
+def window(session, seconds: float) -> dict[str, float]:
+    """Resume, warm up, then measure ``seconds`` of wall time; pause again."""
     session.resume()
     time.sleep(WARM_UP_S)
     clock = loop_cpu_clock()
-    samples, start, cpu = [], time.monotonic(), time.clock_gettime(clock)
-    while time.monotonic() < start + window:
+    wall, sim = time.monotonic(), session.time
+    loop_cpu, process_cpu = time.clock_gettime(clock), time.process_time()
+    factors = []
+    while time.monotonic() < wall + seconds:
         time.sleep(SAMPLE_PERIOD_S)
-        samples.append(session.snapshot()["realtime_factor"])
-    busy = (time.clock_gettime(clock) - cpu) / (time.monotonic() - start)
+        factors.append(session.snapshot()["realtime_factor"])
+    simulated = session.time - sim
+    out = {
+        "loop_cpu": (time.clock_gettime(clock) - loop_cpu) / simulated,
+        "process_cpu": (time.process_time() - process_cpu) / simulated,
+        "achieved": simulated / (time.monotonic() - wall),
+        "factor": statistics.median(factors),
+    }
     session.pause()
-    return samples, busy
+    if session.snapshot()["phase"] == "finished":
+        raise RuntimeError("the episode ended inside a window; lengthen HOLD_AFTER_CAPTURE_S")
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--speed", type=float, default=10.0)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--window", type=float, default=4.0, help="wall seconds sampled per run")
+    parser.add_argument("--window", type=float, default=4.0, help="wall seconds measured per run")
     parser.add_argument("--ghost", default="d4pg", help="the ghost's guidance (d4pg, classical, zero, recorded)")
     args = parser.parse_args()
-    with PlaygroundServer(policy="classical", initial_condition="ic1", auto_restart=False) as server:
+    options = dict(policy="classical", initial_condition="ic1", auto_restart=False, post_capture_s=HOLD_AFTER_CAPTURE_S)
+    with PlaygroundServer(**options) as server:
         session = server.session
         session.pause()
         while session.snapshot()["outcome"] is None:
             session.step_once()
         episode_id = session.snapshot()["episode_id"]
         session.set_speed(args.speed)
-        alone, beside, busy = [], [], {"alone": [], "beside": []}
+        runs: dict[str, list[dict]] = {"without ghost": [], "with ghost": []}
         for _ in range(args.repeats):
             session.reset("ic1")
-            samples, load = sample_realtime(session, args.window)
-            alone += samples
-            busy["alone"].append(load)
+            runs["without ghost"].append(window(session, args.window))
             session.start_ghost(episode_id, args.ghost)
-            samples, load = sample_realtime(session, args.window)
-            beside += samples
-            busy["beside"].append(load)
-            ghost = session.snapshot()["ghost"]
-            if ghost is None or ghost["time"] != session.snapshot()["time"]:
+            runs["with ghost"].append(window(session, args.window))
+            snap = session.snapshot()
+            if snap["ghost"] is None or snap["ghost"]["time"] != snap["time"]:
                 raise RuntimeError("the ghost did not run in step with the live world")
     print(
-        f"live classical from IC 1 at {args.speed:g}x, {args.repeats} repeats of {args.window:g} s "
-        f"({len(alone)} samples each way); ghost flies {args.ghost!r}"
+        f"live classical from IC 1 at {args.speed:g}x, {args.repeats} repeats of {args.window:g} wall s each way; "
+        f"ghost flies {args.ghost!r}; medians"
     )
-    for label, samples, load in (("without ghost", alone, busy["alone"]), ("with ghost", beside, busy["beside"])):
+    for label, measured in runs.items():
+
+        def median(key, measured=measured):
+            return statistics.median(m[key] for m in measured)
+
         print(
-            f"  {label:14s} real-time factor median {statistics.median(samples):.3f}, "
-            f"p10 {np.percentile(samples, 10):.3f}, min {min(samples):.3f}; "
-            f"live loop CPU {statistics.median(load):.2f} s per wall s (median)"
+            f"  {label:13s} CPU per simulated s: loop {median('loop_cpu') * 1e3:5.1f} ms, process "
+            f"{median('process_cpu') * 1e3:5.1f} ms -> {args.speed * median('process_cpu'):.2f} cores at "
+            f"{args.speed:g}x | on this machine: {median('achieved'):.2f} simulated s per wall s, "
+            f"real-time factor {median('factor'):.3f}"
         )
 
 
