@@ -191,6 +191,8 @@ def test_ghost_over_the_web_api(playground):
         assert stepped["state"]["time"] == pytest.approx(10 * P.CONTROL_DT)  # paused since the episode ended
         assert stepped["state"]["ghost"]["time"] == stepped["state"]["time"]
         assert np.abs(session.ghost_frame().q - session.frame().q).max() > 1e-4  # classical moves, zero does not
+        readout = playground.viewer.gui.ghost.readout  # the Episodes tab's line, refreshed by the render thread
+        assert wait_until(lambda: readout.content.startswith(f"Ghost of episode {finished['id']} flying classical"))
 
         run = api.get(f"/api/episodes/{finished['id']}/run").json()
         assert run["start"]["label"] == "custom" and run["steps"][0]["kind"] == "act"
@@ -235,7 +237,5 @@ def test_the_ghost_appears_in_the_scene(playground, open_page):
     session.start_ghost(finished["id"], "classical")
     session.resume()
     assert wait_until(lambda: page.evaluate(JS_NODE_VISIBLE, "/ghost") is True, timeout=10)
-    page.get_by_role("tab", name="Episodes").click()
-    page.get_by_text(f"Ghost of episode {finished['id']}").first.wait_for(timeout=10_000)
     session.clear_ghost()
     assert wait_until(lambda: page.evaluate(JS_NODE_VISIBLE, "/ghost") is False, timeout=10)
