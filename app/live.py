@@ -262,11 +262,10 @@ class LiveSession:
         last = time.monotonic()
         while not self._stop.is_set():
             now = time.monotonic()
-            wall_dt = min(now - last, MAX_FRAME_WALL)
-            last = now
+            elapsed, last = now - last, now
             with self.lock:
                 try:
-                    self._tick(wall_dt, now)
+                    self._tick(elapsed, now)
                 except Exception as exc:  # a bug must not kill the shared world: pause and say so
                     log.exception("live loop failed; pausing")
                     self._paused = True
@@ -274,8 +273,11 @@ class LiveSession:
             self._events.flush()
             self._stop.wait(max(0.0, last + FRAME_PERIOD - time.monotonic()))
 
-    def _tick(self, wall_dt: float, now: float) -> None:
-        """One loop iteration: advance ``speed * wall_dt`` simulated seconds, restart if due."""
+    def _tick(self, elapsed: float, now: float) -> None:
+        """One loop iteration: advance ``speed * wall_dt`` simulated seconds (``elapsed`` wall
+        seconds since the last one, capped at ``MAX_FRAME_WALL``), restart if due. The real-time
+        factor compares with the uncapped ``elapsed``, so a loop that falls behind shows it."""
+        wall_dt = min(elapsed, MAX_FRAME_WALL)
         if self._paused:
             return
         episode = self._episode
@@ -287,7 +289,7 @@ class LiveSession:
         n = int(self._substep_debt)
         self._substep_debt -= n
         simulated = self._advance_substeps(n)
-        self._measure_realtime(wall_dt, simulated)
+        self._measure_realtime(elapsed, simulated)
         if episode.phase is Phase.POST_CAPTURE and self._world.time - episode.hold_from >= self._post_capture_s:
             if self._auto_restart:
                 self._reset_locked(None, None)
