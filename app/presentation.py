@@ -7,6 +7,10 @@ time, the status, each body's angular momentum about the combined centre of mass
 bars on one scale (so a class can compare them), the spin the joined pair would have if
 captured now (paper Eq. 6: ``h_total / I_total``) and, after a capture, the measured spin.
 
+The overlay is a column down the canvas's left edge, sized in shares of the window's width
+(``vw``, so browser zoom changes nothing), and notifications stack at the column's foot; the
+camera fits the table into the rest of the canvas (:data:`INSET`), so neither covers it.
+
 Each tab chooses for itself (the panel's "Presentation mode" button); ``capturelab serve
 --present`` starts every new tab in it. The overlay is refreshed with the panel's readouts.
 """
@@ -26,10 +30,15 @@ MIN_TEXT_PX = 20
 """Smallest text a presentation-mode tab shows [CSS px]."""
 TEXT_SCALE = 1.6
 """Factor on viser's text and control sizes in presentation mode (its smallest text is 12.5 px)."""
-HUD_TEXT_PX = 24
-"""Text size of the heads-up overlay [CSS px]."""
-HUD_WIDTH = 460
-"""Width of the heads-up overlay [CSS px]."""
+HUD_TEXT_PX = (MIN_TEXT_PX, 1.75, 28)
+"""Text size of the heads-up overlay: (least [CSS px], share of the window's width [vw], most [CSS px])."""
+HUD_WIDTH_VW = 24.0
+"""Width of the heads-up overlay column [% of the window's width]."""
+HUD_GAP_VW = 1.0
+"""Gap between the overlay and the window's edges, and between the overlay and the table [% of the window's width]."""
+INSET = (2 * HUD_GAP_VW + HUD_WIDTH_VW) / 100.0
+"""Share of the canvas's width, from its left edge, that the overlay reserves (the canvas is the
+window less the panel's thin strip, so the overlay takes a little less of it)."""
 BAR_FLOOR = 1e-4
 """Smallest full-scale of the angular-momentum bars [N m s] (a world at rest draws empty bars)."""
 HUD_CLASS = "capturelab-hud"
@@ -42,9 +51,18 @@ body *:not(.{HUD_CLASS}, .{HUD_CLASS} *) {{ font-size: max({MIN_TEXT_PX}px, 1em)
 .mantine-Tabs-tab, .mantine-Button-label, .mantine-Checkbox-label, .mantine-Notification-title,
 .mantine-Notification-description, .mantine-Paper-root p, .mantine-Paper-root li, .mantine-Paper-root td {{
   color: #ffffff !important; }}
-.{HUD_CLASS} {{ font-size: {HUD_TEXT_PX}px; line-height: 1.35; color: #ffffff; font-variant-numeric: tabular-nums; }}
-.{HUD_CLASS} .bar {{ display: grid; grid-template-columns: 5.2em 1fr 5.4em; align-items: center; gap: 0.3em; }}
-.{HUD_CLASS} .track {{ position: relative; height: 0.8em; background: #2a3140; border-radius: 0.2em; }}
+.mantine-Paper-root:has(.{HUD_CLASS}) {{ left: {HUD_GAP_VW}vw !important; top: {HUD_GAP_VW}vw !important;
+  right: auto !important; bottom: auto !important; width: {HUD_WIDTH_VW}vw !important; }}
+body .mantine-Notifications-root {{ left: {HUD_GAP_VW}vw !important; bottom: {HUD_GAP_VW}vw !important;
+  top: auto !important; right: auto !important; transform: none !important;
+  width: {HUD_WIDTH_VW}vw !important; max-width: {HUD_WIDTH_VW}vw !important; }}
+.{HUD_CLASS} {{ font-size: clamp({HUD_TEXT_PX[0]}px, {HUD_TEXT_PX[1]}vw, {HUD_TEXT_PX[2]}px); line-height: 1.35;
+  color: #ffffff; font-variant-numeric: tabular-nums; }}
+.{HUD_CLASS} .bar {{ display: grid; grid-template-columns: 1fr auto; grid-template-areas: "label value" "track track";
+  align-items: center; column-gap: 0.3em; margin-bottom: 0.2em; }}
+.{HUD_CLASS} .bar > span:first-child {{ grid-area: label; }}
+.{HUD_CLASS} .bar > span:last-child {{ grid-area: value; }}
+.{HUD_CLASS} .track {{ grid-area: track; position: relative; height: 0.6em; background: #2a3140; border-radius: 0.2em; }}
 .{HUD_CLASS} .track i {{ position: absolute; top: 0; bottom: 0; border-radius: 0.2em; }}
 .{HUD_CLASS} .track b {{ position: absolute; left: 50%; top: -0.15em; bottom: -0.15em; width: 2px; background: #fff; }}
 .{HUD_CLASS} .spin {{ font-weight: 700; }}
@@ -101,7 +119,9 @@ class Presentation:
 
     ``default``: new tabs start in presentation mode (``capturelab serve --present``).
     ``allow(button, action)`` lets every tab press an overlay's button, ``action(client)``
-    running for the pressing tab (:meth:`app.viewer_guard.ViewerGuard.allow_per_tab`)."""
+    running for the pressing tab (:meth:`app.viewer_guard.ViewerGuard.allow_per_tab`).
+    ``on_layout(client)`` runs after a tab entered or left (to refit its camera to
+    :meth:`inset`)."""
 
     def __init__(
         self,
@@ -109,10 +129,12 @@ class Presentation:
         allow: Callable[[viser.GuiButtonHandle, Callable[[viser.ClientHandle], None]], None],
         *,
         default: bool = False,
+        on_layout: Callable[[viser.ClientHandle], None] = lambda client: None,
     ):
         self.server = server
         self.allow = allow
         self.default = default
+        self.on_layout = on_layout
         self._overlays: dict[int, tuple[viser.PanelHandle, viser.GuiHtmlHandle]] = {}
         self._lock = threading.Lock()
         server.on_client_disconnect(lambda client: self._forget(client.client_id))
@@ -120,6 +142,10 @@ class Presentation:
     def active(self, client_id: int) -> bool:
         with self._lock:
             return client_id in self._overlays
+
+    def inset(self, client_id: int) -> float:
+        """Share of tab ``client_id``'s canvas width, from the left, its overlay covers (0 when not presenting)."""
+        return INSET if self.active(client_id) else 0.0
 
     def toggle(self, client: viser.ClientHandle) -> None:
         """Turn presentation mode on or off for ``client``'s tab."""
@@ -138,10 +164,11 @@ class Presentation:
             content = client.gui.add_html(f"<div class='{HUD_CLASS}'>…</div>")
             leave = client.gui.add_button("Leave presentation mode", icon=viser.Icon.X)
         self.allow(leave, self.leave)
-        panel.float(x=16, y=-16, width=HUD_WIDTH)
+        panel.float(x=16, y=16)  # the style sheet places and sizes it in shares of the window
         client.gui.main_panel.minimize()
         with self._lock:
             self._overlays[client.client_id] = (panel, content)
+        self.on_layout(client)
 
     def leave(self, client: viser.ClientHandle) -> None:
         """Back to the ordinary layout for ``client``'s tab."""
@@ -149,6 +176,7 @@ class Presentation:
         if overlay is not None:
             overlay[0].remove()
             client.gui.main_panel.expand()
+            self.on_layout(client)
 
     def _forget(self, client_id: int):
         with self._lock:

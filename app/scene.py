@@ -349,14 +349,15 @@ class PlaygroundScene:
         self._arrow(self.impulse_arrow, start, vector, ARROW_Z + 0.02)
 
     # ----------------------------------------------------------------------------------
-    def set_top_view(self, client: viser.ClientHandle | None = None) -> None:
+    def set_top_view(self, client: viser.ClientHandle | None = None, inset: float = 0.0) -> None:
         """Point ``client``'s camera (or every new client's initial camera) straight down at the
-        table, high enough that the whole table fits that client's canvas."""
-        cx, cy = TABLE_CENTRE
+        table, high enough that the whole table fits the part of that client's canvas right of
+        the left ``inset`` (a share of the canvas's width an overlay covers), centred there."""
+        aspect = DEFAULT_ASPECT if client is None else canvas_aspect(client)
+        x, y, height = top_view_pose(aspect, inset)
         cam = self.server.initial_camera if client is None else client.camera
-        height = top_view_height(DEFAULT_ASPECT if client is None else canvas_aspect(client))
-        cam.position = (cx, cy - 0.001, height)
-        cam.look_at = (cx, cy, 0.0)
+        cam.position = (x, y - 0.001, height)
+        cam.look_at = (x, y, 0.0)
         if client is None:
             cam.up = (0.0, 1.0, 0.0)
         else:
@@ -410,26 +411,32 @@ class PlaygroundScene:
             self.port_trail.add(port, now)
 
 
-def top_view_height(aspect: float) -> float:
-    """Camera height [m] at which the table plus VIEW_MARGIN fills a canvas of ``aspect`` (width / height)."""
+def top_view_pose(aspect: float, inset: float = 0.0) -> tuple[float, float, float]:
+    """Where the top-down camera looks (x, y) and its height [m] so that the table plus
+    VIEW_MARGIN fills, centred, the part of a canvas of ``aspect`` (width / height) right of the
+    left ``inset`` (a share of the canvas's width, 0 <= inset < 1)."""
     half_tan = math.tan(CAMERA_FOV / 2)
+    free_aspect = max(aspect, 0.2) * (1.0 - inset)
     vertical = (P.TABLE_Y / 2 + VIEW_MARGIN) / half_tan
-    horizontal = (P.TABLE_X / 2 + VIEW_MARGIN) / (half_tan * max(aspect, 0.2))
-    return max(vertical, horizontal)
-
-
-def is_top_view(client: viser.ClientHandle, aspect: float, tolerance: float = 0.02) -> bool:
-    """Whether ``client``'s camera is (nearly) where :meth:`PlaygroundScene.set_top_view` puts it
-    for a canvas of ``aspect`` [m tolerance on position and look-at]."""
+    horizontal = (P.TABLE_X / 2 + VIEW_MARGIN) / (half_tan * max(free_aspect, 0.2))
+    height = max(vertical, horizontal)
+    canvas_width = 2.0 * height * half_tan * max(aspect, 0.2)  # the canvas's width on the table [m]
     cx, cy = TABLE_CENTRE
-    expected = np.array([cx, cy - 0.001, top_view_height(aspect)])
+    return cx - inset / 2 * canvas_width, cy, height
+
+
+def is_top_view(client: viser.ClientHandle, aspect: float, inset: float = 0.0, tolerance: float = 0.02) -> bool:
+    """Whether ``client``'s camera is (nearly) where :meth:`PlaygroundScene.set_top_view` puts it
+    for a canvas of ``aspect`` and ``inset`` [m tolerance on position and look-at]."""
+    x, y, height = top_view_pose(aspect, inset)
+    expected = np.array([x, y - 0.001, height])
     try:
         position, look_at = np.asarray(client.camera.position), np.asarray(client.camera.look_at)
     except (AssertionError, ZeroDivisionError):
         return True
     return bool(
         np.linalg.norm(position - expected) < tolerance * expected[2]
-        and np.linalg.norm(look_at[:2] - (cx, cy)) < tolerance
+        and np.linalg.norm(look_at[:2] - (x, y)) < tolerance
     )
 
 

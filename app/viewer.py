@@ -82,12 +82,15 @@ class Playground:
             self.scene = PlaygroundScene(self.server)
             self.scene.set_top_view()
             self.presentation = Presentation(
-                self.server, lambda button, action: self.guard.allow_per_tab(button, pressed, action), default=present
+                self.server,
+                lambda button, action: self.guard.allow_per_tab(button, pressed, action),
+                default=present,
+                on_layout=self.fit_top_view,
             )
             self.gui = PlaygroundGui(
                 self.server,
                 session,
-                self.scene.set_top_view,
+                self.fit_top_view,
                 drag_force_limit=session.drag_force_limit,
                 presentation=self.presentation,
                 on_orbit=self._toggle_orbit,
@@ -110,15 +113,15 @@ class Playground:
 
         @self.server.on_client_connect
         def _(client: viser.ClientHandle) -> None:
-            fitted_aspect = []
+            fitted = []  # the (aspect, inset) last fitted
 
             @client.camera.on_update
-            def _(camera) -> None:  # fit the table to the canvas whenever its shape changes (panel, resize)
-                aspect = canvas_aspect(client)
-                moved = client.client_id not in self._orbiting and not is_top_view(client, aspect)
-                if moved or not fitted_aspect or abs(aspect - fitted_aspect[-1]) > 0.02:
-                    fitted_aspect.append(aspect)
-                    self.scene.set_top_view(client)
+            def _(camera) -> None:  # fit the table to the free canvas whenever its shape changes (panel, resize)
+                aspect, inset = canvas_aspect(client), self.presentation.inset(client.client_id)
+                moved = client.client_id not in self._orbiting and not is_top_view(client, aspect, inset)
+                if moved or not fitted or abs(aspect - fitted[-1][0]) > 0.02 or inset != fitted[-1][1]:
+                    fitted[:] = [(aspect, inset)]
+                    self.fit_top_view(client)
 
             if self.presentation.default:
                 self.presentation.enter(client)
@@ -160,11 +163,15 @@ class Playground:
             body = event.get("body", "chaser")
             self.scene.show_impulse(self._centre_of(body), event["impulse"], time.monotonic())
 
+    def fit_top_view(self, client: viser.ClientHandle) -> None:
+        """Put ``client``'s camera on the top view of the part of its canvas no overlay covers."""
+        self.scene.set_top_view(client, self.presentation.inset(client.client_id))
+
     def _toggle_orbit(self, client: viser.ClientHandle) -> None:
         """Let ``client``'s tab orbit the camera, or lock it to the top view again."""
         if client.client_id in self._orbiting:
             self._orbiting.discard(client.client_id)
-            self.scene.set_top_view(client)
+            self.fit_top_view(client)
             client.add_notification("Camera locked", "The camera stays on the top view.", auto_close_seconds=4.0)
         else:
             self._orbiting.add(client.client_id)

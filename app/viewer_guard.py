@@ -23,7 +23,7 @@ The security model as a whole is in ``docs/architecture.md``.
 
 This hooks private parts of viser 1.1.1 (pinned in pyproject): the websocket server
 (``ViserServer._websock_server``), its connect callbacks, live connections and message
-dispatch, and a client's websocket connection.
+dispatch, a client's websocket connection, and a GUI handle's state and owner.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ import asyncio
 import hmac
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable
 
@@ -115,7 +116,8 @@ class ViewerGuard:
     ``relay_key``: the secret the relay sends in :data:`RELAY_KEY_HEADER`. ``announce_roles``:
     tell each tab on connecting whether it steers or watches (classroom mode). Controls are
     registered with :meth:`allow_input` (and :meth:`allow_per_tab` for those acting on one
-    tab); a GUI update for any other handle is dropped.
+    tab); a GUI update for any other handle is dropped. A control viser has removed (an
+    overlay's button, a closed tab's controls) is forgotten.
     """
 
     NOTICE_INTERVAL = 5.0
@@ -126,6 +128,10 @@ class ViewerGuard:
         self._relay_key = relay_key.encode()
         self._announce = announce_roles
         self._roles: dict[int, str] = {}
+        self._registry_lock = threading.Lock()
+        """Held while the registered controls change (tabs register from worker threads)."""
+        self._handles: dict[str, object] = {}
+        """The registered controls by id (to forget those viser removed)."""
         self._rules: dict[str, Rule] = {}
         self._per_tab: dict[str, Callable[[viser.ClientHandle], None]] = {}
         self._last_notice: dict[int, float] = {}
@@ -141,13 +147,39 @@ class ViewerGuard:
     # ----------------------------------------------------------------------------------
     def allow_input(self, handle, rule: Rule) -> None:
         """Let tabs that control set ``handle``'s value, when ``rule`` accepts it."""
-        self._rules[handle._impl.uuid] = rule
+        self._register(handle, rule, None)
 
     def allow_per_tab(self, handle, rule: Rule, action: Callable[[viser.ClientHandle], None]) -> None:
         """Let every tab press ``handle``: ``action(client)`` runs for the pressing tab alone
         (viser's own handling, which would mark the shared handle pressed, is skipped)."""
-        self._rules[handle._impl.uuid] = rule
-        self._per_tab[handle._impl.uuid] = action
+        self._register(handle, rule, action)
+
+    def _register(self, handle, rule: Rule, action: Callable[[viser.ClientHandle], None] | None) -> None:
+        uuid = handle._impl.uuid
+        with self._registry_lock:
+            self._forget_removed_locked()
+            self._handles[uuid] = handle
+            self._rules[uuid] = rule
+            if action is not None:
+                self._per_tab[uuid] = action
+
+    @property
+    def allowed(self) -> frozenset[str]:
+        """Ids of the controls tabs may use now (removed ones forgotten)."""
+        with self._registry_lock:
+            self._forget_removed_locked()
+            return frozenset(self._rules)
+
+    def _gone(self, handle) -> bool:
+        """Whether viser removed ``handle``, or it is a control of one tab's own and that tab closed."""
+        owner = handle._impl.gui_api._owner
+        return handle._impl.removed or (isinstance(owner, viser.ClientHandle) and owner.client_id not in self._roles)
+
+    def _forget_removed_locked(self) -> None:
+        for uuid in [uuid for uuid, handle in self._handles.items() if self._gone(handle)]:
+            self._handles.pop(uuid, None)
+            self._rules.pop(uuid, None)
+            self._per_tab.pop(uuid, None)
 
     def steers(self, client_id: int) -> bool:
         """Whether tab ``client_id`` steers (it came with the token, or no token is required)."""
@@ -177,6 +209,8 @@ class ViewerGuard:
     async def _forget(self, conn) -> None:
         self._roles.pop(conn.client_id, None)
         self._last_notice.pop(conn.client_id, None)
+        with self._registry_lock:
+            self._forget_removed_locked()
 
     def _greet(self, client: viser.ClientHandle) -> None:
         if not self._announce:

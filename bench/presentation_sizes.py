@@ -4,7 +4,8 @@ For each window size (1280x800, a projector, and 1920x1080) opens the landing pa
 ordinary layout: side column, viewer panel docked) and then presses its "Present" button, and
 prints the scene canvas's width and its share of the window, a platform's side, an arm
 link's width and the 4 cm capture ring's diameter [px], the smallest and the median text size
-of the visible page [px], and whether the heads-up overlay shows. Real Chromium, software WebGL.
+of the visible page [px], whether the heads-up overlay shows, and the share of the table's
+area that the overlay covers. Real Chromium, software WebGL.
 
     .venv/bin/python bench/presentation_sizes.py [--sizes 1280x800,1920x1080] [--shot DIR]
 """
@@ -21,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from playwright.sync_api import sync_playwright
 from support.browser import CHROMIUM, CHROMIUM_ARGS, open_landing, page_opener, wait_for_still_camera
-from support.presentation import layout, scene_sizes
+from support.presentation import boxes, layout, overlap, scene_sizes, table_box
 from support.sessions import TEST_SESSION
 
 from app.server import PlaygroundServer
@@ -33,6 +34,8 @@ def measure(page, frame) -> dict:
     inner = layout(frame)
     sizes = scene_sizes(frame)
     texts = [px for _, px, _ in inner["texts"]] + outer
+    table, overlay = table_box(frame), boxes(frame)["overlay"]
+    area = (table[2] - table[0]) * (table[3] - table[1])
     return {
         "canvas_px": inner["canvas_width"],
         "canvas_share": inner["canvas_width"] / page.viewport_size["width"],
@@ -40,6 +43,7 @@ def measure(page, frame) -> dict:
         "text_min_px": min(texts),
         "text_median_px": statistics.median(texts),
         "overlay": inner["hud"] is not None,
+        "table_covered_share": 0.0 if overlay is None else overlap(table, overlay) / area,
     }
 
 

@@ -1,7 +1,9 @@
 """What a class on a projector sees, in real Chromium: presentation mode (the scene fills the
-window, large text, the heads-up overlay), grabbing near a body, the camera lock, keeping
-settings on Reset, a held result after capture, releasing a capture, plain-language notices.
-Every check reads the physics back from Python."""
+window, large text, the heads-up overlay), the table fitted to the canvas the panel and the
+overlay leave free with notifications off it, 150 % browser zoom, ``capturelab serve
+--present``, grabbing near a body, the camera lock, keeping settings on Reset, a held result
+after capture, releasing a capture, plain-language notices. Every check reads the physics
+back from Python."""
 
 from __future__ import annotations
 
@@ -12,7 +14,8 @@ import time
 import numpy as np
 import pytest
 from support.browser import drag_mouse, fresh_start, node_screen_point, open_landing, wait_for_still_camera
-from support.presentation import layout, pixels_per_metre
+from support.presentation import boxes, free_area, layout, overlap, pixels_per_metre, table_box
+from support.serve_process import ServeProcess, free_port
 from support.waiting import wait_until
 
 from app.gui import RELEASE_NOTICE, episode_notice, plain_language
@@ -58,16 +61,44 @@ def notification_texts(page) -> list[str]:
     return page.locator(".mantine-Notification-root").all_inner_texts()
 
 
+def assert_table_fits_the_free_area(page) -> list:
+    """The whole table lies, centred, in the part of the canvas the panel and the overlay leave
+    free, and no notification covers it; returns the notifications' boxes."""
+    table, (left, top, right, bottom) = table_box(page), free_area(page)
+    assert left - 1 <= table[0] and table[2] <= right + 1 and top - 1 <= table[1] and table[3] <= bottom + 1, table
+    assert abs((table[0] + table[2]) / 2 - (left + right) / 2) < 0.03 * (right - left), (table, left, right)
+    assert abs((table[1] + table[3]) / 2 - (top + bottom) / 2) < 0.03 * (bottom - top), (table, top, bottom)
+    cards = boxes(page)["notifications"]
+    assert all(overlap(card, table) == 0 for card in cards), (cards, table)
+    return cards
+
+
+def show_a_notice(server, page):
+    """A notification in the shared tab, once it is on screen."""
+    notice = the_client(server).add_notification("Notice", "A notification of a few words.", auto_close_seconds=30.0)
+    shown = "() => document.body.innerText.includes('A notification of a few words.')"
+    assert wait_until(lambda: page.evaluate(shown), timeout=20.0)
+    time.sleep(0.5)  # the card slides in
+    return notice
+
+
 @pytest.mark.parametrize("viewport", [(1280, 800), (1920, 1080)], ids=["1280x800", "1920x1080"])
 def test_presentation_mode_fills_the_window_with_large_text_and_a_live_overlay(live, viewport, out_dir):
     server, page = live
     session = server.session
     page.set_viewport_size({"width": viewport[0], "height": viewport[1]})
+    notice = show_a_notice(server, page)
+    wait_for_still_camera(page)
+    assert assert_table_fits_the_free_area(page)  # the ordinary layout: the canvas beside the docked panel
+    page.screenshot(path=str(out_dir / f"ordinary_{viewport[0]}x{viewport[1]}.png"))
+    allowed = server.viewer.guard.allowed
     page.get_by_role("button", name="Presentation mode", exact=True).click()
-    page.wait_for_selector(".capturelab-hud", timeout=10_000)
+    page.wait_for_selector(".capturelab-hud", timeout=30_000)
     page.wait_for_function("() => /t = \\d/.test(document.querySelector('.capturelab-hud').innerText)")
     time.sleep(1.0)  # the panel minimises and the canvas widens; the camera refits
     wait_for_still_camera(page)
+    assert assert_table_fits_the_free_area(page)  # right of the overlay, notifications at its foot
+    (leave,) = server.viewer.guard.allowed - allowed  # the overlay's "Leave presentation mode"
     seen = layout(page)
     assert seen["canvas_width"] >= CANVAS_SHARE * seen["window_width"], seen["canvas_width"]
     small = [(text, px) for text, px, _ in seen["texts"] if px < MIN_TEXT_PX]
@@ -93,6 +124,9 @@ def test_presentation_mode_fills_the_window_with_large_text_and_a_live_overlay(l
     assert small == []
     page.get_by_role("button", name="Presentation mode", exact=True).click()  # leave
     page.wait_for_selector(".capturelab-hud", state="detached", timeout=10_000)
+    notice.remove()
+    # the guard forgot the removed overlay's button
+    assert leave not in server.viewer.guard.allowed and server.viewer.guard.allowed == allowed
 
 
 def test_a_press_15_px_off_a_moving_platform_grabs_it_and_the_camera_stays_on_top(live):
@@ -252,3 +286,38 @@ def test_the_landing_page_presents_and_its_side_column_and_links_stay_out_of_the
     page.click("#present")
     frame.wait_for_selector(".capturelab-hud", state="detached", timeout=20_000)
     assert "present" not in (page.get_attribute("body", "class") or "")
+
+
+def test_at_150_percent_zoom_the_panel_stays_off_the_table(shared_playground, open_page, out_dir):
+    """A 1280 x 800 window zoomed to 150 % (853 x 533 CSS px, 1.5 device px each)."""
+    server, _ = shared_playground
+    page, frame = open_landing(open_page, f"{server.url}/", viewport={"width": 853, "height": 533}, zoom=1.5)
+    assert "collapsed" in page.get_attribute("#side", "class")  # a narrow window folds the side column
+    time.sleep(0.5)
+    wait_for_still_camera(frame)
+    page.screenshot(path=str(out_dir / "zoom150_1280x800.png"))
+    table, canvas = table_box(frame), boxes(frame)["canvas"]
+    assert canvas[0] - 1 <= table[0] and table[2] <= canvas[2] + 1 and canvas[1] - 1 <= table[1]
+    assert table[3] <= canvas[3] + 1
+    controls = frame.evaluate(
+        "() => [...document.querySelectorAll('button, input')].map(e => e.getBoundingClientRect())"
+        ".filter(r => r.width > 0 && r.height > 0).map(r => [r.left, r.top, r.right, r.bottom])"
+    )
+    assert len(controls) > 5
+    covering = [box for box in [*controls, *boxes(frame)["notifications"]] if overlap(box, table) > 0]
+    assert covering == []
+
+
+def test_serve_present_opens_a_fresh_tab_in_presentation_mode(open_page):
+    with ServeProcess("--port", str(free_port()), "--policy", "zero", "--present") as serve:
+        url = serve.wait_for_url()
+        page, frame = open_landing(open_page, url, viewport={"width": 1280, "height": 800})
+        frame.wait_for_selector(".capturelab-hud", timeout=20_000)
+        assert "present" in page.get_attribute("body", "class")
+        assert "collapsed" in page.get_attribute("#side", "class")
+        frame.wait_for_function("() => /t = \\d/.test(document.querySelector('.capturelab-hud').innerText)")
+        time.sleep(1.0)
+        wait_for_still_camera(frame)
+        assert layout(frame)["canvas_width"] >= CANVAS_SHARE * 1280
+        assert_table_fits_the_free_area(frame)
+        assert serve.stop() == 0, serve.stderr

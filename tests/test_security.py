@@ -14,8 +14,9 @@ import msgspec
 import pytest
 import websockets.sync.client
 from support.sessions import TEST_SESSION, fresh_episode
-from support.viewer_client import SUBPROTOCOL, camera_message, decode_batch, drag_message, gui_update
+from support.viewer_client import SUBPROTOCOL, camera_message, decode_batch, drag_message, encode, gui_update
 from support.waiting import wait_until
+from viser import _messages
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 from app.limits import MAX_BODY_BYTES
@@ -404,3 +405,27 @@ def test_the_model_card_route_serves_the_card_and_its_figures_only(world):
                 assert api.get(f"/model-card/{other}").status_code == 404, other
     finally:
         world.session.set_policy("zero")
+
+
+def test_the_guard_forgets_the_controls_viser_removed(world):
+    """A tab in presentation mode has a "Leave presentation mode" button of its own; once the tab
+    left presentation mode, or closed, the guard no longer knows that button, and a press on it
+    does nothing."""
+    guard, presentation, present = world.viewer.guard, world.viewer.presentation, world.viewer.gui.present
+    before, tabs = guard.allowed, set(world.viewer.server.get_clients())
+    with viewer(world, TOKEN) as ws:
+        assert wait_until(lambda: set(world.viewer.server.get_clients()) - tabs, timeout=10)
+        (tab,) = set(world.viewer.server.get_clients()) - tabs
+        ws.send(gui_update(present, value=True))
+        assert wait_until(lambda: presentation.active(tab), timeout=10)
+        (leave,) = guard.allowed - before
+        ws.send(encode(_messages.GuiUpdateMessage(leave, {"value": True})))
+        assert wait_until(lambda: not presentation.active(tab), timeout=10)
+        assert guard.allowed == before
+        ws.send(encode(_messages.GuiUpdateMessage(leave, {"value": True})))  # the removed button: dropped
+        ws.send(gui_update(present, value=True))
+        assert wait_until(lambda: presentation.active(tab), timeout=10)
+        (again,) = guard.allowed - before
+        assert again != leave
+    assert wait_until(lambda: guard.allowed == before, timeout=10)  # closed while presenting
+    assert not presentation.active(tab)

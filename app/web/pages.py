@@ -3,7 +3,8 @@
 * ``/``: the landing page (``static/``), embedding the live scene from ``/viser/``;
 * ``/docs``: the web API's documentation (Swagger UI from local files, so it works offline);
 * ``/model-card/``: the loaded policy's model card, and the figures it shows (nothing else);
-* ``/viser/`` and the websocket ``/viser``: the viser client and a relay to the viewer, which
+* ``/viser/`` and the websocket ``/viser``: the viser client (with ``static/viewer.css``
+  linked into its head: where notifications go) and a relay to the viewer, which
   listens on loopback only (so one port is all a classroom needs). The relay decides the
   tab's role from the token in its query string, vouches for the connection with the relay
   key, and passes on only frames :func:`app.viewer_guard.decode_frame` accepts: a
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 from pathlib import Path
 
@@ -35,6 +37,8 @@ STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 VISER_CLIENT = Path(viser.__file__).parent / "client" / "build" / "index.html"
 DOCS_ASSETS = Path(fastapi_offline.__file__).parent / "static"
 """Swagger UI's script, style sheet and icon, shipped by the fastapi-offline package."""
+VIEWER_STYLE = "/static/viewer.css"
+"""The viewer page's own style sheet (under ``static/``)."""
 POLICY_CLOSE = 1008
 """Websocket close code for a frame that breaks the protocol."""
 
@@ -93,9 +97,18 @@ def model_card_figure(figure: str, ctx: WebContext = Depends(context)):
 
 
 # ------------------------------------------------------------------------------------ the viewer
+@functools.cache
+def viser_page() -> str:
+    """viser's client page with the viewer's style sheet (``static/viewer.css``) linked in its head."""
+    page = VISER_CLIENT.read_text(encoding="utf-8")
+    if page.count("</head>") != 1:
+        raise RuntimeError(f"{VISER_CLIENT} has no single </head> to link the viewer's style sheet before")
+    return page.replace("</head>", f'<link rel="stylesheet" href="{VIEWER_STYLE}"></head>')
+
+
 @router.get("/viser/")
 def viser_client():
-    return FileResponse(VISER_CLIENT)
+    return HTMLResponse(viser_page())
 
 
 @router.websocket("/viser")

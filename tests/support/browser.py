@@ -82,12 +82,13 @@ def drag_mouse(page, start, end, steps: int = 20, pause: float = 0.03, modifier:
 
 
 def page_opener(browser, contexts: list):
-    """``open(url, viewport=VIEWPORT, ready_node="/chaser/body")`` -> a connected page, in a fresh
-    context appended to ``contexts`` (close them after). ``page.requests`` lists every URL the
-    page asked for (HTTP and websocket)."""
+    """``open(url, viewport=VIEWPORT, ready_node="/chaser/body", zoom=1.0)`` -> a connected page, in
+    a fresh context appended to ``contexts`` (close them after). ``zoom``: device pixels per CSS
+    pixel (a browser zoomed to 150 % on a ``viewport`` × 1.5 screen is ``zoom=1.5``).
+    ``page.requests`` lists every URL the page asked for (HTTP and websocket)."""
 
-    def open_(url: str, viewport: dict = VIEWPORT, ready_node: str | None = "/chaser/body"):
-        context = browser.new_context(viewport=viewport)
+    def open_(url: str, viewport: dict = VIEWPORT, ready_node: str | None = "/chaser/body", zoom: float = 1.0):
+        context = browser.new_context(viewport=viewport, device_scale_factor=zoom)
         contexts.append(context)
         page = context.new_page()
         page.requests = []
@@ -103,9 +104,9 @@ def page_opener(browser, contexts: list):
     return open_
 
 
-def open_landing(open_page, url: str, viewport: dict = VIEWPORT):
+def open_landing(open_page, url: str, viewport: dict = VIEWPORT, zoom: float = 1.0):
     """The landing page at ``url`` and its embedded viewer frame, once the scene is there."""
-    page = open_page(url, viewport=viewport, ready_node=None)
+    page = open_page(url, viewport=viewport, ready_node=None, zoom=zoom)
     page.wait_for_function("() => document.getElementById('viewer').src.includes('/viser/')", timeout=20_000)
     frame = page.locator("#viewer").element_handle().content_frame()
     frame.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/chaser/body']", timeout=30_000)

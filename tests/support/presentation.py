@@ -1,5 +1,6 @@
 """Measuring what a class sees in a tab: the scene canvas's share of the window, the size of
-every visible text, the heads-up overlay's text, the pixel size of scene parts."""
+every visible text, the heads-up overlay's text, the pixel size of scene parts, where the
+table lies against the canvas, the overlay and the notifications."""
 
 from __future__ import annotations
 
@@ -49,3 +50,47 @@ def scene_sizes(page) -> dict:
         "capture_ring_px": 2 * P.DOCKING_RADIUS * scale,
         "pixels_per_metre": scale,
     }
+
+
+JS_BOXES = """() => {
+  const box = (el) => { const r = el.getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; };
+  const hud = document.querySelector('.capturelab-hud');
+  const visible = (el) => { const r = el.getBoundingClientRect(); return r.width > 0 && r.height > 0; };
+  return {canvas: box(window.__viserMutable.canvas),
+          overlay: hud ? box(hud.closest('.mantine-Paper-root')) : null,
+          notifications: [...document.querySelectorAll('.mantine-Notification-root')].filter(visible).map(box),
+          panel: [...document.querySelectorAll('.mantine-Paper-root')].filter(
+            (el) => visible(el) && !el.querySelector('.capturelab-hud') && el.querySelector('button')).map(box)};
+}"""
+
+
+def table_box(page) -> tuple[float, float, float, float]:
+    """The table top's (left, top, right, bottom) on the page [px]."""
+    corners = [
+        node_screen_point(page, "/table/top", (sx * P.TABLE_X / 2, sy * P.TABLE_Y / 2))
+        for sx in (-1, 1)
+        for sy in (-1, 1)
+    ]
+    xs, ys = [c[0] for c in corners], [c[1] for c in corners]
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def boxes(page) -> dict:
+    """(left, top, right, bottom) [px] of the scene ``canvas``, the heads-up ``overlay`` (or None),
+    each visible ``notifications`` card and each visible ``panel`` holding buttons (the control
+    panel when it floats)."""
+    return page.evaluate(JS_BOXES)
+
+
+def free_area(page) -> tuple[float, float, float, float]:
+    """The part of the canvas right of the heads-up overlay (all of it when there is none) [px]."""
+    seen = boxes(page)
+    left, top, right, bottom = seen["canvas"]
+    if seen["overlay"] is not None:
+        left = max(left, seen["overlay"][2])
+    return left, top, right, bottom
+
+
+def overlap(a, b) -> float:
+    """Area [px²] two (left, top, right, bottom) boxes share."""
+    return max(0.0, min(a[2], b[2]) - max(a[0], b[0])) * max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
