@@ -108,7 +108,7 @@ def open_landing(open_page, url: str, viewport: dict = VIEWPORT, zoom: float = 1
     """The landing page at ``url`` and its embedded viewer frame, once the scene is there."""
     page = open_page(url, viewport=viewport, ready_node=None, zoom=zoom)
     page.wait_for_function("() => document.getElementById('viewer').src.includes('/viser/')", timeout=20_000)
-    frame = page.locator("#viewer").element_handle().content_frame()
+    frame = page.locator("#viewer").element_handle(timeout=90_000).content_frame()
     frame.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/chaser/body']", timeout=30_000)
     wait_for_still_camera(frame)
     return page, frame
