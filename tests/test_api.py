@@ -295,9 +295,10 @@ def test_landing_page_and_docs_are_served_without_external_links(live, api):
     page = api.get("/")
     assert page.status_code == 200 and "capturelab" in page.text
     assert "/docs" in page.text and "model-card" in page.text
-    for asset in ("/static/app.js", "/static/style.css", "/viser/"):
+    for asset in ("/static/app.js", "/static/style.css", "/static/viewer.css", "/viser/"):
         reply = api.get(asset)
         assert reply.status_code == 200, asset
+    assert api.get("/viser/").text.count('<link rel="stylesheet" href="/static/viewer.css">') == 1
     for text in (page.text, api.get("/static/app.js").text, api.get("/static/style.css").text):
         assert "http://" not in text.replace("http://<", "") and "https://" not in text
     assert api.get("/docs").status_code == 200
