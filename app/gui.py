@@ -24,6 +24,7 @@ import viser.uplot
 from sim import params as P
 
 from .gui_exports import EpisodeDownloads
+from .lab_panel import LabPanel
 from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import RELEASED, LiveSession
 from .presentation import Presentation
@@ -242,6 +243,7 @@ class PlaygroundGui:
         self.rates = RollingSeries(("t", "target", "chaser", "combined"))
         self.momentum = RollingSeries(("t", "chaser", "target", "total"))
         self.distance = RollingSeries(("t", "distance", "capture"))
+        self.lab = LabPanel(session, self._act)
         self._build(drag_force_limit)
         server.on_client_disconnect(lambda client: self._episode_notices.pop(client.client_id, None))
 
@@ -357,6 +359,7 @@ class PlaygroundGui:
                 gui.add_markdown(GESTURES_HELP.format(force=drag_force_limit, grab_px=GRAB_RADIUS_PX))
         with tabs.add_tab("Readouts"):
             self.readouts = gui.add_markdown(self._readouts(snap))
+            self.lab.add_readouts(gui)
             gui.add_markdown(legend_markdown())
         with tabs.add_tab("Plots"):
             seconds = viser.uplot.Scale(time=False, auto=True)
@@ -399,6 +402,8 @@ class PlaygroundGui:
                 axes=axes,
                 aspect=1.6,
             )
+        with tabs.add_tab("Lab"):
+            self.lab.add_controls(gui)
         with tabs.add_tab("Episodes"):
             self.downloads = EpisodeDownloads(gui, self.session)
             self.replay = ScrubberPanel(gui, self.session, self.downloads.choice, lambda: self.downloads.ids)
@@ -476,6 +481,7 @@ class PlaygroundGui:
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
             *self.downloads.inputs(),
             *self.replay.inputs(pressed),
+            *self.lab.inputs(),
         ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
@@ -584,6 +590,7 @@ class PlaygroundGui:
         self.status.content = self._status_line(snap)
         self.presentation.refresh(snap, STATUS_LABELS.get(snap["status"], snap["status"]))
         self.readouts.content = self._readouts(snap)
+        self.lab.refresh()
         self.policy_notice.content = self._notice(snap)
 
         def set_pause(paused):

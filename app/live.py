@@ -37,6 +37,7 @@ from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import rotate
 from sim.momentum import linear_momentum
+from sim.realism import Realism, configured_realism
 from sim.twin import ASSEMBLIES, TwinWorld
 from sim.twin_scene import BODY_NAMES
 from sim.validation import finite_scalar
@@ -181,6 +182,7 @@ class LiveSession:
         self._episodes_started = 0
         self._episode = Episode(0, "ic1", None, self._guidance.name, None)
         self._action = np.zeros(len(P.ACTION_BOUNDS))
+        self._tracking: tuple[np.ndarray, np.ndarray] | None = None
         self._drag = DragLine()
         self._mutate(self._reset_locked, initial_condition, seed)
         self._events.discard()  # nobody listens yet
@@ -330,6 +332,7 @@ class LiveSession:
             episode.perturbations,
         )
         episode.add(record)
+        self._tracking = (info["desired_acceleration"], info["achieved_acceleration"])
         self._emit({"type": "step", "record": record})
         if episode.phase is Phase.RUNNING and (terminated or truncated):
             episode.end(info, telemetry, time.monotonic())
@@ -388,6 +391,7 @@ class LiveSession:
         self._substeps_left = 0
         self._substep_debt = 0.0
         self._action = np.zeros(len(P.ACTION_BOUNDS))
+        self._tracking = None
         self._realtime_window.clear()
         self._drag.clear()
         self._emit({"type": "reset", "episode_id": self._episode.id, "initial_condition": label, "seed": seed})
@@ -485,6 +489,37 @@ class LiveSession:
             self._settings(policy=name)
 
         self._mutate(apply)
+
+    # ----------------------------------------------------------------------------------
+    # the lab's imperfections (sim.realism)
+    def set_realism(self, bundle: str | None = None, changes: Mapping | None = None) -> Realism:
+        """Switch the twin's evaluation condition live: the named ``bundle`` (default: the present
+        condition) with ``changes`` to its levels (:func:`sim.realism.configured_realism`, the rule
+        the web API and the panel share; ValueError naming the bad value, the world unchanged).
+        Applied under the lock, between physics slices; returns the condition now flown."""
+
+        def apply():
+            condition = configured_realism(self._world.realism, bundle, changes)
+            self._world.set_realism(condition)
+            self._settings(realism=condition.name)
+            return condition
+
+        return self._mutate(apply)
+
+    @property
+    def realism(self) -> Realism:
+        """The twin's evaluation condition now."""
+        with self.lock:
+            return self._world.realism
+
+    def lab_readout(self) -> dict:
+        """The lab physics now (:meth:`sim.twin.TwinWorld.lab_readout`) plus the last guidance step's
+        ``desired_acceleration`` and ``achieved_acceleration`` (6,) [m/s^2, rad/s^2] (None before one)."""
+        with self.lock:
+            desired, achieved = (None, None) if self._tracking is None else self._tracking
+            return builtin(
+                {**self._world.lab_readout(), "desired_acceleration": desired, "achieved_acceleration": achieved}
+            )
 
     # ----------------------------------------------------------------------------------
     # the target and the two perturbation experiments

@@ -35,6 +35,7 @@ import viser
 from sim.kinematics import body_positions
 
 from .gui import PlaygroundGui, pressed
+from .lab_scene import ThrusterJets
 from .live import LiveSession
 from .presentation import Presentation
 from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
@@ -81,6 +82,7 @@ class Playground:
             self.server.gui.main_panel.set_width(PANEL_WIDTH)
             self.scene = PlaygroundScene(self.server)
             self.scene.set_top_view()
+            self.jets = ThrusterJets(self.server)
             self.presentation = Presentation(
                 self.server, lambda button, action: self.guard.allow_per_tab(button, pressed, action), default=present
             )
@@ -179,6 +181,7 @@ class Playground:
         while not self._stop.is_set():
             try:
                 self.scene.update(self.gui.replay.scrubber.frame() or self.session.frame())
+                self.jets.update(None if self.gui.replay.scrubber.active else self.session.lab_readout())
                 if k % panel_every == 0:
                     self.gui.refresh()
             except Exception:  # drawing must never take the server down

@@ -42,6 +42,8 @@ the one rule for every way in: names, the CLI, the live world, the web API).
 from __future__ import annotations
 
 import math
+import reprlib
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -194,7 +196,7 @@ class Realism:
             )
 
     def _refuse(self, field: str, value, requirement: str):
-        raise ValueError(f"realism {self.name!r}: {field} must be {requirement}, got {value!r}")
+        raise ValueError(f"realism {self.name!r}: {field} must be {requirement}, got {reprlib.repr(value)}")
 
     def _checked(self, field: str, value, level: Level):
         if level.kind == "switch":
@@ -435,3 +437,29 @@ def get_realism(realism: str | Realism) -> Realism:
         return REALISM[realism]
     except (KeyError, TypeError):
         raise ValueError(f"unknown realism condition {realism!r}; expected one of {sorted(REALISM)}") from None
+
+
+def configured_realism(current: Realism, bundle: str | None = None, changes: Mapping | None = None) -> Realism:
+    """The condition a person or a script asks for: the named ``bundle`` (``current`` without one)
+    with ``changes`` to its levels (names of :data:`LEVELS`, values in their units), validated.
+
+    The one rule of every live way in (the web API, the viewer's panel): ValueError naming the bad
+    bundle, setting or value, and nothing is built. A result equal to a named condition carries
+    that name (switching everything off is ``ideal`` again), any other is ``custom``."""
+    base = current if bundle is None else get_realism(bundle)
+    if not isinstance(base, Realism):
+        raise ValueError(f"expected a realism condition, got {base!r}")
+    changes = {} if changes is None else changes
+    if not isinstance(changes, Mapping):
+        raise ValueError(f"realism settings must map setting names to values, got {reprlib.repr(changes)}")
+    unknown = sorted(str(k) for k in changes if k not in LEVELS)
+    if unknown:
+        raise ValueError(f"unknown realism setting(s) {reprlib.repr(unknown)}; expected some of {sorted(LEVELS)}")
+    if not changes:
+        return base
+    condition = base.with_changes(**changes)
+    levels = {k: v for k, v in condition.settings().items() if k in LEVELS}
+    for named in REALISM.values():
+        if {k: v for k, v in named.settings().items() if k in LEVELS} == levels:
+            return named
+    return condition
