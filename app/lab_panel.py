@@ -44,15 +44,15 @@ def _number(label: str, value) -> float:
 class Dial:
     """One level of an imperfection as a person sets it.
 
-    ``fields``: the :class:`sim.realism.Realism` settings it moves; ``factor``: shown units per SI
-    unit; ``relative``: shown as a multiple of the lab's values of ``fields`` (of ``lab``, a
+    ``fields``: the :class:`sim.realism.Realism` settings it moves; ``unit``: the SI value of one
+    shown unit; ``relative``: shown as a multiple of the lab's values of ``fields`` (of ``lab``, a
     bundle of :data:`sim.realism.REALISM`); ``low``, ``step``: the slider's start and step [shown
     units] (its end comes from :data:`sim.realism.LEVELS`)."""
 
     label: str
     fields: tuple[str, ...]
     lab: str
-    factor: float = 1.0
+    unit: float = 1.0
     relative: bool = False
     low: float | None = None
     step: float = 0.05
@@ -66,7 +66,7 @@ class Dial:
     @property
     def high(self) -> float:
         if not self.relative:
-            return round(min(LEVELS[self.fields[0]].high, self.ceiling) * self.factor, 9)
+            return round(min(LEVELS[self.fields[0]].high, self.ceiling) / self.unit, 9)
         ratios = [
             max(abs(LEVELS[f].low), LEVELS[f].high) / abs(v) for f in self.fields for v in _flat(self._lab(f)) if v
         ]
@@ -74,18 +74,18 @@ class Dial:
 
     @property
     def start(self) -> float:
-        return LEVELS[self.fields[0]].low * self.factor if self.low is None else self.low
+        return round(LEVELS[self.fields[0]].low / self.unit, 9) if self.low is None else self.low
 
     @property
     def initial(self) -> float:
         """The lab's value [shown units]."""
-        return 1.0 if self.relative else round(self._lab(self.fields[0]) * self.factor, 9)
+        return 1.0 if self.relative else round(self._lab(self.fields[0]) / self.unit, 9)
 
     def changes(self, shown) -> dict:
         """The settings for the value ``shown`` (a person's number; ValueError for anything else)."""
         x = _number(self.label, shown)
         if not self.relative:
-            return {self.fields[0]: x / self.factor}
+            return {self.fields[0]: x * self.unit}
         out = {}
         for f in self.fields:
             lab = self._lab(f)
@@ -98,7 +98,7 @@ class Dial:
             f = self.fields[0]
             value = next(n / v for v, n in zip(_flat(self._lab(f)), _flat(getattr(realism, f)), strict=True) if v)
         else:
-            value = getattr(realism, self.fields[0]) * self.factor
+            value = getattr(realism, self.fields[0]) / self.unit
         return min(max(round(value / self.step) * self.step, self.start), self.high)
 
 
@@ -134,7 +134,6 @@ class Imperfection:
         return out
 
 
-DEG = 180.0 / math.pi
 NOISE = tuple(LAB_SENSOR_NOISE)
 IMPERFECTIONS = (
     Imperfection(
@@ -165,7 +164,7 @@ IMPERFECTIONS = (
                 "Minimum impulse bit (mN·s)",
                 ("minimum_impulse_bit",),
                 "thrusters",
-                factor=1e3,
+                unit=1e-3,
                 step=0.01,
                 hint="Smallest impulse of one pulse; at most thrust × modulation period",
                 ceiling=P.THRUSTER_FORCE * P.THRUSTER_MODULATION_PERIOD,
@@ -178,7 +177,7 @@ IMPERFECTIONS = (
         ("plume_efficiency",),
         (
             Dial("Plume efficiency η", ("plume_efficiency",), "plume", low=0.05),
-            Dial("Plume half angle (°)", ("plume_half_angle",), "plume", factor=DEG, low=1.0, step=1.0),
+            Dial("Plume half angle (°)", ("plume_half_angle",), "plume", unit=P.DEG, low=1.0, step=1.0),
         ),
     ),
     Imperfection(
@@ -186,8 +185,8 @@ IMPERFECTIONS = (
         "Table slope",
         ("table_slope",),
         (
-            Dial("Slope (mm/s²)", ("table_slope",), "slope", factor=1e3, low=0.05),
-            Dial("Downhill direction (°)", ("table_slope_direction",), "slope", factor=DEG, step=5.0),
+            Dial("Slope (mm/s²)", ("table_slope",), "slope", unit=1e-3, low=0.05),
+            Dial("Downhill direction (°)", ("table_slope_direction",), "slope", unit=P.DEG, step=5.0),
         ),
     ),
     Imperfection(
@@ -230,13 +229,13 @@ IMPERFECTIONS = (
         "target_mass",
         "Target mass error (next episode)",
         ("target_mass_spread",),
-        (Dial("Mass and inertia error (±%)", ("target_mass_spread",), "target_mass", factor=100.0, low=1, step=1),),
+        (Dial("Mass and inertia error (±%)", ("target_mass_spread",), "target_mass", unit=0.01, low=1, step=1),),
     ),
     Imperfection(
         "wide_spin",
         "Wider target spin (next episode)",
         ("target_spin_half_range",),
-        (Dial("Spin draw (±°/s)", ("target_spin_half_range",), "wide_spin", factor=DEG, step=0.5),),
+        (Dial("Spin draw (±°/s)", ("target_spin_half_range",), "wide_spin", unit=P.DEG, step=0.5),),
     ),
 )
 """The imperfections the tab switches, in the order shown."""
@@ -261,8 +260,14 @@ def tracking_markdown(readout: dict) -> str:
     )
     rows = [
         ("Base x″, y″ [mm/s²]", *(_vector(v if v is None else v[:2], 1e3, "+.2f") for v in (desired, achieved, error))),
-        ("Base θ″ [°/s²]", *(_vector(v if v is None else v[2:3], DEG, "+.2f") for v in (desired, achieved, error))),
-        ("Joints q″ [°/s²]", *(_vector(v if v is None else v[3:], DEG, "+.1f") for v in (desired, achieved, error))),
+        (
+            "Base θ″ [°/s²]",
+            *(_vector(v if v is None else v[2:3], 1 / P.DEG, "+.2f") for v in (desired, achieved, error)),
+        ),
+        (
+            "Joints q″ [°/s²]",
+            *(_vector(v if v is None else v[3:], 1 / P.DEG, "+.1f") for v in (desired, achieved, error)),
+        ),
     ]
     if r["discrete_thrusters"]:
         w_d, w_a = readout["desired_wrench"], readout["achieved_wrench"]
@@ -345,9 +350,16 @@ class LabPanel:
         return imperfection.changes(on, self._levels())
 
     def _dial_changes(self, imperfection: Imperfection, dial: Dial, shown) -> dict:
-        """A level's settings: applied only while its imperfection is on (else kept for switching on)."""
-        changes = imperfection.changes(True, self._levels((dial.label, _number(dial.label, shown))))
-        return changes if imperfection.is_on(self.session.realism) else {}
+        """A level's settings, as its imperfection has them when on (so a bad value is refused either way)."""
+        return imperfection.changes(True, self._levels((dial.label, _number(dial.label, shown))))
+
+    def _set_level(self, imperfection: Imperfection, dial: Dial, shown) -> None:
+        """Apply a level while its imperfection is on; else only check it (it is kept for switching on)."""
+        changes = self._dial_changes(imperfection, dial, shown)
+        if imperfection.is_on(self.session.realism):
+            self.session.set_realism(None, changes)
+        else:
+            self._check(changes)
 
     def _check(self, changes: dict) -> Realism:
         return configured_realism(self.session.realism, None, changes)
@@ -395,7 +407,7 @@ class LabPanel:
                 handle = self.dials[dial.label]
 
                 def on_dial(event, i=imperfection, d=dial, h=handle):
-                    self._run(event, lambda: s.set_realism(None, self._dial_changes(i, d, h.value)))
+                    self._run(event, lambda: self._set_level(i, d, h.value))
 
                 handle.on_update(on_dial)
 

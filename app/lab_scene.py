@@ -61,6 +61,7 @@ class ThrusterJets:
     """The jets and plume cones of the chaser's thrusters on ``server.scene`` (see the module docstring)."""
 
     def __init__(self, server: viser.ViserServer):
+        self.server = server
         scene = server.scene
         scene.add_frame("/chaser/jets", show_axes=False)
         scene.add_frame("/chaser/plumes", show_axes=False)
@@ -94,6 +95,7 @@ class ThrusterJets:
         if (jets, plumes) == self._shown:
             return
         self._shown = (jets, plumes)
-        for handle, on in (*zip(self.jets, jets, strict=True), *zip(self.plumes, plumes, strict=True)):
-            if handle.visible != on:
-                handle.visible = on
+        with self.server.atomic():  # a jet and its cone show up together
+            for handle, on in (*zip(self.jets, jets, strict=True), *zip(self.plumes, plumes, strict=True)):
+                if handle.visible != on:
+                    handle.visible = on
