@@ -75,4 +75,5 @@ def test_switching_the_thrusters_on_fires_the_jets_and_changes_the_chasers_motio
     session.set_realism(None, {"plume_efficiency": 0.5})  # as the tab's "Thruster plumes" does
     seen = watch(page, jets + plumes, 30.0, lambda seen: any(any(p[k:]) for p in seen))
     assert any(any(p[k:]) for p in seen), "no plume cone was shown"
-    assert all(p[k:] == p[:k] for p in seen)  # a cone in front of each open jet only
+    later = watch(page, jets + plumes, 1.0)  # the plumes are on in the page now: jets and cones change together
+    assert all(p[k:] == p[:k] for p in later), later  # a cone in front of each open jet only
