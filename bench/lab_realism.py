@@ -5,7 +5,7 @@ Four parts, each printing its figures:
 * ``table``: the robustness table. For each policy and each condition (``ideal``, every lab
   imperfection alone, ``spot-lab``), greedy twin episodes from the same seeded Table 3 starts
   (``capturelab evaluate --sim pymunk --realism NAME``): capture rate, mean |post-capture spin|
-  [deg/s] and mean fuel (the commanded base force's integral of |F| dt) [N s]. Cells are kept in
+  [deg/s] and mean fuel (the thruster impulse, :func:`sim.controller.thruster_impulse`) [N s]. Cells are kept in
   ``--results`` (JSON) and not run again, so a run can be split, resumed or extended with more
   policies (any name ``load_policy`` knows).
 * ``experiments``: the paper's Table 4 ICs (5 trials each) and the two perturbation runs in the
