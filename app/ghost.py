@@ -21,6 +21,7 @@ import numpy as np
 from policies.evaluate import detumble_verdict, fuel_spent
 from policies.registry import load_policy
 from sim import params as P
+from sim.realism import Realism
 from sim.twin import TwinConfig, TwinWorld
 
 from .limits import excerpt
@@ -51,15 +52,18 @@ class GhostFrame:
 
 class GhostRun:
     """``guidance`` (:data:`GHOST_GUIDANCE`) flown from ``run``'s start in a fresh twin with the
-    live world's physics ``config``; ``episode_id`` names the episode it replays beside.
+    live world's physics ``config`` and evaluation condition ``realism`` (the lab's imperfections
+    then act on both runs alike); ``episode_id`` names the episode it replays beside.
     ValueError (nothing started) for an unknown guidance or a policy that cannot be loaded."""
 
-    def __init__(self, run: RecordedRun, guidance: str, episode_id: int, config: TwinConfig):
+    def __init__(
+        self, run: RecordedRun, guidance: str, episode_id: int, config: TwinConfig, realism: Realism | str = "ideal"
+    ):
         self.guidance = check_guidance(guidance)
         self.episode_id = episode_id
         self._policy = None if guidance == RECORDED else load_policy(guidance)
         self._commands = run.steps if guidance == RECORDED else []
-        self.world = TwinWorld(config=config)
+        self.world = TwinWorld(config=config, realism=realism)
         run.start.apply(self.world)
         self._steps = 0
         self._detumble_steps = 0

@@ -45,6 +45,7 @@ from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import rotate
 from sim.momentum import linear_momentum
+from sim.realism import Realism, configured_realism
 from sim.twin import ASSEMBLIES, TwinWorld
 from sim.twin_scene import BODY_NAMES
 from sim.validation import finite_scalar
@@ -191,6 +192,7 @@ class LiveSession:
         self._episodes_started = 0
         self._episode = Episode(0, "ic1", None, self._guidance.name, None)
         self._action = np.zeros(len(P.ACTION_BOUNDS))
+        self._tracking: tuple[np.ndarray, np.ndarray] | None = None
         self._drag = DragLine()
         self._ghost: GhostRun | None = None
         self._mutate(self._reset_locked, initial_condition, seed)
@@ -374,6 +376,7 @@ class LiveSession:
             episode.perturbations,
         )
         episode.add(record)
+        self._tracking = (info["desired_acceleration"], info["achieved_acceleration"])
         self._emit({"type": "step", "record": record})
         if episode.phase is Phase.RUNNING and (terminated or truncated):
             episode.end(info, telemetry, time.monotonic())
@@ -434,6 +437,7 @@ class LiveSession:
         self._substeps_left = 0
         self._substep_debt = 0.0
         self._action = np.zeros(len(P.ACTION_BOUNDS))
+        self._tracking = None
         self._realtime_window.clear()
         self._drag.clear()
         self._emit({"type": "reset", "episode_id": self._episode.id, "initial_condition": label, "seed": seed})
@@ -555,7 +559,7 @@ class LiveSession:
 
         def apply():
             run = self._history.get(episode_id).run.copy()
-            ghost = GhostRun(run, guidance, episode_id, self._world.config)
+            ghost = GhostRun(run, guidance, episode_id, self._world.config, self._world.realism)
             start = run.start
             self._reset_locked(
                 start.initial_conditions if start.label == "custom" else start.label, start.seed, start.target_spin
@@ -591,6 +595,37 @@ class LiveSession:
             "rest_time": episode.summary["rest_time"],
             "fuel": fuel_spent(self._world) - episode.fuel_at_capture if active else episode.summary["detumble_fuel"],
         }
+
+    # ----------------------------------------------------------------------------------
+    # the lab's imperfections (sim.realism)
+    def set_realism(self, bundle: str | None = None, changes: Mapping | None = None) -> Realism:
+        """Switch the twin's evaluation condition live: the named ``bundle`` (default: the present
+        condition) with ``changes`` to its levels (:func:`sim.realism.configured_realism`, the rule
+        the web API and the panel share; ValueError naming the bad value, the world unchanged).
+        Applied under the lock, between physics slices; returns the condition now flown."""
+
+        def apply():
+            condition = configured_realism(self._world.realism, bundle, changes)
+            self._world.set_realism(condition)
+            self._settings(realism=condition.name)
+            return condition
+
+        return self._mutate(apply)
+
+    @property
+    def realism(self) -> Realism:
+        """The twin's evaluation condition now."""
+        with self.lock:
+            return self._world.realism
+
+    def lab_readout(self) -> dict:
+        """The lab physics now (:meth:`sim.twin.TwinWorld.lab_readout`) plus the last guidance step's
+        ``desired_acceleration`` and ``achieved_acceleration`` (6,) [m/s^2, rad/s^2] (None before one)."""
+        with self.lock:
+            desired, achieved = (None, None) if self._tracking is None else self._tracking
+            return builtin(
+                {**self._world.lab_readout(), "desired_acceleration": desired, "achieved_acceleration": achieved}
+            )
 
     # ----------------------------------------------------------------------------------
     # the target and the two perturbation experiments

@@ -9,7 +9,8 @@ or zeros once guidance stopped) or the base effort of ``act_post_capture`` [N, N
 detumble phase. The values are the ones handed to the twin, before its clipping, which the
 replay repeats. Whatever produced the commands, the same commands from the same start give the
 same physics (the twin is deterministic with realism off); perturbations of the live world
-(pushes, drags, moves) are not part of a run.
+(pushes, drags, moves) and the lab's imperfections switched on live are not part of a run
+(:meth:`RecordedRun.replay` flies with realism off; a ghost flies the live world's condition).
 """
 
 from __future__ import annotations

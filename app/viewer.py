@@ -36,6 +36,7 @@ from sim.kinematics import body_positions
 
 from .ghost_view import GhostScene
 from .gui import PlaygroundGui, pressed
+from .lab_scene import ThrusterJets
 from .live import LiveSession
 from .presentation import Presentation
 from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
@@ -83,6 +84,7 @@ class Playground:
             self.scene = PlaygroundScene(self.server)
             self.ghost = GhostScene(self.server)
             self.scene.set_top_view()
+            self.jets = ThrusterJets(self.server)
             self.presentation = Presentation(
                 self.server,
                 lambda button, action: self.guard.allow_per_tab(button, pressed, action),
@@ -190,6 +192,7 @@ class Playground:
                 replayed = self.gui.replay.scrubber.frame()
                 self.scene.update(replayed or self.session.frame())
                 self.ghost.update(None if replayed else self.session.ghost_frame())
+                self.jets.update(None if self.gui.replay.scrubber.active else self.session.lab_readout())
                 if k % panel_every == 0:
                     self.gui.refresh()
             except Exception:  # drawing must never take the server down
