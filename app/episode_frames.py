@@ -1,7 +1,7 @@
 """Recorded episodes for replay and export: what the scene shows at each video frame, and a
 headless recorder that flies a policy through one episode and samples it at a fixed rate.
 
-A :class:`SceneFrame` is the physical state at one instant (the generalised state, the linear
+A :class:`app.frame.SceneFrame` is the physical state at one instant (the generalised state, the linear
 momenta, the status and the spin readouts), enough to draw the 2-D picture
 (:mod:`app.scene2d`) or to pose the 3-D scene. A :class:`RecordedEpisode` is the list of them,
 one every ``frame_period`` simulated seconds, with what the episode was (policy, start,
@@ -36,6 +36,7 @@ from sim.initial_conditions import InitialConditions
 from sim.momentum import angular_momentum, linear_momentum
 from sim.task import Outcome
 
+from .frame import SceneFrame
 from .telemetry import CHASER_COORDINATES, CHASER_RATES, TARGET_POSE, TARGET_RATES
 
 FRAME_RATE = 30.0
@@ -49,31 +50,6 @@ MID_WAY = "mid_way"
 
 Progress = Callable[[float], None]
 """Called with the simulated time reached [s] while an episode is recorded."""
-
-
-@dataclass(frozen=True, eq=False)
-class SceneFrame:
-    """The scene at one instant.
-
-    ``q`` (6,) chaser coordinates [m, m, rad, rad, rad, rad] and ``qd`` (6,) their rates;
-    ``target_pose`` (3,) and ``target_vel`` (3,) [m, rad, m/s, rad/s]; ``linear_momentum`` maps
-    chaser / target / total to (2,) [kg m/s]; ``status`` is approaching, mid_way, captured,
-    collided, off_table or timeout; ``captured`` says the target is held (the pin is at the
-    end-effector); ``combined_spin`` is h_cmt / I_total, the spin the joined pair has or would
-    have if captured now [rad/s]; ``measured_spin`` is the target's spin while captured in the
-    physics twin, else None [rad/s].
-    """
-
-    time: float
-    q: np.ndarray
-    qd: np.ndarray
-    target_pose: np.ndarray
-    target_vel: np.ndarray
-    linear_momentum: dict[str, np.ndarray]
-    status: str
-    captured: bool
-    combined_spin: float
-    measured_spin: float | None
 
 
 @dataclass

@@ -24,8 +24,11 @@ import viser.uplot
 from sim import params as P
 
 from .gui_exports import EpisodeDownloads
+from .gui_lessons import LessonPanel
+from .lesson_runner import LessonRunner
 from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import RELEASED, LiveSession
+from .plot_series import PLOTS, plot_values
 from .presentation import Presentation
 from .scene import COLOURS, GRAB_RADIUS_PX, GRID_CELL, MOMENTUM_ARROW_SCALE
 from .schemas import ResetRequest, SpeedRequest, SpinRequest, check
@@ -43,6 +46,8 @@ SHORT_IC_LABELS = {"ic1": "IC 1", "ic2": "IC 2", "ic3": "IC 3", "custom": "custo
 LEARN_TEXT = Path(__file__).with_name("learn.md")
 """The Learn tab's plain-language explanation (Markdown; ``${name}`` fields are filled by :func:`learn_markdown`)."""
 PLOT_WINDOW = 400
+REPLAY_CURSOR = "replay instant"
+"""Legend of the plots' cursor: the instant a replay shows (empty in the live plots)."""
 """Control steps kept in the live plots (80 s of simulated time)."""
 STATUS_LABELS = {
     "approaching": "approaching",
@@ -228,8 +233,10 @@ class PlaygroundGui:
         drag_force_limit: float,
         presentation: Presentation,
         on_orbit: Callable[[viser.ClientHandle], None],
+        lessons: LessonRunner | None = None,
     ):
         self.server = server
+        self.lesson_runner = lessons or LessonRunner(session)
         self.session = session
         self.on_top_view = on_top_view
         self.presentation = presentation
@@ -239,9 +246,9 @@ class PlaygroundGui:
         self._plot_episode: int | None = None
         self._plot_dirty = False
         self._episode_notices: dict[int, viser.NotificationHandle] = {}
-        self.rates = RollingSeries(("t", "target", "chaser", "combined"))
-        self.momentum = RollingSeries(("t", "chaser", "target", "total"))
-        self.distance = RollingSeries(("t", "distance", "capture"))
+        self.rates = RollingSeries(PLOTS["rates"])
+        self.momentum = RollingSeries(PLOTS["momentum"])
+        self.distance = RollingSeries(PLOTS["distance"])
         self._build(drag_force_limit)
         server.on_client_disconnect(lambda client: self._episode_notices.pop(client.client_id, None))
 
@@ -368,6 +375,7 @@ class PlaygroundGui:
                     _series("target", COLOURS["target"]),
                     _series("chaser base", COLOURS["chaser"]),
                     _series("combined h/I", COLOURS["pin"], dash=[6, 4]),
+                    _series(REPLAY_CURSOR, COLOURS["edge"]),
                 ),
                 title="Angular rate [°/s] (paper Fig. 6)",
                 scales={"x": seconds},
@@ -381,6 +389,7 @@ class PlaygroundGui:
                     _series("chaser", COLOURS["p_chaser"]),
                     _series("target", COLOURS["p_target"]),
                     _series("total", COLOURS["p_total"]),
+                    _series(REPLAY_CURSOR, COLOURS["edge"]),
                 ),
                 title="Angular momentum about the combined COM [N·m·s]",
                 scales={"x": seconds},
@@ -393,6 +402,7 @@ class PlaygroundGui:
                     viser.uplot.Series(label="t [s]"),
                     _series("end-effector to port", COLOURS["end_effector"]),
                     _series("capture radius", COLOURS["port"], dash=[4, 4]),
+                    _series(REPLAY_CURSOR, COLOURS["edge"]),
                 ),
                 title="End-effector to docking port [m]",
                 scales={"x": seconds},
@@ -404,7 +414,9 @@ class PlaygroundGui:
             self.replay = ScrubberPanel(gui, self.session, self.downloads.choice, lambda: self.downloads.ids)
             self.history = gui.add_markdown(self._history_markdown([]))
         with tabs.add_tab("Learn"):
-            gui.add_markdown(learn_markdown())
+            self.lessons = LessonPanel(gui, self.lesson_runner)
+            with gui.add_folder("Background", expand_by_default=False):
+                gui.add_markdown(learn_markdown())
         self._wire()
 
     def _wire(self) -> None:
@@ -476,6 +488,7 @@ class PlaygroundGui:
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
             *self.downloads.inputs(),
             *self.replay.inputs(pressed),
+            *self.lessons.inputs(pressed),
         ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
@@ -486,6 +499,7 @@ class PlaygroundGui:
             (self.present, pressed, self.presentation.toggle),
             (self.orbit, pressed, self.on_orbit),
             *self.downloads.per_tab_inputs(pressed),
+            *self.lessons.per_tab_inputs(pressed),
         ]
 
     def _seed_for_reset(self) -> int | None:
@@ -604,13 +618,19 @@ class PlaygroundGui:
         self._sync("spin", spin, lambda v: setattr(self.spin, "value", v))
 
         self.replay.refresh()
+        self.lessons.refresh()
         episodes = self.session.episodes()
         ids = tuple((e["id"], e["post_capture_rate_measured"]) for e in episodes)
         if ids != self._history_ids:
             self._history_ids = ids
             self.history.content = self._history_markdown(episodes)
             self.downloads.refresh(episodes)
-        if self._plot_dirty:
+        if self.replay.scrubber.active:
+            self.replay.draw_plots(
+                {"rates": self.rate_plot, "momentum": self.momentum_plot, "distance": self.distance_plot}
+            )
+            self._plot_dirty = True  # the live plots come back after the replay
+        elif self._plot_dirty:
             self._plot_dirty = False
             self.rate_plot.data = self.rates.data()
             self.momentum_plot.data = self.momentum.data()
@@ -622,12 +642,10 @@ class PlaygroundGui:
             self._plot_episode = record["episode_id"]
             for series in (self.rates, self.momentum, self.distance):
                 series.clear()
-        t = record["time"]
-        self.rates.append(
-            t=t, target=deg(record["qd_t"]), chaser=deg(record["qd_c"]), combined=deg(record["post_capture_rate"])
-        )
-        self.momentum.append(t=t, chaser=record["h_chaser"], target=record["h_target"], total=record["h_total"])
-        self.distance.append(t=t, distance=record["docking_distance"], capture=P.DOCKING_RADIUS)
+        values = plot_values(record)
+        self.rates.append(**values["rates"])
+        self.momentum.append(**values["momentum"])
+        self.distance.append(**values["distance"])
         self._plot_dirty = True
 
     def notify_episode_end(self, episode: dict) -> None:

@@ -29,20 +29,20 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 
 import numpy as np
 
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import rotate
-from sim.momentum import linear_momentum
+from sim.momentum import angular_momentum, linear_momentum
 from sim.twin import ASSEMBLIES, TwinWorld
 from sim.twin_scene import BODY_NAMES
 from sim.validation import finite_scalar
 
 from .episodes import Episode, EpisodeHistory, Phase
 from .events import EventBus, Listener
+from .frame import SceneFrame
 from .guidance import DEFAULT_POLICY, Guidance
 from .limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, MAX_SEED, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .telemetry import EpisodeSummary, EpisodeTelemetry, Event, Snapshot, StepRecord, builtin, step_record
@@ -57,27 +57,6 @@ REALTIME_WINDOW = 60
 """Loop iterations over which the achieved speed is measured (about one second)."""
 RELEASED = "released"
 """The status once a capture was released: two free bodies, drifting on with the velocity they shared."""
-
-
-@dataclass
-class Frame:
-    """The physical state at one instant, for drawing.
-
-    ``q``, ``qd`` (6,) chaser coordinates [m, rad] and rates; ``target_pose`` (3,) and
-    ``target_vel`` (3,) [m, rad, m/s, rad/s]; ``linear_momentum`` maps chaser/target/total to
-    (2,) [kg m/s]; ``drag`` is ``(grab point (2,), pointer (2,))`` [m] while a body is being
-    pulled, else None; ``captured`` says the pin joint holds.
-    """
-
-    episode_id: int
-    time: float
-    q: np.ndarray
-    qd: np.ndarray
-    target_pose: np.ndarray
-    target_vel: np.ndarray
-    linear_momentum: dict[str, np.ndarray]
-    captured: bool
-    drag: tuple[np.ndarray, np.ndarray] | None
 
 
 class DragLine:
@@ -625,22 +604,28 @@ class LiveSession:
         with self.lock:
             return self._world.time
 
-    def frame(self) -> Frame:
+    def frame(self) -> SceneFrame:
         """The state to draw now (a copy)."""
         with self.lock:
             q, qd, tp, tv = self._world.generalised_state()
             p = linear_momentum(q[None], qd[None], tv[None])
+            h = angular_momentum(q[None], qd[None], tp[None], tv[None])
             drag = None if self._drag.body is None else self._drag.segment(self._world.state()["bodies"])
-            return Frame(
-                self._episode.id,
-                self._world.time,
-                q,
-                qd,
-                tp,
-                tv,
-                {k: v[0] for k, v in p.items()},
-                self._world.captured,
-                drag,
+            captured = self._world.captured
+            status = self._world.status
+            return SceneFrame(
+                time=self._world.time,
+                q=q,
+                qd=qd,
+                target_pose=tp,
+                target_vel=tv,
+                linear_momentum={k: v[0] for k, v in p.items()},
+                status=RELEASED if status == "captured" and not captured else status,
+                captured=captured,
+                combined_spin=float(h["total"][0] / h["inertia_total"][0]),
+                measured_spin=float(tv[2]) if captured else None,
+                episode_id=self._episode.id,
+                drag=drag,
             )
 
     def snapshot(self) -> Snapshot:

@@ -20,26 +20,9 @@ import io
 import os
 from pathlib import Path
 
-from .episode_frames import RecordedEpisode, SceneFrame
+from .episode_frames import RecordedEpisode
 
 SUFFIX = ".html"
-
-
-def _frame(frame: SceneFrame):
-    """The live scene's :class:`app.live.Frame` for one recorded instant (no drag line)."""
-    from .live import Frame
-
-    return Frame(
-        0,
-        frame.time,
-        frame.q,
-        frame.qd,
-        frame.target_pose,
-        frame.target_vel,
-        frame.linear_momentum,
-        frame.captured,
-        None,
-    )
 
 
 def replay_html(episode: RecordedEpisode) -> str:
@@ -58,7 +41,7 @@ def replay_html(episode: RecordedEpisode) -> str:
         for frame in episode.frames:
             recorder.insert_sleep(max(frame.time - previous, 0.0))
             previous = frame.time
-            scene.update(_frame(frame), now=frame.time)
+            scene.update(frame, now=frame.time)
         return recorder.as_html()
     finally:
         with contextlib.redirect_stdout(io.StringIO()):

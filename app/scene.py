@@ -2,7 +2,7 @@
 the target with its docking cone, trails, the combined centre of mass, momentum arrows,
 the capture pin and the drag-force arrow.
 
-Everything is drawn from a :class:`app.live.Frame` (the physical state at one instant), so
+Everything is drawn from a :class:`app.frame.SceneFrame` (the physical state at one instant), so
 the scene knows nothing about how that state was produced. Positions are in the table
 frame [m]; the scene's z axis only layers things for the top-down camera.
 """
@@ -20,7 +20,7 @@ from sim import params as P
 from sim.kinematics import body_positions, docking_port, end_effector
 from sim.momentum import combined_centre_of_mass
 
-from .live import Frame
+from .frame import SceneFrame
 
 TABLE_CENTRE = (P.TABLE_X / 2, P.TABLE_Y / 2)
 CAMERA_FOV = math.radians(30.0)
@@ -117,23 +117,36 @@ def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
 
 class Trail:
     """A bounded trail of a moving point, thinned to one point per TRAIL_SPACING and sent to the
-    browsers at most TRAIL_RATE times a second (its segments are the scene's largest message)."""
+    browsers at most TRAIL_RATE times a second (its segments are the scene's largest message).
+
+    Each point keeps the simulated time it was passed at, so a replay seeking back in time
+    drops the points after the instant shown (sent at once) instead of keeping the future."""
 
     def __init__(self, handle: viser.LineSegmentsHandle, z: float):
         self.handle = handle
         self.z = z
         self.points: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
+        self.times: deque[float] = deque(maxlen=TRAIL_POINTS)
+        """Simulated time of each point [s]."""
         self._sent_at = -math.inf
         self._dirty = False
 
     def clear(self) -> None:
         self.points.clear()
+        self.times.clear()
         self.handle.points = polyline_segments(np.zeros((0, 2)), self.z)
         self._dirty = False
 
-    def add(self, point: np.ndarray, now: float) -> None:
+    def add(self, point: np.ndarray, t: float, now: float) -> None:
+        """The tracked point at simulated time ``t`` [s], drawn at clock ``now`` [s]."""
+        if self.times and t < self.times[-1]:  # a seek back: forget the points after t
+            while self.times and self.times[-1] > t:
+                self.times.pop()
+                self.points.pop()
+            self._dirty, self._sent_at = True, -math.inf
         if not self.points or np.linalg.norm(point - self.points[-1]) >= TRAIL_SPACING:
             self.points.append(np.array(point, dtype=float))
+            self.times.append(float(t))
             self._dirty = True
         if self._dirty and now - self._sent_at >= 1.0 / TRAIL_RATE:
             self.handle.points = polyline_segments(np.array(self.points), self.z)
@@ -371,7 +384,7 @@ class PlaygroundScene:
         handle.points = np.array([[[start[0], start[1], z], [start[0] + vector[0], start[1] + vector[1], z]]])
         handle.visible = True
 
-    def update(self, frame: Frame, now: float | None = None) -> None:
+    def update(self, frame: SceneFrame, now: float | None = None) -> None:
         """Redraw every moving node from ``frame`` (one atomic message batch); ``now`` [s] is the
         clock the trails are thinned by (default: wall time; a recording passes its own)."""
         q = frame.q[None, :]
@@ -406,8 +419,8 @@ class PlaygroundScene:
                 self._arrow(self.drag_arrow, anchor, pointer - anchor, ARROW_Z + 0.01)
             now = time.monotonic() if now is None else now
             self._draw_impulse(now)
-            self.ee_trail.add(ee, now)
-            self.port_trail.add(port, now)
+            self.ee_trail.add(ee, frame.time, now)
+            self.port_trail.add(port, frame.time, now)
 
 
 def top_view_height(aspect: float) -> float:

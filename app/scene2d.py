@@ -22,7 +22,8 @@ from sim import params as P
 from sim.kinematics import arm_points, body_positions, docking_port
 from sim.momentum import combined_centre_of_mass
 
-from .episode_frames import RecordedEpisode, SceneFrame
+from .episode_frames import RecordedEpisode
+from .frame import SceneFrame
 from .scene import COLOURS, MIN_ARROW_LENGTH, MOMENTUM_ARROW_SCALE
 
 DEFAULT_SIZE = (1280, 720)

@@ -11,17 +11,20 @@ controls are the panel's, shared by the tabs like the others (only a steering ta
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import numpy as np
 import viser
 
-from .episode_frames import RecordedEpisode, SceneFrame, episode_from_records
+from .episode_frames import RecordedEpisode, episode_from_records
+from .frame import SceneFrame
 from .limits import excerpt
-from .live import Frame, LiveSession
+from .live import LiveSession
+from .plot_series import plot_columns, with_cursor
 
 PLAYBACK_RATES = {"¼×": 0.25, "½×": 0.5, "1×": 1.0, "2×": 2.0, "4×": 4.0}
 """Replay speeds: simulated seconds per wall second."""
@@ -38,6 +41,8 @@ class Scrubber:
     def __init__(self, session: LiveSession):
         self.session = session
         self.episode: RecordedEpisode | None = None
+        self.plots: dict[str, tuple[np.ndarray, ...]] = {}
+        """The replayed episode's plot columns per plot (:func:`app.plot_series.plot_columns`)."""
         self.time = 0.0
         self.playing = False
         self.rate = 1.0
@@ -57,11 +62,13 @@ class Scrubber:
         for an id not kept; ValueError for an episode without a control step yet."""
         data = self.session.current_episode() if episode_id is None else self.session.episode(episode_id)
         episode = episode_from_records(data["episode"], data["records"])
+        plots = plot_columns(data["records"])
         with self._lock:
             if self.episode is None:
                 self._resume_live = not self.session.snapshot()["paused"]
             self.session.pause()
             self.episode, self.time, self.playing = episode, episode.frames[0].time, False
+            self.plots = plots
             self._entries += 1
         return episode
 
@@ -103,14 +110,10 @@ class Scrubber:
             index = int(np.clip(np.searchsorted(times, self.time + 1e-9, side="right") - 1, 0, len(times) - 1))
             return episode.frames[index]
 
-    def frame(self) -> Frame | None:
+    def frame(self) -> SceneFrame | None:
         """What the viewer draws instead of the live world while replaying, else None."""
         f = self.scene_frame()
-        if f is None:
-            return None
-        return Frame(
-            -self._entries, f.time, f.q, f.qd, f.target_pose, f.target_vel, f.linear_momentum, f.captured, None
-        )
+        return None if f is None else dataclasses.replace(f, episode_id=-self._entries)
 
 
 class ScrubberPanel:
@@ -120,6 +123,8 @@ class ScrubberPanel:
     def __init__(self, gui: viser.GuiApi, session: LiveSession, choice, ids: Callable[[], dict[str, int]]):
         self.scrubber = Scrubber(session)
         self._choice, self._ids = choice, ids
+        self._plotted: tuple[int, float] | None = None
+        """(replay, time) the plots were last drawn for."""
         with gui.add_folder("Replay"):
             self.source = gui.add_dropdown("Replay of", ("chosen episode", CURRENT), hint="What to replay")
             self.enter = gui.add_button("Replay", icon=viser.Icon.PLAYER_TRACK_PREV)
@@ -230,3 +235,17 @@ class ScrubberPanel:
             f"Chaser ({frame.q[0]:.3f}, {frame.q[1]:.3f}) m · target ({frame.target_pose[0]:.3f}, "
             f"{frame.target_pose[1]:.3f}) m"
         )
+
+    def draw_plots(self, handles: Mapping[str, viser.GuiUplotHandle]) -> None:
+        """Show the replayed episode in the plots (``handles`` by :data:`app.plot_series.PLOTS` name),
+        with a cursor at the instant shown; redrawn only when that instant moved."""
+        s = self.scrubber
+        frame = s.frame()
+        if frame is None:
+            return
+        key = (frame.episode_id, frame.time)
+        if key == self._plotted:
+            return
+        self._plotted = key
+        for name, handle in handles.items():
+            handle.data = with_cursor(s.plots[name], frame.time)

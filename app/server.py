@@ -120,7 +120,14 @@ class PlaygroundServer:
             if options.record_dir is not None:
                 self.recorder = EpisodeRecorder(self.session, options.record_dir)
             context = WebContext(
-                self.session, self.token, self.viewer.guard, self.viewer.port, relay_key, Broadcaster(), present
+                self.session,
+                self.token,
+                self.viewer.guard,
+                self.viewer.port,
+                relay_key,
+                Broadcaster(),
+                present,
+                self.viewer.lessons,
             )
             self.app = create_app(context, served=served, allowed_origins=options.allow_origins)
             self._web = uvicorn.Server(

@@ -35,6 +35,7 @@ import viser
 from sim.kinematics import body_positions
 
 from .gui import PlaygroundGui, pressed
+from .lesson_runner import LessonRunner
 from .live import LiveSession
 from .presentation import Presentation
 from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
@@ -65,6 +66,8 @@ class Playground:
     """
 
     def __init__(self, session: LiveSession, *, relay_key: str, announce_roles: bool = False, present: bool = False):
+        self.lessons = LessonRunner(session)
+        """The lesson in progress, shared by the panel and the web API."""
         self.session = session
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own URL banner; serve prints one URL
             self.server = viser.ViserServer(host="127.0.0.1", port=0, label="capturelab", verbose=False)
@@ -91,6 +94,7 @@ class Playground:
                 drag_force_limit=session.drag_force_limit,
                 presentation=self.presentation,
                 on_orbit=self._toggle_orbit,
+                lessons=self.lessons,
             )
             for handle, rule in self.gui.inputs():
                 self.guard.allow_input(handle, rule)

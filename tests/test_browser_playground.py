@@ -10,7 +10,7 @@ from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
-from support.browser import drag_mouse, fresh_start, node_screen_point, number_box
+from support.browser import choose, drag_mouse, fresh_start, node_screen_point, number_box
 from support.waiting import wait_until
 
 from sim import params as P
@@ -26,12 +26,6 @@ def live(shared_playground):
     server, page = shared_playground
     fresh_start(server, page)
     return server, page
-
-
-def choose(page, label: str, option: str) -> None:
-    """Pick ``option`` in the viser dropdown labelled ``label``."""
-    page.get_by_role("combobox", name=label).click()
-    page.get_by_role("option", name=option, exact=True).click()
 
 
 def world_pose(session, assembly: str) -> np.ndarray:

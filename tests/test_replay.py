@@ -6,6 +6,7 @@ finished live episode are playable files, and bad ids or names are refused."""
 from __future__ import annotations
 
 import io
+import math
 import re
 import time
 from pathlib import Path
@@ -219,6 +220,24 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
 
     assert wait_until(shown, timeout=10.0), "the scene shows the recorded state at the capture, with the pin"
     assert page.get_by_text(f"t = {pinned['time']:.2f} s").is_visible()
+    plots = playground.viewer.gui
+    assert wait_until(lambda: cursor_at(plots.rate_plot.data) == pytest.approx(pinned["time"]), timeout=10.0)
+    x, target, chaser, combined, _ = (np.asarray(c) for c in plots.rate_plot.data)
+    at = np.flatnonzero(x == pinned["time"])
+    assert len(at) >= 2, "the cursor's two samples sit at the instant shown"
+    np.testing.assert_allclose(chaser[at], math.degrees(pinned["qd_c"]), rtol=1e-9)
+    np.testing.assert_allclose(target[at], math.degrees(pinned["qd_t"]), rtol=1e-9)
+    np.testing.assert_allclose(combined[at], math.degrees(pinned["post_capture_rate"]), rtol=1e-9)
+    distance = plots.distance_plot.data
+    assert cursor_at(distance) == pytest.approx(pinned["time"])
+    np.testing.assert_allclose(distance[1][np.flatnonzero(distance[0] == pinned["time"])], pinned["docking_distance"])
+    assert len(x) == len(records) + 2, "the whole replayed episode is plotted"
+    earlier = records[len(records) // 3]
+    box.fill(f"{earlier['time']:.3f}")
+    box.press("Enter")
+    assert wait_until(lambda: cursor_at(plots.momentum_plot.data) == pytest.approx(earlier["time"]), timeout=10.0)
+    m = plots.momentum_plot.data
+    np.testing.assert_allclose(m[3][np.flatnonzero(m[0] == earlier["time"])], earlier["h_total"], rtol=1e-9)
     time.sleep(0.5)
     assert session.snapshot()["time"] == live_time, "the live world waits while the replay is shown"
 
@@ -231,6 +250,54 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
         ),
         timeout=10.0,
     ), "the scene shows the live world again"
+    assert wait_until(lambda: cursor_at(plots.rate_plot.data) is None, timeout=10.0), "the live plots have no cursor"
+
+
+def cursor_at(columns) -> float | None:
+    """Where a plot's cursor (its last column) is drawn [s], or None when it is not."""
+    x, cursor = np.asarray(columns[0]), np.asarray(columns[-1])
+    shown = np.flatnonzero(np.isfinite(cursor))
+    if len(shown) == 0:
+        return None
+    assert len(shown) == 2 and x[shown[0]] == x[shown[1]] and cursor[shown[0]] < cursor[shown[1]], "one vertical line"
+    return float(x[shown[0]])
+
+
+@pytest.mark.playground()
+def test_seeking_back_drops_the_trail_points_after_the_instant_shown(playground):
+    """The end-effector's trail in a replay holds only points it passed up to the instant shown."""
+    from sim.kinematics import end_effector
+
+    viewer = playground.viewer
+    with httpx.Client(base_url=playground.url, timeout=30.0) as api:
+        summary = finish_an_episode(api)
+    scrubber = viewer.gui.replay.scrubber
+    episode = scrubber.enter(summary["id"])
+    arrays = episode.arrays()
+    times, ee = arrays["time"], end_effector(arrays["q"])  # (F,), (F, 2): where the trail's points come from
+    trail = viewer.scene.ee_trail
+
+    def drawn(index: int) -> bool:
+        """Whether the scene shows frame ``index`` now."""
+        return np.allclose(viewer.scene.chaser.position[:2], arrays["q"][index, :2], atol=1e-12)
+
+    def sent_points() -> np.ndarray:
+        """The trail's points as the browsers are sent them (segments (K, 2, 3), float32)."""
+        return np.asarray(trail.handle.points).reshape(-1, 3)[:, :2]
+
+    for index in np.linspace(0, len(times) - 1, 12).astype(int):  # scrub forward: the trail grows
+        scrubber.seek(times[index])
+        assert wait_until(lambda index=index: drawn(index), timeout=5.0)
+    assert len(trail.points) >= 5
+    grown = len(trail.points)
+    back = len(times) // 3
+    scrubber.seek(times[back])
+    assert wait_until(lambda: drawn(back) and len(sent_points()) < 2 * grown - 2, timeout=5.0)
+    assert max(trail.times) <= times[back] + 1e-9
+    for point in sent_points():
+        nearest = np.linalg.norm(ee[: back + 1] - point, axis=1).min()
+        assert nearest < 1e-5, f"trail point {point} is not where the end-effector was up to {times[back]:.2f} s"
+    scrubber.leave()
 
 
 @pytest.mark.playground()

@@ -20,6 +20,8 @@ from app.auth import ControlToken, TokenRedactingFilter, is_loopback
 from app.server import PlaygroundServer, ServerOptions
 
 TOKEN = "classroom-secret-42"
+OPEN_POSTS = {"/api/lessons/answer"}
+"""POSTs every tab may send: a student's answer to a lesson's question (it steers nothing)."""
 VIEWPORT = {"width": 1000, "height": 640}
 """Small, so software WebGL keeps up on two cores."""
 
@@ -91,7 +93,7 @@ def test_every_mutating_call_needs_the_token_and_a_refused_one_changes_nothing(c
     session = classroom.session
     session.pause()
     before = session.snapshot()
-    paths = post_operations(classroom.url)
+    paths = [path for path in post_operations(classroom.url) if path not in OPEN_POSTS]
     assert {
         "/api/reset",
         "/api/spin",

@@ -4,6 +4,7 @@
 * :mod:`app.web.state`: state reads (no token needed);
 * :mod:`app.web.control`: every call that changes the world (the token in classroom mode);
 * :mod:`app.web.episodes`: finished episodes and their telemetry;
+* :mod:`app.web.lessons`: the lessons (any tab may answer; steering them needs the token);
 * :mod:`app.web.stream`: the websocket of telemetry events.
 
 Every request passes :class:`app.web.security.RequestGuard` first (Host, Origin, body size).
@@ -25,7 +26,7 @@ from fastapi.responses import JSONResponse
 from ..auth import TokenRedactingFilter
 from ..limits import MAX_BODY_BYTES
 from ..schemas import describe_error
-from . import control, episodes, pages, state, stream
+from . import control, episodes, lessons, pages, state, stream
 from .context import WebContext
 from .security import RequestGuard, ServedNames
 
@@ -70,7 +71,7 @@ def create_app(ctx: WebContext, *, served: ServedNames, allowed_origins: Iterabl
     )
     app.state.context = ctx
     app.add_exception_handler(RequestValidationError, validation_error)
-    for module in (pages, state, control, episodes, stream):
+    for module in (pages, state, control, episodes, lessons, stream):
         app.include_router(module.router)
     pages.mount_files(app)
     app.add_middleware(RequestGuard, served=served, allowed_origins=allowed_origins)

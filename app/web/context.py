@@ -11,6 +11,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.requests import HTTPConnection
 
 from ..auth import ControlToken
+from ..lesson_runner import LessonRunner
 from ..live import LiveSession
 from ..viewer_guard import ViewerGuard
 from .broadcast import Broadcaster
@@ -21,7 +22,7 @@ class WebContext:
     """The running playground as the routes see it.
 
     ``viewer_port``: the loopback port of the viser server; ``relay_key``: the secret the
-    relay shows it (:mod:`app.viewer_guard`)."""
+    relay shows it (:mod:`app.viewer_guard`); ``lessons``: the lesson in progress."""
 
     session: LiveSession
     token: ControlToken
@@ -30,6 +31,7 @@ class WebContext:
     relay_key: str
     broadcaster: Broadcaster
     present: bool = False
+    lessons: LessonRunner | None = None
 
 
 def context(connection: HTTPConnection) -> WebContext:

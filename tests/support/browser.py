@@ -130,3 +130,9 @@ def number_box(page, label: str):
         .locator("input:not([type='hidden'])")
         .first
     )
+
+
+def choose(page, label: str, option: str) -> None:
+    """Pick ``option`` in the viser dropdown labelled ``label``."""
+    page.get_by_role("combobox", name=label).click()
+    page.get_by_role("option", name=option, exact=True).click()

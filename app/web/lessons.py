@@ -1,0 +1,92 @@
+"""Lessons: the list, the step every tab follows, answers and steering
+(:class:`app.lesson_runner.LessonRunner`, the same one the Learn tab shows).
+
+Reading and answering need no token: in a classroom every student may answer (counted per
+choice, no names). Starting, advancing and ending a lesson change the shared world, so they
+need the control token like every other mutating call (:func:`app.web.context.require_control`).
+An answer that is not a choice index of the question being asked gets a 422; one given while no
+question is asked, or a step the lesson cannot take yet, gets a 409 with the reason."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, HTTPException
+from pydantic import Field
+
+from ..lesson_runner import LessonRunner, NotAsking
+from ..lessons import LETTERS
+from ..schemas import Request
+from .context import WebContext, context, require_control
+
+router = APIRouter(tags=["lessons"])
+
+
+class LessonStartRequest(Request):
+    """Start a lesson at its set-up (the world is reset to its start and paused)."""
+
+    lesson: str = Field(description="A lesson key listed by GET /api/lessons.", min_length=1, max_length=100)
+
+
+class AnswerRequest(Request):
+    """One prediction for the question being asked."""
+
+    choice: int = Field(description="Index of the chosen answer (0 is A).", ge=0, le=len(LETTERS) - 1)
+
+
+def runner(ctx: WebContext = Depends(context)) -> LessonRunner:
+    if ctx.lessons is None:
+        raise HTTPException(503, "this server runs no lessons")
+    return ctx.lessons
+
+
+@router.get("/api/lessons")
+def lessons(r: LessonRunner = Depends(runner)):
+    """The lessons: key, title, number of runs."""
+    return r.catalogue()
+
+
+@router.get("/api/lessons/current")
+def current(r: LessonRunner = Depends(runner)):
+    """The lesson in progress: its step and text, the choices, the number of answers (per choice
+    from the reveal on), the runs, and from the reveal on the measured figures [SI] and the
+    choice they bore out. ``{"lesson": null, ...}`` when none runs."""
+    return r.state()
+
+
+@router.post("/api/lessons/answer")
+def answer(body: AnswerRequest, r: LessonRunner = Depends(runner)):
+    """Count one answer to the question being asked (no token needed; no name is stored)."""
+    try:
+        return r.answer(body.choice)
+    except NotAsking as exc:
+        raise HTTPException(409, str(exc)) from None
+    except ValueError as exc:
+        raise HTTPException(422, f"choice: {exc}") from None
+
+
+@router.post("/api/lessons/start", dependencies=[Depends(require_control)])
+def start(body: LessonStartRequest, r: LessonRunner = Depends(runner)):
+    """Start a lesson (control token in classroom mode)."""
+    try:
+        r.check_lesson(body.lesson)
+    except ValueError as exc:
+        raise HTTPException(422, f"lesson: {exc}") from None
+    try:
+        return r.start(body.lesson)
+    except ValueError as exc:
+        raise HTTPException(409, str(exc)) from None
+
+
+@router.post("/api/lessons/advance", dependencies=[Depends(require_control)])
+def advance(r: LessonRunner = Depends(runner)):
+    """Go to the lesson's next step (control token in classroom mode); 409 with the reason when
+    it cannot yet (no lesson, or the run is still going)."""
+    try:
+        return r.advance()
+    except ValueError as exc:
+        raise HTTPException(409, str(exc)) from None
+
+
+@router.post("/api/lessons/stop", dependencies=[Depends(require_control)])
+def stop(r: LessonRunner = Depends(runner)):
+    """End the lesson (control token in classroom mode); the world stays as it is."""
+    return r.stop()
