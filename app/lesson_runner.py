@@ -187,7 +187,10 @@ class LessonRunner:
         return summary is None or snap["time"] >= summary["capture_time"] + COAST_S
 
     def _reveal(self) -> None:
-        self._measures = [measure(self.session.episode(r.episode_id), r.push_time) for r in self._runs]
+        try:
+            self._measures = [measure(self.session.episode(r.episode_id), r.push_time) for r in self._runs]
+        except KeyError:
+            raise ValueError("a run's episode is no longer kept (the history is too short): start again") from None
         self._judged = self.lesson.judge(self._measures)
 
     # ----------------------------------------------------------------------------------

@@ -27,6 +27,8 @@ pytestmark = pytest.mark.browser
 TOKEN = "lesson-secret-1234"
 VIEWPORT = {"width": 1000, "height": 640}
 JSON = {"content-type": "application/json"}
+CLICK_TIMEOUT_MS = 90_000
+"""How long a click may wait for a tab under software WebGL on a busy machine [ms]."""
 RUN_TIMEOUT = 90.0
 """Wall time the runs of one lesson may take at 10x on a loaded machine [s]."""
 
@@ -44,6 +46,7 @@ def shows(page, text: str) -> bool:
 def test_each_lesson_runs_end_to_end(shared_playground, lesson):
     server, page = shared_playground
     session, runner = server.session, server.viewer.lessons
+    page.set_default_timeout(CLICK_TIMEOUT_MS)
     runner.stop()
     fresh_start(server, page)
     page.get_by_role("tab", name="Learn").click()
@@ -103,8 +106,8 @@ def classroom():
 def test_a_watching_tab_follows_the_instructor_and_answers_but_cannot_steer(classroom, open_page):
     runner, guard = classroom.viewer.lessons, classroom.guard
     runner.stop()
-    teacher, lead = open_landing(open_page, f"{classroom.url}/?token={TOKEN}", VIEWPORT)
-    student, follow = open_landing(open_page, f"{classroom.url}/", VIEWPORT)
+    teacher, lead = open_landing(open_page, f"{classroom.url}/?token={TOKEN}", VIEWPORT, CLICK_TIMEOUT_MS)
+    student, follow = open_landing(open_page, f"{classroom.url}/", VIEWPORT, CLICK_TIMEOUT_MS)
     assert student.locator("#access").inner_text() == "watching (read-only)"
     assert wait_until(lambda: teacher.locator("#access").inner_text() == "instructor control", timeout=10)
     for frame in (lead, follow):

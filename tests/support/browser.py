@@ -103,12 +103,14 @@ def page_opener(browser, contexts: list):
     return open_
 
 
-def open_landing(open_page, url: str, viewport: dict = VIEWPORT):
-    """The landing page at ``url`` and its embedded viewer frame, once the scene is there."""
+def open_landing(open_page, url: str, viewport: dict = VIEWPORT, timeout_ms: float = 30_000):
+    """The landing page at ``url`` and its embedded viewer frame, once the scene is there (each wait
+    up to ``timeout_ms``, which also becomes the page's default timeout)."""
     page = open_page(url, viewport=viewport, ready_node=None)
-    page.wait_for_function("() => document.getElementById('viewer').src.includes('/viser/')", timeout=20_000)
+    page.set_default_timeout(timeout_ms)
+    page.wait_for_function("() => document.getElementById('viewer').src.includes('/viser/')", timeout=timeout_ms)
     frame = page.locator("#viewer").element_handle().content_frame()
-    frame.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/chaser/body']", timeout=30_000)
+    frame.wait_for_function("() => window.__viserMutable?.nodeRefFromName?.['/chaser/body']", timeout=timeout_ms)
     wait_for_still_camera(frame)
     return page, frame
 
