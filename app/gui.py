@@ -46,9 +46,9 @@ SHORT_IC_LABELS = {"ic1": "IC 1", "ic2": "IC 2", "ic3": "IC 3", "custom": "custo
 LEARN_TEXT = Path(__file__).with_name("learn.md")
 """The Learn tab's plain-language explanation (Markdown; ``${name}`` fields are filled by :func:`learn_markdown`)."""
 PLOT_WINDOW = 400
+"""Control steps kept in the live plots (80 s of simulated time)."""
 REPLAY_CURSOR = "replay instant"
 """Legend of the plots' cursor: the instant a replay shows (empty in the live plots)."""
-"""Control steps kept in the live plots (80 s of simulated time)."""
 STATUS_LABELS = {
     "approaching": "approaching",
     "mid_way": f"mid-way (inside {P.MIDWAY_RADIUS:g} m)",
@@ -220,7 +220,8 @@ class PlaygroundGui:
     """Builds the panel on ``server.gui`` and keeps it in step with ``session``.
 
     Only tabs that steer reach the callbacks (the viewer guard drops a read-only tab's input
-    before viser sees it). ``on_top_view(client)`` resets a tab's camera. :meth:`inputs` and
+    before viser sees it). ``on_top_view(client)`` resets a tab's camera; ``lessons`` is the lesson
+    in progress (:class:`app.lesson_runner.LessonRunner`; default: one of its own). :meth:`inputs` and
     :meth:`per_tab_inputs` give the guard each control's rule. New controls go in :meth:`_build`, their actions in
     :meth:`_wire` and their rules in :meth:`inputs`.
     """

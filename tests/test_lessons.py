@@ -25,7 +25,7 @@ from sim import params as P
 pytestmark = pytest.mark.browser
 
 TOKEN = "lesson-secret-1234"
-VIEWPORT = {"width": 1000, "height": 640}
+VIEWPORT = {"width": 880, "height": 600}
 JSON = {"content-type": "application/json"}
 CLICK_TIMEOUT_MS = 90_000
 """How long a click may wait for a tab under software WebGL on a busy machine [ms]."""

@@ -191,6 +191,7 @@ JS_PIN_SHOWN = "() => window.__viserMutable?.nodeRefFromName?.['/pin']?.visible 
 @pytest.mark.playground()
 def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_world(playground, playground_page):
     page, session = playground_page, playground.session
+    page.set_default_timeout(90_000)  # software WebGL on a busy machine answers clicks slowly
     session.set_policy("d4pg")
     session.reset("ic2")
     session.set_speed(10.0)
