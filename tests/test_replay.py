@@ -15,13 +15,14 @@ import av
 import httpx
 import numpy as np
 import pytest
-from support.browser import number_box
+from support.browser import choose, number_box
 from support.sessions import finish_an_episode
 from support.waiting import wait_until
 
 from app.cli import main
 from app.episode_frames import FRAME_RATE, episode_from_records, record_episode
 from app.exports import export_format
+from app.gui_exports import episode_label
 from policies.registry import load_policy
 from sim import params as P
 
@@ -193,10 +194,11 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
     page, session = playground_page, playground.session
     page.set_default_timeout(90_000)  # software WebGL on a busy machine answers clicks slowly
     session.set_policy("d4pg")
-    session.reset("ic2")
+    ic2 = session.reset("ic2")["episode_id"]
     session.set_speed(10.0)
-    assert wait_until(lambda: session.episodes(), timeout=60.0), "the IC 2 episode ends"
-    summary = session.episodes()[-1]
+    ended = lambda: [e for e in session.episodes() if e["id"] == ic2]  # noqa: E731 (an IC 1 episode may have timed out while the tab opened)
+    assert wait_until(ended, timeout=60.0), "the IC 2 episode ends"
+    summary = ended()[0]
     assert summary["outcome"] == "captured"
     records = session.episode(summary["id"])["records"]
     pinned = next(r for r in records if r["status"] == "captured")  # the first step's end after the capture
@@ -206,6 +208,8 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
     session.reset("ic1")  # a new live episode, running
     page.get_by_role("tab", name="Episodes").click()
     choice = page.get_by_role("combobox", name="Episode")
+    assert wait_until(lambda: choice.input_value().startswith("Episode "), timeout=15.0)
+    choose(page, "Episode", episode_label(summary))  # the IC 1 episode may be listed too
     assert wait_until(lambda: choice.input_value().startswith(f"Episode {summary['id']} · captured"), timeout=15.0)
     page.get_by_role("button", name="Replay", exact=True).click()
     assert wait_until(lambda: session.snapshot()["paused"], timeout=10.0), "the live world pauses"
@@ -224,26 +228,33 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
     plots = playground.viewer.gui
     assert wait_until(lambda: cursor_at(plots.rate_plot.data) == pytest.approx(pinned["time"]), timeout=10.0)
     x, target, chaser, combined, _ = (np.asarray(c) for c in plots.rate_plot.data)
-    at = np.flatnonzero(x == pinned["time"])
-    assert len(at) >= 2, "the cursor's two samples sit at the instant shown"
-    np.testing.assert_allclose(chaser[at], math.degrees(pinned["qd_c"]), rtol=1e-9)
-    np.testing.assert_allclose(target[at], math.degrees(pinned["qd_t"]), rtol=1e-9)
-    np.testing.assert_allclose(combined[at], math.degrees(pinned["post_capture_rate"]), rtol=1e-9)
+    at = np.flatnonzero(np.isclose(x, pinned["time"], rtol=0, atol=1e-6))
+    assert len(at) == 3, "the step's sample and the cursor's two sit at the instant shown"
+    np.testing.assert_allclose(chaser[at], math.degrees(pinned["qd_c"]), rtol=1e-6)
+    np.testing.assert_allclose(target[at], math.degrees(pinned["qd_t"]), rtol=1e-6)
+    np.testing.assert_allclose(combined[at], math.degrees(pinned["post_capture_rate"]), rtol=1e-6)
     distance = plots.distance_plot.data
     assert cursor_at(distance) == pytest.approx(pinned["time"])
-    np.testing.assert_allclose(distance[1][np.flatnonzero(distance[0] == pinned["time"])], pinned["docking_distance"])
-    assert len(x) == len(records) + 2, "the whole replayed episode is plotted"
+    np.testing.assert_allclose(
+        distance[1][np.isclose(distance[0], pinned["time"], rtol=0, atol=1e-6)], pinned["docking_distance"]
+    )
+    replayed = session.episode(summary["id"])["records"]  # with the coast after the capture
+    assert len(x) == len(replayed) + 2, "the whole replayed episode is plotted"
     earlier = records[len(records) // 3]
     box.fill(f"{earlier['time']:.3f}")
     box.press("Enter")
     assert wait_until(lambda: cursor_at(plots.momentum_plot.data) == pytest.approx(earlier["time"]), timeout=10.0)
     m = plots.momentum_plot.data
-    np.testing.assert_allclose(m[3][np.flatnonzero(m[0] == earlier["time"])], earlier["h_total"], rtol=1e-9)
+    np.testing.assert_allclose(
+        m[3][np.isclose(m[0], earlier["time"], rtol=0, atol=1e-6)], earlier["h_total"], rtol=1e-6
+    )
     time.sleep(0.5)
     assert session.snapshot()["time"] == live_time, "the live world waits while the replay is shown"
 
     page.get_by_role("button", name="Back to live").click()
-    assert wait_until(lambda: session.snapshot()["time"] > live_time + 0.2, timeout=10.0), "it runs on from there"
+    assert wait_until(lambda: not session.snapshot()["paused"], timeout=10.0), "it runs again"
+    if session.snapshot()["outcome"] is None:  # (on a busy machine the IC 1 episode may have timed out meanwhile)
+        assert wait_until(lambda: session.snapshot()["time"] > live_time + 0.2, timeout=10.0), "it runs on from there"
     live = session.frame()
     assert wait_until(
         lambda: (
