@@ -25,9 +25,12 @@ from sim import params as P
 
 from .ghost_view import GhostPanel
 from .gui_exports import EpisodeDownloads
+from .gui_lessons import LessonPanel
 from .lab_panel import LabPanel
+from .lesson_runner import LessonRunner
 from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import RELEASED, LiveSession
+from .plot_series import PLOTS, plot_values
 from .presentation import Presentation
 from .scene import COLOURS, GRAB_RADIUS_PX, GRID_CELL, MOMENTUM_ARROW_SCALE
 from .schemas import ResetRequest, SpeedRequest, SpinRequest, check
@@ -46,6 +49,8 @@ LEARN_TEXT = Path(__file__).with_name("learn.md")
 """The Learn tab's plain-language explanation (Markdown; ``${name}`` fields are filled by :func:`learn_markdown`)."""
 PLOT_WINDOW = 400
 """Control steps kept in the live plots (80 s of simulated time)."""
+REPLAY_CURSOR = "replay instant"
+"""Legend of the plots' cursor: the instant a replay shows (empty in the live plots)."""
 STATUS_LABELS = {
     "approaching": "approaching",
     "mid_way": f"mid-way (inside {P.MIDWAY_RADIUS:g} m)",
@@ -230,7 +235,8 @@ class PlaygroundGui:
     """Builds the panel on ``server.gui`` and keeps it in step with ``session``.
 
     Only tabs that steer reach the callbacks (the viewer guard drops a read-only tab's input
-    before viser sees it). ``on_top_view(client)`` resets a tab's camera. :meth:`inputs` and
+    before viser sees it). ``on_top_view(client)`` resets a tab's camera; ``lessons`` is the lesson
+    in progress (:class:`app.lesson_runner.LessonRunner`; default: one of its own). :meth:`inputs` and
     :meth:`per_tab_inputs` give the guard each control's rule. New controls go in :meth:`_build`, their actions in
     :meth:`_wire` and their rules in :meth:`inputs`.
     """
@@ -243,8 +249,10 @@ class PlaygroundGui:
         drag_force_limit: float,
         presentation: Presentation,
         on_orbit: Callable[[viser.ClientHandle], None],
+        lessons: LessonRunner | None = None,
     ):
         self.server = server
+        self.lesson_runner = lessons or LessonRunner(session)
         self.session = session
         self.on_top_view = on_top_view
         self.presentation = presentation
@@ -254,9 +262,9 @@ class PlaygroundGui:
         self._plot_episode: int | None = None
         self._plot_dirty = False
         self._episode_notices: dict[int, viser.NotificationHandle] = {}
-        self.rates = RollingSeries(("t", "target", "chaser", "combined"))
-        self.momentum = RollingSeries(("t", "chaser", "target", "total"))
-        self.distance = RollingSeries(("t", "distance", "capture"))
+        self.rates = RollingSeries(PLOTS["rates"])
+        self.momentum = RollingSeries(PLOTS["momentum"])
+        self.distance = RollingSeries(PLOTS["distance"])
         self.lab = LabPanel(session, self._act)
         self._build(drag_force_limit)
         server.on_client_disconnect(lambda client: self._episode_notices.pop(client.client_id, None))
@@ -385,6 +393,7 @@ class PlaygroundGui:
                     _series("target", COLOURS["target"]),
                     _series("chaser base", COLOURS["chaser"]),
                     _series("combined h/I", COLOURS["pin"], dash=[6, 4]),
+                    _series(REPLAY_CURSOR, COLOURS["edge"]),
                 ),
                 title="Angular rate [°/s] (paper Fig. 6)",
                 scales={"x": seconds},
@@ -398,6 +407,7 @@ class PlaygroundGui:
                     _series("chaser", COLOURS["p_chaser"]),
                     _series("target", COLOURS["p_target"]),
                     _series("total", COLOURS["p_total"]),
+                    _series(REPLAY_CURSOR, COLOURS["edge"]),
                 ),
                 title="Angular momentum about the combined COM [N·m·s]",
                 scales={"x": seconds},
@@ -410,6 +420,7 @@ class PlaygroundGui:
                     viser.uplot.Series(label="t [s]"),
                     _series("end-effector to port", COLOURS["end_effector"]),
                     _series("capture radius", COLOURS["port"], dash=[4, 4]),
+                    _series(REPLAY_CURSOR, COLOURS["edge"]),
                 ),
                 title="End-effector to docking port [m]",
                 scales={"x": seconds},
@@ -424,7 +435,9 @@ class PlaygroundGui:
             self.ghost = GhostPanel(gui, self.session, self.downloads.choice, lambda: self.downloads.ids)
             self.history = gui.add_markdown(self._history_markdown([]))
         with tabs.add_tab("Learn"):
-            gui.add_markdown(learn_markdown())
+            self.lessons = LessonPanel(gui, self.lesson_runner)
+            with gui.add_folder("Background", expand_by_default=False):
+                gui.add_markdown(learn_markdown())
         self._wire()
 
     def _wire(self) -> None:
@@ -498,6 +511,7 @@ class PlaygroundGui:
             *self.replay.inputs(pressed),
             *self.ghost.inputs(pressed),
             *self.lab.inputs(),
+            *self.lessons.inputs(pressed),
         ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
@@ -508,6 +522,7 @@ class PlaygroundGui:
             (self.present, pressed, self.presentation.toggle),
             (self.orbit, pressed, self.on_orbit),
             *self.downloads.per_tab_inputs(pressed),
+            *self.lessons.per_tab_inputs(pressed),
         ]
 
     def _seed_for_reset(self) -> int | None:
@@ -629,13 +644,19 @@ class PlaygroundGui:
 
         self.replay.refresh()
         self.ghost.refresh(snap)
+        self.lessons.refresh()
         episodes = self.session.episodes()
         ids = tuple((e["id"], e["post_capture_rate_measured"]) for e in episodes)
         if ids != self._history_ids:
             self._history_ids = ids
             self.history.content = self._history_markdown(episodes)
             self.downloads.refresh(episodes)
-        if self._plot_dirty:
+        if self.replay.scrubber.active:
+            self.replay.draw_plots(
+                {"rates": self.rate_plot, "momentum": self.momentum_plot, "distance": self.distance_plot}
+            )
+            self._plot_dirty = True  # the live plots come back after the replay
+        elif self._plot_dirty:
             self._plot_dirty = False
             self.rate_plot.data = self.rates.data()
             self.momentum_plot.data = self.momentum.data()
@@ -647,12 +668,10 @@ class PlaygroundGui:
             self._plot_episode = record["episode_id"]
             for series in (self.rates, self.momentum, self.distance):
                 series.clear()
-        t = record["time"]
-        self.rates.append(
-            t=t, target=deg(record["qd_t"]), chaser=deg(record["qd_c"]), combined=deg(record["post_capture_rate"])
-        )
-        self.momentum.append(t=t, chaser=record["h_chaser"], target=record["h_target"], total=record["h_total"])
-        self.distance.append(t=t, distance=record["docking_distance"], capture=P.DOCKING_RADIUS)
+        values = plot_values(record)
+        self.rates.append(**values["rates"])
+        self.momentum.append(**values["momentum"])
+        self.distance.append(**values["distance"])
         self._plot_dirty = True
 
     def notify_episode_end(self, episode: dict) -> None:
