@@ -24,8 +24,9 @@ import viser.uplot
 from sim import params as P
 
 from .gui_exports import EpisodeDownloads
-from .limits import INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
+from .limits import EASY_START, INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import RELEASED, LiveSession
+from .manual_panel import ManualPanel
 from .presentation import Presentation
 from .scene import COLOURS, GRAB_RADIUS_PX, GRID_CELL, MOMENTUM_ARROW_SCALE
 from .schemas import ResetRequest, SpeedRequest, SpinRequest, check
@@ -36,10 +37,11 @@ IC_LABELS = {
     "ic1": "Table 4 IC 1",
     "ic2": "Table 4 IC 2",
     "ic3": "Table 4 IC 3",
+    EASY_START: "Easy (still target, arm at the cone)",
 }
 """Dropdown labels of :data:`app.live.INITIAL_CONDITIONS`."""
 IC_BY_LABEL = {label: key for key, label in IC_LABELS.items()}
-SHORT_IC_LABELS = {"ic1": "IC 1", "ic2": "IC 2", "ic3": "IC 3", "custom": "custom"}
+SHORT_IC_LABELS = {"ic1": "IC 1", "ic2": "IC 2", "ic3": "IC 3", EASY_START: "easy", "custom": "custom"}
 LEARN_TEXT = Path(__file__).with_name("learn.md")
 """The Learn tab's plain-language explanation (Markdown; ``${name}`` fields are filled by :func:`learn_markdown`)."""
 PLOT_WINDOW = 400
@@ -322,6 +324,7 @@ class PlaygroundGui:
                     "Policy", tuple(self.session.policy_names()), initial_value=snap["policy"]
                 )
                 self.policy_notice = gui.add_markdown(self._notice(snap))
+            self.manual = ManualPanel(gui, self.session)
             with gui.add_folder("Target"):
                 limit = math.degrees(TARGET_SPIN_LIMIT)
                 train = math.degrees(P.TARGET_SPIN_TRAINING_RANGE)
@@ -476,6 +479,7 @@ class PlaygroundGui:
             (self.spin, lambda v: check(SpinRequest, deg_per_s=v)),
             *self.downloads.inputs(),
             *self.replay.inputs(pressed),
+            *self.manual.inputs(pressed, _one_of),
         ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
@@ -585,6 +589,7 @@ class PlaygroundGui:
         self.presentation.refresh(snap, STATUS_LABELS.get(snap["status"], snap["status"]))
         self.readouts.content = self._readouts(snap)
         self.policy_notice.content = self._notice(snap)
+        self.manual.refresh(snap)
 
         def set_pause(paused):
             self.pause.label = "Resume" if paused else "Pause"

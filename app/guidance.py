@@ -1,7 +1,8 @@
 """The guidance policy flying the live session, chosen from a fixed catalogue.
 
 The catalogue is the registry's names (:func:`policies.registry.available_policies`: the
-shipped D4PG actor, the two baselines, other weights in ``policies/trained/``) plus, when
+shipped D4PG actor, the baselines, other weights in ``policies/trained/``), ``manual`` (a
+person flies, :mod:`app.manual`) plus, when
 the server was started with ``--policy FILE``, that one file under its stem. A browser tab
 or an API call can pick only a name of the catalogue, never a path: which files are loaded
 is the operator's choice alone.
@@ -19,6 +20,7 @@ from policies.registry import Policy, available_policies, load_policy
 from sim import params as P
 
 from .limits import excerpt
+from .manual import MANUAL, ManualGuidance
 
 log = logging.getLogger(__name__)
 
@@ -53,8 +55,12 @@ class Guidance:
             raise ValueError(f"policy must be a non-empty name or path, got {initial!r}")
         self._operator_files: dict[str, Path] = {}
         self.notice = ""
+        self.manual = ManualGuidance()
+        """The manual command state; it flies while :attr:`name` is ``manual``."""
         initial = str(initial)
-        if initial in available_policies() or initial in (DEFAULT_POLICY, FALLBACK_POLICY):
+        if initial == MANUAL:
+            self.policy, self.name, self.manual.active = self.manual, MANUAL, True
+        elif initial in available_policies() or initial in (DEFAULT_POLICY, FALLBACK_POLICY):
             try:
                 self.policy, self.name = load_policy(initial), initial
             except ValueError as exc:
@@ -76,7 +82,8 @@ class Guidance:
 
     def names(self) -> list[str]:
         """The catalogue: what a tab's dropdown offers and what :meth:`select` accepts."""
-        return available_policies() + [n for n in self._operator_files if n not in available_policies()]
+        names = available_policies() + [n for n in self._operator_files if n not in available_policies()]
+        return names + [MANUAL]
 
     def check(self, name) -> str:
         """``name`` if it is in the catalogue, else ValueError listing the allowed names."""
@@ -89,7 +96,12 @@ class Guidance:
         """Fly catalogue policy ``name`` (ValueError, nothing changed, when it cannot be loaded)."""
         self.check(name)
         path = self._operator_files.get(name)
-        self.policy = load_weights_file(path) if path is not None else load_policy(name)
+        if name == MANUAL:
+            self.policy = self.manual
+        else:
+            self.policy = load_weights_file(path) if path is not None else load_policy(name)
+        self.manual.active = name == MANUAL
+        self.manual.clear()
         self.name, self.notice = name, ""
 
     def act(self, observation: np.ndarray, apply: Callable[[np.ndarray], None]) -> np.ndarray:
@@ -104,6 +116,7 @@ class Guidance:
             log.warning("policy %r failed: %s", self.name, exc)
             self.notice = f"Policy {self.name!r} failed ({exc}); switched to '{FALLBACK_POLICY}'."
             self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
+            self.manual.active = False
             action = np.zeros(len(P.ACTION_BOUNDS))
             apply(action)
             return action

@@ -12,8 +12,24 @@ SPEED_RANGE = (0.25, 10.0)
 """Allowed simulation speed, simulated seconds per wall second."""
 TARGET_SPIN_LIMIT = 2 * P.TARGET_SPIN_TRAINING_RANGE
 """The playground lets the target spin up to twice the training range, +/-20 deg/s [rad/s]."""
-INITIAL_CONDITIONS = ("random", "ic1", "ic2", "ic3")
-"""Named starts: a seeded Table 3 draw, or one of the paper's Table 4 cases."""
+EASY_START = "easy"
+"""The named start for learning to fly by hand (:data:`EASY_START_FIELDS`)."""
+EASY_START_FIELDS = dict(
+    x_c=1.1,
+    y_c=1.3,
+    q_c=-90 * P.DEG,
+    q1=-31 * P.DEG,
+    q2=72 * P.DEG,
+    q3=-41 * P.DEG,
+    x_t=2.3,
+    y_t=1.2,
+    q_t=90 * P.DEG,
+    qd_t=0.0,
+)
+"""The easy start [m, rad, rad/s]: a still target whose docking cone faces the chaser, and the arm
+already pointing into it, its end-effector 0.15 m out along the cone's axis from the port."""
+INITIAL_CONDITIONS = ("random", "ic1", "ic2", "ic3", EASY_START)
+"""Named starts: a seeded Table 3 draw, one of the paper's Table 4 cases, or the easy start."""
 DEMO_START = "ic2"
 """The playground's default start: Table 4 IC 2, which the shipped policy captures in about 11 s
 (IC 1 takes about 50 s), so a class sees a capture quickly."""

@@ -44,7 +44,19 @@ from sim.validation import finite_scalar
 from .episodes import Episode, EpisodeHistory, Phase
 from .events import EventBus, Listener
 from .guidance import DEFAULT_POLICY, Guidance
-from .limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, MAX_SEED, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
+from .limits import (
+    DEMO_START,
+    EASY_START,
+    EASY_START_FIELDS,
+    HISTORY_LIMIT,
+    INITIAL_CONDITIONS,
+    MAX_SEED,
+    SPEED_RANGE,
+    TARGET_SPIN_LIMIT,
+    excerpt,
+)
+from .manual import MANUAL, MANUAL_SPEED, ManualGuidance
+from .score import Leaderboard
 from .telemetry import EpisodeSummary, EpisodeTelemetry, Event, Snapshot, StepRecord, builtin, step_record
 
 log = logging.getLogger(__name__)
@@ -184,6 +196,8 @@ class LiveSession:
         self._drag = DragLine()
         self._mutate(self._reset_locked, initial_condition, seed)
         self._events.discard()  # nobody listens yet
+        self.leaderboard = Leaderboard(self)
+        """The manual runs since the start, beside the learned policy's (:mod:`app.score`)."""
 
     # ----------------------------------------------------------------------------------
     # lifecycle
@@ -199,6 +213,7 @@ class LiveSession:
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the real-time thread and wait for it."""
         self._stop.set()
+        self.leaderboard.close()
         thread = self._thread
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout)
@@ -357,6 +372,8 @@ class LiveSession:
             )
         if initial_condition == "random":
             return "random", None, int(self._rng.integers(2**31)) if seed is None else int(seed)
+        if initial_condition == EASY_START:
+            return EASY_START, InitialConditions.from_fields(**EASY_START_FIELDS), None
         return initial_condition, InitialConditions.table4(initial_condition), None
 
     def reset(self, initial_condition=None, seed: int | None = None, target_spin: float | None = None) -> Snapshot:
@@ -390,6 +407,7 @@ class LiveSession:
         self._action = np.zeros(len(P.ACTION_BOUNDS))
         self._realtime_window.clear()
         self._drag.clear()
+        self._guidance.manual.clear()
         self._emit({"type": "reset", "episode_id": self._episode.id, "initial_condition": label, "seed": seed})
 
     def set_initial_condition(self, name: str) -> None:
@@ -472,6 +490,11 @@ class LiveSession:
         """The policies a tab or an API call may choose (:meth:`app.guidance.Guidance.names`)."""
         return self._guidance.names()
 
+    @property
+    def manual(self) -> ManualGuidance:
+        """The manual command state (:mod:`app.manual`); it takes commands while ``manual`` flies."""
+        return self._guidance.manual
+
     def check_policy(self, name) -> str:
         """``name`` if :meth:`set_policy` accepts it, else ValueError listing the allowed names."""
         return self._guidance.check(name)
@@ -483,6 +506,9 @@ class LiveSession:
         def apply():
             self._guidance.select(name)
             self._settings(policy=name)
+            if name == MANUAL:  # a person flies: slow motion by default
+                self._speed = MANUAL_SPEED
+                self._settings(speed=MANUAL_SPEED)
 
         self._mutate(apply)
 
@@ -667,6 +693,7 @@ class LiveSession:
                     "initial_condition": self._initial_condition,
                     "seed": episode.seed,
                     "episode_return": t["episode"]["return"],
+                    "return_terms": t["episode"]["return_terms"],
                     "target_spin": tv[2],
                     "angular_momentum": t["angular_momentum"],
                     "post_capture_rate_predicted": t["post_capture_rate"]["predicted"],

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from sim import params as P
 from sim.twin import TwinConfig
@@ -29,6 +29,7 @@ from .limits import (
     TARGET_SPIN_LIMIT,
     excerpt,
 )
+from .manual import PILOT_NAME_CHARS, check_command, check_goal, check_pilot
 
 TWIN_LIMITS = TwinConfig()
 SPIN_LIMIT_DEG_S = math.degrees(TARGET_SPIN_LIMIT)
@@ -121,7 +122,9 @@ class ResetRequest(Request):
     body repeats the current preset."""
 
     preset: Literal[INITIAL_CONDITIONS] | None = Field(
-        None, description="'random' (a Table 3 draw, see seed) or a paper Table 4 case 'ic1', 'ic2', 'ic3'."
+        None,
+        description="'random' (a Table 3 draw, see seed), a paper Table 4 case 'ic1', 'ic2', 'ic3', "
+        "or 'easy' (a still target, the arm at its cone).",
     )
     seed: int | None = Field(
         None, ge=0, le=MAX_SEED, description=f"Seed of the 'random' draw. Allowed range 0 to {MAX_SEED}."
@@ -135,6 +138,46 @@ class ResetRequest(Request):
         if self.seed is not None and self.preset not in (None, "random"):
             raise ValueError(f"seed applies only to preset 'random', not {self.preset!r}")
         return self
+
+
+class ManualRequest(Request):
+    """Manual guidance ('manual' policy): hold desired accelerations, and/or put the handle.
+
+    Checked by the same rules as the page's keys and the viewer's handle (:mod:`app.manual`)."""
+
+    acceleration: list[float] | None = Field(
+        None,
+        description="Desired accelerations held from the next guidance step: [x'' (m/s^2), y'' (m/s^2), "
+        "q_c'', q1'', q2'', q3'' (rad/s^2)], each within the policy's bounds "
+        f"{', '.join(f'±{b:g}' for b in P.ACTION_BOUNDS)}. All zeros releases them.",
+    )
+    goal: list[float] | None = Field(
+        None, description="Where the end-effector should go, (x, y) on the table [m]; null lets go of the handle."
+    )
+
+    @field_validator("acceleration")
+    @classmethod
+    def _command(cls, value):
+        return None if value is None else check_command(value).tolist()
+
+    @field_validator("goal")
+    @classmethod
+    def _goal(cls, value):
+        return None if value is None else check_goal(value).tolist()
+
+
+class PilotRequest(Request):
+    """The name the next manual runs are listed under on the leaderboard."""
+
+    name: str = Field(
+        description=f"1 to {PILOT_NAME_CHARS} letters, digits, spaces, '-', '.' or \"'\"",
+        max_length=4 * PILOT_NAME_CHARS,
+    )
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, value):
+        return check_pilot(value)
 
 
 Body = Literal["chaser", "target"]
@@ -205,6 +248,8 @@ REQUEST_MODELS = (
     StopTargetPerturbation,
     PushChaserPerturbation,
     ReleaseCapture,
+    ManualRequest,
+    PilotRequest,
 )
 
 

@@ -76,6 +76,7 @@ class Snapshot(TypedDict):
     initial_condition: Annotated[str, unit("random | ic1 | ic2 | ic3 | custom")]
     seed: Annotated[int | None, unit("seed of a random start")]
     episode_return: Annotated[float, unit("reward so far (paper Eq. 5)")]
+    return_terms: Annotated[dict[str, float], unit("episode_return term by term (sim.task.REWARD_TERMS)")]
     target_spin: Annotated[float, unit("target spin rate", "rad/s")]
     angular_momentum: AngularMomenta
     post_capture_rate_predicted: Annotated[float | None, unit("h_cmt / I_total: spin if captured now", "rad/s")]
@@ -222,6 +223,7 @@ class EpisodeSummary(TypedDict):
     duration: Annotated[float, unit("simulated time at the end", "s")]
     steps: int
     episode_return: float
+    return_terms: Annotated[dict[str, float] | None, unit("episode_return term by term (sim.task.REWARD_TERMS)")]
     fuel: EpisodeFuel | None
     capture_time: Annotated[float | None, unit("when the pin joint locked", "s")]
     post_capture_rate_predicted: Annotated[float | None, unit("h_cmt / I_total at capture", "rad/s")]

@@ -32,10 +32,11 @@ import time
 import numpy as np
 import viser
 
-from sim.kinematics import body_positions
+from sim.kinematics import body_positions, end_effector
 
 from .gui import PlaygroundGui, pressed
 from .live import LiveSession
+from .manual_panel import ManualHandle
 from .presentation import Presentation
 from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
 from .viewer_guard import ViewerGuard
@@ -81,6 +82,7 @@ class Playground:
             self.server.gui.main_panel.set_width(PANEL_WIDTH)
             self.scene = PlaygroundScene(self.server)
             self.scene.set_top_view()
+            self.handle = ManualHandle(self.server.scene, session)
             self.presentation = Presentation(
                 self.server, lambda button, action: self.guard.allow_per_tab(button, pressed, action), default=present
             )
@@ -178,7 +180,9 @@ class Playground:
         next_time = time.monotonic()
         while not self._stop.is_set():
             try:
-                self.scene.update(self.gui.replay.scrubber.frame() or self.session.frame())
+                frame = self.gui.replay.scrubber.frame() or self.session.frame()
+                self.scene.update(frame)
+                self.handle.update(end_effector(frame.q[None])[0])
                 if k % panel_every == 0:
                     self.gui.refresh()
             except Exception:  # drawing must never take the server down

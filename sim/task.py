@@ -106,6 +106,23 @@ def docking_angle_penalty(q: np.ndarray, target_pose: np.ndarray, variant: P.Tas
     return P.DOCKING_ANGLE_WEIGHT * np.abs(np.sin(alpha3 - math.pi / 2 - target_pose[:, 2] - math.pi / 2))
 
 
+REWARD_TERMS = (
+    "approach",
+    "capture",
+    "docking_angle",
+    "ee_velocity",
+    "ee_rate",
+    "post_capture_spin",
+    "joint_limit",
+    "off_table",
+    "collision",
+)
+"""The terms of Eq. 5 in the order of :attr:`StepResult.reward_terms`, signed as paid: the mid-way
+(approach) bonus, the capture reward, the docking-angle, end-effector velocity and rate
+penalties and the momentum (post-capture spin) penalty paid at capture, the joint-limit,
+off-table and collision penalties. The step reward is their sum."""
+
+
 @dataclass
 class StepResult:
     """What the task says about a post-step state; every field is (N,).
@@ -114,7 +131,8 @@ class StepResult:
     ``collision`` a :class:`Collision` code; ``midway_armed`` the updated mid-way flag;
     ``h_cmt`` [N m s] and ``post_capture_rate`` [rad/s] at this state; ``docking_distance``
     [m] from end-effector to port; ``capture_terms`` the docking terms (angle, velocity,
-    rate, momentum penalties) of this state, shape (N, 4).
+    rate, momentum penalties) of this state, shape (N, 4); ``reward_terms`` the signed terms
+    of ``reward`` (N, len(:data:`REWARD_TERMS`)), whose sum it is.
     """
 
     reward: np.ndarray
@@ -125,6 +143,7 @@ class StepResult:
     post_capture_rate: np.ndarray
     docking_distance: np.ndarray
     capture_terms: np.ndarray
+    reward_terms: np.ndarray
 
 
 def evaluate(
@@ -193,13 +212,17 @@ def evaluate(
     )
 
     limit_count = joints_at_limit if variant.arm_limit == "per_joint" else (joints_at_limit > 0)
-    reward = (
-        np.where(captured, P.CAPTURE_REWARD - terms.sum(axis=1), 0.0)
-        + np.where(midway, P.MIDWAY_REWARD, 0.0)
-        - P.ARM_LIMIT_PENALTY * limit_count
-        - np.where(off_table, P.OFF_TABLE_PENALTY, 0.0)
-        - np.where(collision != Collision.NONE, P.COLLISION_PENALTY, 0.0)
+    reward_terms = np.column_stack(
+        [
+            np.where(midway, P.MIDWAY_REWARD, 0.0),
+            np.where(captured, P.CAPTURE_REWARD, 0.0),
+            -np.where(captured[:, None], terms, 0.0),
+            -P.ARM_LIMIT_PENALTY * limit_count,
+            -np.where(off_table, P.OFF_TABLE_PENALTY, 0.0),
+            -np.where(collision != Collision.NONE, P.COLLISION_PENALTY, 0.0),
+        ]
     )
+    reward = reward_terms.sum(axis=1)
     outcome = np.select(
         [captured, off_table, collision != Collision.NONE, steps_taken >= max_steps],
         [Outcome.CAPTURED, Outcome.OFF_TABLE, Outcome.COLLIDED, Outcome.TIMEOUT],
@@ -214,6 +237,7 @@ def evaluate(
         post_capture_rate=h / momentum["inertia_total"],
         docking_distance=distance,
         capture_terms=terms,
+        reward_terms=reward_terms,
     )
 
 

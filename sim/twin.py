@@ -69,7 +69,7 @@ from .geometry import point_on_table, square_within_table
 from .initial_conditions import InitialConditions, sample
 from .lab_physics import LabPhysics, check_substep
 from .realism import ActionDelay, Realism, get_realism, realism_generator
-from .task import Outcome, evaluate, observe, wrap_angle
+from .task import REWARD_TERMS, Outcome, evaluate, observe, wrap_angle
 from .twin_scene import (
     BODY_NAMES,
     CHASER_BODY_NAMES,
@@ -283,6 +283,7 @@ class TwinWorld:
         self._steps = 0
         self._midway_armed = True
         self._episode_return = 0.0
+        self._return_terms = np.zeros(len(REWARD_TERMS))
         self._episode_over = False
         self._status = APPROACHING
         self._status_times = {APPROACHING: 0.0}
@@ -521,6 +522,7 @@ class TwinWorld:
                 self._set_status(MID_WAY)
             self._midway_armed = bool(result.midway_armed[0])
             self._episode_return += reward
+            self._return_terms += result.reward_terms[0]
             if outcome != Outcome.RUNNING:
                 self._episode_over = True
                 self._set_status(outcome.label)
@@ -840,7 +842,8 @@ class TwinWorld:
         * ``fuel`` {force: integral of |F| dt [N s], base_torque: integral of |tau_c| dt,
           joint_torque: integral of sum |tau_i| dt [N m s]}; ``effort`` (6,);
         * ``status``, ``status_times`` {status: first time [s]}; ``episode`` {steps, return,
-          midway_armed, over}; ``capture`` (None or {time, pin, predicted_rate});
+          return_terms {each of :data:`sim.task.REWARD_TERMS`: its sum so far}, midway_armed, over};
+          ``capture`` (None or {time, pin, predicted_rate});
         * ``grab`` (None or {body, goal, point}); ``docking_distance`` [m]; ``joints_at_limit``
           (3,); ``joint_separation`` [m] (largest pivot-anchor gap); ``contacts`` (events
           {time, event begin|end, bodies, point}); ``lab`` (:meth:`lab_readout`).
@@ -879,6 +882,7 @@ class TwinWorld:
             "episode": {
                 "steps": self._steps,
                 "return": self._episode_return,
+                "return_terms": dict(zip(REWARD_TERMS, self._return_terms.tolist(), strict=True)),
                 "midway_armed": self._midway_armed,
                 "over": self._episode_over,
             },

@@ -3,6 +3,7 @@
 * :mod:`app.web.pages`: the landing page, the API docs, the model card, the viewer relay;
 * :mod:`app.web.state`: state reads (no token needed);
 * :mod:`app.web.control`: every call that changes the world (the token in classroom mode);
+* :mod:`app.web.manual`: manual guidance ("You fly") and the leaderboard;
 * :mod:`app.web.episodes`: finished episodes and their telemetry;
 * :mod:`app.web.stream`: the websocket of telemetry events.
 
@@ -25,7 +26,7 @@ from fastapi.responses import JSONResponse
 from ..auth import TokenRedactingFilter
 from ..limits import MAX_BODY_BYTES
 from ..schemas import describe_error
-from . import control, episodes, pages, state, stream
+from . import control, episodes, manual, pages, state, stream
 from .context import WebContext
 from .security import RequestGuard, ServedNames
 
@@ -70,7 +71,7 @@ def create_app(ctx: WebContext, *, served: ServedNames, allowed_origins: Iterabl
     )
     app.state.context = ctx
     app.add_exception_handler(RequestValidationError, validation_error)
-    for module in (pages, state, control, episodes, stream):
+    for module in (pages, state, control, manual, episodes, stream):
         app.include_router(module.router)
     pages.mount_files(app)
     app.add_middleware(RequestGuard, served=served, allowed_origins=allowed_origins)
