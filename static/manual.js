@@ -14,6 +14,7 @@ const manual = {
   lastSent: null,
   lastPress: null, // {code, time (ms since the epoch)} of the latest key press taken
   refused: null, // the server's reason for the latest refused command, if any
+  sending: false,
 };
 
 function manualCommand() {
@@ -26,16 +27,26 @@ function manualCommand() {
 }
 
 async function sendManual() {
-  const command = manualCommand();
-  const text = JSON.stringify(command);
-  if (text === manual.lastSent) return;
-  manual.lastSent = text;
-  const token = sessionStorage.getItem(MANUAL_TOKEN_KEY);
-  const headers = { "Content-Type": "application/json" };
-  if (token) headers.Authorization = `Bearer ${token}`;
-  const reply = await fetch("/api/manual", { method: "POST", headers, body: JSON.stringify({ acceleration: command }) });
-  manual.refused = reply.ok ? null : (await reply.json()).detail;
-  if (!reply.ok) manual.lastSent = null; // try again at the next change
+  // One request at a time, so a press and its release never overtake each other on the way.
+  if (manual.sending) return;
+  manual.sending = true;
+  try {
+    for (;;) {
+      const command = manualCommand();
+      const text = JSON.stringify(command);
+      if (text === manual.lastSent) break;
+      const token = sessionStorage.getItem(MANUAL_TOKEN_KEY);
+      const headers = { "Content-Type": "application/json" };
+      if (token) headers.Authorization = `Bearer ${token}`;
+      const body = JSON.stringify({ acceleration: command });
+      const reply = await fetch("/api/manual", { method: "POST", headers, body });
+      manual.refused = reply.ok ? null : (await reply.json()).detail;
+      manual.lastSent = reply.ok ? text : null;
+      if (!reply.ok) break; // refused (not flying by hand, or a watching tab): the next change tries again
+    }
+  } finally {
+    manual.sending = false;
+  }
 }
 
 function typing(event) {

@@ -23,7 +23,7 @@ from app.live import LiveSession
 from app.manual import BRAKE, KEYS, MANUAL, MANUAL_SPEED, PAD_BUTTONS, ManualGuidance, check_command
 from app.manual_panel import HANDLE_NAME
 from app.score import TERM_LABELS
-from app.server import PlaygroundServer
+from app.server import PlaygroundServer, ServerOptions
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import docking_port, end_effector
@@ -340,3 +340,31 @@ def test_a_scripted_manual_run_captures_from_the_easy_start_and_tops_the_leaderb
     with httpx.Client(base_url=server.url) as api:
         top = api.get("/api/leaderboard").json()["entries"][0]
     assert top["pilot"] == "Ada" and top["learned"]["policy"] == "d4pg"
+
+
+# ---------------------------------------------------------------------------------------- classroom mode
+TOKEN = "manual-classroom-42"
+
+
+def test_in_classroom_mode_a_read_only_tab_cannot_fly_by_hand():
+    """Without the token the page's key commands (POST /api/manual), a handle drag and a pad press
+    from a watching tab are refused and change nothing; with the token they act."""
+    with PlaygroundServer(ServerOptions(token=TOKEN), **TEST_SESSION) as classroom:
+        session = manual_session(classroom)
+        session.manual.set_goal((1.5, 1.0))
+        before = session.manual.state()
+        with httpx.Client(base_url=classroom.url, timeout=30.0) as api:
+            command = {"acceleration": [0.02, 0, 0, 0, 0, 0]}
+            assert api.post("/api/manual", json=command).status_code == 401
+            assert api.post("/api/manual/pilot", json={"name": "Eve"}).status_code == 401
+            dropped = classroom.guard.dropped_messages
+            with viewer(classroom) as ws:  # no token: a watching tab
+                panel = classroom.viewer.gui.manual
+                ws.send(drag_message("start", (1.5, 1.0), (1.7, 1.1), node=HANDLE_NAME))
+                ws.send(gui_update(panel.pad, value=BRAKE))
+                ws.send(gui_update(panel.pilot, value="Eve"))
+                assert wait_until(lambda: classroom.guard.dropped_messages >= dropped + 3, timeout=15)
+                assert any(n["title"] == "Watching (read-only)" for n in notices(ws, 1.0))
+            assert session.manual.state() == before
+            good = {"Authorization": f"Bearer {TOKEN}"}
+            assert api.post("/api/manual", json=command, headers=good).json()["held"][0] == 0.02
