@@ -491,6 +491,12 @@ class LiveSession:
         return self._guidance.names()
 
     @property
+    def commanded(self) -> np.ndarray:
+        """The desired accelerations (6,) of the guidance step in progress (a cheap read of the snapshot's ``last_action``)."""
+        with self.lock:
+            return self._action.copy()
+
+    @property
     def manual(self) -> ManualGuidance:
         """The manual command state (:mod:`app.manual`); it takes commands while ``manual`` flies."""
         return self._guidance.manual

@@ -8,7 +8,7 @@ key (``KeyL``) or -x key (``KeyJ``, alternating so the chaser stays on the table
 then lets go, ``--trials`` times at random phases of the guidance step. The press time is the
 page's own clock at the keydown (``performance.timeOrigin + performance.now()``, the system's
 wall clock); the change is seen by polling the session's commanded acceleration
-(``snapshot()["last_action"]``, set when a guidance step begins) every ``--poll`` seconds. A
+(``LiveSession.commanded``, set when a guidance step begins) every ``--poll`` seconds. A
 press and a release are one sample each.
 
 Goal: at most one guidance step of wall time (``CONTROL_DT / speed``, 200 ms at 1x) plus one
@@ -54,7 +54,7 @@ class ActionWatch:
     def _run(self) -> None:
         last = None
         while not self._stop.is_set():
-            value = self.session.snapshot()["last_action"][0]
+            value = float(self.session.commanded[0])
             if value != last:
                 self.changes.append((time.time(), value))
                 last = value
@@ -82,7 +82,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=20, help="key presses (each gives a press and a release)")
     parser.add_argument("--speed", type=float, default=1.0, help="simulation speed [sim s per wall s]")
-    parser.add_argument("--poll", type=float, default=0.01, help="polling period of the commanded acceleration [s]")
+    parser.add_argument("--poll", type=float, default=0.002, help="polling period of the commanded acceleration [s]")
     args = parser.parse_args()
 
     goal = P.CONTROL_DT / args.speed + FRAME_PERIOD
@@ -106,7 +106,9 @@ def main() -> int:
                     code = keys[trial % 2]
                     sign = KEYS[code][1]
                     time.sleep(random.uniform(0.0, 2 * P.CONTROL_DT / args.speed))  # a random phase
+                    previous = page.evaluate(JS_LAST_PRESS)
                     page.keyboard.down(code)
+                    page.wait_for_function(f"() => window.capturelabManual.lastPress?.time !== {previous or 'null'}")
                     pressed = page.evaluate(JS_LAST_PRESS) / 1000.0
                     changed = watch.first_change_to(sign * bound, pressed, timeout=5.0)
                     time.sleep(random.uniform(0.2, 0.6))
