@@ -5,7 +5,7 @@ A real playground (uvicorn, the live session over the pymunk twin, viser) flies 
 Table 4 IC 1 (the arm points away from the target, so base moves along x never reach it) at
 ``--speed``; headless Chromium opens the landing page and holds the base's +x
 key (``KeyL``) or -x key (``KeyJ``, alternating so the chaser stays on the table) for a while,
-then lets go, ``--trials`` times at random phases of the guidance step. The press time is the
+then lets go, ``--trials`` times (each from a fresh reset) at random phases of the guidance step. The press time is the
 page's own clock at the keydown (``performance.timeOrigin + performance.now()``, the system's
 wall clock); the change is seen by polling the session's commanded acceleration
 (``LiveSession.commanded``, set when a guidance step begins) every ``--poll`` seconds. A
@@ -39,6 +39,7 @@ from app.server import PlaygroundServer
 from sim import params as P
 
 START = "ic1"
+JS_STATE = "() => JSON.stringify({sent: window.capturelabManual.lastSent, refused: window.capturelabManual.refused})"
 JS_LAST_PRESS = "() => window.capturelabManual.lastPress?.time ?? null"
 
 
@@ -101,8 +102,7 @@ def main() -> int:
             page.wait_for_function("() => Object.keys(window.capturelabManual?.keys || {}).length > 0")
             with ActionWatch(session, args.poll) as watch:
                 for trial in range(args.trials):
-                    if trial % 2 == 0 or session.snapshot()["phase"] != "running":
-                        session.reset(START)
+                    session.reset(START)  # a held key leaves the base drifting: start each trial afresh
                     code = keys[trial % 2]
                     sign = KEYS[code][1]
                     time.sleep(random.uniform(0.0, 2 * P.CONTROL_DT / args.speed))  # a random phase
@@ -116,9 +116,17 @@ def main() -> int:
                     page.keyboard.up(code)
                     back = watch.first_change_to(0.0, released, timeout=5.0)
                     realtime.append(session.snapshot()["realtime_factor"])
-                    for start, end in ((pressed, changed), (released, back)):
+                    for what, start, end in (("press", pressed, changed), ("release", released, back)):
                         if end is None:
-                            print(f"trial {trial}: no change seen within 5 s", file=sys.stderr)
+                            page_state = page.evaluate(JS_STATE)
+                            held = session.manual.state()["held"][0]
+                            snap = session.snapshot()
+                            print(
+                                f"trial {trial}: no change after the {what} within 5 s (page {page_state}, "
+                                f"server holds {held}, episode {snap['phase']} {snap['outcome']}, "
+                                f"paused {snap['paused']} {snap['policy_notice']})",
+                                file=sys.stderr,
+                            )
                         else:
                             latencies.append(end - start)
             browser.close()
