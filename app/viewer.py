@@ -32,13 +32,14 @@ import time
 import numpy as np
 import viser
 
-from sim.kinematics import body_positions
+from sim.kinematics import body_positions, end_effector
 
 from .ghost_view import GhostScene
 from .gui import PlaygroundGui, pressed
 from .lab_scene import ThrusterJets
 from .lesson_runner import LessonRunner
 from .live import LiveSession
+from .manual_panel import ManualHandle
 from .presentation import Presentation
 from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
 from .viewer_guard import ViewerGuard
@@ -88,6 +89,7 @@ class Playground:
             self.ghost = GhostScene(self.server)
             self.scene.set_top_view()
             self.jets = ThrusterJets(self.server)
+            self.handle = ManualHandle(self.server.scene, session)
             self.presentation = Presentation(
                 self.server,
                 lambda button, action: self.guard.allow_per_tab(button, pressed, action),
@@ -194,7 +196,9 @@ class Playground:
         while not self._stop.is_set():
             try:
                 replayed = self.gui.replay.scrubber.frame()
-                self.scene.update(replayed or self.session.frame())
+                frame = replayed or self.session.frame()
+                self.scene.update(frame)
+                self.handle.update(end_effector(frame.q[None])[0])
                 self.ghost.update(None if replayed else self.session.ghost_frame())
                 self.jets.update(None if self.gui.replay.scrubber.active else self.session.lab_readout())
                 if k % panel_every == 0:

@@ -4,6 +4,7 @@
 * :mod:`app.web.state`: state reads (no token needed);
 * :mod:`app.web.control`: every call that changes the world (the token in classroom mode);
 * :mod:`app.web.realism`: the lab's imperfections of the twin (read, and switch with the token);
+* :mod:`app.web.manual`: manual guidance ("You fly") and the leaderboard;
 * :mod:`app.web.episodes`: finished episodes and their telemetry;
 * :mod:`app.web.ghost`: the ghost run beside the live one, and recorded runs;
 * :mod:`app.web.lessons`: the lessons (any tab may answer; steering them needs the token);
@@ -28,7 +29,7 @@ from fastapi.responses import JSONResponse
 from ..auth import TokenRedactingFilter
 from ..limits import MAX_BODY_BYTES
 from ..schemas import describe_error
-from . import control, episodes, ghost, lessons, pages, realism, state, stream
+from . import control, episodes, ghost, lessons, manual, pages, realism, state, stream
 from .context import WebContext
 from .security import RequestGuard, ServedNames
 
@@ -73,7 +74,7 @@ def create_app(ctx: WebContext, *, served: ServedNames, allowed_origins: Iterabl
     )
     app.state.context = ctx
     app.add_exception_handler(RequestValidationError, validation_error)
-    for module in (pages, state, control, realism, episodes, ghost, lessons, stream):
+    for module in (pages, state, control, manual, realism, episodes, ghost, lessons, stream):
         app.include_router(module.router)
     pages.mount_files(app)
     app.add_middleware(RequestGuard, served=served, allowed_origins=allowed_origins)
