@@ -17,6 +17,7 @@ from sim import params as P
 
 from .ghost import GHOST_GUIDANCE, GhostFrame, check_guidance
 from .live import LiveSession
+from .notices import for_person
 from .scene import ARM_Z, COLOURS, JOINT_ZERO_TURNS, LINK_WIDTH, PLATFORM_HEIGHT, SHOULDER_LOCAL, yaw_quaternion
 
 GHOST_OPACITY = 0.35
@@ -136,11 +137,11 @@ class GhostPanel:
 
         @self.start.on_click
         def _(event):
-            self._person(event, self._start)
+            for_person(event, self._start, "No ghost")
 
         @self.clear.on_click
         def _(event):
-            self._person(event, session.clear_ghost)
+            for_person(event, session.clear_ghost, "No ghost")
 
     def _checked_guidance(self, value) -> str:
         """The rule of the dropdown: one of its labels of a guidance a ghost can fly."""
@@ -156,16 +157,6 @@ class GhostPanel:
         if episode_id is None:
             raise ValueError("no finished episode is chosen")
         self.session.start_ghost(episode_id, self._by_label[self.guidance.value])
-
-    @staticmethod
-    def _person(event, fn: Callable[[], object]) -> None:
-        """Run ``fn`` for a person's event; show errors to them."""
-        if event.client is None:
-            return
-        try:
-            fn()
-        except (KeyError, ValueError) as exc:
-            event.client.add_notification("No ghost", str(exc).strip("'\""), auto_close_seconds=6.0, color="red")
 
     def refresh(self, snap: dict) -> None:
         """Bring the readout up to date (``snap``: the session's snapshot)."""

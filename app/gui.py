@@ -10,7 +10,6 @@ here, where a person reads or types an angle.
 from __future__ import annotations
 
 import math
-import re
 import string
 import threading
 from collections import deque
@@ -31,6 +30,7 @@ from .lesson_runner import LessonRunner
 from .limits import EASY_START, INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
 from .live import RELEASED, LiveSession
 from .manual_panel import ManualPanel
+from .notices import for_person, plain_language
 from .plot_series import PLOTS, plot_values
 from .presentation import Presentation
 from .scene import COLOURS, GRAB_RADIUS_PX, GRID_CELL, MOMENTUM_ARROW_SCALE
@@ -75,27 +75,6 @@ RELEASE_NOTICE = (
     "they share one velocity at the moment of release; nothing pushes them apart.",
 )
 """What every tab is told after "Release capture"."""
-CONTROL_LABELS = {
-    "release_capture": "“Release capture”",
-    "stop_target": "“Stop target spin”",
-    "set_target_spin": "the spin",
-    "grab": "a grab",
-    "drag_to": "a drag",
-}
-"""How a refusal names an action: the panel's words for it, not the code's."""
-CODE_CALL = re.compile(r"\b([A-Za-z_][A-Za-z0-9_]*)\(\)")
-SNAKE_CASE = re.compile(r"\b[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)+\b")
-
-
-def plain_language(message: str) -> str:
-    """A refusal's text for a person: no call syntax, no snake_case names (``release_capture()``
-    becomes “Release capture”); a leading ``name(): `` is dropped, the rest starts with a capital."""
-    text = re.sub(r"^\s*[A-Za-z_][A-Za-z0-9_]*\(\):\s*", "", message)
-    text = CODE_CALL.sub(lambda m: CONTROL_LABELS.get(m.group(1), m.group(1).replace("_", " ")), text)
-    text = SNAKE_CASE.sub(lambda m: CONTROL_LABELS.get(m.group(0), m.group(0).replace("_", " ")), text)
-    return text[:1].upper() + text[1:]
-
-
 GESTURES_HELP = (
     "**Perturb with the mouse**\n\n"
     "- **Drag** a platform or an arm link: a spring pulls it (force capped at {force:.0f} N) "
@@ -273,14 +252,9 @@ class PlaygroundGui:
 
     # ----------------------------------------------------------------------------------
     def _act(self, event: viser.GuiEvent, fn: Callable[[], object]) -> None:
-        """Run a control's action for a person's event; show a ValueError to that person."""
-        client = event.client
-        if client is None:  # our own refresh() wrote the value: nothing to do
-            return
-        try:
-            fn()
-        except ValueError as exc:
-            client.add_notification("Not applied", plain_language(str(exc)), auto_close_seconds=6.0, color="red")
+        """Run a control's action for a person's event; a refusal is shown to that person and the
+        panel re-synced from the world."""
+        if event.client is not None and not for_person(event, fn):
             self._synced.clear()
 
     def _build(self, drag_force_limit: float) -> None:

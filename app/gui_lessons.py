@@ -16,6 +16,7 @@ import viser
 from .lesson_runner import LessonRunner
 from .lessons import LETTERS, STEP_TITLES, STEPS
 from .limits import excerpt
+from .notices import for_person
 
 NEXT_LABELS = {
     "set_up": "Ask the question",
@@ -60,24 +61,15 @@ class LessonPanel:
 
         @self.start.on_click
         def _(event):
-            self._act(event, lambda: r.start(self._titles[self.choice.value]))
+            for_person(event, lambda: r.start(self._titles[self.choice.value]), "Not done")
 
         @self.next.on_click
         def _(event):
-            self._act(event, r.advance)
+            for_person(event, r.advance, "Not done")
 
         @self.end.on_click
         def _(event):
-            self._act(event, r.stop)
-
-    @staticmethod
-    def _act(event, fn: Callable[[], object]) -> None:
-        if event.client is None:
-            return
-        try:
-            fn()
-        except ValueError as exc:
-            event.client.add_notification("Not done", str(exc), auto_close_seconds=6.0, color="red")
+            for_person(event, r.stop, "Not done")
 
     def _answerer(self, index: int) -> Callable[[viser.ClientHandle], None]:
         def answer(client: viser.ClientHandle) -> None:

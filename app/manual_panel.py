@@ -17,6 +17,7 @@ import viser
 from sim import params as P
 
 from .manual import BRAKE, MANUAL, MANUAL_SPEED, PAD_BUTTONS, PAD_PULSE_STEPS, check_pilot, keys_markdown
+from .notices import for_person
 from .scene import MARKER_Z
 from .score import score_markdown
 
@@ -64,24 +65,15 @@ class ManualPanel:
 
         @self.pilot.on_update
         def _(event):
-            self._act(event, lambda: manual.set_pilot(self.pilot.value))
+            for_person(event, lambda: manual.set_pilot(self.pilot.value), "Not applied")
 
         @self.pad.on_click
         def _(event):
-            self._act(event, lambda: manual.press_pad(self.pad.value))
+            for_person(event, lambda: manual.press_pad(self.pad.value), "Not applied")
 
         @self.let_go.on_click
         def _(event):
-            self._act(event, lambda: manual.set_goal(None))
-
-    @staticmethod
-    def _act(event, fn: Callable[[], object]) -> None:
-        if event.client is None:
-            return
-        try:
-            fn()
-        except ValueError as exc:
-            event.client.add_notification("Not applied", str(exc), auto_close_seconds=6.0, color="red")
+            for_person(event, lambda: manual.set_goal(None), "Not applied")
 
     def inputs(self, pressed: Callable, one_of: Callable) -> list[tuple]:
         """The folder's controls with their rules (for the viewer guard): ``pressed`` is a button's

@@ -24,6 +24,7 @@ from .episode_frames import RecordedEpisode, episode_from_records
 from .frame import SceneFrame
 from .limits import excerpt
 from .live import LiveSession
+from .notices import for_person
 from .plot_series import plot_columns, with_cursor
 
 PLAYBACK_RATES = {"¼×": 0.25, "½×": 0.5, "1×": 1.0, "2×": 2.0, "4×": 4.0}
@@ -140,11 +141,11 @@ class ScrubberPanel:
 
         @self.enter.on_click
         def _(event):
-            self._person(event, self._enter)
+            for_person(event, self._enter, "Not replayed")
 
         @self.time.on_update
         def _(event):
-            self._person(event, lambda: s.seek(self.time.value))
+            for_person(event, lambda: s.seek(self.time.value), "Not replayed")
 
         @self.speed.on_update
         def _(event):
@@ -152,21 +153,11 @@ class ScrubberPanel:
 
         @self.play.on_click
         def _(event):
-            self._person(event, lambda: s.play(not s.playing))
+            for_person(event, lambda: s.play(not s.playing), "Not replayed")
 
         @self.leave.on_click
         def _(event):
-            self._person(event, self._leave)
-
-    @staticmethod
-    def _person(event, fn: Callable[[], object]) -> None:
-        """Run ``fn`` for a person's event (not for the panel's own writes); show errors to them."""
-        if event.client is None:
-            return
-        try:
-            fn()
-        except (KeyError, ValueError) as exc:
-            event.client.add_notification("Not replayed", str(exc).strip("'\""), auto_close_seconds=6.0, color="red")
+            for_person(event, self._leave, "Not replayed")
 
     def _enter(self) -> None:
         if self.source.value == CURRENT:
