@@ -180,7 +180,7 @@ def notices(ws, seconds: float) -> list[dict]:
 
 def test_bad_commands_from_the_api_are_refused_and_nothing_reaches_the_physics(server):
     session = manual_session(server)
-    session.pause()
+    session.step_once()  # paused at a guidance step's end: the next step takes the command below
     with httpx.Client(base_url=server.url, timeout=30.0) as api:
         assert api.post("/api/manual", json={"acceleration": [0, 0.02, 0, 0, 0, 0]}).status_code == 200
         before = session.manual.state()
