@@ -173,6 +173,55 @@ def _robustness(card: dict) -> list[str]:
     return lines
 
 
+def _lab_realism(card: dict) -> list[str]:
+    lab = card["evaluation"].get("lab_realism")
+    if not lab:
+        return []
+    from sim.realism import get_realism
+
+    lines = [
+        "## The lab's imperfections (pymunk twin, seed 0)",
+        "",
+        *_wrapped(
+            "Each imperfection of `sim/realism.py` alone, then all at once (`spot-lab`); fuel is the approach's "
+            "thruster impulse, the integral of |F| + |τ_c| / r [N s], mean over all episodes."
+        ),
+        "",
+        "| condition | what changes | episodes | capture | mean abs post-capture rate [deg/s] | fuel [N s] | outcomes |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, s in lab.items():
+        fuel = (s.get("approach_fuel_n_s") or {}).get("all") or {}
+        lines.append(
+            f"| `{name}` | {get_realism(name).description} | {s['episodes']} | {_pct(s['capture_rate'])} | "
+            f"{_num(s['post_capture_rate_deg_s']['mean_abs'])} | {_num(fuel.get('mean'))} | "
+            + ", ".join(f"{k} {v}" for k, v in s["outcomes"].items())
+            + " |"
+        )
+    lines.append("")
+    return lines
+
+
+def _comparison(card: dict) -> list[str]:
+    comparison = card.get("comparison")
+    if not comparison:
+        return []
+    from .comparison import table
+
+    return [
+        "## Learned against classical guidance",
+        "",
+        *_wrapped(
+            f"The same {comparison['analytic']} seeded Table 3 starts (seed {comparison['seed']}) in the analytic "
+            f"model and the first {comparison['twin']} of them in the twin; `classical` detumbles after capture in "
+            "the twin (`bench/guidance_comparison.py` prints this table; columns in `policies/comparison.py`)."
+        ),
+        "",
+        table(comparison["rows"]),
+        "",
+    ]
+
+
 def _seeds(card: dict) -> list[str]:
     seeds = card.get("seeds")
     if not seeds:
@@ -252,7 +301,17 @@ def render(card: dict) -> str:
         'bounds), loaded with `torch.load(..., weights_only=True)` by `policies.registry.load_policy("d4pg")`.',
         "",
     ]
-    sections = (_training, _evaluation, _robustness, _seeds, _ablations, _experiments, _notes)
+    sections = (
+        _training,
+        _evaluation,
+        _robustness,
+        _lab_realism,
+        _comparison,
+        _seeds,
+        _ablations,
+        _experiments,
+        _notes,
+    )
     for section in sections:
         lines += section(card)
     return "\n".join(lines)

@@ -16,7 +16,9 @@
    seed 0; the Table 4 and perturbation experiments in both simulators (figures under
    ``policies/trained/figures/`` for the pymunk twin, ``out/experiments/`` for both).
    Robustness: the analytic evaluation conditions of :mod:`sim.realism` (sensor noise, delay,
-   target mass, wide spin), 1000 episodes each, seed 0.
+   target mass, wide spin), 1000 episodes each, seed 0; and in the twin each of the lab's
+   imperfections alone and ``spot-lab``, ``--lab-episodes`` each, seed 0. Comparison with the
+   classical baseline and ``zero`` (:func:`policies.comparison.compare`, seed 0).
 3. Seeds and ablation: ``--seed-runs`` names the other runs of the same preset (different
    seeds); with the shipped run they give the per-seed table and the IQM with its 95 %
    interval (:func:`policies.aggregate.aggregate`, what ``capturelab report`` prints). For
@@ -39,9 +41,10 @@ from pathlib import Path
 
 import torch
 
-from sim.realism import REALISM
+from sim.realism import LAB_IMPERFECTIONS, REALISM
 
 from .aggregate import aggregate
+from .comparison import compare
 from .d4pg import Actor
 from .evaluate import evaluate, summarise
 from .experiments import run_experiments
@@ -55,6 +58,8 @@ GUARD_EPISODES = 200
 SIMS = ("analytic", "pymunk")
 ROBUSTNESS = tuple(name for name, r in REALISM.items() if name != "ideal" and not r.twin_physics)
 """The evaluation conditions the analytic model can run (the lab physics ones need the twin)."""
+LAB_CONDITIONS = (*LAB_IMPERFECTIONS, "spot-lab")
+"""The lab's imperfections, each alone and all together, flown in the twin."""
 PAPER = {
     "capture_rate": 29 / 35,
     "mean_return": 77.4,
@@ -122,6 +127,16 @@ def select(run: Path, count: int, windows: tuple[int, ...], ends: int) -> tuple[
     return best["candidate"], actors[best["candidate"]], table
 
 
+def lab_robustness(episodes: int) -> dict:
+    """The shipped policy in the twin under each of :data:`LAB_CONDITIONS`: ``episodes`` greedy
+    episodes each from the seed-0 starts (the cells of ``bench/lab_realism.py table``)."""
+    out = {}
+    for name in LAB_CONDITIONS:
+        out[name] = evaluate("d4pg", episodes, REPORT_SEED, "pymunk", realism=name)
+        log(f"pymunk {episodes} under {name}: capture {out[name]['capture_rate']:.1%}")
+    return out
+
+
 def seed_table(runs: list[Path]) -> dict:
     """Per-seed final greedy capture rates and their IQM with its 95 % interval (no curves)."""
     report = aggregate(runs)
@@ -169,6 +184,7 @@ def main() -> int:
     parser.add_argument("--run", required=True)
     parser.add_argument("--candidates", type=int, default=4)
     parser.add_argument("--pymunk-episodes", type=int, default=300)
+    parser.add_argument("--lab-episodes", type=int, default=100, help="twin episodes per lab imperfection")
     parser.add_argument("--seed-runs", nargs="*", default=[], help="other seeds' run folders of the same preset")
     parser.add_argument("--windows", default="3,4,5,6,7,8", help="snapshot-average sizes to try")
     parser.add_argument("--ends", type=int, default=3, help="averages end at each of the last N snapshots")
@@ -198,6 +214,8 @@ def main() -> int:
     for name in ROBUSTNESS:
         robustness[name] = evaluate("d4pg", 1000, REPORT_SEED, "analytic", realism=name)
         log(f"analytic 1000 under {name}: capture {robustness[name]['capture_rate']:.1%}")
+    lab_realism = lab_robustness(args.lab_episodes)
+    comparison = compare(log=log)
     runs = [run, *map(Path, args.seed_runs)]
     seeds = seed_table(runs)
     ablations = [row for row in map(averaging_ablation, runs) if row is not None]
@@ -233,7 +251,9 @@ def main() -> int:
             "pymunk": pymunk,
             "experiments": experiments,
             "robustness": robustness,
+            "lab_realism": lab_realism,
         },
+        "comparison": comparison,
         "seeds": seeds,
         "ablations": ablations,
         "paper": PAPER,
