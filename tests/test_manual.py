@@ -15,7 +15,7 @@ import websockets.exceptions
 import websockets.sync.client
 from support.browser import JS_CAMERA_POSITION, drag_mouse, node_screen_point, number_box, wait_for_still_camera
 from support.sessions import TEST_SESSION, fresh_episode
-from support.viewer_client import SUBPROTOCOL, camera_message, decode_batch, drag_message, gui_update
+from support.viewer_client import drag_message, gui_update, received, viewer
 from support.waiting import wait_until
 
 from app.limits import EASY_START, EASY_START_FIELDS
@@ -158,24 +158,8 @@ def manual_session(server):
     return server.session
 
 
-def viewer(server):
-    ws = websockets.sync.client.connect(
-        server.url.replace("http://", "ws://") + "/viser", subprotocols=[SUBPROTOCOL], max_size=None, open_timeout=10
-    )
-    ws.send(camera_message())
-    assert wait_until(lambda: len(server.viewer.server.get_clients()) > 0, timeout=10)
-    return ws
-
-
 def notices(ws, seconds: float) -> list[dict]:
-    found, end = [], time.monotonic() + seconds
-    while time.monotonic() < end:
-        try:
-            raw = ws.recv(timeout=max(0.01, end - time.monotonic()))
-        except TimeoutError:
-            break
-        found += [m["props"] for m in decode_batch(raw) if m["type"] == "NotificationShowMessage"]
-    return found
+    return [m["props"] for m in received(ws, seconds) if m["type"] == "NotificationShowMessage"]
 
 
 def test_bad_commands_from_the_api_are_refused_and_nothing_reaches_the_physics(server):

@@ -14,7 +14,7 @@ import msgspec
 import pytest
 import websockets.sync.client
 from support.sessions import TEST_SESSION, fresh_episode
-from support.viewer_client import SUBPROTOCOL, camera_message, decode_batch, drag_message, encode, gui_update
+from support.viewer_client import SUBPROTOCOL, camera_message, drag_message, encode, gui_update, received, viewer
 from support.waiting import wait_until
 from viser import _messages
 from websockets.exceptions import ConnectionClosed, InvalidStatus
@@ -215,29 +215,6 @@ def test_strings_and_booleans_are_not_numbers(world, path, body):
 
 
 # ---------------------------------------------------------------------------------------- the viewer
-def viewer(server, token: str | None = None):
-    """A tab's viewer websocket through the relay, camera reported (so viser counts it connected)."""
-    query = f"?token={token}" if token else ""
-    ws = websockets.sync.client.connect(
-        ws_url(server, "/viser" + query), subprotocols=[SUBPROTOCOL], max_size=None, open_timeout=10
-    )
-    ws.send(camera_message())
-    assert wait_until(lambda: len(server.viewer.server.get_clients()) > 0, timeout=10)
-    return ws
-
-
-def received(ws, seconds: float) -> list[dict]:
-    """The messages the tab receives in ``seconds``."""
-    found, end = [], time.monotonic() + seconds
-    while time.monotonic() < end:
-        try:
-            raw = ws.recv(timeout=max(0.01, end - time.monotonic()))
-        except TimeoutError:
-            break
-        found += decode_batch(raw)
-    return found
-
-
 def notifications(ws, seconds: float) -> list[dict]:
     """Notifications (``{title, body, ...}``) the tab is shown in ``seconds``."""
     return [m["props"] for m in received(ws, seconds) if m["type"] == "NotificationShowMessage"]

@@ -3,11 +3,16 @@ and benchmarks that talk to the playground's ``/viser`` websocket directly."""
 
 from __future__ import annotations
 
+import time
+
 import msgspec
 import numpy as np
 import viser
+import websockets.sync.client
 import zstandard
 from viser import _messages
+
+from support.waiting import wait_until
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 """The websocket subprotocol a viser client of this version asks for."""
@@ -65,3 +70,29 @@ def drag_message(phase: str, grab: np.ndarray, pointer: np.ndarray, node: str = 
 def gui_update(handle, **updates) -> bytes:
     """A GUI update for ``handle`` (a server-side viser GUI handle) naming any of its fields."""
     return encode(_messages.GuiUpdateMessage(handle._impl.uuid, updates))
+
+
+def viewer(server, token: str | None = None):
+    """A tab's viewer websocket through the relay, camera reported (so viser counts it connected)."""
+    query = f"?token={token}" if token else ""
+    ws = websockets.sync.client.connect(
+        server.url.replace("http://", "ws://") + "/viser" + query,
+        subprotocols=[SUBPROTOCOL],
+        max_size=None,
+        open_timeout=10,
+    )
+    ws.send(camera_message())
+    assert wait_until(lambda: len(server.viewer.server.get_clients()) > 0, timeout=10)
+    return ws
+
+
+def received(ws, seconds: float) -> list[dict]:
+    """The messages the tab receives in ``seconds``."""
+    found, end = [], time.monotonic() + seconds
+    while time.monotonic() < end:
+        try:
+            raw = ws.recv(timeout=max(0.01, end - time.monotonic()))
+        except TimeoutError:
+            break
+        found += decode_batch(raw)
+    return found
