@@ -21,7 +21,7 @@ from policies.registry import load_policy
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.initial_conditions import InitialConditions
-from sim.kinematics import end_effector
+from sim.kinematics import end_effector, end_effector_velocity
 from sim.twin import TwinWorld
 
 SPEED = 4.0
@@ -110,9 +110,13 @@ def test_analytic_frames_interpolate_between_the_env_steps(policy):
         obs, *_ = env.step(policy(obs))
         np.testing.assert_allclose(recorded.frames[6 * step].q, env.q[0], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(recorded.frames[6 * step].qd, env.qd[0], rtol=1e-12, atol=1e-15)
-    # in between, the end-effector moves smoothly: no frame-to-frame jump beyond the speed limits' reach
-    ee = end_effector(recorded.arrays()["q"])
-    assert np.linalg.norm(np.diff(ee, axis=0), axis=-1).max() < 0.2 / FRAME_RATE
+    # in between, the end-effector moves smoothly: no frame-to-frame step beyond what its recorded speed at
+    # the two frames covers in one frame period (a frame held and then jumped at the env steps would be ~6x)
+    arrays = recorded.arrays()
+    ee = end_effector(arrays["q"])
+    speed = np.linalg.norm(end_effector_velocity(arrays["q"], arrays["qd"]), axis=-1)
+    step = np.linalg.norm(np.diff(ee, axis=0), axis=-1)
+    assert (step <= 1.25 * np.maximum(speed[:-1], speed[1:]) / FRAME_RATE + 1e-9).all()
 
 
 def test_hermite_is_exact_for_a_cubic():
