@@ -1,7 +1,7 @@
 """The ghost run in the viewer: translucent copies of the chaser, its arm and the target drawn
 from :class:`app.ghost.GhostFrame` under ``/ghost``, and the Episodes tab's "Replay beside" controls.
 
-The copies use the live scene's geometry and colours (:mod:`app.scene`) at
+The copies are the live scene's bodies (:class:`app.scene.Bodies`) at
 :data:`GHOST_OPACITY`; they have no grab pads (a drag never reaches the ghost) and are hidden
 while there is no ghost.
 """
@@ -10,15 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
 import viser
-
-from sim import params as P
 
 from .ghost import GHOST_GUIDANCE, GhostFrame, check_guidance
 from .live import LiveSession
 from .notices import for_person
-from .scene import ARM_Z, COLOURS, JOINT_ZERO_TURNS, LINK_WIDTH, PLATFORM_HEIGHT, SHOULDER_LOCAL, yaw_quaternion
+from .scene import Bodies
 
 GHOST_OPACITY = 0.35
 """Opacity of the ghost's bodies (0: invisible, 1: as the live ones)."""
@@ -37,52 +34,8 @@ class GhostScene:
 
     def __init__(self, server: viser.ViserServer):
         self.server = server
-        s = server.scene
-        side = P.PLATFORM_SIDE
-        self.root = s.add_frame("/ghost", show_axes=False, position=(0.0, 0.0, GHOST_LIFT), visible=False)
-        self.chaser = s.add_frame("/ghost/chaser", show_axes=False)
-        s.add_box(
-            "/ghost/chaser/body",
-            color=COLOURS["chaser"],
-            dimensions=(side, side, PLATFORM_HEIGHT),
-            position=(0, 0, PLATFORM_HEIGHT / 2),
-            opacity=GHOST_OPACITY,
-        )
-        self.joints = []
-        parent, origin = "/ghost/chaser", (*SHOULDER_LOCAL, ARM_Z)
-        for i, length in enumerate(P.LINK_LENGTH, start=1):
-            name = f"{parent}/joint{i}"
-            self.joints.append(s.add_frame(name, show_axes=False, position=origin))
-            s.add_box(
-                f"{name}/link{i}",
-                color=COLOURS["arm"],
-                dimensions=(float(length), LINK_WIDTH, 0.02),
-                position=(length / 2, 0, 0),
-                opacity=GHOST_OPACITY,
-            )
-            parent, origin = name, (float(length), 0.0, 0.0)
-        s.add_icosphere(
-            f"{parent}/end_effector",
-            radius=0.018,
-            color=COLOURS["end_effector"],
-            position=(origin[0], 0.0, 0.01),
-            opacity=GHOST_OPACITY,
-        )
-        self.target = s.add_frame("/ghost/target", show_axes=False)
-        s.add_box(
-            "/ghost/target/body",
-            color=COLOURS["target"],
-            dimensions=(side, side, PLATFORM_HEIGHT),
-            position=(0, 0, PLATFORM_HEIGHT / 2),
-            opacity=GHOST_OPACITY,
-        )
-        s.add_icosphere(
-            "/ghost/target/port",
-            radius=0.014,
-            color=COLOURS["port"],
-            position=(*P.DOCKING_PORT, PLATFORM_HEIGHT + 0.01),
-            opacity=GHOST_OPACITY,
-        )
+        self.root = server.scene.add_frame("/ghost", show_axes=False, position=(0.0, 0.0, GHOST_LIFT), visible=False)
+        self.bodies = Bodies(server.scene, "/ghost", GHOST_OPACITY)
 
     def update(self, frame: GhostFrame | None) -> None:
         """Pose the ghost's bodies from ``frame``, or hide them (None)."""
@@ -92,12 +45,7 @@ class GhostScene:
             return
         with self.server.atomic():
             self.root.visible = True
-            self.chaser.position = (frame.q[0], frame.q[1], 0.0)
-            self.chaser.wxyz = yaw_quaternion(frame.q[2])
-            for joint, turn in zip(self.joints, np.asarray(frame.q[3:6]) + JOINT_ZERO_TURNS, strict=True):
-                joint.wxyz = yaw_quaternion(turn)
-            self.target.position = (frame.target_pose[0], frame.target_pose[1], 0.0)
-            self.target.wxyz = yaw_quaternion(frame.target_pose[2])
+            self.bodies.pose(frame.q, frame.target_pose)
 
 
 def ghost_readout(ghost: dict | None) -> str:

@@ -212,6 +212,18 @@ def _series(label: str, colour: tuple[int, int, int], **extra) -> viser.uplot.Se
     return viser.uplot.Series(label=label, stroke=rgb_hex(colour), width=2, spanGaps=False, **extra)
 
 
+def _plot(gui: viser.GuiApi, data, title: str, *series: viser.uplot.Series) -> viser.GuiUplotHandle:
+    """A plot of the Plots tab: time [s] on x, ``series`` on y, then the replay cursor."""
+    return gui.add_uplot(
+        data,
+        (viser.uplot.Series(label="t [s]"), *series, _series(REPLAY_CURSOR, COLOURS["edge"])),
+        title=title,
+        scales={"x": viser.uplot.Scale(time=False, auto=True)},
+        axes=(viser.uplot.Axis(stroke="#aab", label="t [s]"), viser.uplot.Axis(stroke="#aab")),
+        aspect=1.6,
+    )
+
+
 class PlaygroundGui:
     """Builds the panel on ``server.gui`` and keeps it in step with ``session``.
 
@@ -361,48 +373,28 @@ class PlaygroundGui:
             self.lab.add_readouts(gui)
             gui.add_markdown(legend_markdown())
         with tabs.add_tab("Plots"):
-            seconds = viser.uplot.Scale(time=False, auto=True)
-            axes = (viser.uplot.Axis(stroke="#aab", label="t [s]"), viser.uplot.Axis(stroke="#aab"))
-            self.rate_plot = gui.add_uplot(
+            self.rate_plot = _plot(
+                gui,
                 self.rates.data(),
-                (
-                    viser.uplot.Series(label="t [s]"),
-                    _series("target", COLOURS["target"]),
-                    _series("chaser base", COLOURS["chaser"]),
-                    _series("combined h/I", COLOURS["pin"], dash=[6, 4]),
-                    _series(REPLAY_CURSOR, COLOURS["edge"]),
-                ),
-                title="Angular rate [°/s] (paper Fig. 6)",
-                scales={"x": seconds},
-                axes=axes,
-                aspect=1.6,
+                "Angular rate [°/s] (paper Fig. 6)",
+                _series("target", COLOURS["target"]),
+                _series("chaser base", COLOURS["chaser"]),
+                _series("combined h/I", COLOURS["pin"], dash=[6, 4]),
             )
-            self.momentum_plot = gui.add_uplot(
+            self.momentum_plot = _plot(
+                gui,
                 self.momentum.data(),
-                (
-                    viser.uplot.Series(label="t [s]"),
-                    _series("chaser", COLOURS["p_chaser"]),
-                    _series("target", COLOURS["p_target"]),
-                    _series("total", COLOURS["p_total"]),
-                    _series(REPLAY_CURSOR, COLOURS["edge"]),
-                ),
-                title="Angular momentum about the combined COM [N·m·s]",
-                scales={"x": seconds},
-                axes=axes,
-                aspect=1.6,
+                "Angular momentum about the combined COM [N·m·s]",
+                _series("chaser", COLOURS["p_chaser"]),
+                _series("target", COLOURS["p_target"]),
+                _series("total", COLOURS["p_total"]),
             )
-            self.distance_plot = gui.add_uplot(
+            self.distance_plot = _plot(
+                gui,
                 self.distance.data(),
-                (
-                    viser.uplot.Series(label="t [s]"),
-                    _series("end-effector to port", COLOURS["end_effector"]),
-                    _series("capture radius", COLOURS["port"], dash=[4, 4]),
-                    _series(REPLAY_CURSOR, COLOURS["edge"]),
-                ),
-                title="End-effector to docking port [m]",
-                scales={"x": seconds},
-                axes=axes,
-                aspect=1.6,
+                "End-effector to docking port [m]",
+                _series("end-effector to port", COLOURS["end_effector"]),
+                _series("capture radius", COLOURS["port"], dash=[4, 4]),
             )
         with tabs.add_tab("Lab"):
             self.lab.add_controls(gui)

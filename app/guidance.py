@@ -113,10 +113,7 @@ class Guidance:
             apply(action)
             return action
         except ValueError as exc:
-            log.warning("policy %r failed: %s", self.name, exc)
-            self.notice = f"Policy {self.name!r} failed ({exc}); switched to '{FALLBACK_POLICY}'."
-            self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
-            self.manual.active = False
+            self._fall_back(exc, "")
             action = np.zeros(len(P.ACTION_BOUNDS))
             apply(action)
             return action
@@ -132,7 +129,13 @@ class Guidance:
             apply(effort)
             return effort
         except ValueError as exc:
-            log.warning("post-capture guidance of %r failed: %s", self.name, exc)
-            self.notice = f"Policy {self.name!r} failed after the capture ({exc}); switched to '{FALLBACK_POLICY}'."
-            self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
+            self._fall_back(exc, " after the capture")
             return None
+
+    def _fall_back(self, exc: ValueError, when: str) -> None:
+        """Replace the failed policy by :data:`FALLBACK_POLICY`, with a notice saying why;
+        ``when`` qualifies the failure for the notice (e.g. ``" after the capture"``)."""
+        log.warning("policy %r failed%s: %s", self.name, when, exc)
+        self.notice = f"Policy {self.name!r} failed{when} ({exc}); switched to '{FALLBACK_POLICY}'."
+        self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
+        self.manual.active = False

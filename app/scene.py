@@ -115,6 +115,74 @@ def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
     return np.stack([p3[:-1], p3[1:]], axis=1)
 
 
+class Bodies:
+    """The chaser (base, arm links, end-effector) and the target (body, docking port) as a
+    kinematic tree under ``root``, drawn at ``opacity``; the live scene and the ghost both use it.
+
+    Each arm joint frame turns by its joint angle under its parent, so posing a frame costs five
+    small messages (two platform poses and three joint turns) however many parts hang on it.
+    ``shapes`` maps "chaser", "link1".."link3" and "target" to their drawn boxes.
+    """
+
+    def __init__(self, scene: viser.SceneApi, root: str = "", opacity: float = 1.0):
+        side = P.PLATFORM_SIDE
+        self.chaser = scene.add_frame(f"{root}/chaser", show_axes=False)
+        self.shapes: dict[str, viser.SceneNodeHandle] = {}
+        self.shapes["chaser"] = scene.add_box(
+            f"{root}/chaser/body",
+            color=COLOURS["chaser"],
+            dimensions=(side, side, PLATFORM_HEIGHT),
+            position=(0, 0, PLATFORM_HEIGHT / 2),
+            opacity=opacity,
+        )
+        self.joints: list[viser.FrameHandle] = []
+        """The joint frames (shoulder first); link i and what follows hang under joint i."""
+        parent, origin = f"{root}/chaser", (*SHOULDER_LOCAL, ARM_Z)
+        for i, length in enumerate(P.LINK_LENGTH, start=1):
+            name = f"{parent}/joint{i}"
+            self.joints.append(scene.add_frame(name, show_axes=False, position=origin))
+            self.shapes[f"link{i}"] = scene.add_box(
+                f"{name}/link{i}",
+                color=COLOURS["arm"],
+                dimensions=(float(length), LINK_WIDTH, 0.02),
+                position=(length / 2, 0, 0),
+                opacity=opacity,
+            )
+            parent, origin = name, (float(length), 0.0, 0.0)
+        scene.add_icosphere(
+            f"{parent}/end_effector",
+            radius=0.018,
+            color=COLOURS["end_effector"],
+            position=(origin[0], 0.0, 0.01),
+            opacity=opacity,
+        )
+        self.target = scene.add_frame(f"{root}/target", show_axes=False)
+        self.shapes["target"] = scene.add_box(
+            f"{root}/target/body",
+            color=COLOURS["target"],
+            dimensions=(side, side, PLATFORM_HEIGHT),
+            position=(0, 0, PLATFORM_HEIGHT / 2),
+            opacity=opacity,
+        )
+        scene.add_icosphere(
+            f"{root}/target/port",
+            radius=0.014,
+            color=COLOURS["port"],
+            position=(*P.DOCKING_PORT, PLATFORM_HEIGHT + 0.01),
+            opacity=opacity,
+        )
+
+    def pose(self, q: np.ndarray, target_pose: np.ndarray) -> None:
+        """Place the bodies: ``q`` (6,) chaser [x, y, theta, q1, q2, q3] [m, rad], ``target_pose``
+        (3,) [x, y, theta] [m, rad] (inside the caller's ``server.atomic()``)."""
+        self.chaser.position = (q[0], q[1], 0.0)
+        self.chaser.wxyz = yaw_quaternion(q[2])
+        for joint, turn in zip(self.joints, np.asarray(q[3:6]) + JOINT_ZERO_TURNS, strict=True):
+            joint.wxyz = yaw_quaternion(turn)
+        self.target.position = (target_pose[0], target_pose[1], 0.0)
+        self.target.wxyz = yaw_quaternion(target_pose[2])
+
+
 class Trail:
     """A bounded trail of a moving point, thinned to one point per TRAIL_SPACING and sent to the
     browsers at most TRAIL_RATE times a second (its segments are the scene's largest message).
@@ -210,15 +278,10 @@ class PlaygroundScene:
         )
 
         side = P.PLATFORM_SIDE
-        self.chaser = s.add_frame("/chaser", show_axes=False)
+        self.bodies = Bodies(s)
         pad = side + 2 * GRAB_MARGIN
         self.nodes["chaser"] = [
-            s.add_box(
-                "/chaser/body",
-                color=COLOURS["chaser"],
-                dimensions=(side, side, PLATFORM_HEIGHT),
-                position=(0, 0, PLATFORM_HEIGHT / 2),
-            ),
+            self.bodies.shapes["chaser"],
             self._grab_pad("/chaser/grab_pad", (pad, pad), (0.0, 0.0)),
         ]
         # A stripe along body +x shows the base's attitude.
@@ -228,39 +291,21 @@ class PlaygroundScene:
             dimensions=(side * 0.42, 0.02, 0.004),
             position=(side * 0.25, 0, PLATFORM_HEIGHT + 0.002),
         )
-
-        # The arm as a kinematic tree under the base: each joint frame turns by its joint angle, so a
-        # frame costs four small messages (base pose and three joint turns) however many parts it has.
-        self.joint_frames = []
-        parent, origin = "/chaser", (*SHOULDER_LOCAL, ARM_Z)
-        for i, length in enumerate(P.LINK_LENGTH, start=1):
-            name = f"{parent}/joint{i}"
-            self.joint_frames.append(s.add_frame(name, show_axes=False, position=origin))
-            s.add_cylinder(f"{name}/pin", radius=0.02, height=0.024, color=COLOURS["joint"], position=(0, 0, 0.002))
+        for i, (joint, length) in enumerate(zip(self.bodies.joints, P.LINK_LENGTH, strict=True), start=1):
+            s.add_cylinder(
+                f"{joint.name}/pin", radius=0.02, height=0.024, color=COLOURS["joint"], position=(0, 0, 0.002)
+            )
             self.nodes[f"link{i}"] = [
-                s.add_box(
-                    f"{name}/link{i}",
-                    color=COLOURS["arm"],
-                    dimensions=(float(length), LINK_WIDTH, 0.02),
-                    position=(length / 2, 0, 0),
-                ),
+                self.bodies.shapes[f"link{i}"],
                 self._grab_pad(
-                    f"{name}/grab_pad", (float(length), LINK_WIDTH + 2 * GRAB_MARGIN), (length / 2, 0.0), 0.004 - ARM_Z
+                    f"{joint.name}/grab_pad",
+                    (float(length), LINK_WIDTH + 2 * GRAB_MARGIN),
+                    (length / 2, 0.0),
+                    0.004 - ARM_Z,
                 ),
             ]
-            parent, origin = name, (float(length), 0.0, 0.0)
-        s.add_icosphere(
-            f"{parent}/end_effector", radius=0.018, color=COLOURS["end_effector"], position=(origin[0], 0.0, 0.01)
-        )
-
-        self.target = s.add_frame("/target", show_axes=False)
         self.nodes["target"] = [
-            s.add_box(
-                "/target/body",
-                color=COLOURS["target"],
-                dimensions=(side, side, PLATFORM_HEIGHT),
-                position=(0, 0, PLATFORM_HEIGHT / 2),
-            ),
+            self.bodies.shapes["target"],
             self._grab_pad("/target/grab_pad", (pad, pad), (0.0, 0.0)),
         ]
         cone = np.array([P.DOCKING_CONE_CORNERS[0], P.DOCKING_PORT, P.DOCKING_CONE_CORNERS[1]])
@@ -277,9 +322,6 @@ class PlaygroundScene:
         )
         s.add_line_segments(
             "/target/cone_mount", polyline_segments(mouth, PLATFORM_HEIGHT + 0.004), (170, 170, 170), thickness=0.006
-        )
-        s.add_icosphere(
-            "/target/port", radius=0.014, color=COLOURS["port"], position=(*P.DOCKING_PORT, PLATFORM_HEIGHT + 0.01)
         )
         s.add_line_segments(
             "/target/capture_ring",
@@ -400,12 +442,7 @@ class PlaygroundScene:
                 self._episode_id = frame.episode_id
                 self.ee_trail.clear()
                 self.port_trail.clear()
-            self.chaser.position = (frame.q[0], frame.q[1], 0.0)
-            self.chaser.wxyz = yaw_quaternion(frame.q[2])
-            for joint, turn in zip(self.joint_frames, frame.q[3:6] + JOINT_ZERO_TURNS, strict=False):
-                joint.wxyz = yaw_quaternion(turn)
-            self.target.position = (frame.target_pose[0], frame.target_pose[1], 0.0)
-            self.target.wxyz = yaw_quaternion(frame.target_pose[2])
+            self.bodies.pose(frame.q, frame.target_pose)
             self.com.position = (com[0], com[1], MARKER_Z)
             self.pin.visible = frame.captured
             if frame.captured:

@@ -24,18 +24,22 @@ Run folder layout (``--out runs/NAME``)::
     workers.json       per worker: where it runs, restarts, blocks, env steps, transitions, episodes
     log.txt            evaluations, worker placements and restarts, one line each
 
-``--minutes`` is the run's total training wall time; ``--resume`` continues a killed or
-finished run up to that total (episodes in flight at the kill are restarted, and CSV rows
-written after the last checkpoint are dropped, so nothing is counted twice).
+``--minutes`` is the run's total training wall time; ``--resume`` continues a stopped, killed
+or finished run up to that total. Ctrl-C or SIGTERM stops ``capturelab train`` cleanly: it
+checkpoints where it is and exits (a second Ctrl-C aborts at once, losing what came after
+the last checkpoint). On resuming, episodes in flight at the stop or kill are restarted, and
+CSV rows written after the last checkpoint are dropped, so nothing is counted twice.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
 import os
 import shutil
+import signal
 import sys
 import time
 from pathlib import Path
@@ -199,6 +203,8 @@ class Trainer:
         self.recent_return: list[float] = []
         self.recent_capture: list[bool] = []
         self.loss_sum, self.loss_n = 0.0, 0
+        self.stop_requested = False
+        """Set (e.g. by a signal handler) to end :meth:`run` early with a checkpoint."""
 
     # ---------------------------------------------------------------------------------
     def _load(self) -> None:
@@ -372,7 +378,7 @@ class Trainer:
         )
         last_row = {}
         try:
-            while self.wall_time < budget:
+            while self.wall_time < budget and not self.stop_requested:
                 for i in pool.free():
                     if credit <= credit_cap:
                         pool.submit(i, self.env_steps)
@@ -421,13 +427,36 @@ class Trainer:
                         refresh=False,
                     )
                     bar.update(min(round(self.wall_time), round(budget)) - bar.n)
+            if self.stop_requested and self.wall_time < budget:
+                self._flush_loss()
+                self.checkpoint()
+                self.log(f"stopped and checkpointed; --resume continues it up to {minutes:g} min")
         finally:
             pool.close()
-        bar.update(round(budget) - bar.n)
+        if not self.stop_requested:
+            bar.update(round(budget) - bar.n)
         bar.close()
         for log in (self.episode_log, self.loss_log, self.eval_log):
             log.close()
         return last_row
+
+
+@contextlib.contextmanager
+def _stop_on_signals(trainer: Trainer):
+    """While inside: the first SIGINT or SIGTERM asks ``trainer`` to stop with a checkpoint, a
+    second SIGINT aborts (KeyboardInterrupt). The previous handlers are restored on leaving."""
+
+    def stop(signum, frame):
+        if trainer.stop_requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        trainer.stop_requested = True
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _error(message: str) -> int:
@@ -469,7 +498,8 @@ def main(args) -> int:
         if args.resume and args.preset != trainer.preset.name:
             print(f"resuming with the run's own preset {trainer.preset.name!r}", file=sys.stderr)
         try:
-            trainer.run(args.minutes)
+            with _stop_on_signals(trainer):
+                trainer.run(args.minutes)
         except Exception as exc:
             if created and not trainer.checkpoint_path.exists():
                 shutil.rmtree(out, ignore_errors=True)  # nothing resumable was written
@@ -488,6 +518,7 @@ def main(args) -> int:
                 "env_steps": trainer.env_steps,
                 "updates": trainer.learner.updates,
                 "wall_time_s": round(trainer.wall_time, 1),
+                "stopped": trainer.stop_requested,
                 "actors": trainer.actors,
                 "restarts": sum(e["restarts"] for e in trainer.ledger),
                 "best": trainer.best,

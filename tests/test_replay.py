@@ -291,7 +291,7 @@ def test_seeking_back_drops_the_trail_points_after_the_instant_shown(playground)
 
     def drawn(index: int) -> bool:
         """Whether the scene shows frame ``index`` now."""
-        return np.allclose(viewer.scene.chaser.position[:2], arrays["q"][index, :2], atol=1e-12)
+        return np.allclose(viewer.scene.bodies.chaser.position[:2], arrays["q"][index, :2], atol=1e-12)
 
     def sent_points() -> np.ndarray:
         """The trail's points as the browsers are sent them (segments (K, 2, 3), float32)."""

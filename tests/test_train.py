@@ -3,6 +3,11 @@ checkpoint and metrics, and ``--resume`` continues it, dropping log rows written
 checkpoint (as a killed run leaves them) so that nothing is counted twice."""
 
 import csv
+import json
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 import torch
@@ -84,3 +89,32 @@ def test_csv_log_resumes_a_log_written_before_trailing_columns_were_added(tmp_pa
 def _rows_raw(path):
     with open(path, newline="") as f:
         return list(csv.reader(f))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_the_run_with_a_checkpoint_it_resumes_from(tmp_path, sig):
+    out = tmp_path / "run"
+    args = ["train", "--preset", "paper", "--out", str(out), "--seed", "4", "--threads", "1", "--eval-episodes", "8"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", *args, "--minutes", "10"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    deadline = time.monotonic() + 120
+    while "[eval]" not in ((out / "log.txt").read_text() if (out / "log.txt").exists() else ""):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read().decode()
+        time.sleep(0.5)
+    time.sleep(3.0)  # past the first evaluation, well before the first periodic checkpoint
+    assert not (out / "checkpoint.pt").exists()
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 0, stderr.decode()
+    summary = json.loads(stdout.decode().strip().splitlines()[-1])
+    assert summary["stopped"] is True
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert 3.0 <= ckpt["wall_time"] < 60.0 and ckpt["learner"]["updates"] == summary["updates"] > 0
+    assert "stopped and checkpointed" in (out / "log.txt").read_text()
+    check_bookkeeping(out)
+
+    assert main(args + ["--minutes", f"{ckpt['wall_time'] / 60 + 0.05:.4f}", "--resume"]) == 0
+    resumed = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert resumed["learner"]["updates"] > ckpt["learner"]["updates"]
+    check_bookkeeping(out)
