@@ -45,7 +45,7 @@ from sim.initial_conditions import InitialConditions
 from sim.kinematics import rotate
 from sim.momentum import angular_momentum, linear_momentum
 from sim.realism import Realism, configured_realism
-from sim.twin import ASSEMBLIES, TwinWorld
+from sim.twin import ASSEMBLIES, TwinConfig, TwinWorld
 from sim.twin_scene import BODY_NAMES
 from sim.validation import finite_scalar
 
@@ -622,6 +622,11 @@ class LiveSession:
             return condition
 
         return self._mutate(apply)
+
+    @property
+    def config(self) -> TwinConfig:
+        """The live twin's physics settings (fixed for the session)."""
+        return self._world.config
 
     @property
     def realism(self) -> Realism:

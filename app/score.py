@@ -5,8 +5,10 @@ The score is the task's return (paper Eq. 5), split into the terms of
 
 :class:`Leaderboard` lists the manual episodes finished since the server started, best return
 first, each under the pilot's name (:func:`app.manual.check_pilot`) and beside the learned
-policy's return from the same start: the shipped D4PG actor flown headless in a fresh pymunk
-twin from that start, once per start (cached), in a worker thread so the live loop never waits.
+policy's return from the same start: the shipped D4PG actor flown headless from the episode's
+recorded start (:class:`app.runs.RunStart`, target spin override included) in a fresh pymunk
+twin with the live world's physics and lab condition (:mod:`sim.realism`) at the episode's end,
+once per start and condition (cached), in a worker thread so the live loop never waits.
 """
 
 from __future__ import annotations
@@ -15,12 +17,15 @@ import logging
 import queue
 import threading
 
-from policies.registry import available_policies, load_policy
-from sim.initial_conditions import InitialConditions
-from sim.task import REWARD_TERMS, Outcome
-from sim.twin import TwinWorld
+from policies.registry import available_policies
+from sim import params as P
+from sim.realism import Realism
+from sim.task import REWARD_TERMS
+from sim.twin import TwinConfig
 
+from .ghost import GhostRun
 from .manual import MANUAL
+from .runs import RecordedRun
 
 log = logging.getLogger(__name__)
 
@@ -51,28 +56,26 @@ def score_markdown(terms: dict[str, float] | None, total: float) -> str:
     return f"**Score (the task's return)**\n\n| term | so far |\n|---|---:|\n{rows}\n| **total** | **{total:+.2f}** |"
 
 
-def start_key(summary: dict) -> tuple:
-    """What identifies an episode's start: its label, seed and explicit fields."""
-    fields = summary.get("initial_fields")
-    return summary["initial_condition"], summary.get("seed"), tuple(sorted(fields.items())) if fields else None
+def start_key(run: RecordedRun, realism: Realism) -> tuple:
+    """What identifies a reference run: the episode's start and the lab condition it flew in."""
+    start = run.start.as_dict()
+    fields = tuple(sorted(start["fields"].items())) if start["fields"] else None
+    return start["label"], start["seed"], fields, start["target_spin"], repr(realism)
 
 
-def learned_run(summary: dict, policy_name: str = LEARNED_POLICY) -> dict:
-    """Fly ``policy_name`` headless in a fresh twin from ``summary``'s start to the episode's end:
-    ``{policy, outcome, episode_return, return_terms}``."""
-    policy = load_policy(policy_name)
-    world = TwinWorld()
-    fields = summary.get("initial_fields")
-    ic = InitialConditions.from_fields(**fields) if fields else None
-    obs = world.reset(initial_conditions=ic, seed=None if ic is not None else summary.get("seed"))
-    while True:
-        obs, _, terminated, truncated, info = world.step(policy(obs[None])[0])
-        if terminated or truncated:
-            break
+def learned_run(run: RecordedRun, config: TwinConfig, realism: Realism, policy_name: str = LEARNED_POLICY) -> dict:
+    """Fly ``policy_name`` headless from ``run``'s start in a fresh twin with physics ``config``
+    and lab condition ``realism`` to the episode's end: ``{policy, outcome, episode_return,
+    return_terms}``."""
+    ghost = GhostRun(run, policy_name, 0, config, realism)
+    while not ghost.world.episode_over:
+        ghost.begin_step()
+        ghost.advance(P.CONTROL_DT)
+    world = ghost.world
     episode = world.telemetry()["episode"]
     return {
         "policy": policy_name,
-        "outcome": Outcome(info["outcome"]).label,
+        "outcome": world.status,
         "episode_return": episode["return"],
         "return_terms": episode["return_terms"],
     }
@@ -99,7 +102,8 @@ class Leaderboard:
         if event["type"] != "episode_end" or event["episode"]["policy"] != MANUAL:
             return
         summary = event["episode"]
-        key = start_key(summary)
+        run, config, realism = self._session.recorded_run(summary["id"]), self._session.config, self._session.realism
+        key = start_key(run, realism)
         entry = {
             "pilot": self._session.manual.pilot,
             "episode_id": summary["id"],
@@ -120,7 +124,7 @@ class Leaderboard:
                 self._learned[key] = None
             self.version += 1
         if due:
-            self._jobs.put((key, summary))
+            self._jobs.put((key, run, config, realism))
             self._ensure_worker()
 
     def _ensure_worker(self) -> None:
@@ -134,9 +138,9 @@ class Leaderboard:
             job = self._jobs.get()
             if job is None:
                 return
-            key, summary = job
+            key, *flight = job
             try:
-                run = learned_run(summary, self.learned_policy)
+                run = learned_run(*flight, self.learned_policy)
             except Exception as exc:  # a reference run must never take the server down
                 log.exception("the learned policy's run from %s failed", key)
                 run = {"policy": self.learned_policy, "error": str(exc)}

@@ -22,11 +22,13 @@ from app.limits import EASY_START, EASY_START_FIELDS
 from app.live import LiveSession
 from app.manual import BRAKE, KEYS, MANUAL, MANUAL_SPEED, PAD_BUTTONS, ManualGuidance, check_command
 from app.manual_panel import HANDLE_NAME
-from app.score import TERM_LABELS
+from app.runs import RecordedRun, RunStart
+from app.score import TERM_LABELS, learned_run, start_key
 from app.server import PlaygroundServer, ServerOptions
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import docking_port, end_effector
+from sim.realism import get_realism
 from sim.task import REWARD_TERMS, evaluate, observe
 
 JSON = {"Content-Type": "application/json"}
@@ -352,3 +354,28 @@ def test_in_classroom_mode_a_read_only_tab_cannot_fly_by_hand():
             assert session.manual.state() == before
             good = {"Authorization": f"Bearer {TOKEN}"}
             assert api.post("/api/manual", json=command, headers=good).json()["held"][0] == 0.02
+
+
+def test_the_learned_reference_flies_the_episodes_own_start_and_lab_condition():
+    """The leaderboard's reference is flown from the recorded start, target spin override
+    included, under the lab condition the episode ended in; each start and condition is its
+    own cached reference."""
+    config = LiveSession().config
+    plain = RecordedRun(RunStart("random", None, 11))
+    spun = RecordedRun(RunStart("random", None, 11, target_spin=math.radians(-3.0)))
+    ideal, delay = get_realism("ideal"), get_realism("delay")
+    keys = {start_key(run, condition) for run in (plain, spun) for condition in (ideal, delay)}
+    assert len(keys) == 4
+    runs = {
+        (name, condition.name): learned_run(run, config, condition)
+        for name, run in (("plain", plain), ("spun", spun))
+        for condition in (ideal, delay)
+    }
+    for run in runs.values():
+        assert run["policy"] == "d4pg" and math.isfinite(run["episode_return"])
+        assert run["outcome"] in ("captured", "collided", "off_table", "timeout")
+    returns = {key: run["episode_return"] for key, run in runs.items()}
+    assert returns[("spun", "ideal")] != returns[("plain", "ideal")]
+    assert returns[("plain", "delay")] != returns[("plain", "ideal")]
+    # Flown again, a reference is the same (the cache is of a deterministic run).
+    assert learned_run(spun, config, ideal)["episode_return"] == returns[("spun", "ideal")]
