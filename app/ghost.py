@@ -106,6 +106,18 @@ class GhostRun:
         """Advance the ghost's physics by ``duration`` [s] (the live world's slice)."""
         self.world.advance(duration)
 
+    def fly(self, steps: int | None = None) -> TwinWorld:
+        """Fly headless, a whole guidance step at a time as the live loop slices it: ``steps``
+        steps, or (None) until the episode is over. Returns the ghost's world."""
+        config = self.world.config
+        step_duration = config.substeps_per_step * config.substep
+        done = 0
+        while (not self.world.episode_over) if steps is None else done < steps:
+            self.begin_step()
+            self.advance(step_duration)
+            done += 1
+        return self.world
+
     def frame(self) -> GhostFrame:
         q, _, target_pose, _ = self.world.generalised_state()
         return GhostFrame(self.world.time, q, target_pose, self.world.captured)

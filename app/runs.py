@@ -8,9 +8,9 @@ six desired accelerations of ``act`` [m/s^2, rad/s^2] (whoever chose them: a pol
 or zeros once guidance stopped) or the base effort of ``act_post_capture`` [N, N m] in a
 detumble phase. The values are the ones handed to the twin, before its clipping, which the
 replay repeats. Whatever produced the commands, the same commands from the same start give the
-same physics (the twin is deterministic with realism off); perturbations of the live world
-(pushes, drags, moves) and the lab's imperfections switched on live are not part of a run
-(:meth:`RecordedRun.replay` flies with realism off; a ghost flies the live world's condition).
+same physics (the twin is deterministic with realism off): :meth:`app.ghost.GhostRun.fly` with
+the ``recorded`` guidance flies a run again. Perturbations of the live world (pushes, drags,
+moves) and changes of the lab condition during the episode are not part of a run.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 
 from sim import params as P
 from sim.initial_conditions import InitialConditions
-from sim.twin import TwinConfig, TwinWorld
+from sim.twin import TwinWorld
 
 from .telemetry import InitialFields
 
@@ -99,14 +99,3 @@ class RecordedRun:
             "start": self.start.as_dict(),
             "steps": [{"kind": s.kind, "values": list(s.values)} for s in self.steps],
         }
-
-    def replay(self, config: TwinConfig | None = None) -> TwinWorld:
-        """Fly the run again in a fresh twin with realism off (``config``: the live world's physics
-        settings); returns the world at the end of the last step."""
-        world = TwinWorld(config=config)
-        self.start.apply(world)
-        step_duration = world.config.substeps_per_step * world.config.substep  # as the live loop slices it
-        for step in self.steps:
-            step.apply(world)
-            world.advance(step_duration)
-        return world

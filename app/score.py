@@ -18,7 +18,6 @@ import queue
 import threading
 
 from policies.registry import available_policies
-from sim import params as P
 from sim.realism import Realism
 from sim.task import REWARD_TERMS
 from sim.twin import TwinConfig
@@ -67,11 +66,7 @@ def learned_run(run: RecordedRun, config: TwinConfig, realism: Realism, policy_n
     """Fly ``policy_name`` headless from ``run``'s start in a fresh twin with physics ``config``
     and lab condition ``realism`` to the episode's end: ``{policy, outcome, episode_return,
     return_terms}``."""
-    ghost = GhostRun(run, policy_name, 0, config, realism)
-    while not ghost.world.episode_over:
-        ghost.begin_step()
-        ghost.advance(P.CONTROL_DT)
-    world = ghost.world
+    world = GhostRun(run, policy_name, 0, config, realism).fly()
     episode = world.telemetry()["episode"]
     return {
         "policy": policy_name,

@@ -12,6 +12,7 @@ import pytest
 from support.sessions import TEST_SESSION, finish_an_episode
 from support.waiting import wait_until
 
+from app.ghost import RECORDED, GhostRun
 from app.live import LiveSession
 from app.runs import ACT, POST_CAPTURE
 from app.server import PlaygroundServer, ServerOptions
@@ -89,7 +90,7 @@ def test_the_recorded_classical_run_replays_exactly(classical_ic1):
     run = session.recorded_run(session.snapshot()["episode_id"])
     kinds = [s.kind for s in run.steps]
     assert len(run.steps) == len(records) and ACT in kinds and POST_CAPTURE in kinds
-    replayed = run.replay(session._world.config)
+    replayed = GhostRun(run, RECORDED, 0, session.config).fly(len(run.steps))
     assert replayed.time == pytest.approx(session.time, abs=1e-12)
     assert replayed.status == "captured" and replayed.captured
     assert_same_state(replayed, session._world)
@@ -120,11 +121,14 @@ def test_a_run_of_arbitrary_commands_from_a_seeded_draw_replays_exactly():
     assert run.start.seed == 4242 and run.start.target_spin == pytest.approx(math.radians(-3.0))
     values = np.array([s.values for s in run.steps])
     assert len(values) == len(records) and np.abs(values).max() > 0.1 * P.ACTION_BOUNDS.min()
-    replayed = run.replay(session._world.config)
+    replayed = GhostRun(run, RECORDED, 0, session.config).fly(len(run.steps))
     assert replayed.status == session._world.status
     assert_same_state(replayed, session._world)
     # the replay is deterministic: a second one lands on the same state, and JSON round-trips the values
-    np.testing.assert_array_equal(run.replay().generalised_state()[0], replayed.generalised_state()[0])
+    np.testing.assert_array_equal(
+        GhostRun(run, RECORDED, 0, session.config).fly(len(run.steps)).generalised_state()[0],
+        replayed.generalised_state()[0],
+    )
     assert [tuple(s["values"]) for s in run.as_dict()["steps"]] == [s.values for s in run.steps]
 
 
