@@ -24,6 +24,8 @@
    interval (:func:`policies.aggregate.aggregate`, what ``capturelab report`` prints). For
    every such run with an averaged actor, the ablation of that lever at the same budget: its
    final checkpoint's averaged and raw actors, 1000 analytic episodes each, seed 0.
+   ``--refresh-seeds`` recomputes only this step into the card already shipped from ``--run``
+   (the actor, its other figures and the card's notes stay), for seeds that finished later.
 4. Writes ``d4pg.pt`` (actor state dict only), ``model_card.json`` and ``MODEL_CARD.md``, which
    :mod:`policies.model_card` renders from the JSON alone. The JSON starts with no ``notes`` and
    no ``learning_curve_figures``: add them to the JSON, then rerun ``python -m policies.model_card``.
@@ -48,6 +50,7 @@ from .comparison import compare
 from .d4pg import Actor
 from .evaluate import evaluate, summarise
 from .experiments import run_experiments
+from .model_card import CARD_JSON
 from .model_card import write as write_model_card
 from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, actor_from_state, load_actor, load_policy
 from .rollout import run_greedy_episodes
@@ -169,6 +172,25 @@ def averaging_ablation(run: Path) -> dict | None:
     return row
 
 
+def seeds_and_ablations(runs: list[Path]) -> dict:
+    """Step 3 for ``runs`` (the shipped run first): the card's ``seeds`` and ``ablations``."""
+    return {"seeds": seed_table(runs), "ablations": [row for row in map(averaging_ablation, runs) if row is not None]}
+
+
+def refresh_seeds(run: Path, seed_runs: list[Path]) -> int:
+    """Recompute the shipped card's ``seeds`` and ``ablations`` from ``run`` (the one the card was
+    shipped from) and ``seed_runs``; everything else in the card stays. Exit status 2 when the
+    card was shipped from another run."""
+    card = json.loads(CARD_JSON.read_text())
+    if Path(card["run"]).resolve() != run.resolve():
+        print(f"ship: error: --run {run} is not the shipped card's run {card['run']}", file=sys.stderr)
+        return 2
+    card.update(seeds_and_ablations([run, *seed_runs]))
+    write_model_card(card)
+    log("refreshed the per-seed table and the ablations of model_card.json and MODEL_CARD.md")
+    return 0
+
+
 def machine() -> str:
     with open("/proc/cpuinfo") as f:
         cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), platform.processor())
@@ -188,9 +210,16 @@ def main() -> int:
     parser.add_argument("--seed-runs", nargs="*", default=[], help="other seeds' run folders of the same preset")
     parser.add_argument("--windows", default="3,4,5,6,7,8", help="snapshot-average sizes to try")
     parser.add_argument("--ends", type=int, default=3, help="averages end at each of the last N snapshots")
+    parser.add_argument(
+        "--refresh-seeds",
+        action="store_true",
+        help="only recompute the shipped card's per-seed table and ablations (step 3)",
+    )
     args = parser.parse_args()
     run = Path(args.run)
     torch.set_num_threads(1)
+    if args.refresh_seeds:
+        return refresh_seeds(run, [Path(r) for r in args.seed_runs])
 
     windows = tuple(int(k) for k in args.windows.split(","))
     chosen, actor, table = select(run, args.candidates, windows, args.ends)
@@ -216,9 +245,6 @@ def main() -> int:
         log(f"analytic 1000 under {name}: capture {robustness[name]['capture_rate']:.1%}")
     lab_realism = lab_robustness(args.lab_episodes)
     comparison = compare(log=log)
-    runs = [run, *map(Path, args.seed_runs)]
-    seeds = seed_table(runs)
-    ablations = [row for row in map(averaging_ablation, runs) if row is not None]
 
     checkpoint = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
     config = json.loads((run / "config.json").read_text())
@@ -254,8 +280,7 @@ def main() -> int:
             "lab_realism": lab_realism,
         },
         "comparison": comparison,
-        "seeds": seeds,
-        "ablations": ablations,
+        **seeds_and_ablations([run, *map(Path, args.seed_runs)]),
         "paper": PAPER,
         "learning_curve_figures": [],
         "notes": [],

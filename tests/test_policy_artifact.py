@@ -2,6 +2,8 @@
 shipped; it is, so this never skips)."""
 
 import json
+import subprocess
+import sys
 
 from policies.evaluate import evaluate
 from policies.experiments import TwinEpisode, jittered, run_episode
@@ -38,3 +40,14 @@ def test_table4_ic1_pymunk_outcome_matches_the_card():
     assert run.outcome == stated["outcome"]
     if run.captured:
         assert abs(run.capture_time_s - stated["capture_time_s"]) <= 1.0
+
+
+def test_refreshing_the_seeds_of_the_card_from_another_run_is_refused(tmp_path):
+    card = (TRAINED_DIR / "model_card.json").read_bytes()
+    done = subprocess.run(
+        [sys.executable, "-m", "policies.ship", "--run", str(tmp_path), "--refresh-seeds"],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 2 and "is not the shipped card's run" in done.stderr and str(tmp_path) in done.stderr
+    assert (TRAINED_DIR / "model_card.json").read_bytes() == card
