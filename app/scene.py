@@ -125,16 +125,19 @@ class Bodies:
     """
 
     def __init__(self, scene: viser.SceneApi, root: str = "", opacity: float = 1.0):
-        side = P.PLATFORM_SIDE
-        self.chaser = scene.add_frame(f"{root}/chaser", show_axes=False)
+        def platform(name: str) -> viser.FrameHandle:
+            frame = scene.add_frame(f"{root}/{name}", show_axes=False)
+            self.shapes[name] = scene.add_box(
+                f"{root}/{name}/body",
+                color=COLOURS[name],
+                dimensions=(P.PLATFORM_SIDE, P.PLATFORM_SIDE, PLATFORM_HEIGHT),
+                position=(0, 0, PLATFORM_HEIGHT / 2),
+                opacity=opacity,
+            )
+            return frame
+
         self.shapes: dict[str, viser.SceneNodeHandle] = {}
-        self.shapes["chaser"] = scene.add_box(
-            f"{root}/chaser/body",
-            color=COLOURS["chaser"],
-            dimensions=(side, side, PLATFORM_HEIGHT),
-            position=(0, 0, PLATFORM_HEIGHT / 2),
-            opacity=opacity,
-        )
+        self.chaser = platform("chaser")
         self.joints: list[viser.FrameHandle] = []
         """The joint frames (shoulder first); link i and what follows hang under joint i."""
         parent, origin = f"{root}/chaser", (*SHOULDER_LOCAL, ARM_Z)
@@ -156,14 +159,7 @@ class Bodies:
             position=(origin[0], 0.0, 0.01),
             opacity=opacity,
         )
-        self.target = scene.add_frame(f"{root}/target", show_axes=False)
-        self.shapes["target"] = scene.add_box(
-            f"{root}/target/body",
-            color=COLOURS["target"],
-            dimensions=(side, side, PLATFORM_HEIGHT),
-            position=(0, 0, PLATFORM_HEIGHT / 2),
-            opacity=opacity,
-        )
+        self.target = platform("target")
         scene.add_icosphere(
             f"{root}/target/port",
             radius=0.014,
