@@ -56,7 +56,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--policy",
         default=DEFAULT_POLICY,
-        help=f"policy name (d4pg, zero, random) or weights file (default {DEFAULT_POLICY})",
+        help=f"policy name (d4pg, classical, zero, random, manual) or weights file (default {DEFAULT_POLICY})",
     )
     parser.add_argument(
         "--initial-condition",

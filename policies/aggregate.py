@@ -11,6 +11,12 @@ For every grid point of the sweep (one without ``--set`` has a single point):
   runs (the method of Agarwal et al., NeurIPS 2021). The sweep has one task, the capture task
   of the preset's variant, so the strata are that one task's seeds.
 
+A budget (``capturelab report ... --at-minutes M`` or ``--at-updates N``) cuts every run at that
+much training first: its evaluations after the budget are ignored, so its "final" capture is its
+last evaluation within the budget. Runs trained for different totals (a long run and shorter
+ablation runs, or seeds still in progress) are then compared at the same budget; a run whose
+last evaluation falls short of it is listed under ``short_of_budget``.
+
 Writes ``sweep_capture_vs_wall_time.png``, ``sweep_capture_vs_env_steps.png``,
 ``sweep_final_capture.png`` and ``sweep_report.json`` into the sweep folder.
 """
@@ -137,9 +143,37 @@ def minutes_to(evals: dict, capture_rate: float) -> float | None:
     return float(evals["wall_time"][reached[0]]) / 60 if len(reached) else None
 
 
-def aggregate(sweep: str | Path | list) -> dict:
+BUDGETS = {"minutes": ("wall_time", 60.0), "updates": ("updates", 1.0)}
+"""Budget kinds: the eval.csv column each cuts and the column's units per budget unit."""
+
+
+def within_budget(evals: dict, budget: tuple[str, float] | None, where: str) -> dict:
+    """``evals`` (eval.csv columns) without the rows past ``budget`` (``("minutes" | "updates",
+    amount)``; None: all rows). ValueError naming ``where`` when no evaluation is within it."""
+    if budget is None:
+        return evals
+    kind, amount = budget
+    column, scale = BUDGETS[kind]
+    keep = evals[column] <= amount * scale + 1e-6
+    if not keep.any():
+        raise ValueError(f"{where} has no evaluation within {amount:g} {kind}")
+    return {key: values[keep] for key, values in evals.items()}
+
+
+def check_budget(budget) -> tuple[str, float] | None:
+    """``budget`` if it is None or ``(kind, amount)`` with a known kind and amount > 0, else ValueError."""
+    if budget is None:
+        return None
+    kind, amount = budget
+    if kind not in BUDGETS or not (isinstance(amount, (int, float)) and math.isfinite(amount) and amount > 0):
+        raise ValueError(f"a budget is {list(BUDGETS)} and an amount > 0, got {kind!r} {amount!r}")
+    return kind, float(amount)
+
+
+def aggregate(sweep: str | Path | list, budget: tuple[str, float] | None = None) -> dict:
     """The report's numbers for every grid point (see the module docstring) of a sweep folder,
-    or of a list of run folders (:func:`run_trials`)."""
+    or of a list of run folders (:func:`run_trials`), each run cut at ``budget`` (None: whole runs)."""
+    budget = check_budget(budget)
     if isinstance(sweep, list):
         where = ", ".join(str(r) for r in sweep)
         meta, trials = run_trials([Path(r) for r in sweep])
@@ -147,15 +181,21 @@ def aggregate(sweep: str | Path | list) -> dict:
         sweep = where = Path(sweep)
         meta, trials = sweep_trials(sweep)
     groups: dict[str, dict] = {}
-    missing = []
+    missing, short = [], []
     for trial in trials:
         eval_csv = trial["dir"] / "eval.csv"
         if not eval_csv.is_file():
             missing.append(str(trial["dir"]))
             continue
+        evals = read_csv(eval_csv)
+        cut = within_budget(evals, budget, str(trial["dir"]))
+        if budget is not None and len(cut["updates"]) == len(evals["updates"]):
+            column, scale = BUDGETS[budget[0]]
+            if evals[column][-1] < budget[1] * scale - 1e-6:
+                short.append(str(trial["dir"]))
         group = groups.setdefault(point_label(trial["point"]), {"point": trial["point"], "seeds": [], "evals": []})
         group["seeds"].append(trial["seed"])
-        group["evals"].append(read_csv(eval_csv))
+        group["evals"].append(cut)
     if not groups:
         raise ValueError(f"{where} holds no trial with evaluations yet")
     points = []
@@ -194,6 +234,8 @@ def aggregate(sweep: str | Path | list) -> dict:
         "sweep": str(where),
         "preset": meta["preset"],
         "minutes": meta["minutes"],
+        "budget": None if budget is None else {"kind": budget[0], "amount": budget[1]},
+        "short_of_budget": short,
         "confidence": CONFIDENCE,
         "interval": "stratified percentile bootstrap of the IQM over seeds, one task "
         f"({RESAMPLES} resamples); curve bands: percentile bootstrap of the median",
@@ -213,18 +255,24 @@ def table(report: dict) -> str:
             for s, v in p["final_capture_rate"].items()
         )
         lines.append(f"{p['label']}: {seeds}  |  IQM {p['iqm']:.1%}  95 % CI {interval}")
+    if report.get("budget"):
+        lines.insert(0, f"each run cut at {report['budget']['amount']:g} {report['budget']['kind']} of training")
+    if report.get("short_of_budget"):
+        lines.append(f"short of the budget (their last evaluation is earlier): {', '.join(report['short_of_budget'])}")
     return "\n".join(lines)
 
 
-def make_sweep_report(sweep: str | Path | list, out: str | Path | None = None) -> list[Path]:
+def make_sweep_report(
+    sweep: str | Path | list, out: str | Path | None = None, budget: tuple[str, float] | None = None
+) -> list[Path]:
     """Write the figures and ``sweep_report.json`` into ``out`` (default: the sweep folder; a
-    list of run folders needs ``out``); returns their paths."""
+    list of run folders needs ``out``), each run cut at ``budget``; returns their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    report = aggregate(sweep)
+    report = aggregate(sweep, budget)
     if out is None:
         if isinstance(sweep, list):
             raise ValueError("several run folders need an output folder (--out)")

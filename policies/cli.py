@@ -127,4 +127,8 @@ def register(subparsers) -> None:
     )
     rep.add_argument("run", nargs="+", help="run folder or sweep folder; several run folders: their aggregate")
     rep.add_argument("--out", default=None, help="folder for the aggregate of several run folders")
+    rep.add_argument(
+        "--at-minutes", type=float, default=None, help="aggregate: cut every run at this much training wall time"
+    )
+    rep.add_argument("--at-updates", type=int, default=None, help="aggregate: cut every run at this many updates")
     rep.set_defaults(func=_report)

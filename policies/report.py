@@ -1,6 +1,7 @@
 """``capturelab report runs/NAME``: figures like the paper's Fig. 3 from a run's CSV logs
 (a sweep folder, one with ``sweep.json``, gets the aggregate of :mod:`policies.aggregate`;
-so do several run folders, ``capturelab report RUN1 RUN2 ... --out DIR``, seeds trained separately).
+so do several run folders, ``capturelab report RUN1 RUN2 ... --out DIR``, seeds trained separately;
+``--at-minutes M`` or ``--at-updates N`` compares them at that budget).
 
 * ``fig3a_learning_curve.png``: training episode return (unshaped), exponentially smoothed
   with factor 0.95, with the greedy evaluations on a second panel;
@@ -155,9 +156,16 @@ def main(args) -> int:
 
             if len(runs) > 1 and args.out is None:
                 raise ValueError("several run folders need --out, the folder for their aggregate")
-            paths = make_sweep_report(runs if len(runs) > 1 else runs[0], args.out)
+            budget = None
+            if args.at_minutes is not None or args.at_updates is not None:
+                if args.at_minutes is not None and args.at_updates is not None:
+                    raise ValueError("give one budget: --at-minutes or --at-updates, not both")
+                budget = ("minutes", args.at_minutes) if args.at_minutes is not None else ("updates", args.at_updates)
+            paths = make_sweep_report(runs if len(runs) > 1 else runs[0], args.out, budget)
             print(table(json.loads(paths[-1].read_text())))
         else:
+            if args.at_minutes is not None or args.at_updates is not None:
+                raise ValueError("--at-minutes and --at-updates cut the runs of an aggregate (several runs or a sweep)")
             paths = make_report(runs[0])
         for path in paths:
             print(path)

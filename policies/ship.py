@@ -1,6 +1,7 @@
 """Choose, evaluate and ship a trained actor as ``policies/trained/d4pg.pt`` with its model card.
 
     .venv/bin/python -m policies.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
+        [--lab-episodes 100] [--refresh-seeds]
 
 1. Selection: candidates are the ``--candidates`` snapshots with the best greedy
    evaluations in the run's ``eval.csv`` and weight averages of k consecutive snapshots

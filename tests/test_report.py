@@ -61,3 +61,39 @@ def test_several_runs_need_an_output_folder_and_real_runs(tmp_path, capsys):
     assert main(["report", str(run), str(tmp_path / "nothing"), "--out", str(tmp_path / "agg")]) == 2
     assert "nothing is not a training run" in capsys.readouterr().err
     assert not (tmp_path / "agg").exists()
+
+
+def test_a_budget_cuts_every_run_before_aggregating(tmp_path, capsys):
+    v2 = get_preset("v2").as_dict()
+    long_runs = [_run(tmp_path / f"v2_s{i}", v2, i, [0.1, 0.5, 0.8, f]) for i, f in enumerate([0.9, 0.97], 1)]
+    ablation = _run(tmp_path / "no_avg", {**v2, "actor_average_tau": 0.0}, 1, [0.2, 0.6])
+    agg = tmp_path / "agg"
+
+    assert main(["report", *map(str, long_runs), str(ablation), "--out", str(agg), "--at-minutes", "6"]) == 0
+    out = capsys.readouterr().out
+    assert "each run cut at 6 minutes of training" in out and "short of the budget" not in out
+    points = {p["label"]: p for p in json.loads((agg / "sweep_report.json").read_text())["points"]}
+    assert points["preset=v2"]["final_capture_rate"] == {"1": 0.5, "2": 0.5}
+    assert points["preset=v2"]["updates"] == {"1": 1000, "2": 1000}
+    assert points["preset=v2, actor_average_tau=0.0"]["final_capture_rate"] == {"1": 0.6}
+
+    assert main(["report", *map(str, long_runs), str(ablation), "--out", str(agg), "--at-updates", "1500"]) == 0
+    out = capsys.readouterr().out
+    report = json.loads((agg / "sweep_report.json").read_text())
+    assert report["budget"] == {"kind": "updates", "amount": 1500.0}
+    assert report["short_of_budget"] == [str(ablation)] and str(ablation) in out
+    assert {p["label"]: p for p in report["points"]}["preset=v2"]["final_capture_rate"] == {"1": 0.8, "2": 0.8}
+
+
+def test_a_bad_budget_is_refused_naming_it(tmp_path, capsys):
+    runs = [_run(tmp_path / f"r{i}", get_preset("v2").as_dict(), i, [0.5, 0.6]) for i in (1, 2)]
+    agg = str(tmp_path / "agg")
+    assert main(["report", *map(str, runs), "--out", agg, "--at-minutes", "-1"]) == 2
+    assert "-1" in capsys.readouterr().err
+    assert main(["report", *map(str, runs), "--out", agg, "--at-minutes", "1"]) == 2
+    assert "no evaluation within 1 minutes" in capsys.readouterr().err
+    assert main(["report", *map(str, runs), "--out", agg, "--at-minutes", "3", "--at-updates", "5"]) == 2
+    assert "not both" in capsys.readouterr().err
+    assert main(["report", str(runs[0]), "--at-minutes", "3"]) == 2
+    assert "aggregate" in capsys.readouterr().err
+    assert not (tmp_path / "agg").exists()
