@@ -84,7 +84,9 @@ def register(subparsers) -> None:
         description="Fly one episode headless and write the 2-D scene with its readouts as a video, "
         "or the 3-D scene as a self-contained replay page that plays offline.",
     )
-    p.add_argument("--policy", type=_checked(_policy), default="d4pg", help="d4pg, classical, zero, random, or a .pt weights file")
+    p.add_argument(
+        "--policy", type=_checked(_policy), default="d4pg", help="d4pg, classical, zero, random, or a .pt weights file"
+    )
     p.add_argument(
         "--start",
         type=_checked(_start),
