@@ -41,6 +41,7 @@ import os
 import shutil
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -444,7 +445,11 @@ class Trainer:
 @contextlib.contextmanager
 def _stop_on_signals(trainer: Trainer):
     """While inside: the first SIGINT or SIGTERM asks ``trainer`` to stop with a checkpoint, a
-    second SIGINT aborts (KeyboardInterrupt). The previous handlers are restored on leaving."""
+    second SIGINT aborts (KeyboardInterrupt). The previous handlers are restored on leaving.
+    Outside the main thread (where Python cannot take signals) it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
 
     def stop(signum, frame):
         if trainer.stop_requested and signum == signal.SIGINT:
