@@ -83,7 +83,9 @@ class ActorPolicy(Policy):
 
 
 def load_actor(path: str | Path) -> Actor:
-    """An :class:`Actor` from a state-dict file (or a checkpoint's ``actor`` entry).
+    """An :class:`Actor` from a state-dict file, a file with an ``actor`` entry, or a training
+    run's ``checkpoint.pt`` (its averaged actor where the run keeps one, else its actor: the
+    actor the run's own evaluations fly, :attr:`policies.d4pg.Learner.greedy_actor`).
 
     Missing, unreadable or mismatched files raise ``ValueError`` naming the file."""
     path = Path(path)
@@ -93,7 +95,10 @@ def load_actor(path: str | Path) -> Actor:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except (RuntimeError, EOFError, OSError, ValueError, pickle.UnpicklingError) as exc:
         raise ValueError(f"policy weights file {path} is not a readable torch state dict: {exc}") from None
-    if isinstance(state, dict) and "actor" in state and isinstance(state["actor"], dict):
+    if isinstance(state, dict) and isinstance(state.get("learner"), dict):  # a training run's checkpoint.pt
+        state = state["learner"]
+        state = state.get("averaged_actor", state.get("actor"))  # the one the run evaluates (greedy_actor)
+    elif isinstance(state, dict) and "actor" in state and isinstance(state["actor"], dict):
         state = state["actor"]
     return actor_from_state(state, f"policy weights file {path}")
 

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from policies.d4pg import Learner
 from policies.presets import get_preset
+from policies.registry import ActorPolicy, load_policy
+from policies.train import Trainer
 
 
 def _batch(gen: torch.Generator, size: int = 32) -> dict:
@@ -44,3 +47,21 @@ def test_without_averaging_the_greedy_actor_is_the_online_one():
     learner = Learner(get_preset("fast").with_changes(bf16=False))
     assert learner.averaged_actor is None and learner.greedy_actor is learner.actor
     assert "averaged_actor" not in learner.state_dict()
+
+
+def test_a_run_checkpoint_flies_as_its_greedy_actor(tmp_path):
+    """``load_policy(run/checkpoint.pt)`` (``capturelab evaluate --policy``) is the actor the run
+    evaluates: the average where the preset keeps one, else the online actor."""
+    obs = np.random.default_rng(1).uniform(-1, 1, (6, 16)).astype(np.float32)
+    for name in ("v2", "fast"):
+        trainer = Trainer(
+            get_preset(name).with_changes(bf16=False, replay_capacity=1000), tmp_path / name, threads=1, progress=False
+        )
+        with torch.no_grad():  # the online actor moves away from its average
+            for p in trainer.learner.actor.parameters():
+                p.add_(0.05 * torch.randn_like(p))
+        trainer.checkpoint()
+        flown = load_policy(tmp_path / name / "checkpoint.pt")(obs)
+        np.testing.assert_allclose(flown, ActorPolicy(trainer.learner.greedy_actor, "greedy")(obs), rtol=1e-6)
+        online = ActorPolicy(trainer.learner.actor, "online")(obs)
+        assert np.allclose(flown, online) == (name == "fast")
