@@ -131,4 +131,11 @@ def register(subparsers) -> None:
         "--at-minutes", type=float, default=None, help="aggregate: cut every run at this much training wall time"
     )
     rep.add_argument("--at-updates", type=int, default=None, help="aggregate: cut every run at this many updates")
+    rep.add_argument(
+        "--averaging-ablation",
+        type=int,
+        default=None,
+        metavar="EPISODES",
+        help="also fly each run's final averaged and raw actors on EPISODES seeded analytic starts (1000 in the card)",
+    )
     rep.set_defaults(func=_report)

@@ -1,7 +1,9 @@
 """``capturelab report runs/NAME``: figures like the paper's Fig. 3 from a run's CSV logs
 (a sweep folder, one with ``sweep.json``, gets the aggregate of :mod:`policies.aggregate`;
 so do several run folders, ``capturelab report RUN1 RUN2 ... --out DIR``, seeds trained separately;
-``--at-minutes M`` or ``--at-updates N`` compares them at that budget).
+``--at-minutes M`` or ``--at-updates N`` compares them at that budget). ``--averaging-ablation N``
+adds, for every run that keeps an averaged actor, its final checkpoint's averaged and raw actors
+flown on the same N seeded starts (:mod:`policies.ablation`, the model card's ablation table).
 
 * ``fig3a_learning_curve.png``: training episode return (unshaped), exponentially smoothed
   with factor 0.95, with the greedy evaluations on a second panel;
@@ -151,8 +153,12 @@ def save_figure(fig, path: Path, plt) -> Path:
 def main(args) -> int:
     runs = list(args.run)
     try:
-        if len(runs) > 1 or (Path(runs[0]) / "sweep.json").is_file():
-            from .aggregate import make_sweep_report, table
+        episodes = args.averaging_ablation
+        if episodes is not None and episodes < 1:
+            raise ValueError(f"--averaging-ablation needs at least 1 episode, got {episodes}")
+        sweep = len(runs) == 1 and (Path(runs[0]) / "sweep.json").is_file()
+        if len(runs) > 1 or sweep:
+            from .aggregate import make_sweep_report, sweep_trials, table
 
             if len(runs) > 1 and args.out is None:
                 raise ValueError("several run folders need --out, the folder for their aggregate")
@@ -163,13 +169,29 @@ def main(args) -> int:
                 budget = ("minutes", args.at_minutes) if args.at_minutes is not None else ("updates", args.at_updates)
             paths = make_sweep_report(runs if len(runs) > 1 else runs[0], args.out, budget)
             print(table(json.loads(paths[-1].read_text())))
+            folders = [t["dir"] for t in sweep_trials(Path(runs[0]))[1]] if sweep else [Path(r) for r in runs]
         else:
             if args.at_minutes is not None or args.at_updates is not None:
                 raise ValueError("--at-minutes and --at-updates cut the runs of an aggregate (several runs or a sweep)")
             paths = make_report(runs[0])
+            folders = [Path(runs[0])]
+        if episodes is not None:
+            paths.append(write_averaging_ablation(folders, episodes, Path(args.out or runs[0])))
         for path in paths:
             print(path)
     except ValueError as exc:
         print(f"capturelab report: error: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def write_averaging_ablation(folders: list[Path], episodes: int, out: Path) -> Path:
+    """:func:`policies.ablation.averaging_ablation` of each run in ``folders``: printed, and
+    written to ``out/averaging_ablation.json``; returns that path."""
+    from .ablation import ABLATION_SEED, ablation_table, averaging_ablation
+
+    rows = [row for row in (averaging_ablation(f, episodes) for f in folders) if row is not None]
+    print(ablation_table(rows))
+    path = out / "averaging_ablation.json"
+    path.write_text(json.dumps({"episodes": episodes, "seed": ABLATION_SEED, "runs": rows}, indent=2))
+    return path

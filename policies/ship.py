@@ -46,6 +46,7 @@ import torch
 
 from sim.realism import LAB_IMPERFECTIONS, REALISM
 
+from .ablation import averaging_ablation
 from .aggregate import aggregate
 from .comparison import compare
 from .d4pg import Actor
@@ -53,7 +54,7 @@ from .evaluate import evaluate, summarise
 from .experiments import run_experiments
 from .model_card import CARD_JSON
 from .model_card import write as write_model_card
-from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, actor_from_state, load_actor, load_policy
+from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, load_actor, load_policy
 from .rollout import run_greedy_episodes
 
 SELECTION_SEED = 777
@@ -151,31 +152,10 @@ def seed_table(runs: list[Path]) -> dict:
     }
 
 
-def averaging_ablation(run: Path) -> dict | None:
-    """The averaged and the raw actor of ``run``'s final checkpoint, 1000 analytic episodes each
-    on seed 0 (None when the run keeps no averaged actor)."""
-    checkpoint = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
-    learner = checkpoint["learner"]
-    if "averaged_actor" not in learner:
-        return None
-    config = json.loads((run / "config.json").read_text())
-    row = {
-        "run": str(run),
-        "seed": config["seed"],
-        "updates": learner["updates"],
-        "actor_average_tau": config["preset"]["actor_average_tau"],
-    }
-    for label, key in (("averaged", "averaged_actor"), ("raw", "actor")):
-        actor = actor_from_state(learner[key], f"{run / 'checkpoint.pt'} entry {key!r}")
-        s = summarise(run_greedy_episodes(ActorPolicy(actor, label), 1000, seed=REPORT_SEED))
-        row[label] = {"capture_rate": s["capture_rate"], "mean_return": s["mean_return"]}
-        log(f"ablation {run.name} {label}: capture {s['capture_rate']:.1%}")
-    return row
-
-
 def seeds_and_ablations(runs: list[Path]) -> dict:
     """Step 3 for ``runs`` (the shipped run first): the card's ``seeds`` and ``ablations``."""
-    return {"seeds": seed_table(runs), "ablations": [row for row in map(averaging_ablation, runs) if row is not None]}
+    rows = [averaging_ablation(run, log=log) for run in runs]
+    return {"seeds": seed_table(runs), "ablations": [row for row in rows if row is not None]}
 
 
 def refresh_seeds(run: Path, seed_runs: list[Path]) -> int:

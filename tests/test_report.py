@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 
 import pytest
+import torch
 
 from app.cli import main
+from policies.ablation import ABLATION_SEED
 from policies.aggregate import iqm
+from policies.evaluate import evaluate
 from policies.presets import get_preset
-from policies.train import EVAL_COLUMNS
+from policies.train import EVAL_COLUMNS, Trainer
 
 
 def _run(folder, preset, seed, captures, minutes_per_eval=3.0):
@@ -97,3 +101,35 @@ def test_a_bad_budget_is_refused_naming_it(tmp_path, capsys):
     assert main(["report", str(runs[0]), "--at-minutes", "3"]) == 2
     assert "aggregate" in capsys.readouterr().err
     assert not (tmp_path / "agg").exists()
+
+
+def _checkpoint(folder, preset_name, scratch):
+    """A real trainer checkpoint in ``folder`` whose online actor has moved off its average."""
+    trainer = Trainer(
+        get_preset(preset_name).with_changes(bf16=False, replay_capacity=1000), scratch, threads=1, progress=False
+    )
+    with torch.no_grad():
+        for p in trainer.learner.actor.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    trainer.checkpoint()
+    shutil.copy(scratch / "checkpoint.pt", folder / "checkpoint.pt")
+
+
+def test_the_averaging_ablation_flies_both_actors_of_each_final_checkpoint(tmp_path, capsys):
+    runs = [_run(tmp_path / f"v2_s{i}", get_preset("v2").as_dict(), i, [0.4, 0.6]) for i in (1, 2)]
+    plain = _run(tmp_path / "fast_s1", get_preset("fast").as_dict(), 1, [0.5])
+    for i, run in enumerate([*runs, plain]):
+        _checkpoint(run, "fast" if run == plain else "v2", tmp_path / f"scratch{i}")
+    agg = tmp_path / "agg"
+    assert main(["report", *map(str, runs), str(plain), "--out", str(agg), "--averaging-ablation", "12"]) == 0
+    assert "averaged-actor ablation" in capsys.readouterr().out
+    ablation = json.loads((agg / "averaging_ablation.json").read_text())
+    assert ablation["episodes"] == 12 and [r["run"] for r in ablation["runs"]] == list(map(str, runs))
+    for row, run in zip(ablation["runs"], runs, strict=True):
+        # the averaged actor is what the checkpoint flies as a policy (the run's own evaluations)
+        flown = evaluate(str(run / "checkpoint.pt"), 12, ABLATION_SEED, "analytic")
+        assert row["averaged"]["mean_return"] == pytest.approx(flown["mean_return"])
+        assert row["raw"]["mean_return"] != row["averaged"]["mean_return"]
+
+    assert main(["report", *map(str, runs), "--out", str(agg), "--averaging-ablation", "0"]) == 2
+    assert "at least 1 episode, got 0" in capsys.readouterr().err
