@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from sim.realism import REALISM
 
@@ -12,8 +13,8 @@ from .presets import PRESETS
 def _positive(kind):
     def parse(text):
         value = kind(text)
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
         return value
 
     return parse
@@ -128,9 +129,14 @@ def register(subparsers) -> None:
     rep.add_argument("run", nargs="+", help="run folder or sweep folder; several run folders: their aggregate")
     rep.add_argument("--out", default=None, help="folder for the aggregate of several run folders")
     rep.add_argument(
-        "--at-minutes", type=float, default=None, help="aggregate: cut every run at this much training wall time"
+        "--at-minutes",
+        type=_positive(float),
+        default=None,
+        help="aggregate: cut every run at this much training wall time",
     )
-    rep.add_argument("--at-updates", type=int, default=None, help="aggregate: cut every run at this many updates")
+    rep.add_argument(
+        "--at-updates", type=_positive(int), default=None, help="aggregate: cut every run at this many updates"
+    )
     rep.add_argument(
         "--averaging-ablation",
         type=int,

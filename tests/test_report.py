@@ -92,8 +92,12 @@ def test_a_budget_cuts_every_run_before_aggregating(tmp_path, capsys):
 def test_a_bad_budget_is_refused_naming_it(tmp_path, capsys):
     runs = [_run(tmp_path / f"r{i}", get_preset("v2").as_dict(), i, [0.5, 0.6]) for i in (1, 2)]
     agg = str(tmp_path / "agg")
-    assert main(["report", *map(str, runs), "--out", agg, "--at-minutes", "-1"]) == 2
-    assert "-1" in capsys.readouterr().err
+    for bad in ("-1", "nan", "inf"):
+        with pytest.raises(SystemExit) as exit_:
+            main(["report", *map(str, runs), "--out", agg, "--at-minutes", bad])
+        assert (
+            exit_.value.code == 2 and f"--at-minutes: must be a finite number > 0, got {bad}" in capsys.readouterr().err
+        )
     assert main(["report", *map(str, runs), "--out", agg, "--at-minutes", "1"]) == 2
     assert "no evaluation within 1 minutes" in capsys.readouterr().err
     assert main(["report", *map(str, runs), "--out", agg, "--at-minutes", "3", "--at-updates", "5"]) == 2
