@@ -102,11 +102,13 @@ def make_report(run: str | Path) -> list[Path]:
         x = ep["episode"][captured]
         ax.fill_between(x, mean - std, mean + std, color="C1", alpha=0.3, label="+/- 1 sigma")
         ax.plot(x, mean, color="C1", label="smoothed mean")
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no captured training episode yet", ha="center", va="center", transform=ax.transAxes)
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xlabel("training episode (captured only)")
     ax.set_ylabel("post-capture rate [deg/s]")
     ax.set_title("Fig. 3b: post-capture angular rate of the combined system")
-    ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     written.append(save_figure(fig, run / "fig3b_post_capture_rate.png", plt))
@@ -143,6 +145,24 @@ def make_report(run: str | Path) -> list[Path]:
     return written
 
 
+def run_summary(evals: dict) -> str:
+    """One run's greedy evaluations in a line: the last, the best and the first at >= 95 %."""
+    from .aggregate import minutes_to
+
+    last, best = -1, int(np.argmax(evals["capture_rate"]))
+    reached = minutes_to(evals, 0.95)
+
+    def at(i: int) -> str:
+        return (
+            f"{evals['capture_rate'][i]:.1%} (return {evals['mean_return'][i]:.1f}) at "
+            f"{int(evals['updates'][i]):,} updates, {evals['wall_time'][i] / 60:.0f} min"
+        )
+
+    return f"greedy evaluation: last {at(last)}; best {at(best)}; " + (
+        "never at 95 %" if reached is None else f"first at >= 95 % after {reached:.0f} min"
+    )
+
+
 def save_figure(fig, path: Path, plt) -> Path:
     """Write ``fig`` as a PNG at ``path`` and close it."""
     fig.savefig(path, dpi=110)
@@ -174,6 +194,8 @@ def main(args) -> int:
             if args.at_minutes is not None or args.at_updates is not None:
                 raise ValueError("--at-minutes and --at-updates cut the runs of an aggregate (several runs or a sweep)")
             paths = make_report(runs[0])
+            if (Path(runs[0]) / "eval.csv").is_file():
+                print(run_summary(read_csv(Path(runs[0]) / "eval.csv")))
             folders = [Path(runs[0])]
         if episodes is not None:
             paths.append(write_averaging_ablation(folders, episodes, Path(args.out or runs[0])))

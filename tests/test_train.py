@@ -65,6 +65,15 @@ def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
     assert len(_rows(out / "critic_loss.csv")) > 0
     check_bookkeeping(out)
 
+    # capturelab report on the run: the Fig. 3 figures and a line on its greedy evaluations
+    capsys.readouterr()
+    assert main(["report", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in ("fig3a_learning_curve", "fig3b_post_capture_rate", "fig3c_capture_vs_spin", "critic_loss"):
+        assert (out / f"{name}.png").stat().st_size > 0 and f"{name}.png" in printed
+    last = _rows(out / "eval.csv")[-1]
+    assert f"last {float(last['capture_rate']):.1%}" in printed and f"{int(last['updates']):,} updates" in printed
+
 
 def test_csv_log_resumes_a_log_written_before_trailing_columns_were_added(tmp_path):
     from policies.train import CsvLog
