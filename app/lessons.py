@@ -22,6 +22,7 @@ from sim import params as P
 from sim.momentum import angular_momentum
 
 from .limits import TARGET_SPIN_LIMIT
+from .manual import AXES, UNITS
 from .telemetry import ACTION_NAMES, CHASER_COORDINATES, CHASER_RATES, EFFORT_NAMES, TARGET_POSE, TARGET_RATES
 
 STEPS = ("set_up", "predict", "run", "reveal", "explain")
@@ -173,12 +174,9 @@ def nearest(value: float | None, candidates: list[float | None]) -> int:
 # the lessons
 IC2_SPIN = P.TABLE4_INITIAL_CONDITIONS["ic2"]["qd_t"]
 GUIDANCE_HZ = 1 / P.CONTROL_DT
-CAPTURE_CM = 100 * P.DOCKING_RADIUS
 TRAINING_DEG = math.degrees(P.TARGET_SPIN_TRAINING_RANGE)
 PUSH_CM_S = 100 * float(np.linalg.norm(P.PUSH_DELTA_V))
-ACTION_UNITS = ("m/s²", "m/s²", "rad/s²", "rad/s²", "rad/s²", "rad/s²")
 EFFORT_UNITS = ("N", "N", "N·m", "N·m", "N·m", "N·m")
-COMPONENTS = ("base x", "base y", "base turn", "joint 1", "joint 2", "joint 3")
 
 
 def _momentum_candidates(m: dict) -> list[float | None]:
@@ -263,7 +261,7 @@ def _guidance_reveal(ms: list[dict]) -> str:
     rows = "\n".join(
         f"| {name} | {a:.4f} {au} (bound {bound:g}) | {u:.3f} {uu} |"
         for name, a, au, bound, u, uu in zip(
-            COMPONENTS, m["action_peak"], ACTION_UNITS, P.ACTION_BOUNDS, m["effort_peak"], EFFORT_UNITS, strict=True
+            AXES, m["action_peak"], UNITS, P.ACTION_BOUNDS, m["effort_peak"], EFFORT_UNITS, strict=True
         )
     )
     return (

@@ -189,7 +189,7 @@ def aggregate(sweep: str | Path | list, budget: tuple[str, float] | None = None)
             continue
         evals = read_csv(eval_csv)
         cut = within_budget(evals, budget, str(trial["dir"]))
-        if budget is not None and len(cut["updates"]) == len(evals["updates"]):
+        if budget is not None:
             column, scale = BUDGETS[budget[0]]
             if evals[column][-1] < budget[1] * scale - 1e-6:
                 short.append(str(trial["dir"]))

@@ -71,6 +71,25 @@ def _training(card: dict) -> list[str]:
     ]
 
 
+def _summary_cells(s: dict) -> str:
+    """The capture, return, post-capture rate and outcome cells of an evaluation summary."""
+    pc = s["post_capture_rate_deg_s"]
+    return (
+        f"{_pct(s['capture_rate'])} | {s['mean_return']:.1f} | {_num(pc['mean'])} ± {_num(pc['std'])} | "
+        + ", ".join(f"{k} {v}" for k, v in s["outcomes"].items())
+        + " |"
+    )
+
+
+def _spin_bin_table(bins: list[dict]) -> list[str]:
+    """The capture rate per spin bin of an evaluation summary, as a one-row table."""
+    return [
+        "| spin [deg/s] | " + " | ".join(f"{b['spin_deg_s'][0]:+.0f}..{b['spin_deg_s'][1]:+.0f}" for b in bins) + " |",
+        "|---|" + "---|" * len(bins),
+        "| capture | " + " | ".join(_pct(b["capture_rate"]) for b in bins) + " |",
+    ]
+
+
 def _evaluation(card: dict) -> list[str]:
     ev, paper = card["evaluation"], card["paper"]
     lines = [
@@ -80,13 +99,7 @@ def _evaluation(card: dict) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     for label, s in (("analytic, seed 0", ev["analytic"]), ("pymunk twin, seed 0", ev["pymunk"])):
-        pc = s["post_capture_rate_deg_s"]
-        lines.append(
-            f"| {label} | {s['episodes']} | {_pct(s['capture_rate'])} | {s['mean_return']:.1f} | "
-            f"{_num(pc['mean'])} ± {_num(pc['std'])} | "
-            + ", ".join(f"{k} {v}" for k, v in s["outcomes"].items())
-            + " |"
-        )
+        lines.append(f"| {label} | {s['episodes']} | " + _summary_cells(s))
     bins = ev["analytic"]["capture_rate_by_spin_bin"]
     lines += [
         f"| paper's shipped policy (35 videos) | 35 | {_pct(paper['capture_rate'])} | {paper['mean_return']} | "
@@ -99,9 +112,7 @@ def _evaluation(card: dict) -> list[str]:
         "",
         "Capture rate per 2 deg/s target-spin bin (analytic, 1000 episodes):",
         "",
-        "| spin [deg/s] | " + " | ".join(f"{b['spin_deg_s'][0]:+.0f}..{b['spin_deg_s'][1]:+.0f}" for b in bins) + " |",
-        "|---|" + "---|" * len(bins),
-        "| capture | " + " | ".join(_pct(b["capture_rate"]) for b in bins) + " |",
+        *_spin_bin_table(bins),
         "",
     ]
     return lines
@@ -149,25 +160,14 @@ def _robustness(card: dict) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     for name, s in {"ideal": card["evaluation"]["analytic"], **robustness}.items():
-        pc = s["post_capture_rate_deg_s"]
-        lines.append(
-            f"| `{name}` | {get_realism(name).description} | {_pct(s['capture_rate'])} | {s['mean_return']:.1f} | "
-            f"{_num(pc['mean'])} ± {_num(pc['std'])} | "
-            + ", ".join(f"{k} {v}" for k, v in s["outcomes"].items())
-            + " |"
-        )
+        lines.append(f"| `{name}` | {get_realism(name).description} | " + _summary_cells(s))
     wide = robustness.get("wide_spin")
     if wide:
-        bins = wide["capture_rate_by_spin_bin"]
         lines += [
             "",
             "Capture rate per 2 deg/s spin bin under `wide_spin` (training covered -10..+10 deg/s):",
             "",
-            "| spin [deg/s] | "
-            + " | ".join(f"{b['spin_deg_s'][0]:+.0f}..{b['spin_deg_s'][1]:+.0f}" for b in bins)
-            + " |",
-            "|---|" + "---|" * len(bins),
-            "| capture | " + " | ".join(_pct(b["capture_rate"]) for b in bins) + " |",
+            *_spin_bin_table(wide["capture_rate_by_spin_bin"]),
         ]
     lines.append("")
     return lines
