@@ -222,29 +222,19 @@ def _comparison(card: dict) -> list[str]:
     ]
 
 
-def _seeds(card: dict) -> list[str]:
-    seeds = card.get("seeds")
-    if not seeds:
-        return []
-    runs = " ".join(seeds["runs"])
+def _seed_rows(section: dict) -> list[str]:
+    """The per-seed table and each point's IQM line of a ``seeds`` or ``levers`` section."""
     lines = [
-        "## Seeds",
-        "",
-        *_wrapped(
-            "Final greedy capture rate of each seed (its last evaluation: 512 fixed analytic episodes kept out of "
-            f"replay), as `capturelab report {runs} --out DIR` prints it; interval: {seeds['interval']}."
-        ),
-        "",
         "| preset | seed | final capture | best evaluation | updates | wall time [min] | first at ≥ 95 % [min] |",
         "|---|---|---|---|---|---|---|",
     ]
-    for p in seeds["points"]:
+    for p in section["points"]:
         for seed, final in p["final_capture_rate"].items():
             lines.append(
                 f"| {p['label']} | {seed} | {_pct(final)} | {_pct(p['best_capture_rate'][seed])} | "
                 f"{p['updates'][seed]:,} | {p['minutes'][seed]:.0f} | {_num(p['minutes_to_95'][seed], '{:.0f}')} |"
             )
-    for p in seeds["points"]:
+    for p in section["points"]:
         lo, hi = p["iqm_ci95"]
         interval = f"[{_pct(lo)}, {_pct(hi)}]" if lo is not None else "(needs ≥ 2 seeds)"
         lines.append("")
@@ -253,6 +243,45 @@ def _seeds(card: dict) -> list[str]:
         )
     lines.append("")
     return lines
+
+
+def _seeds(card: dict) -> list[str]:
+    seeds = card.get("seeds")
+    if not seeds:
+        return []
+    runs = " ".join(seeds["runs"])
+    return [
+        "## Seeds",
+        "",
+        *_wrapped(
+            "Final greedy capture rate of each seed (its last evaluation: 512 fixed analytic episodes kept out of "
+            f"replay), as `capturelab report {runs} --out DIR` prints it; interval: {seeds['interval']}."
+        ),
+        "",
+        *_seed_rows(seeds),
+    ]
+
+
+def _levers(card: dict) -> list[str]:
+    levers = card.get("levers")
+    if not levers:
+        return []
+    runs = " ".join(levers["runs"])
+    updates = int(levers["budget"]["amount"])
+    short = levers["short_of_budget"]
+    return [
+        "## Ablation: the preset's levers at equal budget",
+        "",
+        *_wrapped(
+            f"The preset and its ablation arms on the same seeds, every run cut at {updates:,} learner updates "
+            "(its final capture is its last greedy evaluation within that budget; the preset's seeds trained longer), "
+            f"as `capturelab report {runs} --out DIR --at-updates {updates}` prints it"
+            + (f"; short of the budget: {', '.join(short)}" if short else "")
+            + "."
+        ),
+        "",
+        *_seed_rows(levers),
+    ]
 
 
 def _ablations(card: dict) -> list[str]:
@@ -309,6 +338,7 @@ def render(card: dict) -> str:
         _comparison,
         _seeds,
         _ablations,
+        _levers,
         _experiments,
         _notes,
     )

@@ -1,7 +1,7 @@
 """Choose, evaluate and ship a trained actor as ``policies/trained/d4pg.pt`` with its model card.
 
     .venv/bin/python -m policies.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
-        [--lab-episodes 100] [--refresh-seeds]
+        [--lab-episodes 100] [--lever-runs runs/B runs/C runs/ARM/... --lever-updates N] [--refresh-seeds]
 
 1. Selection: candidates are the ``--candidates`` snapshots with the best greedy
    evaluations in the run's ``eval.csv`` and weight averages of k consecutive snapshots
@@ -25,6 +25,10 @@
    interval (:func:`policies.aggregate.aggregate`, what ``capturelab report`` prints). For
    every such run with an averaged actor, the ablation of that lever at the same budget: its
    final checkpoint's averaged and raw actors, 1000 analytic episodes each, seed 0.
+   ``--lever-runs`` (runs of the preset and of its ablation arms, e.g. the trials of a
+   ``capturelab sweep --set KEY=VALUE`` on the same seeds) with ``--lever-updates N``: every
+   grid point among them with each run cut at N learner updates, the same budget for all
+   (what ``capturelab report RUNS --out DIR --at-updates N`` prints).
    ``--refresh-seeds`` recomputes only this step into the card already shipped from ``--run``
    (the actor, its other figures and the card's notes stay), for seeds that finished later.
 4. Writes ``d4pg.pt`` (actor state dict only), ``model_card.json`` and ``MODEL_CARD.md``, which
@@ -142,31 +146,38 @@ def lab_robustness(episodes: int) -> dict:
     return out
 
 
-def seed_table(runs: list[Path]) -> dict:
-    """Per-seed final greedy capture rates and their IQM with its 95 % interval (no curves)."""
-    report = aggregate(runs)
+def seed_table(runs: list[Path], budget: tuple[str, float] | None = None) -> dict:
+    """Per-seed final greedy capture rates and their IQM with its 95 % interval (no curves), of
+    every grid point among ``runs``, each run cut at ``budget`` (:func:`policies.aggregate.aggregate`)."""
+    report = aggregate(runs, budget)
     return {
         "runs": [str(r) for r in runs],
+        "budget": report["budget"],
+        "short_of_budget": report["short_of_budget"],
         "interval": report["interval"],
         "points": [{k: v for k, v in p.items() if k != "curves"} for p in report["points"]],
     }
 
 
-def seeds_and_ablations(runs: list[Path]) -> dict:
-    """Step 3 for ``runs`` (the shipped run first): the card's ``seeds`` and ``ablations``."""
+def seeds_and_ablations(runs: list[Path], lever_runs: list[Path], lever_updates: int | None) -> dict:
+    """Step 3 for ``runs`` (the shipped run first): the card's ``seeds`` and ``ablations``, and
+    with ``lever_runs`` its ``levers``: those runs cut at ``lever_updates`` learner updates."""
     rows = [averaging_ablation(run, log=log) for run in runs]
-    return {"seeds": seed_table(runs), "ablations": [row for row in rows if row is not None]}
+    out = {"seeds": seed_table(runs), "ablations": [row for row in rows if row is not None]}
+    if lever_runs:
+        out["levers"] = seed_table(lever_runs, ("updates", lever_updates))
+    return out
 
 
-def refresh_seeds(run: Path, seed_runs: list[Path]) -> int:
-    """Recompute the shipped card's ``seeds`` and ``ablations`` from ``run`` (the one the card was
-    shipped from) and ``seed_runs``; everything else in the card stays. Exit status 2 when the
-    card was shipped from another run."""
+def refresh_seeds(run: Path, seed_runs: list[Path], lever_runs: list[Path], lever_updates: int | None) -> int:
+    """Recompute the shipped card's ``seeds``, ``ablations`` and ``levers`` from ``run`` (the one
+    the card was shipped from), ``seed_runs`` and ``lever_runs``; everything else in the card
+    stays. Exit status 2 when the card was shipped from another run."""
     card = json.loads(CARD_JSON.read_text())
     if Path(card["run"]).resolve() != run.resolve():
         print(f"ship: error: --run {run} is not the shipped card's run {card['run']}", file=sys.stderr)
         return 2
-    card.update(seeds_and_ablations([run, *seed_runs]))
+    card.update(seeds_and_ablations([run, *seed_runs], lever_runs, lever_updates))
     write_model_card(card)
     log("refreshed the per-seed table and the ablations of model_card.json and MODEL_CARD.md")
     return 0
@@ -189,6 +200,13 @@ def main() -> int:
     parser.add_argument("--pymunk-episodes", type=int, default=300)
     parser.add_argument("--lab-episodes", type=int, default=100, help="twin episodes per lab imperfection")
     parser.add_argument("--seed-runs", nargs="*", default=[], help="other seeds' run folders of the same preset")
+    parser.add_argument(
+        "--lever-runs",
+        nargs="*",
+        default=[],
+        help="runs of the preset and of its ablation arms (same seeds), compared at --lever-updates",
+    )
+    parser.add_argument("--lever-updates", type=int, default=None, help="the learner updates the levers are cut at")
     parser.add_argument("--windows", default="3,4,5,6,7,8", help="snapshot-average sizes to try")
     parser.add_argument("--ends", type=int, default=3, help="averages end at each of the last N snapshots")
     parser.add_argument(
@@ -197,10 +215,13 @@ def main() -> int:
         help="only recompute the shipped card's per-seed table and ablations (step 3)",
     )
     args = parser.parse_args()
+    if args.lever_runs and (args.lever_updates is None or args.lever_updates < 1):
+        parser.error(f"--lever-runs needs --lever-updates N with N >= 1, got {args.lever_updates}")
     run = Path(args.run)
+    seed_runs, lever_runs = [Path(r) for r in args.seed_runs], [Path(r) for r in args.lever_runs]
     torch.set_num_threads(1)
     if args.refresh_seeds:
-        return refresh_seeds(run, [Path(r) for r in args.seed_runs])
+        return refresh_seeds(run, seed_runs, lever_runs, args.lever_updates)
 
     windows = tuple(int(k) for k in args.windows.split(","))
     chosen, actor, table = select(run, args.candidates, windows, args.ends)
@@ -261,7 +282,7 @@ def main() -> int:
             "lab_realism": lab_realism,
         },
         "comparison": comparison,
-        **seeds_and_ablations([run, *map(Path, args.seed_runs)]),
+        **seeds_and_ablations([run, *seed_runs], lever_runs, args.lever_updates),
         "paper": PAPER,
         "learning_curve_figures": [],
         "notes": [],

@@ -51,3 +51,12 @@ def test_refreshing_the_seeds_of_the_card_from_another_run_is_refused(tmp_path):
     )
     assert done.returncode == 2 and "is not the shipped card's run" in done.stderr and str(tmp_path) in done.stderr
     assert (TRAINED_DIR / "model_card.json").read_bytes() == card
+
+
+def test_levers_without_their_budget_are_refused(tmp_path):
+    card = (TRAINED_DIR / "model_card.json").read_bytes()
+    command = [sys.executable, "-m", "policies.ship", "--run", str(tmp_path), "--refresh-seeds"]
+    for budget in ([], ["--lever-updates", "0"]):
+        done = subprocess.run([*command, "--lever-runs", str(tmp_path), *budget], capture_output=True, text=True)
+        assert done.returncode == 2 and "--lever-runs needs --lever-updates" in done.stderr
+    assert (TRAINED_DIR / "model_card.json").read_bytes() == card

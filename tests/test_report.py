@@ -13,7 +13,9 @@ from app.cli import main
 from policies.ablation import ABLATION_SEED
 from policies.aggregate import iqm
 from policies.evaluate import evaluate
+from policies.model_card import CARD_JSON, render
 from policies.presets import get_preset
+from policies.ship import seed_table
 from policies.train import EVAL_COLUMNS, Trainer
 
 
@@ -105,6 +107,23 @@ def test_a_bad_budget_is_refused_naming_it(tmp_path, capsys):
     assert main(["report", str(runs[0]), "--at-minutes", "3"]) == 2
     assert "aggregate" in capsys.readouterr().err
     assert not (tmp_path / "agg").exists()
+
+
+def test_the_model_card_shows_the_levers_cut_at_the_same_updates(tmp_path):
+    v2 = get_preset("v2").as_dict()
+    seeds = [_run(tmp_path / f"v2_s{i}", v2, i, [0.1, 0.5, 0.8, f]) for i, f in ((2, 0.9), (3, 0.97))]
+    arm = [_run(tmp_path / f"abl_s{i}", {**v2, "collision_penalty": 0.0}, i, [0.2, 0.6]) for i in (2, 3)]
+    card = json.loads(CARD_JSON.read_text())
+    card["levers"] = seed_table([*seeds, *arm], ("updates", 1000))
+
+    text = " ".join(render(card).split())  # the prose is wrapped
+    assert "## Ablation: the preset's levers at equal budget" in text
+    assert "--at-updates 1000` prints it." in text
+    assert "| preset=v2 | 3 | 50.0 % | 50.0 % | 1,000 |" in text
+    assert "| preset=v2, collision_penalty=0.0 | 2 | 60.0 % | 60.0 % | 1,000 |" in text
+    assert "IQM of the final capture rate, preset=v2, collision_penalty=0.0, 2 seeds: 60.0 %" in text
+    card["levers"] = seed_table([*seeds, *arm], ("updates", 1500))
+    assert f"short of the budget: {arm[0]}, {arm[1]}." in " ".join(render(card).split())
 
 
 def _checkpoint(folder, preset_name, scratch):
