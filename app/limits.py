@@ -31,8 +31,8 @@ already pointing into it, its end-effector 0.15 m out along the cone's axis from
 INITIAL_CONDITIONS = ("random", "ic1", "ic2", "ic3", EASY_START)
 """Named starts: a seeded Table 3 draw, one of the paper's Table 4 cases, or the easy start."""
 DEMO_START = "ic2"
-"""The playground's default start: Table 4 IC 2, which the shipped policy captures in about 11 s
-(IC 1 takes about 50 s), so a class sees a capture quickly."""
+"""The playground's default start: Table 4 IC 2, the paper's second laboratory case (the shipped
+policy's capture time from each Table 4 start is in ``policies/trained/MODEL_CARD.md``)."""
 HISTORY_LIMIT = 50
 """Finished episodes kept for download unless told otherwise (``--history``)."""
 MAX_SEED = 2**32 - 1

@@ -62,7 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--initial-condition",
         default=DEMO_START,
         choices=INITIAL_CONDITIONS,
-        help=f"start of the first episode (default {DEMO_START}: Table 4 IC 2, captured in about 11 s)",
+        help=f"start of the first episode (default {DEMO_START}: Table 4 IC 2)",
     )
     parser.add_argument(
         "--auto-restart",

@@ -25,7 +25,10 @@ from sim.kinematics import end_effector, end_effector_velocity
 from sim.twin import TwinWorld
 
 SPEED = 4.0
-"""The shared episode plays at 4x: 14 simulated seconds (IC 2 is captured at about 11 s) in 3.5 s of video."""
+"""The shared episode plays at 4x: 14 simulated seconds in 3.5 s of video."""
+SHARED_START = "4"
+"""The shared episode's start, a Table 3 draw the shipped policy captures at about 11 s in the twin
+(from Table 4 IC 2 it lets the port pass once and captures at about 41 s)."""
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +38,7 @@ def policy():
 
 @pytest.fixture(scope="module")
 def episode(policy):
-    return record_episode(policy, "ic2", sim="pymunk", frame_period=SPEED / FRAME_RATE, duration=14.0)
+    return record_episode(policy, SHARED_START, sim="pymunk", frame_period=SPEED / FRAME_RATE, duration=14.0)
 
 
 @pytest.fixture(scope="module")
@@ -192,7 +195,7 @@ def test_renderer_refuses_a_frame_too_small_or_narrow_for_its_panel():
 # ---------------------------------------------------------------------------------------
 # encoding
 def test_mp4_decodes_to_the_recorded_frames(tmp_path, episode, renderer, pictures):
-    path = tmp_path / "ic2.mp4"
+    path = tmp_path / "episode.mp4"
     assert write_video(iter(pictures), path, FRAME_RATE) == len(pictures)
     (start, end), count, rate, duration = decode(path)
     assert count == len(pictures) and start.shape == end.shape == (720, 1280, 3)
@@ -208,7 +211,7 @@ def test_mp4_decodes_to_the_recorded_frames(tmp_path, episode, renderer, picture
 
 def test_gif_decodes_to_the_recorded_frames(tmp_path, episode):
     small = SceneRenderer(640, 360)
-    path = tmp_path / "ic2.gif"
+    path = tmp_path / "episode.gif"
     assert write_video(small.render(episode, SPEED), path, FRAME_RATE, small.palette()) == len(episode.frames)
     (start, end), count, _, duration = decode(path)
     assert count == len(episode.frames) and start.shape == end.shape == (360, 640, 3)
