@@ -1,5 +1,5 @@
 """The lab's imperfections in the pymunk twin (sim.realism, sim.thrusters, sim.plume, sim.lab_physics):
-each does what it claims physically, the ideal twin is today's twin bit for bit, and bad settings are
+each does what it claims physically, the ideal twin is today's twin (bit for bit on one machine), and bad settings are
 refused before anything reaches the physics. Real pymunk and SciPy throughout."""
 
 from __future__ import annotations
@@ -100,16 +100,17 @@ ALL_OFF = REALISM["spot-lab"].with_changes(
 """Every imperfection off, the levels that only matter when one is on moved away from their defaults."""
 
 
-@pytest.mark.parametrize("realism", [None, "ideal", ALL_OFF])
-def test_the_ideal_twin_reproduces_todays_trajectories_bit_for_bit(realism):
-    reference = np.load(REFERENCE)
+@pytest.mark.parametrize("seed", (0, 1, 2))
+def test_the_ideal_twin_reproduces_todays_trajectories(seed):
     assert not ALL_OFF.twin_physics and not ALL_OFF.noisy
-    for seed in (0, 1, 2):
-        world = TwinWorld(seed=seed) if realism is None else TwinWorld(seed=seed, realism=realism)
-        bodies, observations, rewards = record(world, seed)
-        np.testing.assert_array_equal(bodies, reference[f"seed{seed}_bodies"])
-        np.testing.assert_array_equal(observations, reference[f"seed{seed}_obs"])
-        np.testing.assert_array_equal(rewards, reference[f"seed{seed}_reward"])
+    plain = record(TwinWorld(seed=seed), seed)
+    reference = np.load(REFERENCE)
+    for got, key in zip(plain, ("bodies", "obs", "reward"), strict=True):
+        # recorded on another CPU: its libm and SIMD paths may round the last bits differently
+        np.testing.assert_allclose(got, reference[f"seed{seed}_{key}"], rtol=1e-9, atol=1e-12)
+    for realism in ("ideal", ALL_OFF):
+        for got, want in zip(record(TwinWorld(seed=seed, realism=realism), seed), plain, strict=True):
+            np.testing.assert_array_equal(got, want)  # on one machine: bit for bit
 
 
 # ---------------------------------------------------------------------------------------------- thrusters

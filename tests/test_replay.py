@@ -224,7 +224,9 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
         return page.evaluate(JS_PIN_SHOWN) and np.allclose(xy, (pinned["x_c"], pinned["y_c"]), atol=1e-3)
 
     assert wait_until(shown, timeout=10.0), "the scene shows the recorded state at the capture, with the pin"
-    assert page.get_by_text(f"t = {pinned['time']:.2f} s").is_visible()
+    assert wait_until(page.get_by_text(f"t = {pinned['time']:.2f} s").is_visible, timeout=10.0), (
+        "the time readout follows"
+    )
     plots = playground.viewer.gui
     assert wait_until(lambda: cursor_at(plots.rate_plot.data) == pytest.approx(pinned["time"]), timeout=10.0)
     x, target, chaser, combined, _ = (np.asarray(c) for c in plots.rate_plot.data)
