@@ -179,12 +179,9 @@ def _record_twin(policy, ic, seed, frame_period, limit, post_capture_s, progress
 
 
 def _twin_row(world) -> tuple:
-    """One frame's row of the twin at a physics sub-step. The pin can form between two guidance
-    steps, before the world's status (updated once per step) says so: a pinned frame reads
-    captured, so the status text never contradicts the pin drawn beside it."""
+    """One frame's row of the twin at a physics sub-step."""
     q, qd, tp, tv = world.generalised_state()
-    status = Outcome.CAPTURED.label if world.captured else world.status
-    return world.time, q, qd, tp, tv, status, world.captured, float(tv[2]) if world.captured else None
+    return world.time, q, qd, tp, tv, world.status, world.captured, float(tv[2]) if world.captured else None
 
 
 def _record_analytic(policy, ic, seed, frame_period, limit, progress):

@@ -346,7 +346,10 @@ class TwinWorld:
 
     @property
     def status(self) -> str:
-        """approaching, mid_way, captured, collided, off_table or timeout."""
+        """approaching, mid_way, captured, collided, off_table or timeout. The task's verdict comes
+        at the end of each guidance step; a pin that forms inside a step reads captured at once."""
+        if self._capture is not None and not self._episode_over:
+            return Outcome.CAPTURED.label
         return self._status
 
     @property
@@ -543,7 +546,7 @@ class TwinWorld:
             "episode_length": self._steps,
             "task_reward": reward,
             "joints_at_limit": at_limit,
-            "status": self._status,
+            "status": self.status,
             "time": self.time,
             "captured": self.captured,
             "episode_over": self._episode_over,
@@ -877,7 +880,7 @@ class TwinWorld:
                 "joint_torque": float(self._fuel[2]),
             },
             "effort": self._effort.tolist(),
-            "status": self._status,
+            "status": self.status,
             "status_times": dict(self._status_times),
             "episode": {
                 "steps": self._steps,

@@ -130,6 +130,25 @@ def test_guided_episode_captures_reports_once_then_keeps_spinning():
     assert world.state()["bodies"]["target"]["angle"] != angle
 
 
+def test_a_pin_formed_inside_a_guidance_step_reads_captured_at_once():
+    world = TwinWorld()
+    obs = world.reset(approach_start(math.radians(1), 0.2))
+    guidance = PDGuidance.dock()
+    while not world.captured:
+        assert world.time < 30.0, "the docking guidance captures"
+        if world.guidance_due:
+            world.act(guidance(obs))
+        transition = world.advance(world.config.substep)
+        if transition is not None:
+            obs = transition[0]
+            assert world.status != "captured" or world.captured
+    assert not world.guidance_due, "this start's pin forms between two guidance steps"
+    assert world.status == world.telemetry()["status"] == "captured"
+    assert not world.episode_over
+    *_, info = world.advance(world.config.substep * 200)  # the step's end: the task's verdict
+    assert info["outcome"] == Outcome.CAPTURED and world.status == info["status"] == "captured"
+
+
 def test_live_slices_reproduce_step_exactly():
     """act() + many advance() slices of 1/30 s give the same physics and transition as step()."""
     a, b = TwinWorld(), TwinWorld()
