@@ -108,7 +108,7 @@ def test_a_watching_tab_follows_the_instructor_and_answers_but_cannot_steer(clas
     runner.stop()
     teacher, lead = open_landing(open_page, f"{classroom.url}/?token={TOKEN}", VIEWPORT, timeout_ms=CLICK_TIMEOUT_MS)
     student, follow = open_landing(open_page, f"{classroom.url}/", VIEWPORT, timeout_ms=CLICK_TIMEOUT_MS)
-    assert student.locator("#access").inner_text() == "watching (read-only)"
+    assert wait_until(lambda: student.locator("#access").inner_text() == "watching (read-only)", timeout=10)
     assert wait_until(lambda: teacher.locator("#access").inner_text() == "instructor control", timeout=10)
     for frame in (lead, follow):
         frame.get_by_role("tab", name="Learn").click()

@@ -61,7 +61,7 @@ def test_replay_opens_offline_and_seeking_shows_the_recorded_state(chromium, rep
         page.goto(replay_file.resolve().as_uri())
         page.wait_for_function(f"() => ({JS_NODE_XY})('/chaser') !== null", timeout=20_000)
         track = page.locator(".mantine-Slider-root")
-        assert track.is_visible(), "viser's playback bar has its time slider"
+        track.wait_for(state="visible", timeout=20_000)  # viser's playback bar has its time slider
         box = track.bounding_box()
         seen = []
         for share in (0.2, 0.8):
