@@ -53,14 +53,22 @@ class GhostFrame:
 class GhostRun:
     """``guidance`` (:data:`GHOST_GUIDANCE`) flown from ``run``'s start in a fresh twin with the
     live world's physics ``config`` and evaluation condition ``realism`` (the lab's imperfections
-    then act on both runs alike); ``episode_id`` names the episode it replays beside.
+    then act on both runs alike); ``episode_id`` names the episode it replays beside, which was
+    perturbed ``perturbations`` times live (pushes, drags, moves: the ghost repeats none of them).
     ValueError (nothing started) for an unknown guidance or a policy that cannot be loaded."""
 
     def __init__(
-        self, run: RecordedRun, guidance: str, episode_id: int, config: TwinConfig, realism: Realism | str = "ideal"
+        self,
+        run: RecordedRun,
+        guidance: str,
+        episode_id: int,
+        config: TwinConfig,
+        realism: Realism | str = "ideal",
+        perturbations: int = 0,
     ):
         self.guidance = check_guidance(guidance)
         self.episode_id = episode_id
+        self.perturbations = perturbations
         self._policy = None if guidance == RECORDED else load_policy(guidance)
         self._commands = run.steps if guidance == RECORDED else []
         self.world = TwinWorld(config=config, realism=realism)
@@ -129,6 +137,7 @@ class GhostRun:
         return {
             "episode_id": self.episode_id,
             "guidance": self.guidance,
+            "perturbations": self.perturbations,
             "time": world.time,
             "status": world.status,
             "detumbling": self.detumbling,

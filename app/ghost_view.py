@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import viser
 
-from .ghost import GHOST_GUIDANCE, GhostFrame, check_guidance
+from .ghost import GHOST_GUIDANCE, RECORDED, GhostFrame, check_guidance
 from .live import LiveSession
 from .notices import for_person
 from .scene import Bodies
@@ -25,7 +25,7 @@ GUIDANCE_LABELS = {
     "d4pg": "learned (D4PG)",
     "classical": "classical",
     "zero": "no guidance",
-    "recorded": "its own commands",
+    RECORDED: "its own commands",
 }
 
 
@@ -54,10 +54,16 @@ def ghost_readout(ghost: dict | None) -> str:
         return "No ghost. Pick a finished episode above, a guidance, then Replay beside."
     rest = "" if ghost["rest_time"] is None else f", at rest {ghost['rest_time']:.1f} s after capture"
     phase = " · detumbling" if ghost["detumbling"] else ""
+    n = ghost["perturbations"]
+    unrepeated = (
+        f" · the episode was perturbed live {n} time{'s' if n > 1 else ''}: its own commands alone do not repeat it"
+        if n and ghost["guidance"] == RECORDED
+        else ""
+    )
     return (
         f"Ghost of episode {ghost['episode_id']} flying {GUIDANCE_LABELS[ghost['guidance']]}: "
         f"t = {ghost['time']:.1f} s · {ghost['status'].replace('_', ' ')}{phase}{rest} · "
-        f"fuel {ghost['fuel']:.3f} N·s"
+        f"fuel {ghost['fuel']:.3f} N·s{unrepeated}"
     )
 
 

@@ -569,8 +569,9 @@ class LiveSession:
         check_guidance(guidance)
 
         def apply():
-            run = self._history.get(episode_id).run.copy()
-            ghost = GhostRun(run, guidance, episode_id, self._world.config, self._world.realism)
+            kept = self._history.get(episode_id)
+            run = kept.run.copy()
+            ghost = GhostRun(run, guidance, episode_id, self._world.config, self._world.realism, kept.perturbations)
             start = run.start
             self._reset_locked(
                 start.initial_conditions if start.label == "custom" else start.label, start.seed, start.target_spin

@@ -38,6 +38,7 @@ class GhostState(TypedDict):
 
     episode_id: Annotated[int, unit("the finished episode whose start it flies from")]
     guidance: Annotated[str, unit("d4pg | classical | zero | recorded")]
+    perturbations: Annotated[int, unit("live perturbations of the episode it flies from (the ghost repeats none)")]
     time: Annotated[float, unit("the ghost world's time (the live time)", "s")]
     status: Annotated[str, unit("approaching | mid_way | captured | collided | off_table | timeout")]
     detumbling: bool

@@ -13,6 +13,7 @@ from support.sessions import TEST_SESSION, finish_an_episode
 from support.waiting import wait_until
 
 from app.ghost import RECORDED, GhostRun
+from app.ghost_view import ghost_readout
 from app.live import LiveSession
 from app.runs import ACT, POST_CAPTURE
 from app.server import PlaygroundServer, ServerOptions
@@ -155,6 +156,24 @@ def test_a_recorded_ghost_flies_in_step_with_the_live_rerun_and_never_touches_it
     assert ghost.time == session.time and not np.array_equal(before[0], ghost.generalised_state()[0])
     session.reset("ic1")
     assert session.snapshot()["ghost"] is None and session.ghost_frame() is None
+
+
+def test_a_recorded_ghost_of_a_perturbed_episode_says_it_does_not_repeat_the_perturbations():
+    session = LiveSession("classical", initial_condition="ic1", post_capture_s=0.0)
+    try:
+        step_until(session, lambda snap: snap["time"] >= 1.0)
+        session.push_chaser()
+        session.apply_impulse("target", (0.0, 0.02))
+        step_until(session, lambda snap: snap["phase"] in ("post_capture", "finished"))
+        episode_id = session.snapshot()["episode_id"]
+        session.reset("ic1")  # the pushed episode is now a finished one
+        assert session.episodes()[-1]["perturbations"] == 2
+        for guidance, said in (("recorded", True), ("classical", False)):
+            ghost = session.start_ghost(episode_id, guidance)["ghost"]
+            assert ghost["perturbations"] == 2
+            assert ("perturbed live 2 times" in ghost_readout(ghost)) is said, ghost_readout(ghost)
+    finally:
+        session.stop()
 
 
 def test_a_classical_ghost_detumbles_like_the_live_classical_run(classical_ic1):
