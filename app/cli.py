@@ -11,8 +11,7 @@ import argparse
 import sys
 
 import policies.cli
-
-from . import render, serve
+from app import render, serve
 
 SUBCOMMANDS = (policies.cli, serve, render)
 """Modules exposing ``register(subparsers)``; each parser sets ``func(args) -> int``."""

@@ -29,15 +29,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies.experiments import POST_CAPTURE_COAST
+from app.frame import SceneFrame
+from app.telemetry import CHASER_COORDINATES, CHASER_RATES, TARGET_POSE, TARGET_RATES
+from policies.evaluation.experiments import POST_CAPTURE_COAST
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.initial_conditions import InitialConditions
 from sim.momentum import angular_momentum, linear_momentum
 from sim.task import Outcome
-
-from .frame import SceneFrame
-from .telemetry import CHASER_COORDINATES, CHASER_RATES, TARGET_POSE, TARGET_RATES
 
 FRAME_RATE = 30.0
 """Frames per second of an exported video [Hz]."""

@@ -3,7 +3,7 @@ finished ones (with their per-step records, for download and recording).
 
 Phases: :attr:`Phase.RUNNING` (guidance on), :attr:`Phase.DETUMBLING` (captured, and the
 policy declares a post-capture phase: its detumble law flies until the combined body is at rest,
-:func:`policies.evaluate.detumble_verdict`), :attr:`Phase.POST_CAPTURE` (captured: no
+:func:`sim.twin.measures.detumble_verdict`), :attr:`Phase.POST_CAPTURE` (captured: no
 guidance, the combined body keeps the spin the physics gives it for a while), and
 :attr:`Phase.FINISHED` (collided, off the table, timed out, or the post-capture time is over:
 the picture is frozen until a reset).
@@ -17,10 +17,9 @@ from enum import StrEnum
 
 import numpy as np
 
+from app.runs import RecordedRun, RunStart
+from app.telemetry import EpisodeSummary, InitialFields, StepRecord, builtin
 from sim.task import Collision, Outcome
-
-from .runs import RecordedRun, RunStart
-from .telemetry import EpisodeSummary, InitialFields, StepRecord, builtin
 
 
 class Phase(StrEnum):

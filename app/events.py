@@ -9,7 +9,7 @@ import logging
 import threading
 from collections.abc import Callable
 
-from .telemetry import Event
+from app.telemetry import Event
 
 log = logging.getLogger(__name__)
 

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .episode_frames import FRAME_RATE, RecordedEpisode
-from .replay3d import SUFFIX as REPLAY_SUFFIX
-from .replay3d import write_replay
-from .scene2d import DEFAULT_SIZE, SceneRenderer
-from .video import FORMATS as VIDEO_FORMATS
-from .video import output_format, write_video
+from app.episode_frames import FRAME_RATE, RecordedEpisode
+from app.replay3d import SUFFIX as REPLAY_SUFFIX
+from app.replay3d import write_replay
+from app.scene2d import DEFAULT_SIZE, SceneRenderer
+from app.video import FORMATS as VIDEO_FORMATS
+from app.video import output_format, write_video
 
 FORMATS = (*VIDEO_FORMATS, REPLAY_SUFFIX)
 """Output file suffixes: the two videos and the interactive replay."""

@@ -6,7 +6,7 @@ step on it whenever it starts one on the live world and advances it by the same 
 slices, so the ghost's time is the live time. Nothing flows back: the ghost never touches the
 live world, and perturbations of the live world do not reach the ghost. Guidance
 (:data:`GHOST_GUIDANCE`): a policy of the registry (with its detumble phase after a capture,
-as in :func:`policies.evaluate.detumble`), or ``recorded``: the episode's own commands
+as in :func:`policies.evaluation.evaluate.detumble`), or ``recorded``: the episode's own commands
 (:class:`app.runs.RecordedRun`), then zeros once they run out (or where the live episode was
 perturbed into a capture the ghost has not made: its detumble commands need a captured ghost).
 """
@@ -18,14 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies.evaluate import detumble_verdict, fuel_spent
+from app.limits import excerpt
+from app.runs import ACT, POST_CAPTURE, RecordedRun, guidance_step
 from policies.registry import load_policy
 from sim import params as P
 from sim.realism import Realism
 from sim.twin import TwinConfig, TwinWorld
-
-from .limits import excerpt
-from .runs import ACT, POST_CAPTURE, RecordedRun, guidance_step
+from sim.twin.measures import detumble_verdict, fuel_spent
 
 RECORDED = "recorded"
 GHOST_GUIDANCE = ("d4pg", "classical", "zero", RECORDED)

@@ -12,10 +12,10 @@ from collections.abc import Callable
 
 import viser
 
-from .ghost import GHOST_GUIDANCE, RECORDED, GhostFrame, check_guidance
-from .live import LiveSession
-from .notices import for_person
-from .scene import Bodies
+from app.ghost import GHOST_GUIDANCE, RECORDED, GhostFrame, check_guidance
+from app.live import LiveSession
+from app.notices import for_person
+from app.scene import Bodies
 
 GHOST_OPACITY = 0.35
 """Opacity of the ghost's bodies (0: invisible, 1: as the live ones)."""

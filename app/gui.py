@@ -20,22 +20,21 @@ import numpy as np
 import viser
 import viser.uplot
 
+from app.ghost_view import GhostPanel
+from app.gui_exports import EpisodeDownloads
+from app.gui_lessons import LessonPanel
+from app.lab_panel import LabPanel
+from app.lesson_runner import LessonRunner
+from app.limits import EASY_START, INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
+from app.live import RELEASED, LiveSession
+from app.manual_panel import ManualPanel
+from app.notices import for_person, plain_language
+from app.plot_series import PLOTS, plot_values
+from app.presentation import Presentation
+from app.scene import COLOURS, GRAB_RADIUS_PX, GRID_CELL, MOMENTUM_ARROW_SCALE
+from app.schemas import ResetRequest, SpeedRequest, SpinRequest, check
+from app.scrubber import ScrubberPanel
 from sim import params as P
-
-from .ghost_view import GhostPanel
-from .gui_exports import EpisodeDownloads
-from .gui_lessons import LessonPanel
-from .lab_panel import LabPanel
-from .lesson_runner import LessonRunner
-from .limits import EASY_START, INITIAL_CONDITIONS, SPEED_RANGE, TARGET_SPIN_LIMIT, excerpt
-from .live import RELEASED, LiveSession
-from .manual_panel import ManualPanel
-from .notices import for_person, plain_language
-from .plot_series import PLOTS, plot_values
-from .presentation import Presentation
-from .scene import COLOURS, GRAB_RADIUS_PX, GRID_CELL, MOMENTUM_ARROW_SCALE
-from .schemas import ResetRequest, SpeedRequest, SpinRequest, check
-from .scrubber import ScrubberPanel
 
 IC_LABELS = {
     "random": "Random (Table 3 draw)",

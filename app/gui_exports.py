@@ -13,10 +13,10 @@ from collections.abc import Callable
 
 import viser
 
-from .episode_frames import episode_from_records
-from .exports import EXPORT_SLOT, export_bytes
-from .limits import excerpt
-from .live import LiveSession
+from app.episode_frames import episode_from_records
+from app.exports import EXPORT_SLOT, export_bytes
+from app.limits import excerpt
+from app.live import LiveSession
 
 NONE_YET = "no finished episode yet"
 DOWNLOADS = {".mp4": "Download mp4 video", ".html": "Download 3-D replay"}

@@ -13,10 +13,10 @@ from collections.abc import Callable
 
 import viser
 
-from .lesson_runner import LessonRunner
-from .lessons import LETTERS, STEP_TITLES, STEPS
-from .limits import excerpt
-from .notices import for_person
+from app.lesson_runner import LessonRunner
+from app.lessons import LETTERS, STEP_TITLES, STEPS
+from app.limits import excerpt
+from app.notices import for_person
 
 NEXT_LABELS = {
     "set_up": "Ask the question",

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from policies.registry import Policy, available_policies, load_policy
+from app.limits import excerpt
+from app.manual import MANUAL, ManualGuidance
+from policies.base import Policy
+from policies.registry import available_policies, load_policy
 from sim import params as P
-
-from .limits import excerpt
-from .manual import MANUAL, ManualGuidance
 
 log = logging.getLogger(__name__)
 

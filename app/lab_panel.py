@@ -18,11 +18,10 @@ from dataclasses import dataclass
 
 import viser
 
+from app.limits import excerpt
+from app.live import LiveSession
 from sim import params as P
 from sim.realism import LAB_SENSOR_NOISE, LEVELS, REALISM, Realism, configured_realism
-
-from .limits import excerpt
-from .live import LiveSession
 
 IDEAL = REALISM["ideal"]
 RELATIVE_LEVEL_MAX = 20.0

@@ -1,6 +1,6 @@
 """The lab's thrusters in the scene: a jet on the chaser at each of its eight nozzles while that
-thruster is open, and the plume's cone in front of it when plumes are on (:mod:`sim.thrusters`,
-:mod:`sim.plume`, ``docs/realism.md``).
+thruster is open, and the plume's cone in front of it when plumes are on (:mod:`sim.twin.lab.thrusters`,
+:mod:`sim.twin.lab.plume`, ``docs/realism.md``).
 
 Drawn from :meth:`app.live.LiveSession.lab_readout` (which thrusters are open in the present
 physics sub-step, and the condition's plume settings); the nodes hang under the chaser's frame of
@@ -15,9 +15,8 @@ import math
 import numpy as np
 import viser
 
-from sim.thrusters import LAYOUT
-
-from .scene import PLATFORM_HEIGHT
+from app.scene import PLATFORM_HEIGHT
+from sim.twin.lab.thrusters import LAYOUT
 
 JET_LENGTH = 0.09
 """Drawn length of an open thruster's jet [m]."""

@@ -21,10 +21,10 @@ import threading
 from collections.abc import Hashable
 from dataclasses import dataclass
 
-from .lessons import COAST_S, LESSONS, LETTERS, STEP_TITLES, STEPS, Lesson, measure
-from .limits import excerpt
-from .live import LiveSession
-from .telemetry import json_safe
+from app.lessons import COAST_S, LESSONS, LETTERS, STEP_TITLES, STEPS, Lesson, measure
+from app.limits import excerpt
+from app.live import LiveSession
+from app.telemetry import json_safe
 
 MAX_ANSWERS = 1000
 """Most answers one question takes (tabs and API calls together)."""

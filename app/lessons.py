@@ -18,12 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from app.limits import TARGET_SPIN_LIMIT
+from app.manual import AXES, UNITS
+from app.telemetry import ACTION_NAMES, CHASER_COORDINATES, CHASER_RATES, EFFORT_NAMES, TARGET_POSE, TARGET_RATES
 from sim import params as P
 from sim.momentum import angular_momentum
-
-from .limits import TARGET_SPIN_LIMIT
-from .manual import AXES, UNITS
-from .telemetry import ACTION_NAMES, CHASER_COORDINATES, CHASER_RATES, EFFORT_NAMES, TARGET_POSE, TARGET_RATES
 
 STEPS = ("set_up", "predict", "run", "reveal", "explain")
 """The steps of every lesson, in order."""

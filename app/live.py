@@ -15,7 +15,7 @@ one control step, from the policy to the scene, is told in ``docs/architecture.m
 
 After a capture, a policy that declares a post-capture phase (``policy.post_capture``, the
 classical guidance) goes on flying its detumble law until the combined body is at rest, as
-:func:`policies.evaluate.detumble` does in the twin (phase ``detumbling``); the learned policy
+:func:`policies.evaluation.evaluate.detumble` does in the twin (phase ``detumbling``); the learned policy
 stops at capture. Then the combined body is shown for ``post_capture_s`` simulated seconds; with
 ``auto_restart`` a new episode starts after that, or ``restart_delay_s`` wall seconds after any
 other ending.
@@ -39,22 +39,12 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from policies.evaluate import detumble_verdict, fuel_spent
-from sim import params as P
-from sim.initial_conditions import InitialConditions
-from sim.kinematics import rotate
-from sim.momentum import angular_momentum, linear_momentum
-from sim.realism import Realism, configured_realism
-from sim.twin import ASSEMBLIES, TwinConfig, TwinWorld
-from sim.twin_scene import BODY_NAMES
-from sim.validation import finite_scalar
-
-from .episodes import Episode, EpisodeHistory, Phase
-from .events import EventBus, Listener
-from .frame import SceneFrame
-from .ghost import GhostFrame, GhostRun, check_guidance
-from .guidance import DEFAULT_POLICY, Guidance
-from .limits import (
+from app.episodes import Episode, EpisodeHistory, Phase
+from app.events import EventBus, Listener
+from app.frame import SceneFrame
+from app.ghost import GhostFrame, GhostRun, check_guidance
+from app.guidance import DEFAULT_POLICY, Guidance
+from app.limits import (
     DEMO_START,
     EASY_START,
     EASY_START_FIELDS,
@@ -65,10 +55,19 @@ from .limits import (
     TARGET_SPIN_LIMIT,
     excerpt,
 )
-from .manual import MANUAL, MANUAL_SPEED, ManualGuidance
-from .runs import ACT, POST_CAPTURE, RecordedRun, RunStart, guidance_step
-from .score import Leaderboard
-from .telemetry import EpisodeSummary, EpisodeTelemetry, Event, Snapshot, StepRecord, builtin, step_record
+from app.manual import MANUAL, MANUAL_SPEED, ManualGuidance
+from app.runs import ACT, POST_CAPTURE, RecordedRun, RunStart, guidance_step
+from app.score import Leaderboard
+from app.telemetry import EpisodeSummary, EpisodeTelemetry, Event, Snapshot, StepRecord, builtin, step_record
+from sim import params as P
+from sim.initial_conditions import InitialConditions
+from sim.kinematics import rotate
+from sim.momentum import angular_momentum, linear_momentum
+from sim.realism import Realism, configured_realism
+from sim.twin import ASSEMBLIES, TwinConfig, TwinWorld
+from sim.twin.measures import detumble_verdict, fuel_spent
+from sim.twin.scene import BODY_NAMES
+from sim.validation import finite_scalar
 
 log = logging.getLogger(__name__)
 

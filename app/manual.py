@@ -29,13 +29,12 @@ import unicodedata
 
 import numpy as np
 
-from policies.registry import Policy
+from app.limits import excerpt
+from policies.base import Policy
 from sim import params as P
 from sim.kinematics import POINT_LEVERS, end_effector, end_effector_angle, link_jacobians
 from sim.task import state_from_observation, wrap_angle
 from sim.validation import finite_scalar
-
-from .limits import excerpt
 
 MANUAL = "manual"
 """The guidance choice of a person flying by hand."""

@@ -14,12 +14,11 @@ from collections.abc import Callable
 import numpy as np
 import viser
 
+from app.manual import BRAKE, MANUAL, MANUAL_SPEED, PAD_BUTTONS, PAD_PULSE_STEPS, check_pilot, keys_markdown
+from app.notices import for_person
+from app.scene import MARKER_Z
+from app.score import score_markdown
 from sim import params as P
-
-from .manual import BRAKE, MANUAL, MANUAL_SPEED, PAD_BUTTONS, PAD_PULSE_STEPS, check_pilot, keys_markdown
-from .notices import for_person
-from .scene import MARKER_Z
-from .score import score_markdown
 
 HANDLE_NAME = "/manual/handle"
 HANDLE_RADIUS = 0.04

@@ -23,8 +23,8 @@ from collections.abc import Callable
 
 import viser
 
-from .scene import COLOURS
-from .telemetry import Snapshot
+from app.scene import COLOURS
+from app.telemetry import Snapshot
 
 MIN_TEXT_PX = 20
 """Smallest text a presentation-mode tab shows [CSS px]."""

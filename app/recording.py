@@ -17,8 +17,8 @@ import threading
 import time
 from pathlib import Path
 
-from .live import LiveSession
-from .telemetry import RECORD_KEYS
+from app.live import LiveSession
+from app.telemetry import RECORD_KEYS
 
 log = logging.getLogger(__name__)
 

@@ -20,12 +20,11 @@ import math
 import sys
 from pathlib import Path
 
+from app.episode_frames import FRAME_RATE, SIMULATORS, TABLE4_STARTS, parse_start
+from app.exports import DEFAULT_SIZE as EXPORT_SIZE
+from app.exports import FORMATS, REPLAY_SUFFIX, export_format, frame_period
+from app.video import SPEED_RANGE, check_speed, parse_size
 from sim import params as P
-
-from .episode_frames import FRAME_RATE, SIMULATORS, TABLE4_STARTS, parse_start
-from .exports import DEFAULT_SIZE as EXPORT_SIZE
-from .exports import FORMATS, REPLAY_SUFFIX, export_format, frame_period
-from .video import SPEED_RANGE, check_speed, parse_size
 
 DEFAULT_SIZE = "x".join(str(n) for n in EXPORT_SIZE)
 
@@ -55,7 +54,7 @@ def _start(text: str) -> str:
 
 
 def _size(text: str) -> tuple[int, int]:
-    from .scene2d import SceneRenderer
+    from app.scene2d import SceneRenderer
 
     size = parse_size(text)
     SceneRenderer(*size)  # refuses a frame too small, or too narrow for its panel
@@ -119,8 +118,8 @@ def run(args) -> int:
     import torch
     from tqdm import tqdm
 
-    from .episode_frames import record_episode
-    from .exports import write_export
+    from app.episode_frames import record_episode
+    from app.exports import write_export
 
     torch.set_num_threads(1)  # one small forward pass per 0.2 s: threads only add contention
     policy, (width, height) = args.policy, args.size

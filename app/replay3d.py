@@ -20,7 +20,7 @@ import io
 import os
 from pathlib import Path
 
-from .episode_frames import RecordedEpisode
+from app.episode_frames import RecordedEpisode
 
 SUFFIX = ".html"
 
@@ -29,7 +29,7 @@ def replay_html(episode: RecordedEpisode) -> str:
     """The episode as one HTML page playing it in 3-D at real time (simulated seconds)."""
     import viser  # the viewer's packages load only when a replay is made
 
-    from .scene import PlaygroundScene
+    from app.scene import PlaygroundScene
 
     with contextlib.redirect_stdout(io.StringIO()):  # viser prints its URL banner even when not verbose
         server = viser.ViserServer(host="127.0.0.1", port=0, label="capturelab replay", verbose=False)

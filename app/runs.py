@@ -19,11 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from app.telemetry import InitialFields
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.twin import TwinWorld
-
-from .telemetry import InitialFields
 
 ACT = "act"
 """A guidance step of six desired accelerations (:meth:`sim.twin.TwinWorld.act`)."""

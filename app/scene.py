@@ -16,11 +16,10 @@ from collections import deque
 import numpy as np
 import viser
 
+from app.frame import SceneFrame
 from sim import params as P
 from sim.kinematics import body_positions, docking_port, end_effector
 from sim.momentum import combined_centre_of_mass
-
-from .frame import SceneFrame
 
 TABLE_CENTRE = (P.TABLE_X / 2, P.TABLE_Y / 2)
 CAMERA_FOV = math.radians(30.0)
@@ -220,7 +219,7 @@ class Trail:
 class PlaygroundScene:
     """Builds the scene once on ``server.scene`` and redraws it from frames.
 
-    ``nodes`` maps each body name of :data:`sim.twin_scene.BODY_NAMES` to its clickable scene
+    ``nodes`` maps each body name of :data:`sim.twin.scene.BODY_NAMES` to its clickable scene
     nodes (the body and its grab pad), so the viewer can attach drag gestures to them.
     """
 

@@ -18,13 +18,12 @@ from collections.abc import Iterator
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from app.episode_frames import RecordedEpisode
+from app.frame import SceneFrame
+from app.scene import COLOURS, MIN_ARROW_LENGTH, MOMENTUM_ARROW_SCALE
 from sim import params as P
 from sim.kinematics import arm_points, body_positions, docking_port
 from sim.momentum import combined_centre_of_mass
-
-from .episode_frames import RecordedEpisode
-from .frame import SceneFrame
-from .scene import COLOURS, MIN_ARROW_LENGTH, MOMENTUM_ARROW_SCALE
 
 DEFAULT_SIZE = (1280, 720)
 """Width and height of a frame [px]."""

@@ -17,10 +17,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from sim import params as P
-from sim.twin import TwinConfig
-
-from .limits import (
+from app.limits import (
     EXCERPT_CHARS,
     INITIAL_CONDITIONS,
     MAX_SEED,
@@ -29,7 +26,9 @@ from .limits import (
     TARGET_SPIN_LIMIT,
     excerpt,
 )
-from .manual import PILOT_NAME_CHARS, check_command, check_goal, check_pilot
+from app.manual import PILOT_NAME_CHARS, check_command, check_goal, check_pilot
+from sim import params as P
+from sim.twin import TwinConfig
 
 TWIN_LIMITS = TwinConfig()
 SPIN_LIMIT_DEG_S = math.degrees(TARGET_SPIN_LIMIT)

@@ -17,14 +17,13 @@ import logging
 import queue
 import threading
 
+from app.ghost import GhostRun
+from app.manual import MANUAL
+from app.runs import RecordedRun
 from policies.registry import available_policies
 from sim.realism import Realism
 from sim.task import REWARD_TERMS
 from sim.twin import TwinConfig
-
-from .ghost import GhostRun
-from .manual import MANUAL
-from .runs import RecordedRun
 
 log = logging.getLogger(__name__)
 

@@ -20,12 +20,12 @@ from collections.abc import Callable, Mapping
 import numpy as np
 import viser
 
-from .episode_frames import RecordedEpisode, episode_from_records
-from .frame import SceneFrame
-from .limits import excerpt
-from .live import LiveSession
-from .notices import for_person
-from .plot_series import plot_columns, with_cursor
+from app.episode_frames import RecordedEpisode, episode_from_records
+from app.frame import SceneFrame
+from app.limits import excerpt
+from app.live import LiveSession
+from app.notices import for_person
+from app.plot_series import plot_columns, with_cursor
 
 PLAYBACK_RATES = {"¼×": 0.25, "½×": 0.5, "1×": 1.0, "2×": 2.0, "4×": 4.0}
 """Replay speeds: simulated seconds per wall second."""

@@ -14,11 +14,11 @@ import socket
 import sys
 import threading
 
-from .auth import ControlToken
-from .guidance import DEFAULT_POLICY
-from .limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, SPEED_RANGE
-from .server import DEFAULT_HOST, DEFAULT_PORT, PlaygroundServer, PortInUse, ServerOptions
-from .web.security import WILDCARD_HOSTS
+from app.auth import ControlToken
+from app.guidance import DEFAULT_POLICY
+from app.limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, SPEED_RANGE
+from app.server import DEFAULT_HOST, DEFAULT_PORT, PlaygroundServer, PortInUse, ServerOptions
+from app.web.security import WILDCARD_HOSTS
 
 
 def port_number(value: str) -> int:

@@ -23,15 +23,15 @@ from dataclasses import dataclass
 
 import uvicorn
 
-from .auth import ControlToken
-from .limits import MAX_BODY_BYTES
-from .live import LiveSession
-from .recording import EpisodeRecorder
-from .viewer import Playground
-from .web import create_app
-from .web.broadcast import Broadcaster
-from .web.context import WebContext
-from .web.security import WILDCARD_HOSTS, ServedNames
+from app.auth import ControlToken
+from app.limits import MAX_BODY_BYTES
+from app.live import LiveSession
+from app.recording import EpisodeRecorder
+from app.viewer import Playground
+from app.web import create_app
+from app.web.broadcast import Broadcaster
+from app.web.context import WebContext
+from app.web.security import WILDCARD_HOSTS, ServedNames
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8000

@@ -32,17 +32,16 @@ import time
 import numpy as np
 import viser
 
+from app.ghost_view import GhostScene
+from app.gui import PlaygroundGui, pressed
+from app.lab_scene import ThrusterJets
+from app.lesson_runner import LessonRunner
+from app.live import LiveSession
+from app.manual_panel import ManualHandle
+from app.presentation import Presentation
+from app.scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
+from app.viewer_guard import ViewerGuard
 from sim.kinematics import body_positions, end_effector
-
-from .ghost_view import GhostScene
-from .gui import PlaygroundGui, pressed
-from .lab_scene import ThrusterJets
-from .lesson_runner import LessonRunner
-from .live import LiveSession
-from .manual_panel import ManualHandle
-from .presentation import Presentation
-from .scene import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
-from .viewer_guard import ViewerGuard
 
 log = logging.getLogger(__name__)
 

@@ -41,7 +41,7 @@ import viser
 from viser import _messages
 from viser.infra._messages import Message
 
-from .limits import excerpt
+from app.limits import excerpt
 
 log = logging.getLogger(__name__)
 

@@ -6,7 +6,7 @@ update-to-data ratio for K = 0, 1, 2, and collection alone per worker, all in on
 1. Baselines without Ray: the learner alone (updates/s on random replay, 1 and 2 torch threads,
    timed before and after the training runs) and one ``CaptureEnv`` of each worker batch size
    stepped alone (random actions, timed just before and after each collection).
-2. The real trainer (:class:`policies.train.Trainer`, the preset's update-to-data ratio) for
+2. The real trainer (:class:`policies.training.trainer.Trainer`, the preset's update-to-data ratio) for
    ``--seconds`` each: K = 0 (in process, 2 threads as ``capturelab train`` defaults to, and 1
    thread), then K = 1 and K = 2 Ray workers on a local Ray with a 1-thread learner (one core
    for the learner, one for the worker). Rates come from the run's own CSVs after warm-up:
@@ -39,11 +39,11 @@ import torch
 from learner_throughput import random_replay, time_updates
 from support.ray_cluster import two_node_cluster
 
-from policies.d4pg import Actor, Learner
-from policies.presets import get_preset
-from policies.raycluster import connect
-from policies.train import Trainer
-from policies.workers import env_shares
+from policies.d4pg.networks import Actor, Learner
+from policies.d4pg.presets import get_preset
+from policies.training.raycluster import connect
+from policies.training.trainer import Trainer
+from policies.training.workers import env_shares
 from sim import params as P
 from sim.env import CaptureEnv
 
@@ -115,7 +115,7 @@ def train_run(preset, actors: int, threads: int, seconds: float) -> dict:
 
 def collect_alone(preset, count: int, seconds: float) -> float:
     """Env-steps/s per worker of ``count`` Ray workers collecting blocks without a learner."""
-    from policies.ray_workers import RayWorkers
+    from policies.training.ray_workers import RayWorkers
 
     ledger = [{"start": 0, "restarts": 0} for _ in range(count)]
     pool = RayWorkers(preset, 0, count, ledger)

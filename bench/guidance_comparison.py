@@ -1,5 +1,5 @@
 """Learned against classical guidance: d4pg, classical and zero on the same seeded starts in both
-simulators (:mod:`policies.comparison`, whose docstring defines the columns). Prints the
+simulators (:mod:`policies.evaluation.comparison`, whose docstring defines the columns). Prints the
 Markdown table of the README and the classical baseline's goals.
 
     .venv/bin/python bench/guidance_comparison.py            # 1000 analytic, 200 twin episodes
@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from policies.comparison import compare, table
+from policies.evaluation.comparison import compare, table
 from sim import params as P
 
 GOAL_CAPTURE = 0.9

@@ -36,8 +36,8 @@ import numpy as np
 
 from sim import params as P
 from sim.realism import LAB_IMPERFECTIONS, REALISM
-from sim.thrusters import Allocator
 from sim.twin import TwinWorld
+from sim.twin.lab.thrusters import Allocator
 
 CONDITIONS = ("ideal", *LAB_IMPERFECTIONS, "spot-lab")
 """Rows of the robustness table."""
@@ -53,7 +53,7 @@ def _quiet_torch() -> None:
 
 def run_cell(job: tuple[str, str, int]) -> dict:
     """One table cell: ``episodes`` greedy twin episodes of a policy under a condition."""
-    from policies.evaluate import pymunk_episodes, summarise
+    from policies.evaluation.evaluate import pymunk_episodes, summarise
     from policies.registry import load_policy
 
     policy_name, condition, episodes = job
@@ -115,7 +115,7 @@ def print_table(cells: dict, policies: list[str], conditions: list[str]) -> None
 
 
 def experiments(args) -> None:
-    from policies.experiments import run_experiments
+    from policies.evaluation.experiments import run_experiments
     from policies.registry import load_policy
 
     _quiet_torch()

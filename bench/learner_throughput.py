@@ -16,9 +16,9 @@ import time
 import numpy as np
 import torch
 
-from policies.d4pg import Learner
-from policies.presets import PRESETS
-from policies.replay import ReplayBuffer
+from policies.d4pg.networks import Learner
+from policies.d4pg.presets import PRESETS
+from policies.d4pg.replay import ReplayBuffer
 
 
 def random_replay(n: int, seed: int = 0) -> ReplayBuffer:

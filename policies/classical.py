@@ -58,12 +58,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from policies.base import Policy
 from sim import params as P
 from sim.kinematics import POINT_LEVERS, end_effector, end_effector_angle, link_jacobians, rotate
 from sim.momentum import angular_momentum, combined_centre_of_mass, linear_momentum, true_masses
 from sim.task import state_from_observation, wrap_angle
-
-from .registry import Policy
 
 # ----------------------------------------------------------------------------- geometry
 _MOUTH = P.DOCKING_CONE_CORNERS.mean(axis=0) - P.DOCKING_PORT

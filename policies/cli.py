@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from policies.d4pg.presets import PRESETS
 from sim.realism import REALISM
-
-from .presets import PRESETS
 
 
 def _positive(kind):
@@ -31,25 +30,25 @@ def _non_negative_int(text):
 
 
 def _train(args) -> int:
-    from .train import main
+    from policies.training.trainer import main
 
     return main(args)
 
 
 def _sweep(args) -> int:
-    from .sweep import main
+    from policies.training.sweep import main
 
     return main(args)
 
 
 def _evaluate(args) -> int:
-    from .evaluate import main
+    from policies.evaluation.evaluate import main
 
     return main(args)
 
 
 def _report(args) -> int:
-    from .report import main
+    from policies.reports.report import main
 
     return main(args)
 

@@ -23,25 +23,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from policies.base import Policy
+from policies.classical import ClassicalGuidance
+from policies.d4pg.networks import Actor
 from sim import params as P
-
-from .d4pg import Actor
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
 SHIPPED_WEIGHTS = TRAINED_DIR / "d4pg.pt"
 NOISE_SIGMA = (2.0 / 3.0) * P.ACTION_BOUNDS
 """The original's exploration noise std per action [m/s^2, rad/s^2]."""
-
-
-class Policy:
-    """A named guidance policy: ``policy(obs (N,16)) -> actions (N,6)`` [SI]; ``post_capture``
-    is None, or the detumble law ``obs (N,16) -> base effort (N,3)`` [N, N m]."""
-
-    name: str = "policy"
-    post_capture = None
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
 
 
 class ZeroPolicy(Policy):
@@ -85,7 +75,7 @@ class ActorPolicy(Policy):
 def load_actor(path: str | Path) -> Actor:
     """An :class:`Actor` from a state-dict file, a file with an ``actor`` entry, or a training
     run's ``checkpoint.pt`` (its averaged actor where the run keeps one, else its actor: the
-    actor the run's own evaluations fly, :attr:`policies.d4pg.Learner.greedy_actor`).
+    actor the run's own evaluations fly, :attr:`policies.d4pg.networks.Learner.greedy_actor`).
 
     Missing, unreadable or mismatched files raise ``ValueError`` naming the file."""
     path = Path(path)
@@ -129,8 +119,6 @@ def load_policy(name_or_path: str | Path, seed: int | None = None) -> Policy:
     """Resolve a policy name or weights path (``seed`` seeds the ``random`` baseline)."""
     key = str(name_or_path)
     if key == "classical":
-        from .classical import ClassicalGuidance
-
         return ClassicalGuidance()
     if key == "zero":
         return ZeroPolicy()

@@ -1,10 +1,11 @@
 """The capture system's physics: parameters, the analytic training model and the pymunk twin.
 
-Importing ``sim`` registers the Gymnasium id ``capturelab/Capture-v0``.
+Importing ``sim`` makes the Gymnasium id ``capturelab/Capture-v0`` available without importing
+Gymnasium itself (:mod:`sim.registration`).
 """
 
-from .gym_env import ENV_ID, register
+from sim.registration import ENV_ID, install
 
-register()
+install()
 
 __all__ = ["ENV_ID"]

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import params as P
-from .dynamics import coriolis_times, mass_times
+from sim import params as P
+from sim.dynamics import coriolis_times, mass_times
 
 
 def gate_action(qd: np.ndarray, action: np.ndarray) -> np.ndarray:

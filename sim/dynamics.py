@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import params as P
-from .kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, segment_angles
+from sim import params as P
+from sim.kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, segment_angles
 
 _D_ANG = SEGMENT_RATE_MATRIX[:, 2:]  # (4 segments, 4 angular coordinates)
 _LEVER_MASS = BODY_LEVERS.T @ P.BODY_MASSES  # w_p = sum_k m_k l_kp, (4,)

@@ -19,7 +19,8 @@ steps. ``info`` holds, per environment: ``outcome`` (:class:`~sim.task.Outcome` 
 0 while running), ``collision``, ``h_cmt`` [N m s] and ``post_capture_rate`` [rad/s] at the
 post-step state (at capture: the combined body's spin), ``docking_distance`` [m],
 ``target_spin`` [rad/s], ``episode_return`` and ``episode_length`` (for finished envs),
-``task_reward`` (the unshaped reward), ``effort`` (the controller's effort u held over the
+``task_reward`` (the unshaped reward), ``strengths`` (the episode's randomisation factors,
+(N, 3), zeros without randomisation), ``effort`` (the controller's effort u held over the
 step, (N, 6) [N, N m]) and, with ``auto_reset``, ``final_observation``.
 """
 
@@ -27,12 +28,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import params as P
-from .controller import control_effort
-from .dynamics import clamp_joints, integrate
-from .initial_conditions import InitialConditions, sample
-from .realism import ActionDelay, Realism, get_realism, realism_generator
-from .task import Outcome, evaluate, observe
+from sim import params as P
+from sim.controller import control_effort
+from sim.dynamics import clamp_joints, integrate
+from sim.initial_conditions import InitialConditions, sample
+from sim.randomisation import (
+    LAB_NOISE_STD,
+    NO_RANDOMISATION,
+    Randomisation,
+    VariableDelay,
+    randomisation_generator,
+)
+from sim.realism import LAB_DELAY, LAB_TARGET_MASS, ActionDelay, Realism, get_realism, realism_generator
+from sim.task import Outcome, evaluate, observe
 
 
 class CaptureEnv:
@@ -56,6 +64,14 @@ class CaptureEnv:
         seed are the same under every condition. A condition with lab physics that only the
         pymunk twin has (thrusters, plume, slope, drag, friction, centre-of-mass offsets) is
         refused with a ValueError naming them.
+    randomisation: training-time strength ranges of the lab's imperfections
+        (:class:`sim.randomisation.Randomisation`; default none): each env draws its own
+        strengths at every reset, from their own generator (seeded from ``seed``). It may not
+        randomise what ``realism`` fixes.
+    despin_penalty: training-only shaping [reward s/rad]: at capture, ``despin_penalty`` x
+        |post-capture rate| (at most ``despin_penalty_cap`` [reward]) is subtracted from the
+        returned ``reward``; like ``collision_penalty`` it leaves ``info['task_reward']`` and
+        episode returns unshaped.
     """
 
     def __init__(
@@ -70,6 +86,9 @@ class CaptureEnv:
         reject_zone_starts: bool = True,
         collision_penalty: float = 0.0,
         realism: str | Realism = "ideal",
+        randomisation: Randomisation = NO_RANDOMISATION,
+        despin_penalty: float = 0.0,
+        despin_penalty_cap: float = float("inf"),
     ):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -77,6 +96,12 @@ class CaptureEnv:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         if not np.isfinite(collision_penalty):
             raise ValueError(f"collision_penalty must be finite, got {collision_penalty!r}")
+        if not (np.isfinite(despin_penalty) and despin_penalty >= 0):
+            raise ValueError(f"despin_penalty must be finite and >= 0, got {despin_penalty!r}")
+        if not (despin_penalty_cap >= 0):
+            raise ValueError(f"despin_penalty_cap must be >= 0, got {despin_penalty_cap!r}")
+        if not isinstance(randomisation, Randomisation):
+            raise ValueError(f"randomisation must be a sim.randomisation.Randomisation, got {randomisation!r}")
         self.num_envs = int(num_envs)
         self.variant = P.get_variant(variant)
         self.auto_reset = auto_reset
@@ -90,8 +115,13 @@ class CaptureEnv:
                 f"realism {self.realism.name!r} has lab physics the analytic model does not have "
                 f"({', '.join(self.realism.twin_physics)}); fly it in the pymunk twin (sim.twin.TwinWorld)"
             )
+        randomisation.check_compatible(self.realism)
+        self.randomisation = randomisation
+        self.despin_penalty = float(despin_penalty)
+        self.despin_penalty_cap = float(despin_penalty_cap)
         self.rng = np.random.default_rng(seed)
         self.realism_rng = realism_generator(seed)
+        self.randomisation_rng = randomisation_generator(seed)
         n = self.num_envs
         self.q = np.zeros((n, 6))
         self.qd = np.zeros((n, 6))
@@ -103,7 +133,12 @@ class CaptureEnv:
         self.needs_reset = np.ones(n, dtype=bool)
         self.target_scale = np.ones((n, 2))
         """Per-episode factors on the target's mass and inertia (N, 2), from the realism condition."""
-        self.delay = ActionDelay(self.realism.action_delay_steps, n)
+        self.strengths = np.zeros((n, 3))
+        """Per-episode randomisation factors (N, 3) in the order of :class:`Randomisation`'s fields."""
+        if randomisation.action_delay > 0:
+            self.delay = VariableDelay(randomisation.max_delay_steps, n)
+        else:
+            self.delay = ActionDelay(self.realism.action_delay_steps, n)
         """Actions waiting out the actuation delay."""
         self.measured = (self.q, self.qd, self.target_pose, self.target_vel)
         """The state as measured at the last observation: q, qd (N, 6), target pose and velocity (N, 3)."""
@@ -118,6 +153,7 @@ class CaptureEnv:
         if seed is not None:
             self.rng = np.random.default_rng(seed)
             self.realism_rng = realism_generator(seed)
+            self.randomisation_rng = randomisation_generator(seed)
         if initial_conditions is not None:
             initial_conditions.validate()
             if len(initial_conditions) not in (1, self.num_envs):
@@ -145,11 +181,29 @@ class CaptureEnv:
         self.episode_return[mask] = 0.0
         self.needs_reset[mask] = False
         self.target_scale[mask] = self.realism.draw_target_scales(self.realism_rng, k)
-        self.delay.clear(mask)
+        r = self.randomisation
+        if not r.active:
+            self.delay.clear(mask)
+            return
+        f = r.draw(self.randomisation_rng, k)
+        self.strengths[mask] = f
+        if r.target_mass > 0:
+            spread = f[:, 2:3] * LAB_TARGET_MASS["target_mass_spread"]
+            self.target_scale[mask] = 1.0 + spread * self.randomisation_rng.uniform(-1.0, 1.0, size=(k, 2))
+        if r.action_delay > 0:
+            self.delay.set(mask, np.rint(f[:, 1] * LAB_DELAY["action_delay_steps"]).astype(np.int64))
+        else:
+            self.delay.clear(mask)
 
     def _measure(self) -> None:
         """Take the measurement that the next observation and control step use."""
         self.measured = self.realism.measure(self.realism_rng, self.q, self.qd, self.target_pose, self.target_vel)
+        if self.randomisation.sensor_noise > 0:
+            f = self.strengths[:, 0:1]
+            self.measured = tuple(
+                x + self.randomisation_rng.normal(size=x.shape) * std * f
+                for x, std in zip(self.measured, LAB_NOISE_STD, strict=True)
+            )
 
     def observation(self) -> np.ndarray:
         """Normalised observations (N, 16) float32 of the state as last measured."""
@@ -202,6 +256,9 @@ class CaptureEnv:
         truncated = result.outcome == Outcome.TIMEOUT
         done = terminated | truncated
         reward = result.reward - np.where(result.outcome == Outcome.COLLIDED, self.collision_penalty, 0.0)
+        if self.despin_penalty > 0:
+            despin = np.minimum(self.despin_penalty * np.abs(result.post_capture_rate), self.despin_penalty_cap)
+            reward = reward - np.where(result.outcome == Outcome.CAPTURED, despin, 0.0)
         info = {
             "outcome": result.outcome.astype(np.int8),
             "collision": result.collision.astype(np.int8),
@@ -212,6 +269,7 @@ class CaptureEnv:
             "episode_return": self.episode_return.copy(),
             "episode_length": self.steps.copy(),
             "task_reward": result.reward,
+            "strengths": self.strengths.copy(),
             "joints_clamped": clamped,
             "effort": u,
         }

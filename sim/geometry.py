@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import params as P
-from .kinematics import rotate
+from sim import params as P
+from sim.kinematics import rotate
 
 
 def to_body_frame(points: np.ndarray, pose: np.ndarray) -> np.ndarray:

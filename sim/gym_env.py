@@ -22,11 +22,9 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import params as P
-from .env import CaptureEnv
-from .initial_conditions import InitialConditions
-
-ENV_ID = "capturelab/Capture-v0"
+from sim import params as P
+from sim.env import CaptureEnv
+from sim.initial_conditions import InitialConditions
 
 OBSERVATION_SPACE = gym.spaces.Box(-np.inf, np.inf, shape=(16,), dtype=np.float32)
 ACTION_SPACE = gym.spaces.Box(-P.ACTION_BOUNDS.astype(np.float32), P.ACTION_BOUNDS.astype(np.float32), dtype=np.float32)
@@ -87,14 +85,3 @@ class CaptureVectorEnv(VectorEnv):
 
     def step(self, actions):
         return self.core.step(actions)
-
-
-def register() -> None:
-    """Register :data:`ENV_ID` (idempotent)."""
-    if ENV_ID not in gym.registry:
-        gym.register(
-            id=ENV_ID,
-            entry_point="sim.gym_env:CaptureGymEnv",
-            vector_entry_point="sim.gym_env:CaptureVectorEnv",
-            max_episode_steps=None,
-        )

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import params as P
-from .geometry import point_on_table, square_within_table
-from .task import start_is_infeasible
+from sim import params as P
+from sim.geometry import point_on_table, square_within_table
+from sim.task import start_is_infeasible
 
 FIELDS = ("x_c", "y_c", "q_c", "q1", "q2", "q3", "x_t", "y_t", "q_t", "qd_t")
 """Named scalar fields of an initial condition."""

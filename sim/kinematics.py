@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from . import params as P
+from sim import params as P
 
 SEGMENT_RATE_MATRIX = np.array(
     [

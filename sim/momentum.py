@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import params as P
-from .dynamics import mass_matrix
-from .kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, body_positions, body_rates, body_velocities, unit_perp
+from sim import params as P
+from sim.dynamics import mass_matrix
+from sim.kinematics import BODY_LEVERS, SEGMENT_RATE_MATRIX, body_positions, body_rates, body_velocities, unit_perp
 
 SYSTEM_MASSES = np.concatenate([P.BODY_MASSES, [P.TARGET_MASS]])
 """Masses of base, links 1..3 and target [kg], shape (5,)."""

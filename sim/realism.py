@@ -4,7 +4,7 @@ The paper (Discussion) lists what its simulator did not model and the hardware h
 condition here is a frozen :class:`Realism`, defined once, that puts a physically stated size on
 some of them; ``docs/realism.md`` gives every number and where it comes from. The analytic model
 (:class:`sim.env.CaptureEnv`) applies the sensing and target conditions; the pymunk twin
-(:class:`sim.twin.TwinWorld`, through :mod:`sim.lab_physics`) applies all of them.
+(:class:`sim.twin.TwinWorld`, through :mod:`sim.twin.lab.physics`) applies all of them.
 
 Sensing and target (both simulators)
 -------------------------------------
@@ -24,10 +24,10 @@ Sensing and target (both simulators)
 
 Lab physics (the twin only)
 ---------------------------
-* **Discrete thrusters** (:mod:`sim.thrusters`): the base's force and torque come from eight
+* **Discrete thrusters** (:mod:`sim.twin.lab.thrusters`): the base's force and torque come from eight
   on/off thrusters with a minimum impulse bit, pulse-width modulated over a period, through a
   control allocation; optionally the supply pressure drops as more thrusters open.
-* **Plume impingement** (:mod:`sim.plume`): the chaser's jets push the target inside their cones.
+* **Plume impingement** (:mod:`sim.twin.lab.plume`): the chaser's jets push the target inside their cones.
 * **Table slope**: a constant acceleration of every body along a direction of the table.
 * **Air-bearing drag**: every body's linear and angular velocity decays at one rate [1/s].
 * **Joint friction**: Coulomb and viscous torques at the arm's three joints.
@@ -48,7 +48,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from . import params as P
+from sim import params as P
 
 MAX_ACTION_DELAY_STEPS = 10
 """Longest actuation delay accepted [guidance steps] (2 s)."""
@@ -340,6 +340,7 @@ LAB_SENSOR_NOISE = dict(
     joint_rate_noise=math.radians(0.2),
 )
 LAB_DELAY = dict(action_delay_steps=1)
+LAB_TARGET_MASS = dict(target_mass_spread=0.2)
 LAB_THRUSTERS = dict(discrete_thrusters=True)
 LAB_PRESSURE_DROP = dict(discrete_thrusters=True, pressure_drop=0.1)
 LAB_PLUME = dict(plume_efficiency=0.5)
@@ -363,7 +364,11 @@ REALISM = {
             **LAB_SENSOR_NOISE,
         ),
         Realism("delay", "a 0.2 s actuation delay (one guidance step)", **LAB_DELAY),
-        Realism("target_mass", "target mass and inertia each off by up to 20 %", target_mass_spread=0.2),
+        Realism(
+            "target_mass",
+            f"target mass and inertia each off by up to {100 * LAB_TARGET_MASS['target_mass_spread']:.0f} %",
+            **LAB_TARGET_MASS,
+        ),
         Realism(
             "wide_spin",
             "target spin drawn in +/-15 deg/s, beyond the +/-10 deg/s of training",

@@ -17,16 +17,16 @@ from enum import IntEnum
 
 import numpy as np
 
-from . import params as P
-from .geometry import point_in_polygon, point_in_square, square_within_table, squares_intersect
-from .kinematics import (
+from sim import params as P
+from sim.geometry import point_in_polygon, point_in_square, square_within_table, squares_intersect
+from sim.kinematics import (
     arm_points,
     docking_port,
     docking_port_velocity,
     end_effector_angle,
     end_effector_velocity,
 )
-from .momentum import angular_momentum
+from sim.momentum import angular_momentum
 
 
 class Outcome(IntEnum):

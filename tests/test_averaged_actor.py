@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from policies.d4pg import Learner
-from policies.presets import get_preset
+from policies.d4pg.networks import Learner
+from policies.d4pg.presets import get_preset
 from policies.registry import ActorPolicy, load_policy
-from policies.train import Trainer
+from policies.training.trainer import Trainer
 
 
 def _batch(gen: torch.Generator, size: int = 32) -> dict:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from policies.classical import WINDOWS, ClassicalGuidance, arm_ik
-from policies.evaluate import evaluate
+from policies.evaluation.evaluate import evaluate
 from policies.registry import available_policies, load_policy
 from sim import params as P
 from sim.controller import base_impulses, thruster_impulse

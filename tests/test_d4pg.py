@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from policies.d4pg import Learner, categorical_projection, soft_update
-from policies.nstep import NStepWindow
-from policies.presets import get_preset
-from policies.replay import ReplayBuffer
+from policies.d4pg.networks import Learner, categorical_projection, soft_update
+from policies.d4pg.nstep import NStepWindow
+from policies.d4pg.presets import get_preset
+from policies.d4pg.replay import ReplayBuffer
 
 
 def brute_force_projection(probs, atoms, support):

@@ -17,10 +17,11 @@ from app.ghost_view import ghost_readout
 from app.live import LiveSession
 from app.runs import ACT, POST_CAPTURE
 from app.server import PlaygroundServer, ServerOptions
-from policies.evaluate import combined_motion, pymunk_episodes
+from policies.evaluation.evaluate import pymunk_episodes
 from policies.registry import available_policies, load_policy
 from sim import params as P
 from sim.initial_conditions import InitialConditions
+from sim.twin.measures import combined_motion
 
 METRE_TOLERANCE = 1e-9
 TOKEN = "ghost-test-token-0123456789abcdef0123456789"

@@ -5,7 +5,7 @@ import numpy as np
 import torch
 
 from app.guidance import FALLBACK_POLICY, Guidance
-from policies.d4pg import Actor
+from policies.d4pg.networks import Actor
 from sim.twin import TwinWorld
 
 

@@ -1,4 +1,4 @@
-"""The lab's imperfections in the pymunk twin (sim.realism, sim.thrusters, sim.plume, sim.lab_physics):
+"""The lab's imperfections in the pymunk twin (sim.realism, sim.twin.lab.thrusters, sim.twin.lab.plume, sim.twin.lab.physics):
 each does what it claims physically, the ideal twin is today's twin (bit for bit on one machine), and bad settings are
 refused before anything reaches the physics. Real pymunk and SciPy throughout."""
 
@@ -13,16 +13,16 @@ import pytest
 from scipy.optimize import lsq_linear
 
 from policies import cli
-from policies.evaluate import evaluate
+from policies.evaluation.evaluate import evaluate
 from sim import params as P
 from sim.controller import control_effort
 from sim.initial_conditions import InitialConditions
-from sim.plume import RAYS, jet_rays
 from sim.realism import REALISM, Realism, get_realism
 from sim.task import observe
-from sim.thrusters import LAYOUT, Allocator, thrust_profile
 from sim.twin import TwinConfig, TwinWorld
-from sim.twin_scene import CHASER_BODY_NAMES, centre_of_gravity
+from sim.twin.lab.plume import RAYS, jet_rays
+from sim.twin.lab.thrusters import LAYOUT, Allocator, thrust_profile
+from sim.twin.scene import CHASER_BODY_NAMES, centre_of_gravity
 
 REFERENCE = Path(__file__).parent / "data" / "twin_ideal_reference.npz"
 """Trajectories of the twin recorded before the lab imperfections existed (3 seeds x 50 random steps)."""

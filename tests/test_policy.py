@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from policies.d4pg import Actor
-from policies.evaluate import summarise
-from policies.experiments import AnalyticEpisode, jittered
+from policies.d4pg.networks import Actor
+from policies.evaluation.evaluate import summarise
+from policies.evaluation.experiments import AnalyticEpisode, jittered
+from policies.evaluation.rollout import run_greedy_episodes
 from policies.registry import available_policies, load_policy
-from policies.rollout import run_greedy_episodes
 from sim import params as P
 
 

@@ -5,10 +5,10 @@ import json
 import subprocess
 import sys
 
-from policies.evaluate import evaluate
-from policies.experiments import TwinEpisode, jittered, run_episode
-from policies.model_card import CARD_MARKDOWN, render
+from policies.evaluation.evaluate import evaluate
+from policies.evaluation.experiments import TwinEpisode, jittered, run_episode
 from policies.registry import TRAINED_DIR, available_policies, load_policy
+from policies.shipping.model_card import CARD_MARKDOWN, render
 
 CARD = json.loads((TRAINED_DIR / "model_card.json").read_text())
 
@@ -45,7 +45,7 @@ def test_table4_ic1_pymunk_outcome_matches_the_card():
 def test_refreshing_the_seeds_of_the_card_from_another_run_is_refused(tmp_path):
     card = (TRAINED_DIR / "model_card.json").read_bytes()
     done = subprocess.run(
-        [sys.executable, "-m", "policies.ship", "--run", str(tmp_path), "--refresh-seeds"],
+        [sys.executable, "-m", "policies.shipping.ship", "--run", str(tmp_path), "--refresh-seeds"],
         capture_output=True,
         text=True,
     )
@@ -55,7 +55,7 @@ def test_refreshing_the_seeds_of_the_card_from_another_run_is_refused(tmp_path):
 
 def test_levers_without_their_budget_are_refused(tmp_path):
     card = (TRAINED_DIR / "model_card.json").read_bytes()
-    command = [sys.executable, "-m", "policies.ship", "--run", str(tmp_path), "--refresh-seeds"]
+    command = [sys.executable, "-m", "policies.shipping.ship", "--run", str(tmp_path), "--refresh-seeds"]
     for budget in ([], ["--lever-updates", "0"]):
         done = subprocess.run([*command, "--lever-runs", str(tmp_path), *budget], capture_output=True, text=True)
         assert done.returncode == 2 and "--lever-runs needs --lever-updates" in done.stderr

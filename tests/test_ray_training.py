@@ -19,8 +19,8 @@ from support.ray_cluster import two_node_cluster  # noqa: E402
 from support.run_checks import check_bookkeeping, rows  # noqa: E402
 
 from app.cli import main  # noqa: E402
-from policies.presets import get_preset  # noqa: E402
-from policies.raycluster import connect  # noqa: E402
+from policies.d4pg.presets import get_preset  # noqa: E402
+from policies.training.raycluster import connect  # noqa: E402
 
 PRESET = get_preset("fast")
 

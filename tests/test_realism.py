@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from policies.evaluate import evaluate
+from policies.evaluation.evaluate import evaluate
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.momentum import SYSTEM_INERTIAS

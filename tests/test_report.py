@@ -10,13 +10,13 @@ import pytest
 import torch
 
 from app.cli import main
-from policies.ablation import ABLATION_SEED
-from policies.aggregate import iqm
-from policies.evaluate import evaluate
-from policies.model_card import CARD_JSON, render
-from policies.presets import get_preset
-from policies.ship import seed_table
-from policies.train import EVAL_COLUMNS, Trainer
+from policies.d4pg.presets import get_preset
+from policies.evaluation.ablation import ABLATION_SEED
+from policies.evaluation.evaluate import evaluate
+from policies.reports.aggregate import iqm
+from policies.shipping.model_card import CARD_JSON, render
+from policies.shipping.ship import seed_table
+from policies.training.trainer import EVAL_COLUMNS, Trainer
 
 
 def _run(folder, preset, seed, captures, minutes_per_eval=3.0):

@@ -12,7 +12,7 @@ import pytest
 ray = pytest.importorskip("ray")
 
 from app.cli import main  # noqa: E402
-from policies.raycluster import connect  # noqa: E402
+from policies.training.raycluster import connect  # noqa: E402
 
 
 def _last_eval(path):

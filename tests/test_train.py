@@ -16,7 +16,7 @@ from support.run_checks import rows as _rows
 
 from app.cli import main
 from policies.registry import load_policy
-from policies.train import EPISODE_COLUMNS
+from policies.training.trainer import EPISODE_COLUMNS
 
 
 def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
@@ -76,7 +76,7 @@ def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
 
 
 def test_csv_log_resumes_a_log_written_before_trailing_columns_were_added(tmp_path):
-    from policies.train import CsvLog
+    from policies.training.trainer import CsvLog
 
     path = tmp_path / "episodes.csv"
     old_columns = EPISODE_COLUMNS[:-2]

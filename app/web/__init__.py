@@ -26,12 +26,12 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-from ..auth import TokenRedactingFilter
-from ..limits import MAX_BODY_BYTES
-from ..schemas import describe_error
-from . import control, episodes, ghost, lessons, manual, pages, realism, state, stream
-from .context import WebContext
-from .security import RequestGuard, ServedNames
+from app.auth import TokenRedactingFilter
+from app.limits import MAX_BODY_BYTES
+from app.schemas import describe_error
+from app.web import control, episodes, ghost, lessons, manual, pages, realism, state, stream
+from app.web.context import WebContext
+from app.web.security import RequestGuard, ServedNames
 
 DESCRIPTION = (
     "Script the live capture playground: the same world every browser shows. SI units and radians "

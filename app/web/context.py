@@ -10,11 +10,11 @@ from fastapi import Depends, HTTPException
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.requests import HTTPConnection
 
-from ..auth import ControlToken
-from ..lesson_runner import LessonRunner
-from ..live import LiveSession
-from ..viewer_guard import ViewerGuard
-from .broadcast import Broadcaster
+from app.auth import ControlToken
+from app.lesson_runner import LessonRunner
+from app.live import LiveSession
+from app.viewer_guard import ViewerGuard
+from app.web.broadcast import Broadcaster
 
 
 @dataclass(frozen=True)

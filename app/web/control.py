@@ -10,8 +10,8 @@ import math
 from fastapi import APIRouter, Body, Depends, HTTPException
 from typing_extensions import TypedDict
 
-from ..live import LiveSession
-from ..schemas import (
+from app.live import LiveSession
+from app.schemas import (
     ImpulsePerturbation,
     MovePerturbation,
     PerturbRequest,
@@ -24,8 +24,8 @@ from ..schemas import (
     StepRequest,
     StopTargetPerturbation,
 )
-from ..telemetry import Snapshot, StepRecord
-from .context import WebContext, context, require_control
+from app.telemetry import Snapshot, StepRecord
+from app.web.context import WebContext, context, require_control
 
 router = APIRouter(dependencies=[Depends(require_control)])
 

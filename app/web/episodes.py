@@ -7,11 +7,11 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, HTTPException, Query
 from fastapi.responses import Response
 
-from ..episode_frames import episode_from_records
-from ..exports import EXPORT_SLOT, MEDIA_TYPES, export_bytes
-from ..recording import records_csv
-from ..telemetry import EpisodeSummary, EpisodeTelemetry
-from .context import WebContext, context
+from app.episode_frames import episode_from_records
+from app.exports import EXPORT_SLOT, MEDIA_TYPES, export_bytes
+from app.recording import records_csv
+from app.telemetry import EpisodeSummary, EpisodeTelemetry
+from app.web.context import WebContext, context
 
 router = APIRouter(tags=["episodes"])
 

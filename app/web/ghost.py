@@ -10,9 +10,9 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, HTTPException
 from pydantic import Field
 
-from ..schemas import Request
-from ..telemetry import Snapshot
-from .context import WebContext, context, require_control
+from app.schemas import Request
+from app.telemetry import Snapshot
+from app.web.context import WebContext, context, require_control
 
 router = APIRouter(tags=["ghost"])
 

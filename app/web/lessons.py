@@ -12,10 +12,10 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, HTTPException
 from pydantic import Field
 
-from ..lesson_runner import LessonRunner, NotAsking
-from ..lessons import LETTERS
-from ..schemas import Request
-from .context import WebContext, context, require_control
+from app.lesson_runner import LessonRunner, NotAsking
+from app.lessons import LETTERS
+from app.schemas import Request
+from app.web.context import WebContext, context, require_control
 
 router = APIRouter(tags=["lessons"])
 

@@ -12,11 +12,10 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException
 
+from app.manual import AXES, KEYS, MANUAL, MANUAL_SPEED, UNITS
+from app.schemas import ManualRequest, PilotRequest
+from app.web.context import WebContext, context, require_control
 from sim import params as P
-
-from ..manual import AXES, KEYS, MANUAL, MANUAL_SPEED, UNITS
-from ..schemas import ManualRequest, PilotRequest
-from .context import WebContext, context, require_control
 
 router = APIRouter()
 

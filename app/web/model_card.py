@@ -7,9 +7,8 @@ from pathlib import Path, PurePosixPath
 from fastapi import HTTPException
 from markdown_it import MarkdownIt
 
+from app.web.context import WebContext
 from policies.registry import TRAINED_DIR
-
-from .context import WebContext
 
 MODEL_CARDS = {"d4pg": TRAINED_DIR / "MODEL_CARD.md"}
 """Model card of each shipped policy; other weights may ship ``policies/trained/<name>.md``."""

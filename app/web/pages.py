@@ -27,9 +27,9 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
-from ..viewer_guard import CONTROL, RELAY_KEY_HEADER, ROLE_HEADER, WATCH, MalformedFrame, decode_frame
-from .context import WebContext, context
-from .model_card import MARKDOWN, figures, loaded_model_card
+from app.viewer_guard import CONTROL, RELAY_KEY_HEADER, ROLE_HEADER, WATCH, MalformedFrame, decode_frame
+from app.web.context import WebContext, context
+from app.web.model_card import MARKDOWN, figures, loaded_model_card
 
 log = logging.getLogger(__name__)
 

@@ -15,10 +15,9 @@ from typing import Any
 from fastapi import APIRouter, Body, Depends, HTTPException
 from pydantic import Field
 
+from app.schemas import Request
+from app.web.context import WebContext, context, require_control
 from sim.realism import LEVELS, REALISM
-
-from ..schemas import Request
-from .context import WebContext, context, require_control
 
 router = APIRouter()
 

@@ -28,8 +28,8 @@ from urllib.parse import urlsplit
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from ..auth import LOOPBACK_NAMES
-from ..limits import MAX_BODY_BYTES, short
+from app.auth import LOOPBACK_NAMES
+from app.limits import MAX_BODY_BYTES, short
 
 READ_ONLY_METHODS = ("GET", "HEAD", "OPTIONS")
 WILDCARD_HOSTS = ("0.0.0.0", "::", "")

@@ -6,9 +6,9 @@ from fastapi import APIRouter, Depends
 from fastapi.responses import PlainTextResponse
 from fastapi.security import HTTPAuthorizationCredentials
 
-from ..telemetry import Snapshot
-from .context import WebContext, authorization, bearer, context
-from .model_card import loaded_model_card, model_card_path
+from app.telemetry import Snapshot
+from app.web.context import WebContext, authorization, bearer, context
+from app.web.model_card import loaded_model_card, model_card_path
 
 router = APIRouter()
 

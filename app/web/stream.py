@@ -7,9 +7,9 @@ import json
 
 from fastapi import APIRouter, Depends, WebSocket, WebSocketDisconnect
 
-from ..telemetry import json_safe
-from .broadcast import STREAM_QUEUE
-from .context import WebContext, context
+from app.telemetry import json_safe
+from app.web.broadcast import STREAM_QUEUE
+from app.web.context import WebContext, context
 
 router = APIRouter(tags=["stream"])
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import contextlib
 
-from policies.raycluster import keep_on_loopback
+from policies.training.raycluster import keep_on_loopback
 
 
 @contextlib.contextmanager

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from policies.workers import env_shares
+from policies.training.workers import env_shares
 
 
 def rows(path: Path) -> list[dict]:
@@ -47,6 +47,6 @@ def check_bookkeeping(out: Path) -> tuple[dict, list[dict]]:
 
 
 def run_preset(config: dict):
-    from policies.presets import Preset
+    from policies.d4pg.presets import Preset
 
     return Preset(**{**config["preset"], "hidden": tuple(config["preset"]["hidden"])})

@@ -15,14 +15,14 @@ and, while the thrusters are in use, adds their forces before every physics sub-
 * **Centre-of-mass offsets**: each platform body's ``center_of_gravity``; the body's origin stays at
   its geometric centre, the point the motion capture tracks and the thrusters are laid out about.
   Set at the start of an episode (with the target's drawn mass and inertia), not live.
-* **Thrusters** (:mod:`sim.thrusters`): at the start of every modulation period (a new held effort
+* **Thrusters** (:mod:`sim.twin.lab.thrusters`): at the start of every modulation period (a new held effort
   starts one) the desired base
   force (world frame) and torque of the held effort are turned into the body frame at the base's
   attitude then and allocated; each sub-step the base gets the open thrusters' force and their torque
   about its true centre of mass (plus the shoulder motor's reaction), the supply-pressure drop
   included. Without discrete thrusters the base force stays the controller's (ideal), and the
   allocation's continuous duties only tell the plume which jets run.
-* **Plume** (:mod:`sim.plume`): each jet's push on the target per unit thrust is evaluated every
+* **Plume** (:mod:`sim.twin.lab.plume`): each jet's push on the target per unit thrust is evaluated every
   :data:`PLUME_UPDATE_SUBSTEPS` sub-steps (and at each period start) and scaled by the jets' thrust
   of every sub-step.
 
@@ -38,11 +38,11 @@ import math
 import numpy as np
 import pymunk
 
-from . import params as P
-from .plume import jet_rays, may_reach, plume_wrenches
-from .realism import Realism
-from .thrusters import LAYOUT, Allocator, thrust_profile
-from .twin_scene import CHASER_BODY_NAMES, Scene
+from sim import params as P
+from sim.realism import Realism
+from sim.twin.lab.plume import jet_rays, may_reach, plume_wrenches
+from sim.twin.lab.thrusters import LAYOUT, Allocator, thrust_profile
+from sim.twin.scene import CHASER_BODY_NAMES, Scene
 
 _set_force, _set_torque = pymunk.Body.force.fset, pymunk.Body.torque.fset
 """pymunk routes attribute assignment on bodies through a typing mixin; the property setters called

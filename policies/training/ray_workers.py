@@ -1,8 +1,8 @@
 """K rollout workers as Ray actors (``capturelab train --actors K``), with the interface of
-:class:`policies.workers.LocalWorkers`.
+:class:`policies.training.workers.LocalWorkers`.
 
-* Each worker is a :class:`~policies.workers.RolloutWorker` in its own Ray actor (1 CPU,
-  spread over the cluster's nodes) and returns :class:`~policies.workers.Block` s of about
+* Each worker is a :class:`~policies.training.workers.RolloutWorker` in its own Ray actor (1 CPU,
+  spread over the cluster's nodes) and returns :class:`~policies.training.workers.Block` s of about
   :data:`BLOCK_ENV_STEPS` env steps, so that the per-call overhead stays small.
 * :meth:`RayWorkers.publish` puts the learner's actor weights into the object store once per
   version (``ray.put``); every later ``collect`` call names the newest version and the worker
@@ -24,9 +24,9 @@ import time
 
 import torch
 
-from .d4pg import Actor
-from .presets import Preset
-from .workers import Block, RolloutWorker, WorkerFailure, env_shares
+from policies.d4pg.networks import Actor
+from policies.d4pg.presets import Preset
+from policies.training.workers import Block, RolloutWorker, WorkerFailure, env_shares
 
 BLOCK_ENV_STEPS = 2048
 """Env steps per block and worker (rounded up to whole batched steps)."""

@@ -1,5 +1,5 @@
 """Rollout workers: the acting half of D4PG, one class whether it runs in the trainer's
-process or as a Ray actor (:mod:`policies.ray_workers`).
+process or as a Ray actor (:mod:`policies.training.ray_workers`).
 
 A :class:`RolloutWorker` owns one batched :class:`~sim.env.CaptureEnv` holding its share of
 the preset's environments, and with them its share of the per-environment exploration-noise
@@ -20,13 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from policies.d4pg.networks import Actor
+from policies.d4pg.nstep import NStepWindow
+from policies.d4pg.presets import Preset
+from policies.registry import NOISE_SIGMA
 from sim import params as P
 from sim.env import CaptureEnv
-
-from .d4pg import Actor
-from .nstep import NStepWindow
-from .presets import Preset
-from .registry import NOISE_SIGMA
 
 EPISODE_FIELDS = ("step", "return", "outcome", "post_capture_rate", "target_spin", "length", "noise_scale")
 """Per-episode arrays of a :class:`Block`: the block step at which it ended, its unshaped
@@ -52,7 +51,7 @@ def env_shares(preset: Preset, num_workers: int) -> list[np.ndarray]:
 class Block:
     """What one :meth:`RolloutWorker.collect` call produced.
 
-    ``transitions``: replay fields (see :data:`policies.replay.FIELDS`), arrays (M, ...);
+    ``transitions``: replay fields (see :data:`policies.d4pg.replay.FIELDS`), arrays (M, ...);
     ``episodes``: :data:`EPISODE_FIELDS` arrays (E,); ``steps`` batched steps of ``num_envs``
     environments, so ``env_steps = steps * num_envs``; ``pending``: steps still held in the
     N-step windows after the block (their transitions come in a later block, or are lost with
@@ -83,7 +82,7 @@ class RolloutWorker:
     """Worker ``index`` of ``num_workers``: steps its environments with the exploration policy.
 
     ``actor``: act with this module (the in-process learner's actor, always current); without
-    it the worker holds its own :class:`~policies.d4pg.Actor` and loads the weights that
+    it the worker holds its own :class:`~policies.d4pg.networks.Actor` and loads the weights that
     :meth:`collect` is given. The environments are built on the first :meth:`collect` of each
     start number, seeded from ``(seed, index, start, life)``, so a restarted worker does not
     replay the episodes of its previous life.
@@ -112,7 +111,7 @@ class RolloutWorker:
     def _begin(self, start: int) -> None:
         entropy = [self.seed, self.index, start, self.life]
         env_seed, noise_seed = np.random.SeedSequence(entropy).generate_state(2)
-        self.env = CaptureEnv(self.num_envs, variant=self.preset.variant, seed=int(env_seed), auto_reset=True)
+        self.env = CaptureEnv(self.num_envs, seed=int(env_seed), auto_reset=True, **self.preset.env_kwargs())
         self.noise_rng = np.random.default_rng(int(noise_seed))
         self.window = NStepWindow(self.num_envs, self.preset.n_step, self.preset.gamma)
         self.obs = self.env.reset()
@@ -145,6 +144,7 @@ class RolloutWorker:
                 action = self.actor(torch.from_numpy(obs)).numpy().astype(np.float64)
             action = np.clip(action + self.noise_rng.normal(size=action.shape) * self.noise_std, -bounds, bounds)
             self.env.collision_penalty = self.preset.collision_penalty_at(env_steps + j * self.num_envs)
+            self.env.despin_penalty = self.preset.despin_penalty_at(env_steps + j * self.num_envs)
             next_obs, reward, terminated, truncated, info = self.env.step(action)
             done = terminated | truncated
             reached = info["final_observation"] if done.any() else next_obs
@@ -187,7 +187,7 @@ def _concat(parts: list[dict]) -> dict:
 class LocalWorkers:
     """The in-process pool: one :class:`RolloutWorker` with all of the preset's envs, acting
     with the learner's actor, one batched step per block. Same interface as
-    :class:`policies.ray_workers.RayWorkers`."""
+    :class:`policies.training.ray_workers.RayWorkers`."""
 
     count = 0
     block_steps = 1

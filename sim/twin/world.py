@@ -3,7 +3,7 @@
 The same task as :class:`sim.env.CaptureEnv` (observation, reward and termination come from
 :func:`sim.task.evaluate`, with N = 1), flown in a real physics engine: contacts are physical,
 docking creates a rigid pin joint, the post-capture spin comes out of the physics, and the
-world can be pushed around. The scene itself is built by :mod:`sim.twin_scene`.
+world can be pushed around. The scene itself is built by :mod:`sim.twin.scene`.
 
 Episode interface (gym-like, one episode, no auto-reset)
 --------------------------------------------------------
@@ -47,7 +47,7 @@ Differences from the analytic model (by design)
 
 Evaluation conditions (:mod:`sim.realism`): sensor noise and actuation delay act in
 :meth:`TwinWorld.measured_state` and :meth:`TwinWorld.act`; the lab physics (thrusters, plume,
-slope, drag, joint friction, centre-of-mass offsets) is :mod:`sim.lab_physics`, set up with each
+slope, drag, joint friction, centre-of-mass offsets) is :mod:`sim.twin.lab.physics`, set up with each
 scene and called before every physics sub-step while the thrusters are in use.
 
 Units are SI and radians throughout (angles in degrees appear only in error messages).
@@ -63,14 +63,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pymunk
 
-from . import params as P
-from .controller import control_effort
-from .geometry import point_on_table, square_within_table
-from .initial_conditions import InitialConditions, sample
-from .lab_physics import LabPhysics, check_substep
-from .realism import ActionDelay, Realism, get_realism, realism_generator
-from .task import REWARD_TERMS, Outcome, evaluate, observe, wrap_angle
-from .twin_scene import (
+from sim import params as P
+from sim.controller import control_effort
+from sim.geometry import point_on_table, square_within_table
+from sim.initial_conditions import InitialConditions, sample
+from sim.realism import ActionDelay, Realism, get_realism, realism_generator
+from sim.task import REWARD_TERMS, Outcome, evaluate, observe, wrap_angle
+from sim.twin.lab.physics import LabPhysics, check_substep
+from sim.twin.scene import (
     BODY_NAMES,
     CHASER_BODY_NAMES,
     DOCKING_PORT_SENSOR,
@@ -84,7 +84,7 @@ from .twin_scene import (
     generalised_state,
     pivot_separation,
 )
-from .validation import finite_scalar, finite_vector
+from sim.validation import finite_scalar, finite_vector
 
 ASSEMBLIES = ("chaser", "target")
 """Names accepted by :meth:`TwinWorld.set_pose`."""
@@ -198,7 +198,7 @@ class TwinWorld:
     realism: an evaluation condition of :mod:`sim.realism` (name or instance; default ``"ideal"``,
         the twin as it is): sensor noise on what the policy and the controller measure (one
         frame per instant, :meth:`measured_state`), actuation delay, the target's mass and
-        spin draws, and the lab physics of :mod:`sim.lab_physics`. Its draws use their own
+        spin draws, and the lab physics of :mod:`sim.twin.lab.physics`. Its draws use their own
         generator, seeded from ``seed`` as CaptureEnv's. :meth:`set_realism` changes it live.
     """
 
@@ -325,7 +325,7 @@ class TwinWorld:
         ``achieved_wrench`` (3,) body frame [N, N, N m], ``plume_force`` (3,) world [N, N, N m],
         ``thruster_impulse`` [N s], ``linear_impulse`` {thrusters, plume} (2,) [N s] and
         ``angular_impulse`` {thrusters, plume} about the world origin [N m s] so far this episode.
-        The thrusters' layout is :data:`sim.thrusters.LAYOUT`."""
+        The thrusters' layout is :data:`sim.twin.lab.thrusters.LAYOUT`."""
         self._require_scene()
         return {"realism": self.realism.settings(), **self._lab.telemetry()}
 
@@ -834,7 +834,7 @@ class TwinWorld:
         """Everything the playground shows, as plain data (SI units, radians).
 
         Momentum, energy and the combined centre of mass are measured from the bodies
-        (:func:`sim.twin_scene.body_momenta`). Keys:
+        (:func:`sim.twin.scene.body_momenta`). Keys:
 
         * ``state`` (see :meth:`state`);
         * ``linear_momentum`` {chaser, target, total} (2,) [kg m/s]; ``angular_momentum``

@@ -17,9 +17,8 @@ import copy
 import torch
 from torch import nn
 
+from policies.d4pg.presets import Preset
 from sim import params as P
-
-from .presets import Preset
 
 ACTION_BOUNDS = torch.tensor(P.ACTION_BOUNDS, dtype=torch.float32)
 """Action bounds [m/s^2, rad/s^2] as a tensor (6,)."""

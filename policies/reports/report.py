@@ -1,9 +1,9 @@
 """``capturelab report runs/NAME``: figures like the paper's Fig. 3 from a run's CSV logs
-(a sweep folder, one with ``sweep.json``, gets the aggregate of :mod:`policies.aggregate`;
+(a sweep folder, one with ``sweep.json``, gets the aggregate of :mod:`policies.reports.aggregate`;
 so do several run folders, ``capturelab report RUN1 RUN2 ... --out DIR``, seeds trained separately;
 ``--at-minutes M`` or ``--at-updates N`` compares them at that budget). ``--averaging-ablation N``
 adds, for every run that keeps an averaged actor, its final checkpoint's averaged and raw actors
-flown on the same N seeded starts (:mod:`policies.ablation`, the model card's ablation table).
+flown on the same N seeded starts (:mod:`policies.evaluation.ablation`, the model card's ablation table).
 
 * ``fig3a_learning_curve.png``: training episode return (unshaped), exponentially smoothed
   with factor 0.95, with the greedy evaluations on a second panel;
@@ -16,13 +16,13 @@ flown on the same N seeded starts (:mod:`policies.ablation`, the model card's ab
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from policies.reports.runlog import minutes_to, read_csv, save_figure
 from sim import params as P
 
 SMOOTHING = 0.95
@@ -40,22 +40,6 @@ def smooth(values: np.ndarray, factor: float = SMOOTHING) -> np.ndarray:
         acc = factor * acc + (1 - factor) * v
         out[i] = acc
     return out
-
-
-def read_csv(path: Path) -> dict[str, np.ndarray]:
-    """Columns of a CSV as float arrays (empty cells -> NaN; text columns kept as str)."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        raise ValueError(f"{path} holds no rows")
-    cols = {}
-    for key in rows[0]:
-        raw = [r[key] for r in rows]
-        try:
-            cols[key] = np.array([float(x) if x != "" else np.nan for x in raw])
-        except ValueError:
-            cols[key] = np.array(raw)
-    return cols
 
 
 def make_report(run: str | Path) -> list[Path]:
@@ -147,8 +131,6 @@ def make_report(run: str | Path) -> list[Path]:
 
 def run_summary(evals: dict) -> str:
     """One run's greedy evaluations in a line: the last, the best and the first at >= 95 %."""
-    from .aggregate import minutes_to
-
     last, best = -1, int(np.argmax(evals["capture_rate"]))
     reached = minutes_to(evals, 0.95)
 
@@ -163,13 +145,6 @@ def run_summary(evals: dict) -> str:
     )
 
 
-def save_figure(fig, path: Path, plt) -> Path:
-    """Write ``fig`` as a PNG at ``path`` and close it."""
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def main(args) -> int:
     runs = list(args.run)
     try:
@@ -178,7 +153,7 @@ def main(args) -> int:
             raise ValueError(f"--averaging-ablation needs at least 1 episode, got {episodes}")
         sweep = len(runs) == 1 and (Path(runs[0]) / "sweep.json").is_file()
         if len(runs) > 1 or sweep:
-            from .aggregate import make_sweep_report, sweep_trials, table
+            from policies.reports.aggregate import make_sweep_report, sweep_trials, table
 
             if len(runs) > 1 and args.out is None:
                 raise ValueError("several run folders need --out, the folder for their aggregate")
@@ -208,9 +183,9 @@ def main(args) -> int:
 
 
 def write_averaging_ablation(folders: list[Path], episodes: int, out: Path) -> Path:
-    """:func:`policies.ablation.averaging_ablation` of each run in ``folders``: printed, and
+    """:func:`policies.evaluation.ablation.averaging_ablation` of each run in ``folders``: printed, and
     written to ``out/averaging_ablation.json``; returns that path."""
-    from .ablation import ABLATION_SEED, ablation_table, averaging_ablation
+    from policies.evaluation.ablation import ABLATION_SEED, ablation_table, averaging_ablation
 
     rows = [row for row in (averaging_ablation(f, episodes) for f in folders) if row is not None]
     print(ablation_table(rows))

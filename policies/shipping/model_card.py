@@ -1,6 +1,6 @@
 """The shipped policy's model card: ``MODEL_CARD.md`` rendered from ``model_card.json``, nothing else.
 
-``policies.ship`` writes the JSON (every measured figure) and then the card. Narrative that no
+``policies.shipping.ship`` writes the JSON (every measured figure) and then the card. Narrative that no
 measurement produces goes into the JSON too, so a rerun of the renderer never loses it:
 
 * ``notes``: a list of ``{"title", "text"}`` (Markdown), rendered as the card's last section;
@@ -9,7 +9,7 @@ measurement produces goes into the JSON too, so a rerun of the renderer never lo
 
 To rewrite the card after editing the JSON (no training, no evaluation)::
 
-    .venv/bin/python -m policies.model_card
+    .venv/bin/python -m policies.shipping.model_card
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import json
 import sys
 import textwrap
 
-from .registry import TRAINED_DIR
+from policies.registry import TRAINED_DIR
 
 CARD_JSON = TRAINED_DIR / "model_card.json"
 CARD_MARKDOWN = TRAINED_DIR / "MODEL_CARD.md"
@@ -206,7 +206,7 @@ def _comparison(card: dict) -> list[str]:
     comparison = card.get("comparison")
     if not comparison:
         return []
-    from .comparison import table
+    from policies.evaluation.comparison import table
 
     return [
         "## Learned against classical guidance",
@@ -214,7 +214,7 @@ def _comparison(card: dict) -> list[str]:
         *_wrapped(
             f"The same {comparison['analytic']} seeded Table 3 starts (seed {comparison['seed']}) in the analytic "
             f"model and the first {comparison['twin']} of them in the twin; `classical` detumbles after capture in "
-            "the twin (`bench/guidance_comparison.py` prints this table; columns in `policies/comparison.py`)."
+            "the twin (`bench/guidance_comparison.py` prints this table; columns in `policies/evaluation/comparison.py`)."
         ),
         "",
         table(comparison["rows"]),
@@ -325,7 +325,7 @@ def render(card: dict) -> str:
     lines = [
         "# Model card: `d4pg` (shipped guidance policy)",
         "",
-        "Generated from `model_card.json` by `python -m policies.model_card` (all figures are measured; see that",
+        "Generated from `model_card.json` by `python -m policies.shipping.model_card` (all figures are measured; see that",
         "file for every number). Weights: `d4pg.pt`, an actor state dict (16-400-300-6, tanh scaled to the action",
         'bounds), loaded with `torch.load(..., weights_only=True)` by `policies.registry.load_policy("d4pg")`.',
         "",

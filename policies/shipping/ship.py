@@ -1,6 +1,6 @@
 """Choose, evaluate and ship a trained actor as ``policies/trained/d4pg.pt`` with its model card.
 
-    .venv/bin/python -m policies.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
+    .venv/bin/python -m policies.shipping.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
         [--lab-episodes 100] [--lever-runs runs/B runs/C runs/ARM/... --lever-updates N] [--refresh-seeds]
 
 1. Selection: candidates are the ``--candidates`` snapshots with the best greedy
@@ -19,10 +19,10 @@
    Robustness: the analytic evaluation conditions of :mod:`sim.realism` (sensor noise, delay,
    target mass, wide spin), 1000 episodes each, seed 0; and in the twin each of the lab's
    imperfections alone and ``spot-lab``, ``--lab-episodes`` each, seed 0. Comparison with the
-   classical baseline and ``zero`` (:func:`policies.comparison.compare`, seed 0).
+   classical baseline and ``zero`` (:func:`policies.evaluation.comparison.compare`, seed 0).
 3. Seeds and ablation: ``--seed-runs`` names the other runs of the same preset (different
    seeds); with the shipped run they give the per-seed table and the IQM with its 95 %
-   interval (:func:`policies.aggregate.aggregate`, what ``capturelab report`` prints). For
+   interval (:func:`policies.reports.aggregate.aggregate`, what ``capturelab report`` prints). For
    every such run with an averaged actor, the ablation of that lever at the same budget: its
    final checkpoint's averaged and raw actors, 1000 analytic episodes each, seed 0.
    ``--lever-runs`` (runs of the preset and of its ablation arms, e.g. the trials of a
@@ -32,8 +32,8 @@
    ``--refresh-seeds`` recomputes only this step into the card already shipped from ``--run``
    (the actor, its other figures and the card's notes stay), for seeds that finished later.
 4. Writes ``d4pg.pt`` (actor state dict only), ``model_card.json`` and ``MODEL_CARD.md``, which
-   :mod:`policies.model_card` renders from the JSON alone. The JSON starts with no ``notes`` and
-   no ``learning_curve_figures``: add them to the JSON, then rerun ``python -m policies.model_card``.
+   :mod:`policies.shipping.model_card` renders from the JSON alone. The JSON starts with no ``notes`` and
+   no ``learning_curve_figures``: add them to the JSON, then rerun ``python -m policies.shipping.model_card``.
 """
 
 from __future__ import annotations
@@ -48,18 +48,17 @@ from pathlib import Path
 
 import torch
 
+from policies.d4pg.networks import Actor
+from policies.evaluation.ablation import averaging_ablation
+from policies.evaluation.comparison import compare
+from policies.evaluation.evaluate import evaluate, summarise
+from policies.evaluation.experiments import run_experiments
+from policies.evaluation.rollout import run_greedy_episodes
+from policies.registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, load_actor, load_policy
+from policies.reports.aggregate import aggregate
+from policies.shipping.model_card import CARD_JSON
+from policies.shipping.model_card import write as write_model_card
 from sim.realism import LAB_IMPERFECTIONS, REALISM
-
-from .ablation import averaging_ablation
-from .aggregate import aggregate
-from .comparison import compare
-from .d4pg import Actor
-from .evaluate import evaluate, summarise
-from .experiments import run_experiments
-from .model_card import CARD_JSON
-from .model_card import write as write_model_card
-from .registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, load_actor, load_policy
-from .rollout import run_greedy_episodes
 
 SELECTION_SEED = 777
 REPORT_SEED = 0
@@ -148,7 +147,7 @@ def lab_robustness(episodes: int) -> dict:
 
 def seed_table(runs: list[Path], budget: tuple[str, float] | None = None) -> dict:
     """Per-seed final greedy capture rates and their IQM with its 95 % interval (no curves), of
-    every grid point among ``runs``, each run cut at ``budget`` (:func:`policies.aggregate.aggregate`)."""
+    every grid point among ``runs``, each run cut at ``budget`` (:func:`policies.reports.aggregate.aggregate`)."""
     report = aggregate(runs, budget)
     return {
         "runs": [str(r) for r in runs],

@@ -1,7 +1,7 @@
 """The ablation of the averaged actor at equal budget: a run's final checkpoint holds both the
 online actor and its Polyak average (preset ``actor_average_tau``), trained on the same data,
 so flying each greedily on the same seeded starts separates that lever from seed variation
-without training twice. ``policies.ship`` stores it in the model card and
+without training twice. ``policies.shipping.ship`` stores it in the model card and
 ``capturelab report ... --averaging-ablation N`` prints it for any runs.
 """
 
@@ -13,13 +13,13 @@ from pathlib import Path
 
 import torch
 
-from .evaluate import summarise
-from .registry import ActorPolicy, actor_from_state
-from .rollout import run_greedy_episodes
+from policies.evaluation.evaluate import summarise
+from policies.evaluation.rollout import run_greedy_episodes
+from policies.registry import ActorPolicy, actor_from_state
 
 ABLATION_EPISODES = 1000
 ABLATION_SEED = 0
-"""The reporting seed (never the selection seed of ``policies.ship``)."""
+"""The reporting seed (never the selection seed of ``policies.shipping.ship``)."""
 
 
 def averaging_ablation(

@@ -3,19 +3,19 @@
     capturelab sweep --preset fast --seeds 1,2,3 --minutes 60 --out runs/NAME [--set critic_lr=1e-4,3e-4 ...]
 
 Each trial is a Ray Core task that asks for ``--threads`` CPUs (its learner; ``--actors K``
-rollout workers per trial ask for one CPU each) and runs :class:`policies.train.Trainer` in
+rollout workers per trial ask for one CPU each) and runs :class:`policies.training.trainer.Trainer` in
 its own run folder; Ray places as many trials at once as the cluster's CPUs allow. Sweep
 folder layout::
 
     sweep.json                              the sweep's definition and its trials
-    trials/seed1/, trials/seed2/, ...       one run folder per trial (see policies.train)
+    trials/seed1/, trials/seed2/, ...       one run folder per trial (see policies.training.trainer)
     trials/KEY=V,KEY2=V2/seed1/, ...        with --set, one folder per grid point
     trial_results.json                      what each trial reported when it finished
 
 ``--resume`` continues the whole sweep: finished trials are skipped, interrupted ones resume
 from their checkpoints, trials never started start (``--minutes`` may raise the budget). A
 trial task whose process dies is retried by Ray and resumes from its checkpoint.
-``capturelab report runs/NAME`` aggregates the trials (:mod:`policies.aggregate`).
+``capturelab report runs/NAME`` aggregates the trials (:mod:`policies.reports.aggregate`).
 """
 
 from __future__ import annotations
@@ -28,9 +28,8 @@ import sys
 from dataclasses import fields
 from pathlib import Path
 
+from policies.d4pg.presets import Preset, get_preset
 from sim import params as P
-
-from .presets import Preset, get_preset
 
 DEFAULTS = {"preset": "fast", "threads": 1, "actors": 0}
 """Settings of a new sweep when their flags are not given."""
@@ -132,7 +131,7 @@ def plan_trials(grid: dict[str, list], seeds: list[int]) -> list[dict]:
 
 def run_trial(sweep_dir: str, trial: dict, base: dict, minutes: float, threads: int, actors: int) -> dict:
     """Train one trial to ``minutes`` in its folder (resuming it if it has a checkpoint)."""
-    from .train import Trainer
+    from policies.training.trainer import Trainer
 
     out = Path(sweep_dir) / trial["dir"]
     preset = Preset(**{**base, "hidden": tuple(base["hidden"])}).with_changes(**trial["point"])
@@ -229,7 +228,7 @@ def main(args) -> int:
     if not todo:
         return _done(out, definition)
 
-    from .raycluster import RayUnavailable, cluster_cpus, connect
+    from policies.training.raycluster import RayUnavailable, cluster_cpus, connect
 
     try:
         ray, started = connect(args.ray, num_cpus=os.cpu_count() or 1)

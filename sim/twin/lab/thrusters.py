@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import lsq_linear, nnls
 
-from . import params as P
+from sim import params as P
 
 FUEL_WEIGHT = 1e-3
 """epsilon: weight of the fuel row relative to the wrench rows [-] (its bias on the wrench is ~epsilon^2)."""

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .report import read_csv, save_figure
+from policies.reports.runlog import BUDGETS, check_budget, minutes_to, read_csv, save_figure, within_budget
 
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
@@ -115,7 +115,7 @@ def sweep_trials(sweep: Path) -> tuple[dict, list[dict]]:
 def run_trials(runs: list[Path]) -> tuple[dict, list[dict]]:
     """Separately trained run folders as the trials of one comparison: each run's point is its
     preset's name and the fields it changed from that named preset (its ``config.json``)."""
-    from .presets import get_preset
+    from policies.d4pg.presets import get_preset
 
     trials, names, minutes = [], set(), []
     for run in runs:
@@ -135,39 +135,6 @@ def run_trials(runs: list[Path]) -> tuple[dict, list[dict]]:
 
 def _plain(value):
     return list(value) if isinstance(value, tuple) else value
-
-
-def minutes_to(evals: dict, capture_rate: float) -> float | None:
-    """Wall time [min] of a run's first greedy evaluation at or above ``capture_rate`` (None: never)."""
-    reached = np.flatnonzero(evals["capture_rate"] >= capture_rate)
-    return float(evals["wall_time"][reached[0]]) / 60 if len(reached) else None
-
-
-BUDGETS = {"minutes": ("wall_time", 60.0), "updates": ("updates", 1.0)}
-"""Budget kinds: the eval.csv column each cuts and the column's units per budget unit."""
-
-
-def within_budget(evals: dict, budget: tuple[str, float] | None, where: str) -> dict:
-    """``evals`` (eval.csv columns) without the rows past ``budget`` (``("minutes" | "updates",
-    amount)``; None: all rows). ValueError naming ``where`` when no evaluation is within it."""
-    if budget is None:
-        return evals
-    kind, amount = budget
-    column, scale = BUDGETS[kind]
-    keep = evals[column] <= amount * scale + 1e-6
-    if not keep.any():
-        raise ValueError(f"{where} has no evaluation within {amount:g} {kind}")
-    return {key: values[keep] for key, values in evals.items()}
-
-
-def check_budget(budget) -> tuple[str, float] | None:
-    """``budget`` if it is None or ``(kind, amount)`` with a known kind and amount > 0, else ValueError."""
-    if budget is None:
-        return None
-    kind, amount = budget
-    if kind not in BUDGETS or not (isinstance(amount, (int, float)) and math.isfinite(amount) and amount > 0):
-        raise ValueError(f"a budget is {list(BUDGETS)} and an amount > 0, got {kind!r} {amount!r}")
-    return kind, float(amount)
 
 
 def aggregate(sweep: str | Path | list, budget: tuple[str, float] | None = None) -> dict:

@@ -35,9 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from . import params as P
-from .kinematics import body_angles, body_positions, body_rates, body_velocities
-from .momentum import body_angular_momenta, centre_of_mass, inertia_about
+from sim import params as P
+from sim.kinematics import body_angles, body_positions, body_rates, body_velocities
+from sim.momentum import body_angular_momenta, centre_of_mass, inertia_about
 
 BODY_NAMES = ("chaser", "link1", "link2", "link3", "target")
 """Names of the five bodies, in the order of :data:`sim.params.BODY_MASSES` then the target."""
@@ -191,7 +191,7 @@ def build_scene(
 
 def origin_velocity(body: pymunk.Body) -> pymunk.Vec2d:
     """Velocity of a body's origin [m/s]: its centre of mass's, unless the centre of mass is offset
-    (:mod:`sim.lab_physics`), when the origin is the platform's geometric centre."""
+    (:mod:`sim.twin.lab.physics`), when the origin is the platform's geometric centre."""
     if body.center_of_gravity == (0.0, 0.0):
         return body.velocity
     return body.velocity_at_world_point(body.position)

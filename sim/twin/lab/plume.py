@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from . import params as P
+from sim import params as P
 
 RAYS = 9
 """Rays per plume cone."""

@@ -3,7 +3,7 @@
 One trainer, whether the rollout workers run in its own process (``--actors 0``) or as K
 Ray actors (``--actors K``, see docs/distributed-training.md). The learner (this process)
 owns the replay buffer; workers return blocks of N-step transitions
-(:class:`~policies.workers.Block`). The preset's update-to-data ratio
+(:class:`~policies.training.workers.Block`). The preset's update-to-data ratio
 (``updates_per_step`` updates per batched step of ``num_envs`` env steps) holds for any K:
 collected env steps earn update credit, the learner spends it, and a worker is asked for
 its next block only while the credit owed stays below one block per worker (back-pressure).
@@ -49,14 +49,13 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from policies.d4pg.networks import Learner
+from policies.d4pg.presets import Preset, get_preset
+from policies.d4pg.replay import ReplayBuffer
+from policies.evaluation.rollout import run_greedy_episodes
+from policies.registry import ActorPolicy
+from policies.training.workers import Block, LocalWorkers, WorkerFailure
 from sim.task import Outcome
-
-from .d4pg import Learner
-from .presets import Preset, get_preset
-from .registry import ActorPolicy
-from .replay import ReplayBuffer
-from .rollout import run_greedy_episodes
-from .workers import Block, LocalWorkers, WorkerFailure
 
 EVAL_SEED = 20_211_125
 """Seed of the fixed greedy evaluation set used during training (disjoint from evaluate's default)."""
@@ -151,7 +150,7 @@ class Trainer:
     """One training run in ``out`` (created, or resumed with ``resume=True``).
 
     ``actors``: 0 for the in-process worker, K >= 1 for K Ray actor workers (Ray must already
-    be started or joined, see :mod:`policies.raycluster`). ``progress``: show the tqdm bar.
+    be started or joined, see :mod:`policies.training.raycluster`). ``progress``: show the tqdm bar.
     """
 
     def __init__(
@@ -289,7 +288,7 @@ class Trainer:
     def _make_pool(self):
         if self.actors == 0:
             return LocalWorkers(self.preset, self.seed, self.learner.actor, self.ledger)
-        from .ray_workers import RayWorkers
+        from policies.training.ray_workers import RayWorkers
 
         return RayWorkers(self.preset, self.seed, self.actors, self.ledger)
 
@@ -483,7 +482,7 @@ def main(args) -> int:
         return _error(f"--ray {args.ray} joins a cluster for rollout workers; give --actors K >= 1 as well")
     ray, started = None, False
     if args.actors:
-        from .raycluster import RayUnavailable, cluster_cpus, connect
+        from policies.training.raycluster import RayUnavailable, cluster_cpus, connect
 
         try:
             ray, started = connect(args.ray, num_cpus=max(os.cpu_count() or 1, args.actors))

@@ -18,16 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
+from policies.evaluation.experiments import EPISODES, run_experiments
+from policies.evaluation.rollout import EpisodeResults, run_greedy_episodes
+from policies.registry import load_policy
 from sim import params as P
-from sim.controller import thruster_impulse
 from sim.initial_conditions import InitialConditions
-from sim.momentum import SYSTEM_MASSES
 from sim.realism import Realism, get_realism
 from sim.task import Outcome
-
-from .experiments import EPISODES, run_experiments
-from .registry import load_policy
-from .rollout import EpisodeResults, run_greedy_episodes
+from sim.twin.measures import detumble_verdict, fuel_spent
 
 SPIN_BIN_DEG_S = 2.0
 """Width of the target-spin bins of the capture-rate breakdown [deg/s]."""
@@ -79,19 +77,6 @@ def pymunk_episodes(
     return res
 
 
-def fuel_spent(world) -> float:
-    """The thruster impulse a twin ``world`` has spent since its reset [N s]."""
-    fuel = world.telemetry()["fuel"]
-    return float(thruster_impulse(fuel["force"], fuel["base_torque"]))
-
-
-def combined_motion(world) -> tuple[float, float]:
-    """Speed of the combined centre of mass [m/s] and spin h / I about it [rad/s] of a twin ``world``."""
-    tel = world.telemetry()
-    speed = float(np.hypot(*tel["linear_momentum"]["total"]) / SYSTEM_MASSES.sum())
-    return speed, tel["angular_momentum"]["total"] / tel["inertia_total"]
-
-
 def detumble(world, policy, obs) -> tuple[float, float]:
     """Fly ``policy.post_capture`` on a captured twin ``world`` from observation ``obs`` (16,)
     until the combined body is at rest (:data:`sim.params.REST_ANGULAR_RATE`,
@@ -103,19 +88,6 @@ def detumble(world, policy, obs) -> tuple[float, float]:
         obs = world.step_post_capture(policy.post_capture(obs[None])[0])[0]
         steps += 1
     return rest_time, fuel_spent(world) - before
-
-
-def detumble_verdict(world, steps: int) -> float | None:
-    """Where the detumble of a captured twin ``world`` stands after ``steps`` post-capture guidance
-    steps: None while it goes on, else the time to rest [s] (``steps`` x 0.2 s once the combined
-    body is at rest, :data:`sim.params.REST_ANGULAR_RATE` and :data:`sim.params.REST_LINEAR_SPEED`),
-    or NaN when it is not at rest within :data:`sim.params.DETUMBLE_DURATION` or was released."""
-    speed, spin = combined_motion(world)
-    if abs(spin) < P.REST_ANGULAR_RATE and speed < P.REST_LINEAR_SPEED:
-        return steps * P.CONTROL_DT
-    if steps * P.CONTROL_DT >= P.DETUMBLE_DURATION or not world.captured:
-        return math.nan
-    return None
 
 
 def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]) -> dict:

@@ -10,7 +10,7 @@ Columns: capture rate; spin at capture (the combined body's h / I, mean |.| and 
 captures) [deg/s]; time to rest after capture (median and 90th percentile over the captures that
 came to rest, and the share of captures at rest within the limit); fuel = thruster impulse
 integral of (|F| + |tau_c| / r) dt [N s] (``sim.controller.thruster_impulse``), mean over captures,
-for the approach and for the detumble. ``bench/guidance_comparison.py`` prints it; ``policies.ship``
+for the approach and for the detumble. ``bench/guidance_comparison.py`` prints it; ``policies.shipping.ship``
 stores it in the model card.
 """
 
@@ -20,13 +20,12 @@ import time
 
 import numpy as np
 
+from policies.evaluation.evaluate import pymunk_episodes
+from policies.evaluation.rollout import EpisodeResults, run_greedy_episodes
+from policies.registry import load_policy
 from sim import params as P
 from sim.initial_conditions import InitialConditions, sample
 from sim.twin import TwinWorld
-
-from .evaluate import pymunk_episodes
-from .registry import load_policy
-from .rollout import EpisodeResults, run_greedy_episodes
 
 POLICIES = ("d4pg", "classical", "zero")
 

@@ -4,14 +4,21 @@
 Every field is a plain number or flag so a preset can be written into checkpoints and
 model cards as a dict. The task itself is the paper's (``variant``) unless a preset names
 a training-only change: ``collision_penalty`` is such a change (shaping subtracted from
-the training reward on collision; logged returns and every evaluation stay unshaped).
+the training reward on collision; logged returns and every evaluation stay unshaped), and so
+are the fields of ``v3`` (``docs/training.md``, "v3"): the training spin range, the per-episode
+randomised strengths of the lab's imperfections and the de-spin shaping. Every new field's
+default is the behaviour before it, so a run folder or checkpoint written without it loads as
+it trained.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, replace
 
 from sim import params as P
+from sim.randomisation import Randomisation
+from sim.realism import REALISM, Realism
 
 
 @dataclass(frozen=True)
@@ -44,6 +51,14 @@ class Preset:
         ``penalty_ramp_steps`` (a penalty from the start makes the early policy hover and
         time out, measured).
     variant: task variant trained on (:data:`sim.params.TASK_VARIANTS`).
+    train_spin_half_range: half range of the training draw of the target spin [rad/s]
+        (Table 3's 10 deg/s by default).
+    randomise_sensor_noise, randomise_action_delay, randomise_target_mass: f_max of each
+        imperfection's per-episode strength factor U(0, f_max) on its lab value
+        (:class:`sim.randomisation.Randomisation`; 0 = off).
+    despin_penalty: training-only shaping [reward s/rad] subtracted at capture, times
+        |post-capture rate| and at most ``despin_penalty_cap`` [reward]; phased in with the
+        collision penalty (``penalty_start_steps``, ``penalty_ramp_steps``).
     eval_episodes, eval_every_s: greedy evaluation on a fixed seeded set kept out of replay.
     checkpoint_every_s: checkpoint period [s].
     """
@@ -71,17 +86,55 @@ class Preset:
     penalty_start_steps: int = 0
     penalty_ramp_steps: int = 0
     variant: str = P.DEFAULT_VARIANT
+    train_spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]
+    randomise_sensor_noise: float = 0.0
+    randomise_action_delay: float = 0.0
+    randomise_target_mass: float = 0.0
+    despin_penalty: float = 0.0
+    despin_penalty_cap: float = P.MIDWAY_REWARD
     eval_episodes: int = 512
     eval_every_s: float = 180.0
     checkpoint_every_s: float = 240.0
 
     def collision_penalty_at(self, env_steps: int) -> float:
         """The training collision penalty after ``env_steps`` env steps [reward]."""
+        return self._phased(self.collision_penalty, env_steps)
+
+    def despin_penalty_at(self, env_steps: int) -> float:
+        """The training de-spin weight after ``env_steps`` env steps [reward s/rad]."""
+        return self._phased(self.despin_penalty, env_steps)
+
+    def _phased(self, full: float, env_steps: int) -> float:
         if env_steps < self.penalty_start_steps:
             return 0.0
         if self.penalty_ramp_steps <= 0:
-            return self.collision_penalty
-        return self.collision_penalty * min(1.0, (env_steps - self.penalty_start_steps) / self.penalty_ramp_steps)
+            return full
+        return full * min(1.0, (env_steps - self.penalty_start_steps) / self.penalty_ramp_steps)
+
+    def randomisation(self) -> Randomisation:
+        """The per-episode randomisation the workers' environments draw from."""
+        return Randomisation(
+            sensor_noise=self.randomise_sensor_noise,
+            action_delay=self.randomise_action_delay,
+            target_mass=self.randomise_target_mass,
+        )
+
+    def training_realism(self) -> Realism:
+        """The condition the workers' environments are built with: ``ideal``, with the preset's spin range."""
+        ideal = REALISM["ideal"]
+        if self.train_spin_half_range == ideal.target_spin_half_range:
+            return ideal
+        return ideal.with_changes(name="training", target_spin_half_range=self.train_spin_half_range)
+
+    def env_kwargs(self) -> dict:
+        """Keyword arguments of the workers' :class:`sim.env.CaptureEnv` (beside size, seed and auto-reset);
+        the phased penalties are set on the env at every step."""
+        return dict(
+            variant=self.variant,
+            realism=self.training_realism(),
+            randomisation=self.randomisation(),
+            despin_penalty_cap=self.despin_penalty_cap,
+        )
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -108,6 +161,8 @@ _FAST = Preset(
     penalty_ramp_steps=2_000_000,
 )
 
+_V2 = replace(_FAST, name="v2", actor_average_tau=2e-5)
+
 PRESETS = {
     # The original system's hyperparameters (docs/training.md). Its 10 actors
     # become 10 batched envs; its learner-to-actor ratio was uncontrolled, one update per
@@ -121,7 +176,21 @@ PRESETS = {
     # ``fast`` swing by about +/-8 capture points between evaluations while the mean of
     # 5 consecutive ones (12 min, ~90 k updates apart) was steadier and better, so the
     # trainer keeps that average itself (tau 2e-5: ~50 k updates, ~6 min here).
-    "v2": replace(_FAST, name="v2", actor_average_tau=2e-5),
+    "v2": _V2,
+    # ``v2`` for the lab (docs/training.md, "v3"): spins drawn over +/-15 deg/s, each env's
+    # sensor noise, actuation delay and target mass/inertia spread drawn per episode between
+    # none and twice the lab's, and a de-spin shaping of 5 reward per deg/s of post-capture
+    # spin (at most 25) on top of Eq. 5's momentum term (about 3.8 per deg/s).
+    "v3": replace(
+        _V2,
+        name="v3",
+        train_spin_half_range=math.radians(15.0),
+        randomise_sensor_noise=2.0,
+        randomise_action_delay=2.0,
+        randomise_target_mass=2.0,
+        despin_penalty=5.0 / P.DEG,
+        despin_penalty_cap=P.MIDWAY_REWARD,
+    ),
 }
 
 
