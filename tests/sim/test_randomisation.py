@@ -30,9 +30,7 @@ def _rollout(env: CaptureEnv, steps: int = 60, seed: int = 3):
 @pytest.mark.parametrize("realism", ["ideal", "sensor_noise", "delay", "target_mass"])
 def test_randomisation_off_is_bit_identical(realism):
     base = CaptureEnv(16, seed=5, auto_reset=True, realism=realism)
-    off = CaptureEnv(
-        16, seed=5, auto_reset=True, realism=realism, randomisation=Randomisation(), despin_penalty=0.0
-    )
+    off = CaptureEnv(16, seed=5, auto_reset=True, realism=realism, randomisation=Randomisation(), despin_penalty=0.0)
     for a, b in zip(_rollout(base), _rollout(off), strict=True):
         assert np.array_equal(a, b)
 
@@ -107,5 +105,5 @@ def test_bad_randomisation_values_are_refused():
         CaptureEnv(1, realism="sensor_noise", randomisation=Randomisation(sensor_noise=1.0))
     with pytest.raises(ValueError, match="despin_penalty"):
         CaptureEnv(1, despin_penalty=-1.0)
-    assert NO_RANDOMISATION == Randomisation() and not NO_RANDOMISATION.active
+    assert Randomisation() == NO_RANDOMISATION and not NO_RANDOMISATION.active
     assert REALISM["target_mass"].target_mass_spread == LAB_TARGET_MASS["target_mass_spread"]

@@ -1,0 +1,63 @@
+"""The v3 preset: its fields reach the workers' CaptureEnv, and run folders written before the
+fields existed load with the behaviour they trained with."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from policies.d4pg.presets import Preset, get_preset
+from policies.training.workers import RolloutWorker
+from sim import params as P
+from sim.randomisation import NO_RANDOMISATION, Randomisation
+
+
+def test_v3_is_v2_plus_the_lab_fields():
+    v2, v3 = get_preset("v2").as_dict(), get_preset("v3").as_dict()
+    changed = {k for k in v3 if v3[k] != v2[k]}
+    assert changed == {
+        "name",
+        "train_spin_half_range",
+        "randomise_sensor_noise",
+        "randomise_action_delay",
+        "randomise_target_mass",
+        "despin_penalty",
+    }
+    assert v3["train_spin_half_range"] >= math.radians(15.0) - 1e-12
+
+
+def test_a_preset_dict_without_the_new_fields_loads_as_before():
+    old = get_preset("v2").as_dict()
+    for k in (
+        "train_spin_half_range",
+        "randomise_sensor_noise",
+        "randomise_action_delay",
+        "randomise_target_mass",
+        "despin_penalty",
+        "despin_penalty_cap",
+    ):
+        old.pop(k)
+    preset = Preset(**{**old, "hidden": tuple(old["hidden"])})
+    assert preset == get_preset("v2")
+    assert preset.randomisation() == NO_RANDOMISATION
+    assert preset.training_realism().name == "ideal"
+    assert preset.despin_penalty_at(10**9) == 0.0
+
+
+def test_the_workers_env_takes_the_presets_fields():
+    preset = get_preset("v3").with_changes(num_envs=8, penalty_start_steps=0, penalty_ramp_steps=100)
+    worker = RolloutWorker(preset, 0, 1, seed=0)
+    worker.collect(2, env_steps=5, start=0)
+    env = worker.env
+    assert env.randomisation == Randomisation(sensor_noise=2.0, action_delay=2.0, target_mass=2.0)
+    assert env.realism.target_spin_half_range == preset.train_spin_half_range
+    assert (
+        env.despin_penalty == preset.despin_penalty * 13 / 100
+    )  # last step at 5 + 8 env steps: phased in with the collision penalty
+    assert env.despin_penalty_cap == P.MIDWAY_REWARD
+    assert (env.strengths > 0).all()
+    # spins are drawn over the preset's wider range
+    spins = np.concatenate([(env.reset(), env.target_vel[:, 2].copy())[1] for _ in range(50)])
+    assert np.abs(spins).max() > math.radians(10.5)
+    assert np.abs(spins).max() <= preset.train_spin_half_range + 1e-9
