@@ -1,8 +1,8 @@
 """The ``capturelab`` command line.
 
 Subcommands are registered by the layer that owns them: :mod:`policies.cli` adds ``train``,
-``report`` and ``evaluate``; :mod:`app.serve` adds ``serve``;
-:mod:`app.render` adds ``render``.
+``sweep``, ``evaluate`` and ``report``; :mod:`app.commands.serve` adds ``serve``;
+:mod:`app.commands.render` adds ``render``.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import argparse
 import sys
 
 import policies.cli
-from app import render, serve
+from app.commands import render, serve
 
 SUBCOMMANDS = (policies.cli, serve, render)
 """Modules exposing ``register(subparsers)``; each parser sets ``func(args) -> int``."""

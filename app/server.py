@@ -23,11 +23,11 @@ from dataclasses import dataclass
 
 import uvicorn
 
-from app.auth import ControlToken
-from app.limits import MAX_BODY_BYTES
-from app.live import LiveSession
-from app.recording import EpisodeRecorder
-from app.viewer import Playground
+from app.access.token import ControlToken
+from app.export.recording import EpisodeRecorder
+from app.session.limits import MAX_BODY_BYTES
+from app.session.live import LiveSession
+from app.viewer.playground import Playground
 from app.web import create_app
 from app.web.broadcast import Broadcaster
 from app.web.context import WebContext
@@ -47,7 +47,7 @@ class ServerOptions:
     """How the server is reached.
 
     ``host``, ``port``: where the page is served (``port=0``: a free port). ``token``: the
-    control token (default: none on loopback, a random one elsewhere; :mod:`app.auth`).
+    control token (default: none on loopback, a random one elsewhere; :mod:`app.access.token`).
     ``allow_origins``: other origins whose pages may steer (``scheme://host[:port]``);
     ``allow_hosts``: other names the server is reached by; ``record_dir``: write every
     finished episode there as CSV."""
@@ -97,8 +97,8 @@ class PlaygroundServer:
     Construction validates everything (the session options, the token, the port, the
     recording folder: ``ValueError`` or :class:`PortInUse`) and binds the port; :meth:`start`
     serves. Use as a context manager to start and stop. ``present``: open every tab in
-    presentation mode (:mod:`app.presentation`). ``session_options`` pass to
-    :class:`app.live.LiveSession`.
+    presentation mode (:mod:`app.viewer.presentation`). ``session_options`` pass to
+    :class:`app.session.live.LiveSession`.
     """
 
     def __init__(self, options: ServerOptions = ServerOptions(), *, present: bool = False, **session_options):
@@ -148,7 +148,7 @@ class PlaygroundServer:
     # ----------------------------------------------------------------------------------
     @property
     def guard(self):
-        """The viewer's :class:`app.viewer_guard.ViewerGuard` (who may steer, what was dropped)."""
+        """The viewer's :class:`app.access.viewer_guard.ViewerGuard` (who may steer, what was dropped)."""
         return self.viewer.guard
 
     @property

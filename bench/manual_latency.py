@@ -33,9 +33,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # test-s
 from playwright.sync_api import sync_playwright
 from support.browser import CHROMIUM, CHROMIUM_ARGS, VIEWPORT
 
-from app.live import FRAME_PERIOD
-from app.manual import KEYS, MANUAL
 from app.server import PlaygroundServer
+from app.session.live import FRAME_PERIOD
+from app.session.manual import KEYS, MANUAL
 from sim import params as P
 
 START = "ic1"

@@ -5,7 +5,7 @@ Records one episode (default: the shipped policy from Table 4 IC 1 in the pymunk
 about 52 s, then 5 s of coasting: about 1,700 frames at 30 fps), then prints
 
 * recording: wall time of the simulation and the frame sampling;
-* drawing: frames per second of :class:`app.scene2d.SceneRenderer` alone (median of ``--repeats``
+* drawing: frames per second of :class:`app.export.scene2d.SceneRenderer` alone (median of ``--repeats``
   passes over the first ``--frames`` frames);
 * encoding: frames per second of the mp4 (x264) and GIF writers on frames drawn beforehand;
 * the command: wall and CPU time of ``capturelab render`` for the whole episode to mp4, start-up
@@ -29,9 +29,9 @@ from pathlib import Path
 
 import torch
 
-from app.episode_frames import FRAME_RATE, RecordedEpisode, record_episode
-from app.scene2d import SceneRenderer
-from app.video import parse_size, write_video
+from app.export.frames import FRAME_RATE, RecordedEpisode, record_episode
+from app.export.scene2d import SceneRenderer
+from app.export.video import parse_size, write_video
 from policies.registry import load_policy
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,7 +5,7 @@ Records one episode (default: the shipped policy from Table 4 IC 1 in the pymunk
 about 52 s, then coasting: the longest of the three Table 4 cases), then prints
 
 * recording: wall time of the simulation and frame sampling (30 frames per simulated second);
-* building: wall time of :func:`app.replay3d.replay_html` (median of ``--repeats``);
+* building: wall time of :func:`app.export.replay3d.replay_html` (median of ``--repeats``);
 * the page's size [MB] (goal: <= 5 MB for a 60 s episode) and how much of it is the player;
 * opening: wall time from ``goto(file://...)`` with the network cut off until the chaser is in the
   scene (median of ``--repeats`` fresh tabs; goal: <= 3 s).
@@ -28,8 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from support.browser import CHROMIUM, CHROMIUM_ARGS
 
-from app.episode_frames import FRAME_RATE, record_episode
-from app.replay3d import replay_html
+from app.export.frames import FRAME_RATE, record_episode
+from app.export.replay3d import replay_html
 from policies.registry import load_policy
 
 READY = "() => window.__viserMutable?.nodeRefFromName?.['/chaser'] !== undefined"

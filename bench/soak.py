@@ -42,8 +42,8 @@ import websockets
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from support.viewer_client import SUBPROTOCOL, camera_message, drag_message
 
-from app.limits import HISTORY_LIMIT, INITIAL_CONDITIONS
 from app.server import PlaygroundServer, ServerOptions
+from app.session.limits import HISTORY_LIMIT, INITIAL_CONDITIONS
 from sim import params as P
 
 TOKEN = "soak-test-token"

@@ -1,4 +1,4 @@
-"""Accuracy figures of the pymunk twin, on the scenarios tests/test_twin.py asserts on.
+"""Accuracy figures of the pymunk twin, on the scenarios tests/sim/test_twin.py asserts on.
 
 Prints: the 60 s closed-loop difference between the twin and the analytic model (CaptureEnv)
 under the same seeded PD guidance; momentum drift under internal torques over 60 s; momentum

@@ -26,9 +26,9 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-from app.auth import TokenRedactingFilter
-from app.limits import MAX_BODY_BYTES
-from app.schemas import describe_error
+from app.access.token import TokenRedactingFilter
+from app.session.limits import MAX_BODY_BYTES
+from app.session.schemas import describe_error
 from app.web import control, episodes, ghost, lessons, manual, pages, realism, state, stream
 from app.web.context import WebContext
 from app.web.security import RequestGuard, ServedNames

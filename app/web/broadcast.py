@@ -6,7 +6,7 @@ import asyncio
 import contextlib
 import json
 
-from app.telemetry import Event, json_safe
+from app.session.telemetry import Event, json_safe
 
 STREAM_QUEUE = 512
 """Events buffered per stream client; a slower client loses the oldest (the loop never waits)."""

@@ -10,10 +10,10 @@ from fastapi import Depends, HTTPException
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.requests import HTTPConnection
 
-from app.auth import ControlToken
-from app.lesson_runner import LessonRunner
-from app.live import LiveSession
-from app.viewer_guard import ViewerGuard
+from app.access.token import ControlToken
+from app.access.viewer_guard import ViewerGuard
+from app.lessons.runner import LessonRunner
+from app.session.live import LiveSession
 from app.web.broadcast import Broadcaster
 
 
@@ -22,7 +22,7 @@ class WebContext:
     """The running playground as the routes see it.
 
     ``viewer_port``: the loopback port of the viser server; ``relay_key``: the secret the
-    relay shows it (:mod:`app.viewer_guard`); ``lessons``: the lesson in progress."""
+    relay shows it (:mod:`app.access.viewer_guard`); ``lessons``: the lesson in progress."""
 
     session: LiveSession
     token: ControlToken

@@ -1,5 +1,5 @@
 """Control: every call that changes the world. Each needs the control token in classroom mode
-(:func:`app.web.context.require_control`), validates its body against :mod:`app.schemas`
+(:func:`app.web.context.require_control`), validates its body against :mod:`app.session.schemas`
 (422 naming the field and its range) and returns the new snapshot; a request the world
 refuses in its present state (e.g. spinning a captured target) gets a 409 with the reason."""
 
@@ -10,8 +10,8 @@ import math
 from fastapi import APIRouter, Body, Depends, HTTPException
 from typing_extensions import TypedDict
 
-from app.live import LiveSession
-from app.schemas import (
+from app.session.live import LiveSession
+from app.session.schemas import (
     ImpulsePerturbation,
     MovePerturbation,
     PerturbRequest,
@@ -24,7 +24,7 @@ from app.schemas import (
     StepRequest,
     StopTargetPerturbation,
 )
-from app.telemetry import Snapshot, StepRecord
+from app.session.telemetry import Snapshot, StepRecord
 from app.web.context import WebContext, context, require_control
 
 router = APIRouter(dependencies=[Depends(require_control)])

@@ -1,16 +1,16 @@
 """Episodes and their telemetry: the finished episodes kept (``--history``), one episode's
 summary, every control step of it as JSON or CSV, and the episode as an mp4 video or an
-interactive 3-D replay page (:mod:`app.exports`)."""
+interactive 3-D replay page (:mod:`app.export.files`)."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Query
 from fastapi.responses import Response
 
-from app.episode_frames import episode_from_records
-from app.exports import EXPORT_SLOT, MEDIA_TYPES, export_bytes
-from app.recording import records_csv
-from app.telemetry import EpisodeSummary, EpisodeTelemetry
+from app.export.files import EXPORT_SLOT, MEDIA_TYPES, export_bytes
+from app.export.frames import episode_from_records
+from app.export.recording import records_csv
+from app.session.telemetry import EpisodeSummary, EpisodeTelemetry
 from app.web.context import WebContext, context
 
 router = APIRouter(tags=["episodes"])

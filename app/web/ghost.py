@@ -1,4 +1,4 @@
-"""The ghost run ("Replay beside", :mod:`app.ghost`) and recorded runs (:mod:`app.runs`).
+"""The ghost run ("Replay beside", :mod:`app.session.ghost`) and recorded runs (:mod:`app.session.runs`).
 
 ``POST /api/ghost`` starts a new live episode from a finished episode's start with a ghost
 flying another guidance beside it; ``DELETE /api/ghost`` clears the ghost. Both change the
@@ -10,8 +10,8 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, HTTPException
 from pydantic import Field
 
-from app.schemas import Request
-from app.telemetry import Snapshot
+from app.session.schemas import Request
+from app.session.telemetry import Snapshot
 from app.web.context import WebContext, context, require_control
 
 router = APIRouter(tags=["ghost"])

@@ -1,5 +1,5 @@
 """Lessons: the list, the step every tab follows, answers and steering
-(:class:`app.lesson_runner.LessonRunner`, the same one the Learn tab shows).
+(:class:`app.lessons.runner.LessonRunner`, the same one the Learn tab shows).
 
 Reading and answering need no token: in a classroom every student may answer (counted per
 choice, no names). Starting, advancing and ending a lesson change the shared world, so they
@@ -12,9 +12,9 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, HTTPException
 from pydantic import Field
 
-from app.lesson_runner import LessonRunner, NotAsking
-from app.lessons import LETTERS
-from app.schemas import Request
+from app.lessons.content import LETTERS
+from app.lessons.runner import LessonRunner, NotAsking
+from app.session.schemas import Request
 from app.web.context import WebContext, context, require_control
 
 router = APIRouter(tags=["lessons"])

@@ -3,7 +3,7 @@
 ``POST /api/manual`` holds a person's desired accelerations and/or puts the end-effector handle
 (the landing page's keys call it); ``POST /api/manual/pilot`` names the pilot. Both need the
 control token in classroom mode, refuse a bad value with a 422 naming it (the rules of
-:mod:`app.manual`, shared with the viewer) and a command while another guidance flies with a
+:mod:`app.session.manual`, shared with the viewer) and a command while another guidance flies with a
 409. ``GET /api/manual`` (the key map, the bounds, the command held) and ``GET /api/leaderboard``
 need no token.
 """
@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException
 
-from app.manual import AXES, KEYS, MANUAL, MANUAL_SPEED, UNITS
-from app.schemas import ManualRequest, PilotRequest
+from app.session.manual import AXES, KEYS, MANUAL, MANUAL_SPEED, UNITS
+from app.session.schemas import ManualRequest, PilotRequest
 from app.web.context import WebContext, context, require_control
 from sim import params as P
 

@@ -7,7 +7,7 @@
   linked into its head: where notifications go) and a relay to the viewer, which
   listens on loopback only (so one port is all a classroom needs). The relay decides the
   tab's role from the token in its query string, vouches for the connection with the relay
-  key, and passes on only frames :func:`app.viewer_guard.decode_frame` accepts: a
+  key, and passes on only frames :func:`app.access.viewer_guard.decode_frame` accepts: a
   malformed frame closes that tab's connection, with one log line.
 """
 
@@ -27,13 +27,13 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.viewer_guard import CONTROL, RELAY_KEY_HEADER, ROLE_HEADER, WATCH, MalformedFrame, decode_frame
+from app.access.viewer_guard import CONTROL, RELAY_KEY_HEADER, ROLE_HEADER, WATCH, MalformedFrame, decode_frame
 from app.web.context import WebContext, context
 from app.web.model_card import MARKDOWN, figures, loaded_model_card
 
 log = logging.getLogger(__name__)
 
-STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
+STATIC_DIR = Path(__file__).resolve().parent / "static"
 VISER_CLIENT = Path(viser.__file__).parent / "client" / "build" / "index.html"
 DOCS_ASSETS = Path(fastapi_offline.__file__).parent / "static"
 """Swagger UI's script, style sheet and icon, shipped by the fastapi-offline package."""

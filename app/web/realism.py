@@ -15,7 +15,7 @@ from typing import Any
 from fastapi import APIRouter, Body, Depends, HTTPException
 from pydantic import Field
 
-from app.schemas import Request
+from app.session.schemas import Request
 from app.web.context import WebContext, context, require_control
 from sim.realism import LEVELS, REALISM
 

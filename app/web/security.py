@@ -11,7 +11,7 @@ In order:
    and on every websocket, must be absent (a script, curl), this server's own origin, or an
    ``--allow-origin`` value. This stops a page on another site, open in the same browser,
    from steering the playground.
-3. A request body is read, up to :data:`app.limits.MAX_BODY_BYTES`, before anything parses
+3. A request body is read, up to :data:`app.session.limits.MAX_BODY_BYTES`, before anything parses
    it: a longer one is refused with 413 without being read.
 
 A refusal is 403 (or 413) with a short JSON ``detail`` that names the flag allowing it.
@@ -28,8 +28,8 @@ from urllib.parse import urlsplit
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from app.auth import LOOPBACK_NAMES
-from app.limits import MAX_BODY_BYTES, short
+from app.access.token import LOOPBACK_NAMES
+from app.session.limits import MAX_BODY_BYTES, short
 
 READ_ONLY_METHODS = ("GET", "HEAD", "OPTIONS")
 WILDCARD_HOSTS = ("0.0.0.0", "::", "")

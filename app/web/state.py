@@ -6,7 +6,7 @@ from fastapi import APIRouter, Depends
 from fastapi.responses import PlainTextResponse
 from fastapi.security import HTTPAuthorizationCredentials
 
-from app.telemetry import Snapshot
+from app.session.telemetry import Snapshot
 from app.web.context import WebContext, authorization, bearer, context
 from app.web.model_card import loaded_model_card, model_card_path
 

@@ -7,7 +7,7 @@ import json
 
 from fastapi import APIRouter, Depends, WebSocket, WebSocketDisconnect
 
-from app.telemetry import json_safe
+from app.session.telemetry import json_safe
 from app.web.broadcast import STREAM_QUEUE
 from app.web.context import WebContext, context
 
@@ -16,7 +16,7 @@ router = APIRouter(tags=["stream"])
 
 @router.websocket("/api/stream")
 async def stream(ws: WebSocket, ctx: WebContext = Depends(context)):
-    """A snapshot, then every session event as JSON (:data:`app.telemetry.Event`): ``step`` (one
+    """A snapshot, then every session event as JSON (:data:`app.session.telemetry.Event`): ``step`` (one
     record per 0.2 s control step), ``episode_end``, ``reset``, ``settings``, ``perturbation``."""
     await ws.accept()
     q: asyncio.Queue = asyncio.Queue(STREAM_QUEUE)

@@ -106,7 +106,7 @@ def _evaluation(card: dict) -> list[str]:
         f"{paper['post_capture_rate_deg_s']['mean']} ± {paper['post_capture_rate_deg_s']['std']} | |",
         "",
         (
-            f"Artifact check (`tests/test_policy_artifact.py`): 200 analytic episodes, seed 0: "
+            f"Artifact check (`tests/policies/test_policy_artifact.py`): 200 analytic episodes, seed 0: "
             f"{_pct(ev['analytic_guard']['capture_rate'])}."
         ),
         "",

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 
-from app.scene import LINK_WIDTH
+from app.viewer.scene.bodies import LINK_WIDTH
 from sim import params as P
 
 from .browser import node_screen_point

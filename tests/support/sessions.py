@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from app.limits import MAX_STEPS_PER_REQUEST
+from app.session.limits import MAX_STEPS_PER_REQUEST
 
 TEST_SESSION = dict(policy="zero", initial_condition="ic1", auto_restart=False)
 """Session options of the test servers: no guidance (the chaser never thrusts, so it stays put

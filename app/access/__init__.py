@@ -1,0 +1,1 @@
+"""Who may do what: the control token of classroom mode (``token``) and what each browser tab may send to the viewer (``viewer_guard``). Shared by the viewer and the web app, which never import each other."""

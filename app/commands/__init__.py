@@ -1,0 +1,1 @@
+"""The command lines behind ``capturelab serve`` (``serve``) and ``capturelab render`` (``render``)."""

@@ -1,0 +1,192 @@
+"""``capturelab serve``: the live playground in one process (:class:`app.server.PlaygroundServer`).
+
+The URL is printed once the page is served. Ctrl-C (SIGINT) or SIGTERM stops the loop, then
+the servers, and the process exits 0 with every recording complete. A setting that cannot
+work (an unknown policy or a file that is not weights, a busy port, an unusable folder)
+is one line on stderr naming it, and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import socket
+import sys
+import threading
+
+from app.access.token import ControlToken
+from app.server import DEFAULT_HOST, DEFAULT_PORT, PlaygroundServer, PortInUse, ServerOptions
+from app.session.guidance import DEFAULT_POLICY
+from app.session.limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, SPEED_RANGE
+from app.web.security import WILDCARD_HOSTS
+
+
+def port_number(value: str) -> int:
+    """``--port``'s argparse type."""
+    try:
+        port = int(value)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a port number (0 to 65535)")
+    return port
+
+
+def checked_token(value: str) -> str:
+    """``--token``'s argparse type: a usable token, else the reason."""
+    try:
+        return ControlToken.for_host("0.0.0.0", value).value
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``serve`` subcommand to the capturelab command line."""
+    parser = subparsers.add_parser(
+        "serve",
+        help="run the live playground in the browser",
+        description="Run the live capture playground; prints the URL to open.",
+    )
+    parser.add_argument(
+        "--host", default=DEFAULT_HOST, help=f"interface to bind (default {DEFAULT_HOST}, this machine only)"
+    )
+    parser.add_argument(
+        "--port", type=port_number, default=DEFAULT_PORT, help=f"port of the page (default {DEFAULT_PORT})"
+    )
+    parser.add_argument(
+        "--policy",
+        default=DEFAULT_POLICY,
+        help=f"policy name (d4pg, classical, zero, random, manual) or weights file (default {DEFAULT_POLICY})",
+    )
+    parser.add_argument(
+        "--initial-condition",
+        default=DEMO_START,
+        choices=INITIAL_CONDITIONS,
+        help=f"start of the first episode (default {DEMO_START}: Table 4 IC 2)",
+    )
+    parser.add_argument(
+        "--auto-restart",
+        action="store_true",
+        help="start a new episode by itself after one ends (default: hold the result until the next action)",
+    )
+    parser.add_argument(
+        "--present",
+        action="store_true",
+        help="open every tab in presentation mode: the scene fills the window, large text, a heads-up overlay",
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help=f"simulation speed, {SPEED_RANGE[0]:g} to {SPEED_RANGE[1]:g} (default 1)",
+    )
+    parser.add_argument(
+        "--token",
+        default=None,
+        type=checked_token,
+        help="control token for classroom mode (default: a random one when --host is not "
+        "loopback; open on loopback unless given)",
+    )
+    parser.add_argument(
+        "--allow-origin",
+        metavar="ORIGIN",
+        action="append",
+        default=[],
+        help="let pages at ORIGIN (scheme://host[:port]) send control calls too (repeatable; default: none)",
+    )
+    parser.add_argument(
+        "--allow-host",
+        metavar="NAME",
+        action="append",
+        default=[],
+        help="also answer requests for host name NAME, e.g. behind a proxy (repeatable)",
+    )
+    parser.add_argument(
+        "--record", metavar="DIR", default=None, help="also write every finished episode's telemetry to DIR as CSV"
+    )
+    parser.add_argument(
+        "--history",
+        metavar="N",
+        type=int,
+        default=HISTORY_LIMIT,
+        help=f"finished episodes kept for download, oldest dropped (default {HISTORY_LIMIT})",
+    )
+    parser.set_defaults(func=serve)
+
+
+def page_urls(server: PlaygroundServer) -> list[str]:
+    """The page's URL as people will open it: another machine's first, when it is served to them."""
+    host = server.options.host.strip("[]")
+    if host in WILDCARD_HOSTS:
+        return [f"http://{socket.gethostname()}:{server.port}/", f"http://localhost:{server.port}/"]
+    return [f"{server.url}/"]
+
+
+def banner(server: PlaygroundServer) -> str:
+    """What ``serve`` prints once the page is served: the URL, and the token in classroom mode."""
+    urls = page_urls(server)
+    lines = [f"capturelab playground: {urls[0]}" + (f" (on this machine: {urls[1]})" if len(urls) > 1 else "")]
+    token = server.token.value
+    if token is not None:
+        lines += [
+            f"classroom mode: control token {token}",
+            f"  steer from  {urls[0]}?token={token}",
+            f"  API calls:  Authorization: Bearer {token}",
+            f"  every other tab ({urls[0]}) watches read-only. The token is not shown again.",
+        ]
+    return "\n".join(lines)
+
+
+def serve(args: argparse.Namespace) -> int:
+    """Run until Ctrl-C or SIGTERM; returns the exit status."""
+    import torch
+
+    torch.set_num_threads(1)  # one small actor forward pass per 0.2 s: threads only add contention
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    options = ServerOptions(
+        host=args.host,
+        port=args.port,
+        token=args.token,
+        allow_origins=tuple(args.allow_origin),
+        allow_hosts=tuple(args.allow_host),
+        record_dir=args.record,
+    )
+    try:
+        try:
+            server = PlaygroundServer(
+                options,
+                policy=args.policy,
+                initial_condition=args.initial_condition,
+                present=args.present,
+                speed=args.speed,
+                auto_restart=args.auto_restart,
+                history_limit=args.history,
+            )
+        except PortInUse as exc:
+            print(
+                f"capturelab serve: port {exc.port} is in use on {exc.host} (another server?); "
+                f"choose another with --port N",
+                file=sys.stderr,
+            )
+            return 2
+        except (ValueError, OSError) as exc:
+            print(f"capturelab serve: {exc}", file=sys.stderr)
+            return 2
+        try:
+            server.start()
+            print(banner(server), flush=True)
+            notice = server.session.snapshot()["policy_notice"]
+            if notice:
+                print(notice, file=sys.stderr, flush=True)
+            while not stop.wait(0.5) and server.alive:
+                pass
+        finally:
+            server.stop()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if not stop.is_set():
+        print("capturelab serve: the server stopped on an error (see above)", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,1 @@
+"""Episodes out of the playground: recorded frames (``frames``), the 2-D picture (``scene2d``), mp4/GIF encoding (``video``), the 3-D replay page (``replay3d``), the one way every caller makes those files (``files``) and CSV recording (``recording``)."""

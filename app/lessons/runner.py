@@ -1,0 +1,255 @@
+"""The lesson in progress: one state machine per playground, shared by every tab and the web API.
+
+:class:`LessonRunner` steps through :data:`app.lessons.content.STEPS`. Starting a lesson sets the world
+up (auto-restart off, paused, the first run's policy, start and spin, the lesson's speed); the
+next step asks the question; the next resumes the world and runs the lesson's episodes (a push
+is applied when due, the next run starts when one is done: :meth:`tick`, called a few times a
+second by the panel); the reveal, allowed once every run is done, measures them
+(:func:`app.lessons.content.measure`) and judges which choice they bore out; then the explanation;
+the step after it ends the lesson.
+
+Who may do what is decided outside: the web API lets only the token steer (start, advance,
+stop), the viewer lets only steering tabs press those buttons, and every tab may answer.
+Answers are counted per choice, at most one per tab (a tab's later answer replaces its
+earlier one); nothing names who answered. An answer is taken only while the question is
+asked, and must be a choice index in range: anything else is refused with ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Hashable
+from dataclasses import dataclass
+
+from app.lessons.content import COAST_S, LESSONS, LETTERS, STEP_TITLES, STEPS, Lesson, measure
+from app.session.limits import excerpt
+from app.session.live import LiveSession
+from app.session.telemetry import json_safe
+
+MAX_ANSWERS = 1000
+"""Most answers one question takes (tabs and API calls together)."""
+PREDICT, RUN, REVEAL = STEPS.index("predict"), STEPS.index("run"), STEPS.index("reveal")
+
+
+class NotAsking(ValueError):
+    """An answer came while no question is being asked."""
+
+
+@dataclass
+class RunProgress:
+    """One run of the lesson so far: its episode, when the chaser was pushed [s], whether it is done."""
+
+    episode_id: int
+    push_time: float | None = None
+    done: bool = False
+
+
+class LessonRunner:
+    """The lesson in progress on ``session`` (see the module docstring). Thread-safe."""
+
+    def __init__(self, session: LiveSession, lessons: tuple[Lesson, ...] = LESSONS):
+        self.session = session
+        self.lessons = lessons
+        self._by_key = {lesson.key: lesson for lesson in lessons}
+        self._lock = threading.RLock()
+        self.lesson: Lesson | None = None
+        self.step = 0
+        self._counts: list[int] = []
+        self._voters: dict[Hashable, int] = {}
+        self._anonymous = 0
+        self._runs: list[RunProgress] = []
+        self._measures: list[dict] = []
+        self._judged: int | None = None
+        self.version = 0
+        """Counts changes of what the panel shows (a lesson, a step, an answer, a run's progress)."""
+
+    # ----------------------------------------------------------------------------------
+    def catalogue(self) -> list[dict]:
+        """The lessons: key, title and the number of runs."""
+        return [{"key": x.key, "title": x.title, "runs": len(x.runs)} for x in self.lessons]
+
+    def check_lesson(self, key) -> Lesson:
+        """The lesson named ``key``; ValueError listing the keys otherwise."""
+        lesson = self._by_key.get(key) if isinstance(key, str) else None
+        if lesson is None:
+            raise ValueError(f"unknown lesson {excerpt(key)}; expected one of {list(self._by_key)}")
+        return lesson
+
+    def start(self, key: str) -> dict:
+        """Start lesson ``key`` at its set-up (the world paused at its first run's start)."""
+        lesson = self.check_lesson(key)
+        with self._lock:
+            self.lesson, self.step = lesson, 0
+            self._counts, self._voters, self._anonymous = [0] * len(lesson.choices), {}, 0
+            self._runs, self._measures, self._judged = [], [], None
+            self.session.set_auto_restart(False)
+            self.session.pause()
+            self.session.set_speed(lesson.speed)
+            self._set_up_run(0)
+            self.version += 1
+            return self.state()
+
+    def _set_up_run(self, index: int) -> None:
+        run = self.lesson.runs[index]
+        self.session.set_policy(run.policy)
+        snap = self.session.reset(run.start, target_spin=run.target_spin)
+        self._runs.append(RunProgress(snap["episode_id"]))
+
+    def advance(self) -> dict:
+        """The next step; ValueError with no lesson, or at the reveal while a run is still going."""
+        with self._lock:
+            if self.lesson is None:
+                raise ValueError("no lesson is running; start one first")
+            if self.step + 1 == REVEAL:
+                if not all(r.done for r in self._runs) or len(self._runs) < len(self.lesson.runs):
+                    snap = self.session.snapshot()
+                    raise ValueError(
+                        f"run {len(self._runs)} of {len(self.lesson.runs)} is still going (t = {snap['time']:.1f} s); "
+                        "reveal once it is done"
+                    )
+                self._reveal()
+            if self.step + 1 >= len(STEPS):
+                self.lesson = None
+                self.version += 1
+                return self.state()
+            self.step += 1
+            if self.step == RUN:
+                self._runs[-1].episode_id = self.session.snapshot()["episode_id"]
+                self.session.resume()
+            self.version += 1
+            return self.state()
+
+    def stop(self) -> dict:
+        """End the lesson (the world stays as it is)."""
+        with self._lock:
+            self.lesson = None
+            self.version += 1
+            return self.state()
+
+    def answer(self, choice, voter: Hashable | None = None) -> dict:
+        """Count ``choice`` (an index of the question's choices) from ``voter`` (a tab's id: its
+        earlier answer is replaced; None: an anonymous API call). ValueError unless the question
+        is being asked and ``choice`` is an index in range."""
+        with self._lock:
+            if self.lesson is None or self.step != PREDICT:
+                raise NotAsking("answers are taken only while a lesson asks its question")
+            n = len(self.lesson.choices)
+            if isinstance(choice, bool) or not isinstance(choice, int) or not 0 <= choice < n:
+                raise ValueError(f"choice {excerpt(choice)} is not a choice index from 0 to {n - 1}")
+            previous = self._voters.get(voter) if voter is not None else None
+            if previous is None and sum(self._counts) >= MAX_ANSWERS:
+                raise ValueError(f"this question has taken its {MAX_ANSWERS} answers")
+            if previous is not None:
+                self._counts[previous] -= 1
+            if voter is not None:
+                self._voters[voter] = choice
+            self._counts[choice] += 1
+            self.version += 1
+            return self.state()
+
+    # ----------------------------------------------------------------------------------
+    def tick(self) -> None:
+        """Drive the runs: follow the episode the instructor may have reset to, push the chaser
+        when due, and when a run is done start the next or pause the world after the last."""
+        with self._lock:
+            if self.lesson is None or self.step != RUN or not self._runs or self._runs[-1].done:
+                return
+            progress, spec = self._runs[-1], self.lesson.runs[len(self._runs) - 1]
+            snap = self.session.snapshot()
+            if snap["episode_id"] != progress.episode_id:
+                progress.episode_id, progress.push_time = snap["episode_id"], None
+            if (
+                spec.push_at is not None
+                and progress.push_time is None
+                and snap["phase"] == "running"
+                and snap["time"] >= spec.push_at
+            ):
+                self.session.push_chaser()
+                progress.push_time = snap["time"]
+                self.version += 1
+            if not self._finished(snap):
+                return
+            progress.done = True
+            self.version += 1
+            if len(self._runs) < len(self.lesson.runs):
+                self._set_up_run(len(self._runs))
+                self.session.resume()
+            else:
+                self.session.pause()
+
+    def _finished(self, snap: dict) -> bool:
+        """Whether the current run is over (ended, or captured and watched for COAST_S)."""
+        if snap["outcome"] is None:
+            return False
+        if snap["outcome"] != "captured" or snap["phase"] == "finished":
+            return True
+        summary = next((e for e in self.session.episodes() if e["id"] == snap["episode_id"]), None)
+        return summary is None or snap["time"] >= summary["capture_time"] + COAST_S
+
+    def _reveal(self) -> None:
+        try:
+            self._measures = [measure(self.session.episode(r.episode_id), r.push_time) for r in self._runs]
+        except KeyError:
+            raise ValueError("a run's episode is no longer kept (the history is too short): start again") from None
+        self._judged = self.lesson.judge(self._measures)
+
+    # ----------------------------------------------------------------------------------
+    def state(self) -> dict:
+        """What every tab shows now (JSON-safe): the lesson and step, the step's text, the
+        choices, the number of answers (per choice from the reveal on), the runs' progress and,
+        from the reveal on, the measured figures and the judged choice."""
+        with self._lock:
+            lesson = self.lesson
+            if lesson is None:
+                return {"lesson": None, "lessons": self.catalogue()}
+            step = STEPS[self.step]
+            revealed = self.step >= REVEAL
+            return json_safe(
+                {
+                    "lesson": lesson.key,
+                    "title": lesson.title,
+                    "step": step,
+                    "step_index": self.step,
+                    "steps": list(STEPS),
+                    "text": self.text(),
+                    "question": lesson.question,
+                    "choices": list(lesson.choices),
+                    "answers_total": sum(self._counts),
+                    "answers": list(self._counts) if revealed else None,
+                    "runs": [
+                        {"episode_id": r.episode_id, "push_time": r.push_time, "done": r.done} for r in self._runs
+                    ],
+                    "runs_total": len(lesson.runs),
+                    "measures": self._measures if revealed else None,
+                    "judged": self._judged if revealed else None,
+                }
+            )
+
+    def text(self) -> str:
+        """The current step as Markdown (the panel shows it to every tab)."""
+        with self._lock:
+            lesson = self.lesson
+            if lesson is None:
+                return ""
+            step = STEPS[self.step]
+            head = f"### {lesson.title}\n\n**Step {self.step + 1} of {len(STEPS)} · {STEP_TITLES[step]}**\n\n"
+            choices = "\n".join(f"- **{LETTERS[i]}.** {c}" for i, c in enumerate(lesson.choices))
+            if step == "set_up":
+                return head + lesson.set_up
+            if step == "predict":
+                return f"{head}{lesson.question}\n\n{choices}\n\nAnswers so far: {sum(self._counts)}."
+            if step == "run":
+                done = sum(r.done for r in self._runs)
+                status = "done: reveal the result" if done == len(lesson.runs) else "running"
+                return (
+                    f"{head}{lesson.question}\n\n{choices}\n\nRun {min(done + 1, len(lesson.runs))} of "
+                    f"{len(lesson.runs)}: {status}. Answers: {sum(self._counts)}."
+                )
+            if step == "reveal":
+                tally = " · ".join(f"{LETTERS[i]}: {n}" for i, n in enumerate(self._counts))
+                return (
+                    f"{head}{lesson.reveal(self._measures)}\n\n"
+                    f"**This run bore out {LETTERS[self._judged]}**: {lesson.choices[self._judged]}.\n\n"
+                    f"The class answered {tally}."
+                )
+            return head + lesson.explain

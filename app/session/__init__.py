@@ -1,0 +1,1 @@
+"""The live world: ``LiveSession`` (``live``), its episodes and recorded runs, the guidance flying, manual guidance, the ghost run, events, the telemetry formats, input limits and request schemas. Imports no viewer, web or export module."""

@@ -1,0 +1,194 @@
+"""Lessons in the Learn tab: each one end to end in real Chromium (set-up, a prediction, the run,
+the reveal with that run's own figures, the explanation); in classroom mode a watching tab
+follows the instructor's step and may answer but not steer; bad answers are refused.
+
+Real server (uvicorn, the pymunk twin flown by the shipped policy and the classical baseline,
+viser), real Debian Chromium via Playwright. The runs are sped up to 10x by the test (a lesson
+itself runs at its own speed)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import httpx
+import pytest
+from support.browser import choose, fresh_start, open_landing
+from support.sessions import TEST_SESSION
+from support.waiting import wait_until
+
+from app.lessons.content import LESSONS, LETTERS, seconds
+from app.lessons.runner import MAX_ANSWERS, LessonRunner, NotAsking
+from app.server import PlaygroundServer, ServerOptions
+from sim import params as P
+
+pytestmark = pytest.mark.browser
+
+TOKEN = "lesson-secret-1234"
+VIEWPORT = {"width": 880, "height": 600}
+JSON = {"content-type": "application/json"}
+CLICK_TIMEOUT_MS = 90_000
+"""How long a click may wait for a tab under software WebGL on a busy machine [ms]."""
+RUN_TIMEOUT = 90.0
+"""Wall time the runs of one lesson may take at 10x on a loaded machine [s]."""
+
+
+def runs_done(runner) -> bool:
+    state = runner.state()
+    return len(state["runs"]) == state["runs_total"] and all(r["done"] for r in state["runs"])
+
+
+def shows(page, text: str) -> bool:
+    return page.get_by_text(text, exact=False).count() > 0
+
+
+@pytest.mark.parametrize("lesson", LESSONS, ids=[x.key for x in LESSONS])
+def test_each_lesson_runs_end_to_end(shared_playground, lesson):
+    server, page = shared_playground
+    session, runner = server.session, server.viewer.lessons
+    page.set_default_timeout(CLICK_TIMEOUT_MS)
+    runner.stop()
+    fresh_start(server, page)
+    page.get_by_role("tab", name="Learn").click()
+    choose(page, "Lesson", lesson.title)
+    page.get_by_role("button", name="Start lesson").click()
+
+    # set-up: the world at the first run's start, with its policy and spin, paused
+    assert wait_until(lambda: runner.state()["lesson"] == lesson.key, timeout=10.0)
+    first = lesson.runs[0]
+    snap = session.snapshot()
+    assert snap["paused"] and snap["policy"] == first.policy and snap["initial_condition"] == first.start
+    spin = first.target_spin if first.target_spin is not None else P.TABLE4_INITIAL_CONDITIONS[first.start]["qd_t"]
+    assert snap["target_spin"] == pytest.approx(spin, abs=1e-9)
+    assert wait_until(lambda: shows(page, "Step 1 of 5 · Set-up"), timeout=10.0)
+
+    # predict: the choices are buttons; one answer from this tab is counted
+    page.get_by_role("button", name="Ask the question").click()
+    answer = page.get_by_role("button", name=f"B: {lesson.choices[1]}")
+    assert wait_until(answer.is_visible, timeout=10.0)
+    answer.click()
+    assert wait_until(lambda: runner.state()["answers_total"] == 1, timeout=10.0)
+    assert wait_until(lambda: shows(page, "Answers so far: 1."), timeout=10.0)
+
+    # run (sped up by the test), then reveal with the figures of these runs
+    session.set_speed(10.0)
+    page.get_by_role("button", name="Run it").click()
+    assert wait_until(lambda: runs_done(runner), timeout=RUN_TIMEOUT), runner.state()
+    assert session.snapshot()["paused"], "the world holds the last run's end"
+    page.get_by_role("button", name="Reveal").click()
+    assert wait_until(lambda: runner.state()["step"] == "reveal", timeout=10.0)
+    state = runner.state()
+    assert state["answers"] == [0, 1] + [0] * (len(lesson.choices) - 2)
+    assert 0 <= state["judged"] < len(lesson.choices)
+    summaries = [session.episode(r["episode_id"])["episode"] for r in state["runs"]]
+    assert [s["policy"] for s in summaries] == [r.policy for r in lesson.runs]
+    assert wait_until(lambda: shows(page, f"This run bore out {LETTERS[state['judged']]}"), timeout=10.0)
+    for summary, measured in zip(summaries, state["measures"], strict=True):
+        assert measured["outcome"] == summary["outcome"] and measured["capture_time"] == summary["capture_time"]
+        when = summary["capture_time"] if summary["outcome"] == "captured" else summary["duration"]
+        assert shows(page, seconds(when)), f"the reveal shows this run's time {seconds(when)}"
+    assert shows(page, "The class answered A: 0 · B: 1")
+
+    # explain, then the list again
+    page.get_by_role("button", name="Explain").click()
+    assert wait_until(lambda: shows(page, "Step 5 of 5 · Explain"), timeout=10.0)
+    page.get_by_role("button", name="Finish the lesson").click()
+    assert wait_until(lambda: runner.state()["lesson"] is None, timeout=10.0)
+
+
+# ---------------------------------------------------------------------------------------- classroom
+@pytest.fixture(scope="module")
+def classroom():
+    with PlaygroundServer(ServerOptions(token=TOKEN), **TEST_SESSION) as server:
+        yield server
+
+
+def test_a_watching_tab_follows_the_instructor_and_answers_but_cannot_steer(classroom, open_page):
+    runner, guard = classroom.viewer.lessons, classroom.guard
+    runner.stop()
+    teacher, lead = open_landing(open_page, f"{classroom.url}/?token={TOKEN}", VIEWPORT, timeout_ms=CLICK_TIMEOUT_MS)
+    student, follow = open_landing(open_page, f"{classroom.url}/", VIEWPORT, timeout_ms=CLICK_TIMEOUT_MS)
+    assert wait_until(lambda: student.locator("#access").inner_text() == "watching (read-only)", timeout=10)
+    assert wait_until(lambda: teacher.locator("#access").inner_text() == "instructor control", timeout=10)
+    for frame in (lead, follow):
+        frame.get_by_role("tab", name="Learn").click()
+    lesson = LESSONS[0]
+    choose(lead, "Lesson", lesson.title)
+    lead.get_by_role("button", name="Start lesson").click()
+    assert wait_until(lambda: shows(follow, "Step 1 of 5 · Set-up"), timeout=10.0), "the student's tab follows"
+
+    dropped = guard.dropped_messages
+    follow.get_by_role("button", name="Ask the question").click()  # steering from a watching tab: dropped
+    assert wait_until(lambda: guard.dropped_messages > dropped, timeout=10.0)
+    time.sleep(0.5)
+    assert runner.state()["step"] == "set_up"
+
+    lead.get_by_role("button", name="Ask the question").click()
+    assert wait_until(lambda: shows(follow, "Step 2 of 5 · Predict"), timeout=10.0)
+    follow.get_by_role("button", name=f"C: {lesson.choices[2]}").click()
+    assert wait_until(lambda: runner._counts == [0, 0, 1, 0], timeout=10.0)
+    follow.get_by_role("button", name=f"B: {lesson.choices[1]}").click()  # a tab's new answer replaces its old
+    assert wait_until(lambda: runner._counts == [0, 1, 0, 0], timeout=10.0)
+    assert wait_until(lambda: shows(lead, "Answers so far: 1."), timeout=10.0), "the instructor sees the count"
+    assert runner.state()["answers"] is None, "per-choice counts wait for the reveal"
+    assert all(isinstance(voter, int) for voter in runner._voters), "only tab numbers are kept, no names"
+
+    with httpx.Client(base_url=classroom.url, timeout=30.0) as api:
+        assert api.post("/api/lessons/advance").status_code == 401
+        assert api.post("/api/lessons/stop", headers={"Authorization": "Bearer wrong-token"}).status_code == 403
+        assert api.post("/api/lessons/start", json={"lesson": "push"}).status_code == 401
+        assert api.post("/api/lessons/answer", json={"choice": 3}).status_code == 200  # answering is open
+        assert api.get("/api/lessons/current").json()["answers_total"] == 2
+    assert runner.state()["step"] == "predict" and runner.lesson is lesson
+    runner.stop()
+
+
+def test_bad_answers_are_refused_and_nothing_breaks(classroom):
+    runner, session = classroom.viewer.lessons, classroom.session
+    runner.stop()
+    good = {"Authorization": f"Bearer {TOKEN}"}
+    with httpx.Client(base_url=classroom.url, timeout=30.0) as api:
+        assert api.post("/api/lessons/answer", json={"choice": 0}).status_code == 409  # no question asked
+        assert api.post("/api/lessons/start", json={"lesson": "nope"}, headers=good).status_code == 422
+        assert api.post("/api/lessons/advance", headers=good).status_code == 409
+        assert api.post("/api/lessons/start", json={"lesson": "push"}, headers=good).status_code == 200
+        assert api.post("/api/lessons/answer", json={"choice": 1}).status_code == 409  # still at the set-up
+        assert api.post("/api/lessons/advance", headers=good).json()["step"] == "predict"
+        for bad in (-1, 3, 4, 99, 1.5, "1", True, None, [1], {"x": 1}):
+            reply = api.post("/api/lessons/answer", json={"choice": bad})
+            assert reply.status_code == 422, (bad, reply.text)
+        infinite = api.post("/api/lessons/answer", content=b'{"choice": Infinity}', headers=JSON)
+        assert infinite.status_code == 422
+        assert api.post("/api/lessons/answer", json={"choice": 1, "name": "Ann"}).status_code == 422
+        assert api.post("/api/lessons/answer", json={}).status_code == 422
+        assert api.get("/api/lessons/current").json()["answers_total"] == 0
+        assert api.post("/api/lessons/advance", headers=good).json()["step"] == "run"
+        reply = api.post("/api/lessons/advance", headers=good)
+        assert reply.status_code == 409 and "still going" in reply.json()["detail"]
+    runner.stop()
+    before = session.time
+    assert wait_until(lambda: session.time > before, timeout=10.0), "the world runs on"
+    snap = session.snapshot()
+    assert all(math.isfinite(v) for v in (snap["chaser"]["x"], snap["target"]["omega"], snap["time"]))
+
+
+def test_answers_are_capped_and_one_per_tab(classroom):
+    runner = LessonRunner(classroom.session)
+    runner.start("momentum")
+    with pytest.raises(NotAsking):
+        runner.answer(0, voter=1)
+    runner.advance()
+    for bad in (-1, 4, 2.0, "0", True, None, math.nan):
+        with pytest.raises(ValueError, match="choice"):
+            runner.answer(bad, voter=7)
+    for voter in range(5):
+        runner.answer(voter % 2, voter=voter)
+    runner.answer(3, voter=0)
+    assert runner._counts == [2, 2, 0, 1]
+    runner._counts = [MAX_ANSWERS, 0, 0, 0]
+    with pytest.raises(ValueError, match="answers"):
+        runner.answer(1)
+    runner.advance()
+    with pytest.raises(NotAsking):
+        runner.answer(0, voter=1)
+    runner.stop()
