@@ -180,10 +180,13 @@ PRESETS = {
     # ``v2`` for the lab (docs/training.md, "v3"): spins drawn over +/-15 deg/s, each env's
     # sensor noise, actuation delay and target mass/inertia spread drawn per episode between
     # none and twice the lab's, and a de-spin shaping of 5 reward per deg/s of post-capture
-    # spin (at most 25) on top of Eq. 5's momentum term (about 3.8 per deg/s).
+    # spin (at most 25) on top of Eq. 5's momentum term (about 3.8 per deg/s). In fp32: on
+    # this machine's CPU (no bf16 instructions) one learner update at batch 256 took 0.33 s
+    # under bf16 autocast against 0.033 s in fp32, one thread, core shared.
     "v3": replace(
         _V2,
         name="v3",
+        bf16=False,
         train_spin_half_range=math.radians(15.0),
         randomise_sensor_noise=2.0,
         randomise_action_delay=2.0,

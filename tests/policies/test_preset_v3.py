@@ -18,6 +18,7 @@ def test_v3_is_v2_plus_the_lab_fields():
     changed = {k for k in v3 if v3[k] != v2[k]}
     assert changed == {
         "name",
+        "bf16",
         "train_spin_half_range",
         "randomise_sensor_noise",
         "randomise_action_delay",
