@@ -3,7 +3,13 @@
 The same task as :class:`sim.env.CaptureEnv` (observation, reward and termination come from
 :func:`sim.task.evaluate`, with N = 1), flown in a real physics engine: contacts are physical,
 docking creates a rigid pin joint, the post-capture spin comes out of the physics, and the
-world can be pushed around. The scene itself is built by :mod:`sim.twin.scene`.
+world can be pushed around.
+
+``TwinWorld`` composes the parts of the package: the scene (:mod:`sim.twin.scene`), its settings
+(:mod:`sim.twin.config`), the capture pin and the grab joint (:mod:`sim.twin.capture`), the
+perturbations (:mod:`sim.twin.perturbations`), the contact log, episode record and read views
+(:mod:`sim.twin.telemetry`) and the lab physics (:mod:`sim.twin.lab.physics`); it holds the
+guidance step itself (controller, held effort, fuel, the task's verdict) and the physics loop.
 
 Episode interface (gym-like, one episode, no auto-reset)
 --------------------------------------------------------
@@ -40,10 +46,8 @@ Differences from the analytic model (by design)
   physical contact is reported as an event.
 * The target is a free body: contacts and perturbations can move it.
 * Capture is checked at every sub-step: when the end-effector is within the docking radius
-  of the port, a ``PivotJoint`` at the current end-effector point and a ``GearJoint`` weld
-  link 3 to the target, and three more ``GearJoint``s lock the arm; the solver then runs
-  ``capture_iterations`` sweeps for as long as the capture lasts. After
-  :meth:`TwinWorld.release_capture` capture re-arms once the end-effector has left the radius.
+  of the port, a pin welds link 3 to the target and the arm locks (:mod:`sim.twin.capture`).
+  After :meth:`TwinWorld.release_capture` capture re-arms once the end-effector has left the radius.
 
 Evaluation conditions (:mod:`sim.realism`): sensor noise and actuation delay act in
 :meth:`TwinWorld.measured_state` and :meth:`TwinWorld.act`; the lab physics (thrusters, plume,
@@ -55,135 +59,32 @@ Units are SI and radians throughout (angles in degrees appear only in error mess
 
 from __future__ import annotations
 
-import itertools
 import math
-from collections import deque
-from dataclasses import asdict, dataclass
 
 import numpy as np
-import pymunk
 
 from sim import params as P
 from sim.controller import control_effort
-from sim.geometry import point_on_table, square_within_table
 from sim.initial_conditions import InitialConditions, sample
 from sim.realism import ActionDelay, Realism, get_realism, realism_generator
-from sim.task import REWARD_TERMS, Outcome, evaluate, observe, wrap_angle
+from sim.task import Outcome, evaluate, observe
+from sim.twin.capture import Docking
+from sim.twin.config import TwinConfig
 from sim.twin.lab.physics import LabPhysics, check_substep
+from sim.twin.perturbations import ASSEMBLIES, Perturbations, overlap
 from sim.twin.scene import (
-    BODY_NAMES,
     CHASER_BODY_NAMES,
-    DOCKING_PORT_SENSOR,
-    END_EFFECTOR_SENSOR,
     Scene,
     body_momenta,
     build_scene,
-    centre_of_gravity,
     docking_port_point,
     end_effector_point,
     generalised_state,
-    pivot_separation,
 )
+from sim.twin.telemetry import MID_WAY, ContactLog, EpisodeRecord, state_view, telemetry_view
 from sim.validation import finite_scalar, finite_vector
 
-ASSEMBLIES = ("chaser", "target")
-"""Names accepted by :meth:`TwinWorld.set_pose`."""
-MID_WAY = "mid_way"
-APPROACHING = "approaching"
-
-
-@dataclass(frozen=True)
-class TwinConfig:
-    """Settings of the twin (``docs/twin.md`` explains each default).
-
-    substep: physics sub-step [s]; must divide the 0.2 s guidance step. pymunk integrates to
-        first order in it; at 1 ms the twin and CaptureEnv fly a 60 s closed loop within
-        0.01 mm at the end-effector (``bench/twin_accuracy.py``).
-    iterations: solver iterations (a capture with locked joints needs >= 20 at 1 ms).
-    capture_iterations: solver iterations while captured. The locked chain (link 3 is 0.11 kg
-        between two 12 kg bodies) needs them: the capture shock rings for ~1.5 s at 30 iterations
-        and ~0.3 s at 100, and at 30 the welded pair slowly gains energy until it blows up
-        (~20 s after capture, measured: IC 1 with the shipped policy, kinetic energy 1.15 mJ ->
-        58 J), while at 100 it holds 1.153 mJ and h/I to every printed digit over 30 s.
-    collision_slop: allowed overlap [m] (pymunk's default 0.1 assumes pixels).
-    link_radius: half thickness of the arm links' capsules [m] (a modelling choice; the
-        original has no arm geometry).
-    friction, elasticity: contact coefficients of every shape.
-    drag_max_force: force cap of the grab joint [N].
-    drag_speed: fastest the grab point moves towards its goal [m/s]. A joint separates by
-        about (relative speed x substep) when a limit is hit, so a whipped light link 3 at
-        1 m/s reaches ~1 mm; 0.5 m/s keeps every drag under 0.5 mm.
-    grab_tolerance: how far from a body's shapes a grab or impulse point may be [m].
-    limit_tolerance: a joint within this of +/-90 deg counts as at its limit [rad].
-    max_impulse: largest accepted impulse [N s].
-    max_target_spin: largest accepted |target spin| [rad/s].
-    max_advance: longest accepted :meth:`TwinWorld.advance` slice [s].
-    contact_event_limit: how many contact events are kept.
-    """
-
-    substep: float = 1.0 / 1000.0
-    iterations: int = 30
-    capture_iterations: int = 100
-    collision_slop: float = 0.001
-    link_radius: float = 0.005
-    friction: float = 0.5
-    elasticity: float = 0.0
-    drag_max_force: float = 10.0
-    drag_speed: float = 0.5
-    grab_tolerance: float = 0.05
-    limit_tolerance: float = 1e-3
-    max_impulse: float = 1.0
-    max_target_spin: float = 1.0
-    max_advance: float = 10.0
-    contact_event_limit: int = 1000
-
-    def __post_init__(self):
-        for name, value in asdict(self).items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"TwinConfig.{name} must be a finite non-negative number, got {value!r}")
-        positive = (
-            "substep",
-            "iterations",
-            "capture_iterations",
-            "drag_max_force",
-            "drag_speed",
-            "max_advance",
-            "contact_event_limit",
-        )
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"TwinConfig.{name} must be positive, got {getattr(self, name)!r}")
-        ratio = P.CONTROL_DT / self.substep
-        if abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ValueError(
-                f"TwinConfig.substep = {self.substep!r} s does not divide the {P.CONTROL_DT} s guidance step"
-            )
-
-    @property
-    def substeps_per_step(self) -> int:
-        """Physics sub-steps per 0.2 s guidance step."""
-        return round(P.CONTROL_DT / self.substep)
-
-
-@dataclass
-class Capture:
-    """A rigid capture: when it happened [s], the pin point [m], the spin predicted just before
-    [rad/s], and the joints that hold it (pin, weld, three arm locks)."""
-
-    time: float
-    pin: tuple[float, float]
-    predicted_rate: float
-    joints: tuple[pymunk.Constraint, ...]
-
-
-@dataclass
-class Grab:
-    """A drag in progress: the grabbed body's name, the kinematic mouse body, its joint, the goal [m]."""
-
-    body: str
-    mouse: pymunk.Body
-    joint: pymunk.PivotJoint
-    goal: tuple[float, float]
+__all__ = ["ASSEMBLIES", "TwinConfig", "TwinWorld"]
 
 
 class TwinWorld:
@@ -233,19 +134,20 @@ class TwinWorld:
         if seed is not None:
             self.rng = np.random.default_rng(seed)
             self.realism_rng = realism_generator(seed)
+        chaser, slop = set(CHASER_BODY_NAMES), self.config.collision_slop
         if initial_conditions is not None:
             initial_conditions.validate()
             if len(initial_conditions) != 1:
                 raise ValueError(f"initial_conditions holds {len(initial_conditions)} starts, expected 1")
             scene = self._build(initial_conditions)
-            problem = self._overlap(scene, set(CHASER_BODY_NAMES))
+            problem = overlap(scene, chaser, slop)
             if problem:
                 raise ValueError(f"initial conditions {initial_conditions.as_fields()} are infeasible: {problem}")
         else:
             while True:
                 ic = sample(self.rng, 1, self.variant, self.reject_zone_starts, self.realism.target_spin_half_range)
                 scene = self._build(ic)
-                if not self._overlap(scene, set(CHASER_BODY_NAMES)):
+                if not overlap(scene, chaser, slop):
                     break
         self._start(scene)
         return self.observation()
@@ -266,9 +168,10 @@ class TwinWorld:
         )
 
     def _start(self, scene: Scene) -> None:
+        c = self.config
         self._scene = scene
         self._target_scale = self.realism.draw_target_scales(self.realism_rng, 1)
-        self._lab = LabPhysics(self.realism, scene, self.config.substep)
+        self._lab = LabPhysics(self.realism, scene, c.substep)
         self._lab.set_mass_properties(self._target_scale[0])
         self._delay = ActionDelay(self.realism.action_delay_steps, 1)
         self._frame, self._frame_time = None, -1
@@ -280,28 +183,12 @@ class TwinWorld:
         self._active_substeps = 0
         self._fuel = np.zeros(3)
         self._period_left = 0
-        self._steps = 0
-        self._midway_armed = True
-        self._episode_return = 0.0
-        self._return_terms = np.zeros(len(REWARD_TERMS))
-        self._episode_over = False
-        self._status = APPROACHING
-        self._status_times = {APPROACHING: 0.0}
-        self._capture: Capture | None = None
-        self._capture_armed = True
-        self._dock_pending = False
-        self._grab: Grab | None = None
+        self._record = EpisodeRecord()
         self._slice_debt = 0.0
-        self._contacts: deque = deque(maxlen=int(self.config.contact_event_limit))
-        self._contact_count = 0
+        self._contacts = ContactLog(scene, int(c.contact_event_limit), lambda: (self._substeps + 1) * c.substep)
         self._step_contacts_from = 0
-        scene.space.on_collision(None, None, begin=self._contact_begin, separate=self._contact_end)
-        scene.space.on_collision(
-            END_EFFECTOR_SENSOR,
-            DOCKING_PORT_SENSOR,
-            pre_solve=self._in_docking_radius,
-            separate=self._left_docking_radius,
-        )
+        self._docking = Docking(scene, c)
+        self._perturbations = Perturbations(scene, c, self._docking)
 
     def set_realism(self, realism: str | Realism) -> None:
         """Switch the evaluation condition live (a name or a :class:`~sim.realism.Realism`, validated
@@ -334,6 +221,18 @@ class TwinWorld:
             raise ValueError("the twin has no world yet: call reset() first")
         return self._scene
 
+    # ------------------------------------------------------------------ read views
+    @property
+    def scene(self) -> Scene:
+        """The pymunk scene of the episode (bodies, joints, space); ValueError before reset()."""
+        return self._require_scene()
+
+    @property
+    def lab(self) -> LabPhysics:
+        """The lab physics flying the present condition; ValueError before reset()."""
+        self._require_scene()
+        return self._lab
+
     @property
     def time(self) -> float:
         """Simulated time since reset [s]."""
@@ -342,20 +241,20 @@ class TwinWorld:
     @property
     def captured(self) -> bool:
         """The target is rigidly pinned to the end-effector."""
-        return self._capture is not None
+        return self._docking.capture is not None
 
     @property
     def status(self) -> str:
         """approaching, mid_way, captured, collided, off_table or timeout. The task's verdict comes
         at the end of each guidance step; a pin that forms inside a step reads captured at once."""
-        if self._capture is not None and not self._episode_over:
+        if self._docking.capture is not None and not self._record.over:
             return Outcome.CAPTURED.label
-        return self._status
+        return self._record.status
 
     @property
     def episode_over(self) -> bool:
         """The episode has an outcome; guidance has stopped, the physics goes on."""
-        return self._episode_over
+        return self._record.over
 
     @property
     def guidance_due(self) -> bool:
@@ -382,6 +281,48 @@ class TwinWorld:
         q, qd, tp, tv = self.measured_state()
         return observe(q[None], qd[None], tp[None], tv[None])[0]
 
+    def state(self) -> dict:
+        """Plain-data snapshot: time, generalised state and every body's pose and velocity."""
+        return state_view(self._require_scene(), self.time, self.generalised_state())
+
+    def telemetry(self) -> dict:
+        """Everything the playground shows, as plain data (SI units, radians).
+
+        Momentum, energy and the combined centre of mass are measured from the bodies
+        (:func:`sim.twin.scene.body_momenta`). Keys:
+
+        * ``state`` (see :meth:`state`);
+        * ``linear_momentum`` {chaser, target, total} (2,) [kg m/s]; ``angular_momentum``
+          {chaser, target, total} about the combined centre of mass [N m s]; ``inertia_total``
+          [kg m^2]; ``kinetic_energy`` [J]; ``combined_com`` (2,) [m];
+        * ``post_capture_rate`` {predicted (h_cmt / I_total now), at_capture, measured (the
+          target's spin once captured, else None)} [rad/s];
+        * ``fuel`` {force: integral of |F| dt [N s], base_torque: integral of |tau_c| dt,
+          joint_torque: integral of sum |tau_i| dt [N m s]}; ``effort`` (6,);
+        * ``status``, ``status_times`` {status: first time [s]}; ``episode`` {steps, return,
+          return_terms {each of :data:`sim.task.REWARD_TERMS`: its sum so far}, midway_armed, over};
+          ``capture`` (None or {time, pin, predicted_rate});
+        * ``grab`` (None or {body, goal, point}); ``docking_distance`` [m]; ``joints_at_limit``
+          (3,); ``joint_separation`` [m] (largest pivot-anchor gap); ``contacts`` (events
+          {time, event begin|end, bodies, point}); ``lab`` (:meth:`lab_readout`).
+        """
+        scene = self._require_scene()
+        self._flush_fuel()
+        return telemetry_view(
+            scene,
+            self.state(),
+            capture=self._docking.capture,
+            grab=self._perturbations.grabbed,
+            record=self._record,
+            status=self.status,
+            fuel=self._fuel,
+            effort=self._effort,
+            contacts=self._contacts,
+            lab=self.lab_readout(),
+            limit_tolerance=self.config.limit_tolerance,
+        )
+
+    # ------------------------------------------------------------------ guidance steps
     def act(self, action) -> np.ndarray:
         """Start a 0.2 s guidance step with ``action`` (6,) (desired accelerations; finite values
         beyond the bounds are clipped). Returns the held effort u (6,) [N, N m]: the controller's
@@ -391,7 +332,7 @@ class TwinWorld:
         a = np.clip(finite_vector("action", action, 6), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
         self._require_idle()
         a = self._delay(a[None])[0]
-        if self._episode_over or self.captured:
+        if self._record.over or self.captured:
             effort = np.zeros(6)
         else:
             q, qd, _, _ = self.measured_state()
@@ -426,7 +367,7 @@ class TwinWorld:
         self._step_start = (desired, self.generalised_state()[1])
         self._hold(effort)
         self._period_left = self.config.substeps_per_step
-        self._step_contacts_from = self._contact_count
+        self._step_contacts_from = self._contacts.count
 
     def hold_effort(self, effort) -> None:
         """Hold a generalised effort u = [F_x, F_y, tau_c, tau_1, tau_2, tau_3] (6,) [N, N m]
@@ -502,17 +443,18 @@ class TwinWorld:
         self._period_left = 0
         q, qd, tp, tv = self.generalised_state()
         at_limit = np.abs(q[3:]) >= P.JOINT_LIMIT - self.config.limit_tolerance
+        record = self._record
         outcome, reward, collision = Outcome.RUNNING, 0.0, 0
-        if not self._episode_over:
-            self._steps += 1
+        if not record.over:
+            record.steps += 1
             result = evaluate(
                 q[None],
                 qd[None],
                 tp[None],
                 tv[None],
                 np.array([at_limit.sum()]),
-                np.array([self._midway_armed]),
-                np.array([self._steps]),
+                np.array([record.midway_armed]),
+                np.array([record.steps]),
                 self.variant,
                 self.original_momentum_bugs,
                 target_scale=self._target_scale if (self._target_scale != 1.0).any() else None,
@@ -521,20 +463,19 @@ class TwinWorld:
             collision = int(result.collision[0])
             h, rate = float(result.h_cmt[0]), float(result.post_capture_rate[0])
             distance = float(result.docking_distance[0])
-            if self._midway_armed and not result.midway_armed[0]:
-                self._set_status(MID_WAY)
-            self._midway_armed = bool(result.midway_armed[0])
-            self._episode_return += reward
-            self._return_terms += result.reward_terms[0]
+            if record.midway_armed and not result.midway_armed[0]:
+                record.set_status(MID_WAY, self.time)
+            record.midway_armed = bool(result.midway_armed[0])
+            record.episode_return += reward
+            record.return_terms += result.reward_terms[0]
             if outcome != Outcome.RUNNING:
-                self._episode_over = True
-                self._set_status(outcome.label)
+                record.over = True
+                record.set_status(outcome.label, self.time)
                 self._hold(np.zeros(6))
         else:
             momenta = body_momenta(self._scene)
             h, rate = momenta.angular["total"], momenta.angular["total"] / momenta.inertia_total
             distance = float((end_effector_point(self._scene) - docking_port_point(self._scene)).length)
-        new = self._contact_count - self._step_contacts_from
         info = {
             "outcome": int(outcome),
             "collision": collision,
@@ -542,26 +483,22 @@ class TwinWorld:
             "post_capture_rate": rate,
             "docking_distance": distance,
             "target_spin": float(tv[2]),
-            "episode_return": self._episode_return,
-            "episode_length": self._steps,
+            "episode_return": record.episode_return,
+            "episode_length": record.steps,
             "task_reward": reward,
             "joints_at_limit": at_limit,
             "status": self.status,
             "time": self.time,
             "captured": self.captured,
-            "episode_over": self._episode_over,
+            "episode_over": record.over,
             "effort": self._effort.copy(),
             "desired_acceleration": self._step_start[0].copy(),
             "achieved_acceleration": (qd - self._step_start[1]) / P.CONTROL_DT,
-            "contacts": list(self._contacts)[-new:] if new else [],
+            "contacts": self._contacts.since(self._step_contacts_from),
         }
         terminated = outcome in (Outcome.CAPTURED, Outcome.COLLIDED, Outcome.OFF_TABLE)
         truncated = outcome == Outcome.TIMEOUT
         return self.observation(), reward, terminated, truncated, info
-
-    def _set_status(self, status: str) -> None:
-        self._status = status
-        self._status_times.setdefault(status, self.time)
 
     # ------------------------------------------------------------------ physics loop
     def _run(self, n: int) -> None:
@@ -569,13 +506,13 @@ class TwinWorld:
         sensors during a sub-step is made right after it."""
         if n <= 0:
             return
-        scene = self._scene
+        scene, docking, perturbations = self._scene, self._docking, self._perturbations
         space, dt = scene.space, self.config.substep
         base, l1, l2, l3, _ = scene.ordered()
         lab = self._lab
         for _ in range(n):
-            if self._grab is not None:
-                self._move_mouse(dt)
+            if perturbations.grabbed is not None:
+                perturbations.move_grab(dt)
             if self._effort_on:
                 fx, fy, t0, t1, t2, t3 = self._applied
                 if not lab.drives_base:
@@ -589,313 +526,47 @@ class TwinWorld:
                 lab.substep()
             space.step(dt)
             self._substeps += 1
-            if self._dock_pending:
-                self._attach()
-
-    def _attach(self) -> None:
-        """Pin the end-effector to the target where it is now, and lock the arm."""
-        scene = self._scene
-        b = scene.bodies
-        momenta = body_momenta(scene)
-        predicted = momenta.angular["total"] / momenta.inertia_total
-        link3, target = b["link3"], b["target"]
-        ee = end_effector_point(scene)
-        pin = pymunk.PivotJoint(link3, target, ee)
-        pin.collide_bodies = False
-        weld = pymunk.GearJoint(link3, target, target.angle - link3.angle, 1.0)
-        chain = [b[n] for n in CHASER_BODY_NAMES]
-        locks = [pymunk.GearJoint(p, c, c.angle - p.angle, 1.0) for p, c in itertools.pairwise(chain)]
-        scene.space.add(pin, weld, *locks)
-        scene.space.iterations = int(self.config.capture_iterations)
-        self._dock_pending = False
-        self._capture = Capture(self.time, (float(ee.x), float(ee.y)), predicted, (pin, weld, *locks))
-        self._hold(np.zeros(6))
+            if docking.pending:
+                docking.attach(self.time)
+                self._hold(np.zeros(6))
 
     def release_capture(self) -> None:
         """Remove the capture pin and the arm locks. Capture re-arms once the end-effector has
         left the docking radius. ValueError if nothing is captured."""
         self._require_scene()
-        if self._capture is None:
-            raise ValueError("release_capture(): the target is not captured")
-        self._scene.space.remove(*self._capture.joints)
-        self._scene.space.iterations = int(self.config.iterations)
-        self._capture = None
-        self._capture_armed = False
+        self._docking.release()
 
-    # ------------------------------------------------------------------ contacts
-    def _in_docking_radius(self, arbiter, space, data) -> None:
-        """Sensors touch: capture (after this sub-step) if armed and strictly within the radius."""
-        if self._capture is None and self._capture_armed and not self._dock_pending:
-            gap = (end_effector_point(self._scene) - docking_port_point(self._scene)).length
-            self._dock_pending = gap < P.DOCKING_RADIUS
-
-    def _left_docking_radius(self, arbiter, space, data) -> None:
-        self._capture_armed = True
-
-    def _contact_event(self, kind: str, arbiter: pymunk.Arbiter) -> None:
-        a, b = arbiter.shapes
-        if a.sensor or b.sensor:
-            return
-        points = arbiter.contact_point_set.points if kind == "begin" else ()
-        self._contacts.append(
-            {
-                "time": (self._substeps + 1) * self.config.substep,
-                "event": kind,
-                "bodies": (self._scene.names.get(a.body, "?"), self._scene.names.get(b.body, "?")),
-                "point": (float(points[0].point_a.x), float(points[0].point_a.y)) if points else None,
-            }
-        )
-        self._contact_count += 1
-
-    def _contact_begin(self, arbiter, space, data) -> None:
-        self._contact_event("begin", arbiter)
-
-    def _contact_end(self, arbiter, space, data) -> None:
-        self._contact_event("end", arbiter)
-
-    # ------------------------------------------------------------------ perturbations
-    def _body(self, name: str) -> pymunk.Body:
-        scene = self._require_scene()
-        if name not in scene.bodies:
-            raise ValueError(f"unknown body {name!r}; expected one of {BODY_NAMES}")
-        return scene.bodies[name]
-
-    def _near_body(self, body: pymunk.Body, point: np.ndarray, what: str) -> None:
-        distance = min(shape.point_query(tuple(point)).distance for shape in body.shapes if not shape.sensor)
-        if distance > self.config.grab_tolerance:
-            raise ValueError(
-                f"{what} {point.tolist()} m is {distance:.3f} m from {self._scene.names[body]!r} "
-                f"(more than {self.config.grab_tolerance} m)"
-            )
+    # ------------------------------------------------------------------ perturbations (sim.twin.perturbations)
+    def _perturb(self) -> Perturbations:
+        self._require_scene()
+        return self._perturbations
 
     def grab(self, body_name: str, world_point) -> None:
-        """Grab ``body_name`` at ``world_point`` (2,) [m] (on or within grab_tolerance of it) with a
-        kinematic mouse body and a pivot of finite max_force; replaces any earlier grab."""
-        body = self._body(body_name)
-        p = finite_vector("grab point", world_point, 2)
-        self._near_body(body, p, "grab point")
-        self.release_grab()
-        mouse = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        mouse.position = (float(p[0]), float(p[1]))
-        joint = pymunk.PivotJoint(mouse, body, (0.0, 0.0), body.world_to_local(mouse.position))
-        joint.max_force = self.config.drag_max_force
-        self._scene.space.add(joint)
-        self._grab = Grab(body_name, mouse, joint, (float(p[0]), float(p[1])))
+        """Grab ``body_name`` at ``world_point`` (2,) [m]; see :meth:`Perturbations.grab`."""
+        self._perturb().grab(body_name, world_point)
 
     def drag_to(self, world_point) -> None:
-        """Move the grab point towards ``world_point`` (2,) [m] on the table, at up to drag_speed."""
-        self._require_scene()
-        p = finite_vector("drag point", world_point, 2)
-        if self._grab is None:
-            raise ValueError("drag_to(): nothing is grabbed; call grab() first")
-        if not point_on_table(p[None])[0]:
-            raise ValueError(f"drag point {p.tolist()} m is off the {P.TABLE_X} x {P.TABLE_Y} m table")
-        self._grab.goal = (float(p[0]), float(p[1]))
+        """Move the grab point towards ``world_point`` (2,) [m]; see :meth:`Perturbations.drag_to`."""
+        self._perturb().drag_to(world_point)
 
     def release_grab(self) -> bool:
         """Let go of the grabbed body; returns whether anything was grabbed."""
-        self._require_scene()
-        if self._grab is None:
-            return False
-        self._scene.space.remove(self._grab.joint)
-        self._grab = None
-        return True
-
-    def _move_mouse(self, dt: float) -> None:
-        mouse = self._grab.mouse
-        delta = pymunk.Vec2d(*self._grab.goal) - mouse.position
-        reach = self.config.drag_speed * dt
-        if delta.length > reach:
-            delta = delta * (reach / delta.length)
-        mouse.velocity = delta / dt  # the joint sees the mouse's motion, not only its position error
-        mouse.position = mouse.position + delta
-
-    def _assembly(self, name: str) -> list[str]:
-        if self.captured:
-            return list(BODY_NAMES)
-        return list(CHASER_BODY_NAMES) if name == "chaser" else ["target"]
+        return self._perturb().release_grab()
 
     def set_pose(self, assembly: str, x: float, y: float, angle: float) -> None:
-        """Teleport a whole connected assembly rigidly: ``'chaser'`` (base and arm) or ``'target'``,
-        so that its reference body (the base or the target) lands at (x, y) [m] with attitude
-        ``angle`` [rad] (reached by the shortest rotation, so raw angles stay continuous).
-        Velocities turn with the assembly. A captured target and the chaser move together.
-        A grab on a moved body is released. Rejected (world unchanged) when a square would leave
-        the table or a moved shape would overlap an unmoved one."""
-        scene = self._require_scene()
-        if assembly not in ASSEMBLIES:
-            raise ValueError(f"unknown assembly {assembly!r}; expected one of {ASSEMBLIES}")
-        x, y, angle = (finite_scalar(n, v) for n, v in (("x", x), ("y", y), ("angle", angle)))
-        names = self._assembly(assembly)
-        reference = scene.bodies[assembly]
-        turn = float(wrap_angle(np.array(angle - reference.angle)))
-        origin = reference.position
-        saved = {n: (scene.bodies[n].position, scene.bodies[n].angle, scene.bodies[n].velocity) for n in names}
-        for n in names:
-            body = scene.bodies[n]
-            body.position = pymunk.Vec2d(x, y) + (body.position - origin).rotated(turn)
-            body.angle = body.angle + turn
-            body.velocity = body.velocity.rotated(turn)
-            scene.space.reindex_shapes_for_body(body)
-        problem = self._pose_problem(scene, set(names))
-        if problem:
-            for n, (position, body_angle, velocity) in saved.items():
-                body = scene.bodies[n]
-                body.position, body.angle, body.velocity = position, body_angle, velocity
-                scene.space.reindex_shapes_for_body(body)
-            raise ValueError(f"set_pose({assembly!r}, {x}, {y}, {angle}) rejected: {problem}")
-        if self._grab is not None and self._grab.body in names:
-            self.release_grab()
-
-    def _pose_problem(self, scene: Scene, moved: set[str]) -> str | None:
-        for name in ("chaser", "target"):
-            if name in moved:
-                body = scene.bodies[name]
-                pose = np.array([[body.position.x, body.position.y, body.angle]])
-                if not square_within_table(pose)[0]:
-                    return f"the {name} at ({pose[0, 0]:.3f}, {pose[0, 1]:.3f}) m would not be wholly on the table"
-        return self._overlap(scene, moved)
-
-    def _overlap(self, scene: Scene, moved: set[str]) -> str | None:
-        """Describe the first overlap deeper than the collision slop between a shape of the
-        ``moved`` bodies and another body's shape, or None."""
-        for name in sorted(moved):
-            for shape in scene.bodies[name].shapes:
-                if shape.sensor:
-                    continue
-                for hit in scene.space.shape_query(shape):
-                    other = scene.names.get(hit.shape.body)
-                    if other in moved or hit.shape.sensor:
-                        continue
-                    depth = -min((p.distance for p in hit.contact_point_set.points), default=0.0)
-                    if depth > self.config.collision_slop:
-                        return f"{name} would overlap {other} by {depth * 1000:.1f} mm"
-        return None
+        """Teleport the ``'chaser'`` or ``'target'`` assembly rigidly to (x, y) [m], ``angle`` [rad];
+        see :meth:`Perturbations.set_pose` (rejected, world unchanged, on an overlap or off the table)."""
+        self._perturb().set_pose(assembly, x, y, angle)
 
     def apply_impulse(self, body_name: str, impulse, point=None) -> None:
         """Apply an impulse (2,) [N s] to ``body_name`` at ``point`` (2,) [m] (default: its centre
         of mass); |impulse| is limited to max_impulse."""
-        body = self._body(body_name)
-        j = finite_vector("impulse", impulse, 2)
-        if np.hypot(*j) > self.config.max_impulse:
-            raise ValueError(f"impulse {j.tolist()} N s exceeds max_impulse = {self.config.max_impulse} N s")
-        if point is None:
-            p = np.array(centre_of_gravity(body))
-        else:
-            p = finite_vector("impulse point", point, 2)
-            self._near_body(body, p, "impulse point")
-        body.apply_impulse_at_world_point((float(j[0]), float(j[1])), (float(p[0]), float(p[1])))
+        self._perturb().apply_impulse(body_name, impulse, point)
 
     def set_target_spin(self, rad_s: float) -> None:
         """Set the free target's spin rate [rad/s] (|rate| <= max_target_spin); refused once captured."""
-        rate = finite_scalar("target spin", rad_s)
-        target = self._body("target")
-        if abs(rate) > self.config.max_target_spin:
-            raise ValueError(f"target spin {rate} rad/s exceeds max_target_spin = {self.config.max_target_spin} rad/s")
-        if self.captured:
-            raise ValueError("set_target_spin(): the target is captured; release_capture() first")
-        target.angular_velocity = rate
+        self._perturb().set_target_spin(rad_s)
 
     def stop_target(self) -> None:
         """Bring the free target to rest (the paper's second perturbation); refused once captured."""
-        target = self._body("target")
-        if self.captured:
-            raise ValueError("stop_target(): the target is captured; release_capture() first")
-        target.velocity = (0.0, 0.0)
-        target.angular_velocity = 0.0
-
-    # ------------------------------------------------------------------ state and telemetry
-    def state(self) -> dict:
-        """Plain-data snapshot: time, generalised state and every body's pose and velocity."""
-        scene = self._require_scene()
-        q, qd, tp, tv = self.generalised_state()
-        bodies = {
-            name: {
-                "position": (float(b.position.x), float(b.position.y)),
-                "angle": float(b.angle),
-                "velocity": (float(b.velocity.x), float(b.velocity.y)),
-                "angular_velocity": float(b.angular_velocity),
-            }
-            for name, b in scene.bodies.items()
-        }
-        ee, port = end_effector_point(scene), docking_port_point(scene)
-        return {
-            "time": self.time,
-            "q": q.tolist(),
-            "qd": qd.tolist(),
-            "target_pose": tp.tolist(),
-            "target_velocity": tv.tolist(),
-            "bodies": bodies,
-            "end_effector": (float(ee.x), float(ee.y)),
-            "docking_port": (float(port.x), float(port.y)),
-        }
-
-    def telemetry(self) -> dict:
-        """Everything the playground shows, as plain data (SI units, radians).
-
-        Momentum, energy and the combined centre of mass are measured from the bodies
-        (:func:`sim.twin.scene.body_momenta`). Keys:
-
-        * ``state`` (see :meth:`state`);
-        * ``linear_momentum`` {chaser, target, total} (2,) [kg m/s]; ``angular_momentum``
-          {chaser, target, total} about the combined centre of mass [N m s]; ``inertia_total``
-          [kg m^2]; ``kinetic_energy`` [J]; ``combined_com`` (2,) [m];
-        * ``post_capture_rate`` {predicted (h_cmt / I_total now), at_capture, measured (the
-          target's spin once captured, else None)} [rad/s];
-        * ``fuel`` {force: integral of |F| dt [N s], base_torque: integral of |tau_c| dt,
-          joint_torque: integral of sum |tau_i| dt [N m s]}; ``effort`` (6,);
-        * ``status``, ``status_times`` {status: first time [s]}; ``episode`` {steps, return,
-          return_terms {each of :data:`sim.task.REWARD_TERMS`: its sum so far}, midway_armed, over};
-          ``capture`` (None or {time, pin, predicted_rate});
-        * ``grab`` (None or {body, goal, point}); ``docking_distance`` [m]; ``joints_at_limit``
-          (3,); ``joint_separation`` [m] (largest pivot-anchor gap); ``contacts`` (events
-          {time, event begin|end, bodies, point}); ``lab`` (:meth:`lab_readout`).
-        """
-        scene = self._require_scene()
-        self._flush_fuel()
-        momenta = body_momenta(scene)
-        state = self.state()
-        q = np.array(state["q"])
-        ee, port = np.array(state["end_effector"]), np.array(state["docking_port"])
-        pivots = list(scene.arm_pivots) + ([self._capture.joints[0]] if self._capture else [])
-        grab = None
-        if self._grab is not None:
-            g = self._grab
-            grab = {"body": g.body, "goal": g.goal, "point": (float(g.mouse.position.x), float(g.mouse.position.y))}
-        return {
-            "state": state,
-            "linear_momentum": {k: v.tolist() for k, v in momenta.linear.items()},
-            "angular_momentum": momenta.angular,
-            "inertia_total": momenta.inertia_total,
-            "kinetic_energy": momenta.kinetic_energy,
-            "combined_com": momenta.combined_com.tolist(),
-            "post_capture_rate": {
-                "predicted": momenta.angular["total"] / momenta.inertia_total,
-                "at_capture": self._capture.predicted_rate if self._capture else None,
-                "measured": state["target_velocity"][2] if self._capture else None,
-            },
-            "fuel": {
-                "force": float(self._fuel[0]),
-                "base_torque": float(self._fuel[1]),
-                "joint_torque": float(self._fuel[2]),
-            },
-            "effort": self._effort.tolist(),
-            "status": self.status,
-            "status_times": dict(self._status_times),
-            "episode": {
-                "steps": self._steps,
-                "return": self._episode_return,
-                "return_terms": dict(zip(REWARD_TERMS, self._return_terms.tolist(), strict=True)),
-                "midway_armed": self._midway_armed,
-                "over": self._episode_over,
-            },
-            "capture": None
-            if self._capture is None
-            else {"time": self._capture.time, "pin": self._capture.pin, "predicted_rate": self._capture.predicted_rate},
-            "grab": grab,
-            "docking_distance": float(np.linalg.norm(ee - port)),
-            "joints_at_limit": (np.abs(q[3:]) >= P.JOINT_LIMIT - self.config.limit_tolerance).tolist(),
-            "joint_separation": max(pivot_separation(j) for j in pivots),
-            "contacts": list(self._contacts),
-            "lab": self.lab_readout(),
-        }
+        self._perturb().stop_target()

@@ -44,17 +44,17 @@ def custom(**changes) -> Realism:
 
 
 def bodies_of(world, names):
-    return [world._scene.bodies[n] for n in names]
+    return [world.scene.bodies[n] for n in names]
 
 
 def linear_momentum(world, names=None) -> np.ndarray:
-    return sum(b.mass * np.array(b.velocity) for b in bodies_of(world, names or world._scene.bodies))
+    return sum(b.mass * np.array(b.velocity) for b in bodies_of(world, names or world.scene.bodies))
 
 
 def angular_momentum_about(world, point, names=None) -> float:
     """sum I w + m (p_com - point) x v_com over ``names`` [N m s]."""
     total = 0.0
-    for b in bodies_of(world, names or world._scene.bodies):
+    for b in bodies_of(world, names or world.scene.bodies):
         r = np.array(centre_of_gravity(b)) - point
         v = np.array(b.velocity)
         total += b.moment * b.angular_velocity + b.mass * (r[0] * v[1] - r[1] * v[0])
@@ -127,7 +127,7 @@ def test_a_thruster_firing_alone_gives_its_force_and_its_torque_about_the_centre
     world = TwinWorld(realism=custom(discrete_thrusters=True, chaser_com_offset=offset))
     world.reset(start())
     chaser = list(CHASER_BODY_NAMES)
-    base = world._scene.bodies["chaser"]
+    base = world.scene.bodies["chaser"]
     com0 = np.array(centre_of_gravity(base))
     assert np.allclose(com0, np.array(CHASER_AT) + offset)  # q_c = 0: body frame = world frame
     p0, l0 = linear_momentum(world, chaser), angular_momentum_about(world, com0, chaser)
@@ -253,7 +253,7 @@ def test_a_plume_pushes_the_target_only_inside_its_cone():
     want = eta * P.THRUSTER_FORCE * offsets[:, 0].sum() / RAYS * duration
     assert dp[0] == pytest.approx(want, rel=5e-3) and abs(dp[1]) < 1e-2 * want
     # symmetric about the axis: no torque but for the chaser turning slightly under the thruster's own torque
-    turn = world._scene.bodies["target"].angular_velocity * P.TARGET_INERTIA
+    turn = world.scene.bodies["target"].angular_velocity * P.TARGET_INERTIA
     assert abs(turn) < 0.02 * dp[0] * P.PLATFORM_HALF_SIDE
     lab = world.lab_readout()
     np.testing.assert_allclose(lab["linear_impulse"]["plume"], dp, rtol=1e-6, atol=1e-12)
@@ -266,7 +266,7 @@ def test_a_plume_pushes_the_target_only_inside_its_cone():
     world.advance(duration)
     partial = linear_momentum(world, target)
     assert 0 < partial[0] < 0.9 * want
-    assert abs(world._scene.bodies["target"].angular_velocity) > 1e-4
+    assert abs(world.scene.bodies["target"].angular_velocity) > 1e-4
     # farther away the push falls (the cone outgrows the target)
     world = plume_world((2.0, 0.0))
     world.advance(duration)
@@ -278,9 +278,9 @@ def test_the_slope_accelerates_a_free_platform_at_the_stated_rate():
     a, direction, duration = 2e-3, math.radians(30.0), 2.0
     world = TwinWorld(realism=custom(table_slope=a, table_slope_direction=direction))
     world.reset(start(spin=0.05))
-    target = world._scene.bodies["target"]
+    target = world.scene.bodies["target"]
     x0, v0 = np.array(target.position), np.array(target.velocity)
-    p0, mass = linear_momentum(world), sum(b.mass for b in world._scene.bodies.values())
+    p0, mass = linear_momentum(world), sum(b.mass for b in world.scene.bodies.values())
     world.hold_effort(np.zeros(6))
     world.advance(duration)
     accel = a * np.array([math.cos(direction), math.sin(direction)])
@@ -369,7 +369,7 @@ def test_centre_of_mass_offsets_move_the_mass_not_what_is_measured():
     for w in (world, ideal):
         w.reset(start(spin=spin))
     for name, offset in (("chaser", offset_c), ("target", offset_t)):
-        assert tuple(world._scene.bodies[name].center_of_gravity) == pytest.approx(offset)
+        assert tuple(world.scene.bodies[name].center_of_gravity) == pytest.approx(offset)
     # the motion capture reads the geometric centres, where the initial conditions put them
     (q, _, pose, _), (q_ideal, _, pose_ideal, _) = world.generalised_state(), ideal.generalised_state()
     np.testing.assert_allclose(q, q_ideal, atol=1e-15)
@@ -378,7 +378,7 @@ def test_centre_of_mass_offsets_move_the_mass_not_what_is_measured():
     np.testing.assert_allclose(linear_momentum(world), linear_momentum(ideal), atol=1e-15)
     world.hold_effort(np.zeros(6))
     world.advance(2.0)
-    target = world._scene.bodies["target"]
+    target = world.scene.bodies["target"]
     com = np.add((2.3, 1.2), offset_t)
     assert np.linalg.norm(np.array(centre_of_gravity(target)) - com) < 1e-9
     chord = 2 * math.hypot(*offset_t) * math.sin(spin * 2.0 / 2)
@@ -420,7 +420,7 @@ def test_target_mass_and_spin_draws_reach_the_twin():
     masses = set()
     for _ in range(4):
         world.reset()
-        target = world._scene.bodies["target"]
+        target = world.scene.bodies["target"]
         assert 0.8 * P.TARGET_MASS <= target.mass <= 1.2 * P.TARGET_MASS
         assert 0.8 * P.TARGET_INERTIA <= target.moment <= 1.2 * P.TARGET_INERTIA
         masses.add(target.mass)
@@ -434,7 +434,7 @@ def test_target_mass_and_spin_draws_reach_the_twin():
 def test_set_realism_switches_the_lab_physics_live_and_back():
     world = TwinWorld(seed=1)
     world.reset(start())
-    space = world._scene.space
+    space = world.scene.space
     constraints = len(space.constraints)
     world.set_realism("spot-lab")
     assert space.gravity.length == pytest.approx(REALISM["spot-lab"].table_slope)

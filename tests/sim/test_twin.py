@@ -44,8 +44,8 @@ def test_reset_draws_the_same_start_as_capture_env_and_builds_a_closed_chain():
     tel = world.telemetry()
     assert tel["joint_separation"] < 1e-12
     assert tel["status"] == "approaching" and tel["capture"] is None
-    assert world._scene.space.iterations == 30 and world._scene.space.collision_slop == 0.001
-    assert {b.mass for b in world._scene.bodies.values()} == {P.CHASER_MASS, *P.LINK_MASS, P.TARGET_MASS}
+    assert world.scene.space.iterations == 30 and world.scene.space.collision_slop == 0.001
+    assert {b.mass for b in world.scene.bodies.values()} == {P.CHASER_MASS, *P.LINK_MASS, P.TARGET_MASS}
 
 
 def test_twin_and_analytic_model_fly_the_same_60s_closed_loop():

@@ -47,9 +47,9 @@ def physics(server) -> dict:
         world = session._world
         return {
             "realism": world.realism.settings(),
-            "lab": world._lab.realism.settings(),
-            "gravity": tuple(world._scene.space.gravity),
-            "damping": world._scene.space.damping,
+            "lab": world.lab.realism.settings(),
+            "gravity": tuple(world.scene.space.gravity),
+            "damping": world.scene.space.damping,
         }
 
 
@@ -99,7 +99,7 @@ def test_post_needs_the_token_and_switches_bundle_and_levels(world):
     )
     assert reply.json()["realism"]["name"] == "pressure_drop"  # levels equal to a bundle's carry its name
     with world.session.lock:
-        assert world.session._world._lab.realism == REALISM["pressure_drop"]  # the physics flies it now
+        assert world.session._world.lab.realism == REALISM["pressure_drop"]  # the physics flies it now
     assert httpx.post(url, json={"bundle": "ideal"}, headers=GOOD, timeout=30).json()["realism"]["name"] == "ideal"
     assert_still_stepping(world)
 
