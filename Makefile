@@ -1,7 +1,7 @@
 # capturelab: two commands for a fresh clone.
 #   make serve  - set up .venv, then run the playground on its default settings
 #   make test   - set up .venv, lint, then run the whole test suite
-#   make lint   - ruff check and ruff format --check on the whole tree
+#   make lint   - ruff check and ruff format --check on the whole tree, then the layer contracts (lint-imports)
 PY      := .venv/bin/python
 PIP     := .venv/bin/pip
 STAMP   := .venv/.capturelab-installed
@@ -23,6 +23,7 @@ serve: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
+	.venv/bin/lint-imports
 
 test: lint
 	bash .ci/ensure-chromium

@@ -114,58 +114,62 @@ def build_scene(
     angles, rates = body_angles(q1)[0], body_rates(qd1)[0]
     chaser_filter = pymunk.ShapeFilter(group=CHASER_GROUP, categories=PHYSICAL_CATEGORY, mask=PHYSICAL_CATEGORY)
     target_filter = pymunk.ShapeFilter(categories=PHYSICAL_CATEGORY, mask=PHYSICAL_CATEGORY)
-    bodies: dict[str, pymunk.Body] = {}
-
-    def add_body(name, mass, inertia, position, angle, velocity, rate, shapes):
-        body = pymunk.Body(float(mass), float(inertia))
-        body.position = (float(position[0]), float(position[1]))
-        body.angle = float(angle)
-        body.velocity = (float(velocity[0]), float(velocity[1]))
-        body.angular_velocity = float(rate)
-        made = [make(body) for make in shapes]
-        for shape in made:
-            shape.friction, shape.elasticity = friction, elasticity
-            shape.filter = target_filter if name == "target" else chaser_filter
-        space.add(body, *made)
-        bodies[name] = body
-        return body
-
+    material = (friction, elasticity)
     side = (P.PLATFORM_SIDE, P.PLATFORM_SIDE)
-    add_body(
-        "chaser",
-        P.CHASER_MASS,
-        P.CHASER_INERTIA,
-        positions[0],
-        angles[0],
-        velocities[0],
-        rates[0],
-        [lambda b: pymunk.Poly.create_box(b, side)],
-    )
-    for i in range(3):
-        a, b_ = float(P.LINK_A[i]), float(P.LINK_B[i])
-        add_body(
-            f"link{i + 1}",
-            P.LINK_MASS[i],
-            P.LINK_INERTIA[i],
-            positions[i + 1],
-            angles[i + 1],
-            velocities[i + 1],
-            rates[i + 1],
-            [lambda body, a=a, b_=b_: pymunk.Segment(body, (-a, 0.0), (b_, 0.0), link_radius)],
+    chaser_shapes = [[lambda b: pymunk.Poly.create_box(b, side)]] + [
+        [
+            lambda body, a=float(P.LINK_A[i]), b_=float(P.LINK_B[i]): pymunk.Segment(
+                body, (-a, 0.0), (b_, 0.0), link_radius
+            )
+        ]
+        for i in range(3)
+    ]
+    bodies = {
+        name: _add_body(
+            space,
+            (P.CHASER_MASS, *P.LINK_MASS)[i],
+            (P.CHASER_INERTIA, *P.LINK_INERTIA)[i],
+            (positions[i], angles[i], velocities[i], rates[i]),
+            chaser_shapes[i],
+            material,
+            chaser_filter,
         )
-    halves = cone_halves()
-    add_body(
-        "target",
+        for i, name in enumerate(CHASER_BODY_NAMES)
+    }
+    bodies["target"] = _add_body(
+        space,
         P.TARGET_MASS,
         P.TARGET_INERTIA,
-        target_pose[:2],
-        target_pose[2],
-        target_vel[:2],
-        target_vel[2],
+        (target_pose[:2], target_pose[2], target_vel[:2], target_vel[2]),
         [lambda b: pymunk.Poly.create_box(b, side)]
-        + [lambda b, h=h: pymunk.Poly(b, [tuple(map(float, v)) for v in h]) for h in halves],
+        + [lambda b, h=h: pymunk.Poly(b, [tuple(map(float, v)) for v in h]) for h in cone_halves()],
+        material,
+        target_filter,
     )
+    _add_capture_sensors(space, bodies)
+    pivots, limits = _add_arm_joints(space, bodies)
+    return Scene(space, bodies, pivots, limits, {b: n for n, b in bodies.items()})
 
+
+def _add_body(space, mass, inertia, motion, shapes, material, shape_filter) -> pymunk.Body:
+    """A body of ``mass`` [kg] and ``inertia`` [kg m^2] at ``motion`` = (position (2,), angle,
+    velocity (2,), rate), with the shapes ``shapes`` make, of ``material`` (friction, elasticity)."""
+    position, angle, velocity, rate = motion
+    body = pymunk.Body(float(mass), float(inertia))
+    body.position = (float(position[0]), float(position[1]))
+    body.angle = float(angle)
+    body.velocity = (float(velocity[0]), float(velocity[1]))
+    body.angular_velocity = float(rate)
+    made = [make(body) for make in shapes]
+    for shape in made:
+        shape.friction, shape.elasticity = material
+        shape.filter = shape_filter
+    space.add(body, *made)
+    return body
+
+
+def _add_capture_sensors(space: pymunk.Space, bodies: dict[str, pymunk.Body]) -> None:
+    """The end-effector's point sensor and the docking port's radius sensor (module docstring)."""
     sensor_filter = pymunk.ShapeFilter(categories=CAPTURE_CATEGORY, mask=CAPTURE_CATEGORY)
     for body, radius, offset, kind in (
         (bodies["link3"], SENSOR_RADIUS, END_EFFECTOR_LOCAL, END_EFFECTOR_SENSOR),
@@ -175,6 +179,9 @@ def build_scene(
         sensor.sensor, sensor.collision_type, sensor.filter = True, kind, sensor_filter
         space.add(sensor)
 
+
+def _add_arm_joints(space: pymunk.Space, bodies: dict[str, pymunk.Body]) -> tuple[tuple, tuple]:
+    """The shoulder, elbow and wrist pivots and their +/-90 deg limit joints."""
     pivots, limits = [], []
     chain = [bodies[n] for n in CHASER_BODY_NAMES]
     parent_anchor = SHOULDER_LOCAL
@@ -186,7 +193,7 @@ def build_scene(
         pivots.append(pivot)
         limits.append(limit)
         parent_anchor = (float(P.LINK_B[i]), 0.0)
-    return Scene(space, bodies, tuple(pivots), tuple(limits), {b: n for n, b in bodies.items()})
+    return tuple(pivots), tuple(limits)
 
 
 def origin_velocity(body: pymunk.Body) -> pymunk.Vec2d:
