@@ -16,7 +16,7 @@ from app.server import PlaygroundServer, ServerOptions
 from app.session.ghost import RECORDED, GhostRun
 from app.session.live import LiveSession
 from app.session.runs import ACT, POST_CAPTURE
-from app.viewer.ghost_view import ghost_readout
+from app.viewer.panel.ghost import ghost_readout
 from policies.evaluation.evaluate import pymunk_episodes
 from policies.registry import available_policies, load_policy
 from sim import params as P
@@ -142,7 +142,7 @@ def test_a_recorded_ghost_flies_in_step_with_the_live_rerun_and_never_touches_it
     episode_id = session.snapshot()["episode_id"]
     snap = session.start_ghost(episode_id, "recorded")
     assert snap["episode_id"] == episode_id + 1 and snap["ghost"]["time"] == snap["time"] == 0.0
-    ghost = session._ghost.world
+    ghost = session._control.ghost.world
     assert_same_state(ghost, session._world)  # the same start
     for record in records[:40]:
         step = session.step_once()
@@ -215,7 +215,7 @@ def test_ghost_over_the_web_api(playground):
         assert stepped["state"]["time"] == pytest.approx(10 * P.CONTROL_DT)  # paused since the episode ended
         assert stepped["state"]["ghost"]["time"] == stepped["state"]["time"]
         assert np.abs(session.ghost_frame().q - session.frame().q).max() > 1e-4  # classical moves, zero does not
-        readout = playground.viewer.gui.ghost.readout  # the Episodes tab's line, refreshed by the render thread
+        readout = playground.viewer.gui.episodes.ghost.readout  # the Episodes tab's line, refreshed by the render thread
         assert wait_until(lambda: readout.content.startswith(f"Ghost of episode {finished['id']} flying classical"))
 
         run = api.get(f"/api/episodes/{finished['id']}/run").json()
