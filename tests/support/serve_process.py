@@ -24,16 +24,20 @@ def free_port() -> int:
 
 
 class ServeProcess:
-    """``capturelab serve ARGS`` in its own process; stdout and stderr are collected."""
+    """``capturelab serve ARGS`` in its own process; stdout and stderr are collected.
 
-    def __init__(self, *args: str):
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
+    ``command`` replaces the ``capturelab`` executable (e.g. a Python running ``app.cli`` from an
+    installed wheel); ``env`` adds environment variables; ``cwd`` is its working directory.
+    """
+
+    def __init__(self, *args: str, command: list[str] | None = None, env: dict | None = None, cwd=None):
         self.process = subprocess.Popen(
-            [str(CAPTURELAB), "serve", *args],
+            [*(command or [str(CAPTURELAB)]), "serve", *args],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
-            env=env,
+            env=dict(os.environ, PYTHONUNBUFFERED="1", **(env or {})),
+            cwd=cwd,
         )
         self.stdout = ""
         self.stderr = ""
