@@ -25,13 +25,28 @@ from support.sessions import TEST_SESSION
 from app.server import PlaygroundServer
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+MARKER_OF_FIXTURE = {"chromium": "browser", "local_ray": "ray", "cluster": "ray"}
+"""A test using one of these fixtures (real Chromium, real Ray) must carry the marker named."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Markers used consistently: a test that reaches real Chromium or real Ray through a fixture
+    and lacks its marker (so ``make test-fast`` would run it) is a usage error naming it."""
+    missing = [
+        f"{item.nodeid} uses {fixture} without @pytest.mark.{marker}"
+        for item in items
+        for fixture, marker in MARKER_OF_FIXTURE.items()
+        if fixture in getattr(item, "fixturenames", ()) and item.get_closest_marker(marker) is None
+    ]
+    if missing:
+        raise pytest.UsageError("unmarked tests:\n" + "\n".join(missing))
 
 
 @pytest.fixture(scope="session")
 def chromium():
     """A headless Debian Chromium shared by the session's browser tests."""
     if not Path(CHROMIUM).exists():
-        pytest.skip("chromium is not installed (make test installs it)")
+        pytest.skip("chromium is not installed (make test installs it when run as root)")
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:

@@ -41,6 +41,7 @@ def test_too_many_actors_for_the_preset(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.ray
 def test_unreachable_ray_address(tmp_path, capsys):
     pytest.importorskip("ray")
     out, address = tmp_path / "run", f"127.0.0.1:{_closed_port()}"

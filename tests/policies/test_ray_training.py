@@ -14,6 +14,7 @@ import pytest
 import torch
 
 ray = pytest.importorskip("ray")
+pytestmark = [pytest.mark.ray, pytest.mark.slow]  # a real Ray instance, and training
 
 from support.ray_cluster import two_node_cluster  # noqa: E402
 from support.run_checks import check_bookkeeping, rows  # noqa: E402

@@ -10,6 +10,7 @@ import json
 import pytest
 
 ray = pytest.importorskip("ray")
+pytestmark = [pytest.mark.ray, pytest.mark.slow]  # a real Ray instance, and training
 
 from app.cli import main  # noqa: E402
 from policies.training.raycluster import connect  # noqa: E402

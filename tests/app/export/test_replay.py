@@ -52,6 +52,7 @@ def test_the_replay_is_one_page_with_the_recording_embedded(replay_file):
     assert not list(replay_file.parent.glob(".*")), "no temporary file left beside it"
 
 
+@pytest.mark.browser
 def test_replay_opens_offline_and_seeking_shows_the_recorded_state(chromium, replay_file, recorded):
     context = chromium.new_context(viewport={"width": 1000, "height": 700}, offline=True)
     remote = []
@@ -169,6 +170,7 @@ def test_api_serves_a_finished_episode_as_mp4_and_replay(playground):
         assert api.get(base + "/video.mp4", headers={"Host": "evil.example"}).status_code == 403
 
 
+@pytest.mark.browser
 @pytest.mark.playground()
 def test_episodes_tab_downloads_the_chosen_episode(playground, playground_page):
     page = playground_page
@@ -189,6 +191,7 @@ def test_episodes_tab_downloads_the_chosen_episode(playground, playground_page):
 JS_PIN_SHOWN = "() => window.__viserMutable?.nodeRefFromName?.['/pin']?.visible === true"
 
 
+@pytest.mark.browser
 @pytest.mark.playground()
 def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_world(playground, playground_page):
     page, session = playground_page, playground.session
