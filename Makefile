@@ -30,7 +30,7 @@ test: lint
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
-	$(PY) bench/env_throughput.py
+	$(PY) -m bench.env_throughput
 
 clean-venv:
 	rm -rf .venv

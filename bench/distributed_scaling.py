@@ -1,7 +1,7 @@
 """Scaling of training with K rollout workers: env-steps/s collected, learner updates/s and the
 update-to-data ratio for K = 0, 1, 2, and collection alone per worker, all in one run.
 
-    .venv/bin/python bench/distributed_scaling.py [--preset fast] [--seconds 20] [--rounds 3] [--collect-seconds 8]
+    .venv/bin/python -m bench.distributed_scaling [--preset fast] [--seconds 20] [--rounds 3] [--collect-seconds 8]
 
 1. Baselines without Ray: the learner alone (updates/s on random replay, 1 and 2 torch threads,
    timed before and after the training runs) and one ``CaptureEnv`` of each worker batch size
@@ -27,17 +27,13 @@ import argparse
 import csv
 import os
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
 import numpy as np
 import torch
 from learner_throughput import random_replay, time_updates
-from support.ray_cluster import two_node_cluster
 
 from policies.d4pg.networks import Actor, Learner
 from policies.d4pg.presets import get_preset
@@ -46,6 +42,7 @@ from policies.training.trainer import Trainer
 from policies.training.workers import env_shares
 from sim import params as P
 from sim.env import CaptureEnv
+from tests.support.ray_cluster import two_node_cluster
 
 WINDOW_S = 5.0
 """Width of the rate windows of a training run [s]."""

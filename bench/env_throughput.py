@@ -1,6 +1,6 @@
 """Env-steps per second of the batched analytic CaptureEnv for N = 1, 256, 4096.
 
-Usage: .venv/bin/python bench/env_throughput.py [--repeats 5]
+Usage: .venv/bin/python -m bench.env_throughput [--repeats 5]
 Prints the median over repeats (random actions within the bounds, auto-reset on) and the
 ratio of the batched throughput to a single-environment step. Goals: >= 100,000
 env-steps/s at N = 4096, <= 1 ms per single-environment step.

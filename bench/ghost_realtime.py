@@ -17,7 +17,7 @@ Printed per case, medians over the repeats:
   requested over about the last second, the Readouts tab's figure); both are wall-clock
   figures and fall when other jobs take the core.
 
-    .venv/bin/python bench/ghost_realtime.py [--speed 10] [--repeats 3] [--window 4] [--ghost d4pg]
+    .venv/bin/python -m bench.ghost_realtime [--speed 10] [--repeats 3] [--window 4] [--ghost d4pg]
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 simulators (:mod:`policies.evaluation.comparison`, whose docstring defines the columns). Prints the
 Markdown table of the README and the classical baseline's goals.
 
-    .venv/bin/python bench/guidance_comparison.py            # 1000 analytic, 200 twin episodes
-    .venv/bin/python bench/guidance_comparison.py --analytic 100 --twin 10
+    .venv/bin/python -m bench.guidance_comparison            # 1000 analytic, 200 twin episodes
+    .venv/bin/python -m bench.guidance_comparison --analytic 100 --twin 10
 """
 
 from __future__ import annotations

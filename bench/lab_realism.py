@@ -16,10 +16,10 @@ Four parts, each printing its figures:
 * ``realtime``: CPU time of the twin's physics per simulated second (the policy's own time left
   out), ideal against ``spot-lab``, with the shipped policy flying seeded starts.
 
-    .venv/bin/python bench/lab_realism.py table [--policies d4pg,zero] [--episodes 100] [--spot-lab-episodes 300] [--jobs 2]
-    .venv/bin/python bench/lab_realism.py experiments [--policy d4pg]
-    .venv/bin/python bench/lab_realism.py allocation [--samples 4000]
-    .venv/bin/python bench/lab_realism.py realtime [--episodes 4]
+    .venv/bin/python -m bench.lab_realism table [--policies d4pg,zero] [--episodes 100] [--spot-lab-episodes 300] [--jobs 2]
+    .venv/bin/python -m bench.lab_realism experiments [--policy d4pg]
+    .venv/bin/python -m bench.lab_realism allocation [--samples 4000]
+    .venv/bin/python -m bench.lab_realism realtime [--episodes 4]
 """
 
 from __future__ import annotations

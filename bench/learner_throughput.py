@@ -1,6 +1,6 @@
 """Learner throughput of the D4PG presets: updates/s and samples/s (batch x updates/s).
 
-    .venv/bin/python bench/learner_throughput.py [--updates 300] [--threads 2] [--repeats 3]
+    .venv/bin/python -m bench.learner_throughput [--updates 300] [--threads 2] [--repeats 3]
 
 Each preset's learner is fed uniform batches from a replay of random transitions; the
 median of ``--repeats`` timings of ``--updates`` updates is reported (after 20 warm-up

@@ -15,7 +15,7 @@ Goal: at most one guidance step of wall time (``CONTROL_DT / speed``, 200 ms at 
 frame (1/60 s). Prints the median, the 90th percentile and the largest latency, and the ratio of
 the median and of the largest to the goal.
 
-    .venv/bin/python bench/manual_latency.py [--trials 20] [--speed 1.0]
+    .venv/bin/python -m bench.manual_latency [--trials 20] [--speed 1.0]
 """
 
 from __future__ import annotations
@@ -26,17 +26,14 @@ import statistics
 import sys
 import threading
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # test-support helpers, not installed
 
 from playwright.sync_api import sync_playwright
-from support.browser import CHROMIUM, CHROMIUM_ARGS, VIEWPORT
 
 from app.server import PlaygroundServer
 from app.session.live import FRAME_PERIOD
 from app.session.manual import KEYS, MANUAL
 from sim import params as P
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS, VIEWPORT
 
 START = "ic1"
 JS_STATE = "() => JSON.stringify({sent: window.capturelabManual.lastSent, refused: window.capturelabManual.refused})"

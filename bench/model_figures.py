@@ -10,7 +10,7 @@
    difference between h_cmt computed correctly and with the original's three bugs, in N m s, in
    reward (25 |h|) and in the predicted post-capture rate.
 
-    .venv/bin/python bench/model_figures.py [--envs 64] [--steps 300]
+    .venv/bin/python -m bench.model_figures [--envs 64] [--steps 300]
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ reports:
 Goals: real time held at 10x with 30 clients, >= 30 scene updates/s per client,
 drag-to-response <= 100 ms.
 
-    .venv/bin/python bench/playground_load.py [--clients 1 10 30] [--speeds 1 10] [--seconds 8]
+    .venv/bin/python -m bench.playground_load [--clients 1 10 30] [--speeds 1 10] [--seconds 8]
 """
 
 from __future__ import annotations
@@ -25,18 +25,14 @@ import argparse
 import asyncio
 import multiprocessing as mp
 import statistics
-import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import zstandard
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from support.viewer_client import SUBPROTOCOL, camera_message, decode_batch, drag_message
-
 from app.server import PlaygroundServer
+from tests.support.viewer_client import SUBPROTOCOL, camera_message, decode_batch, drag_message
 
 SCENE_MESSAGES = {
     "SetPositionMessage",

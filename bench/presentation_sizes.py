@@ -7,25 +7,22 @@ link's width and the 4 cm capture ring's diameter [px], the smallest and the med
 of the visible page [px], whether the heads-up overlay shows, and the share of the table's
 area that the overlay covers. Real Chromium, software WebGL.
 
-    .venv/bin/python bench/presentation_sizes.py [--sizes 1280x800,1920x1080] [--shot DIR]
+    .venv/bin/python -m bench.presentation_sizes [--sizes 1280x800,1920x1080] [--shot DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
 from playwright.sync_api import sync_playwright
-from support.browser import CHROMIUM, CHROMIUM_ARGS, open_landing, page_opener, wait_for_still_camera
-from support.presentation import boxes, layout, overlap, scene_sizes, table_box
-from support.sessions import TEST_SESSION
 
 from app.server import PlaygroundServer
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS, open_landing, page_opener, wait_for_still_camera
+from tests.support.presentation import boxes, layout, overlap, scene_sizes, table_box
+from tests.support.sessions import TEST_SESSION
 
 
 def measure(page, frame) -> dict:

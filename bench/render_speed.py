@@ -14,7 +14,7 @@ about 52 s, then 5 s of coasting: about 1,700 frames at 30 fps), then prints
 CPU time (this process and its children, all threads) is printed beside wall time because the
 machine is shared: wall time grows with other jobs, CPU time much less.
 
-    .venv/bin/python bench/render_speed.py [--policy d4pg] [--start ic1] [--sim pymunk] [--size 1280x720]
+    .venv/bin/python -m bench.render_speed [--policy d4pg] [--start ic1] [--sim pymunk] [--size 1280x720]
 """
 
 from __future__ import annotations

@@ -10,27 +10,23 @@ about 52 s, then coasting: the longest of the three Table 4 cases), then prints
 * opening: wall time from ``goto(file://...)`` with the network cut off until the chaser is in the
   scene (median of ``--repeats`` fresh tabs; goal: <= 3 s).
 
-    .venv/bin/python bench/replay_export.py [--policy d4pg] [--start ic1] [--sim pymunk] [--repeats 3]
+    .venv/bin/python -m bench.replay_export [--policy d4pg] [--start ic1] [--sim pymunk] [--repeats 3]
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from support.browser import CHROMIUM, CHROMIUM_ARGS
-
 from app.export.frames import FRAME_RATE, record_episode
 from app.export.replay3d import replay_html
 from policies.registry import load_policy
+from tests.support.browser import CHROMIUM, CHROMIUM_ARGS
 
 READY = "() => window.__viserMutable?.nodeRefFromName?.['/chaser'] !== undefined"
 

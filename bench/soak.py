@@ -18,7 +18,7 @@ transport errors, drags, messages received, the loop's real-time factor (the ses
 measure, sampled each second while running, and simulated seconds advanced over unpaused
 wall time x speed) and the server's resident memory at the start and the end.
 
-    nice -n 10 .venv/bin/python bench/soak.py [--minutes 10] [--clients 30] [--speed 10]
+    nice -n 10 .venv/bin/python -m bench.soak [--minutes 10] [--clients 30] [--speed 10]
 """
 
 from __future__ import annotations
@@ -29,22 +29,18 @@ import json
 import multiprocessing as mp
 import random
 import statistics
-import sys
 import threading
 import time
 from collections import Counter
-from pathlib import Path
 
 import httpx
 import numpy as np
 import websockets
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from support.viewer_client import SUBPROTOCOL, camera_message, drag_message
-
 from app.server import PlaygroundServer, ServerOptions
 from app.session.limits import HISTORY_LIMIT, INITIAL_CONDITIONS
 from sim import params as P
+from tests.support.viewer_client import SUBPROTOCOL, camera_message, drag_message
 
 TOKEN = "soak-test-token"
 WARMUP_S = 5.0

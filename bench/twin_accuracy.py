@@ -5,25 +5,21 @@ under the same seeded PD guidance; momentum drift under internal torques over 60
 across a capture and the measured post-capture spin against h_cmt / I_total; the largest joint
 separation while dragging.
 
-    .venv/bin/python bench/twin_accuracy.py
+    .venv/bin/python -m bench.twin_accuracy
 """
 
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # test-support helpers, not installed
 
 import numpy as np
-from support.guidance import FREE_FLIGHT_START, PDGuidance, approach_start, internal_torque_drift
 
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.kinematics import end_effector
 from sim.momentum import post_capture_rate
 from sim.twin import TwinWorld
+from tests.support.guidance import FREE_FLIGHT_START, PDGuidance, approach_start, internal_torque_drift
 
 
 def momentum(world: TwinWorld) -> tuple[np.ndarray, float]:

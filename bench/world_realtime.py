@@ -9,7 +9,7 @@ one core at the default settings). The figures are this process's CPU time
 (``time.process_time``: time on one core, robust to other jobs sharing the machine); the
 wall-clock figure of the whole run is printed beside it.
 
-    .venv/bin/python bench/world_realtime.py [--repeats 5] [--substep 0.001] [--iterations 30]
+    .venv/bin/python -m bench.world_realtime [--repeats 5] [--substep 0.001] [--iterations 30]
 """
 
 from __future__ import annotations
@@ -17,17 +17,13 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # test-support helpers, not installed
 
 import numpy as np
-from support.guidance import PDGuidance, approach_start
 
 from sim import params as P
 from sim.twin import TwinConfig, TwinWorld
+from tests.support.guidance import PDGuidance, approach_start
 
 SPIN = math.radians(1.0)
 """Target spin of the benchmark episode [rad/s]."""

@@ -181,8 +181,8 @@ def test_the_allocation_reproduces_wrenches_within_one_impulse_bit_and_never_com
         t = a.on_times(w)
         assert (t >= 0).all() and (t <= a.period + 1e-12).all()
         rhs = np.append(w * a.row_scale, 0.0)
-        best = lsq_linear(a._matrix, rhs, bounds=(0.0, 1.0), method="bvls").x
-        cost = (np.sum((a._matrix @ x - rhs) ** 2) for x in (a.duties(w), best))
+        best = lsq_linear(a.matrix, rhs, bounds=(0.0, 1.0), method="bvls").x
+        cost = (np.sum((a.matrix @ x - rhs) ** 2) for x in (a.duties(w), best))
         assert next(cost) <= next(cost) + 1e-12
     # the least-fuel choice: a pure force fires only the two thrusters along it, equally
     t = a.on_times([0.2, 0.0, 0.0])

@@ -12,7 +12,7 @@ import websockets.sync.client
 import zstandard
 from viser import _messages
 
-from support.waiting import wait_until
+from .waiting import wait_until
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 """The websocket subprotocol a viser client of this version asks for."""

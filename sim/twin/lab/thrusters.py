@@ -118,14 +118,13 @@ class Allocator:
         """(3, K) wrench of each thruster held open [N, N, N m]."""
         self.row_scale = np.array([1.0, 1.0, 1.0 / self.lever_arm])
         k = len(layout.names)
-        self._matrix = np.vstack(
-            [self.wrench_per_duty * self.row_scale[:, None], np.full((1, k), FUEL_WEIGHT * thrust)]
-        )
+        self.matrix = np.vstack([self.wrench_per_duty * self.row_scale[:, None], np.full((1, k), FUEL_WEIGHT * thrust)])
+        """(4, K) the bounded least-squares system :meth:`duties` solves: the scaled wrench rows and a fuel row."""
 
     def duties(self, wrench) -> np.ndarray:
         """Duty cycles (K,) in [0, 1] for the body-frame wrench (3,) [N, N, N m] (no impulse-bit rounding)."""
         rhs = np.append(np.asarray(wrench, dtype=float) * self.row_scale, 0.0)
-        return bounded_nnls(self._matrix, rhs)
+        return bounded_nnls(self.matrix, rhs)
 
     def on_times(self, wrench) -> np.ndarray:
         """On-times (K,) [s] in {0} U [MIB / F, T] for the body-frame wrench (3,) over one period."""
