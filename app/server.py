@@ -27,11 +27,13 @@ from app.access.token import ControlToken
 from app.export.recording import EpisodeRecorder
 from app.session.limits import MAX_BODY_BYTES
 from app.session.live import LiveSession
+from app.session.worlds import MAX_WORLDS, WORLD_IDLE_S, WORLDS_PER_CLIENT, World, WorldRegistry
 from app.viewer.playground import Playground
 from app.web import create_app
 from app.web.broadcast import Broadcaster
 from app.web.context import WebContext
 from app.web.security import WILDCARD_HOSTS, ServedNames
+from app.web.worlds import WorldsWeb, WorldView
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8000
@@ -40,6 +42,8 @@ RELAY_KEY_BYTES = 24
 GRACEFUL_SHUTDOWN_S = 3.0
 """Time open connections get to finish when the web server stops [s]."""
 START_TIMEOUT_S = 20.0
+WORLD_RENDER_RATE = 30.0
+"""Scene redraws per second of a private world's viewer while a tab shows it [Hz] (none while none does)."""
 
 
 @dataclass(frozen=True)
@@ -50,7 +54,8 @@ class ServerOptions:
     control token (default: none on loopback, a random one elsewhere; :mod:`app.access.token`).
     ``allow_origins``: other origins whose pages may steer (``scheme://host[:port]``);
     ``allow_hosts``: other names the server is reached by; ``record_dir``: write every
-    finished episode there as CSV."""
+    finished episode there as CSV. ``max_worlds``, ``worlds_per_client``, ``world_idle``: the
+    private worlds' caps and idle time [s] (:class:`app.session.worlds.WorldRegistry`)."""
 
     host: str = DEFAULT_HOST
     port: int = 0
@@ -58,6 +63,9 @@ class ServerOptions:
     allow_origins: tuple[str, ...] = ()
     allow_hosts: tuple[str, ...] = ()
     record_dir: str | None = None
+    max_worlds: int = MAX_WORLDS
+    worlds_per_client: int = WORLDS_PER_CLIENT
+    world_idle: float = WORLD_IDLE_S
 
 
 class PortInUse(OSError):
@@ -106,6 +114,14 @@ class PlaygroundServer:
         self.token = ControlToken.for_host(options.host, options.token)
         served = ServedNames(options.host, options.allow_hosts)
         self.session = LiveSession(**session_options)
+        self.worlds = WorldRegistry(
+            self.session,
+            session_options,
+            max_worlds=options.max_worlds,
+            per_client=options.worlds_per_client,
+            idle_s=options.world_idle,
+        )
+        """The private worlds beside the class world (:mod:`app.session.worlds`)."""
         self.viewer: Playground | None = None
         self.recorder: EpisodeRecorder | None = None
         self._sock: socket.socket | None = None
@@ -128,6 +144,7 @@ class PlaygroundServer:
                 Broadcaster(),
                 present,
                 self.viewer.lessons,
+                WorldsWeb(self.worlds, self._world_view, lambda: context),
             )
             self.app = create_app(context, served=served, allowed_origins=options.allow_origins)
             self._web = uvicorn.Server(
@@ -168,10 +185,22 @@ class PlaygroundServer:
         """The loop and the web server are running."""
         return self.session.running and self._web_thread.is_alive()
 
+    def _world_view(self, world: World) -> WorldView:
+        """A private world's viewer: its own viser server, drawn only while a tab shows it; the
+        tabs it serves are the world's attached tabs."""
+        relay_key = secrets.token_urlsafe(RELAY_KEY_BYTES)
+        viewer = Playground(world.session, relay_key=relay_key)
+        viewer.render_rate, viewer.draw_unwatched = WORLD_RENDER_RATE, False
+        viewer.server.on_client_connect(lambda _client: self.worlds.attach(world))
+        viewer.server.on_client_disconnect(lambda _client: self.worlds.detach(world))
+        viewer.start()
+        return WorldView(viewer.port, relay_key, viewer.guard, viewer.lessons, viewer.stop)
+
     # ----------------------------------------------------------------------------------
     def start(self) -> PlaygroundServer:
         """Start the loop, the viewer and the web server; returns once the page is served."""
         self.session.start()
+        self.worlds.start()
         self.viewer.start()
         self._web_thread.start()
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -188,6 +217,7 @@ class PlaygroundServer:
             return
         self._stopped = True
         self.session.stop()
+        self.worlds.stop()
         if self.recorder is not None:
             self.recorder.close()
         if self._web_thread.is_alive():
@@ -197,6 +227,7 @@ class PlaygroundServer:
 
     def _release(self) -> None:
         self.session.stop()
+        self.worlds.stop()
         if self.recorder is not None:
             self.recorder.close()
         if self.viewer is not None:

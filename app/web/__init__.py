@@ -8,7 +8,9 @@
 * :mod:`app.web.episodes`: finished episodes and their telemetry;
 * :mod:`app.web.ghost`: the ghost run beside the live one, and recorded runs;
 * :mod:`app.web.lessons`: the lessons (any tab may answer; steering them needs the token);
-* :mod:`app.web.stream`: the websocket of telemetry events.
+* :mod:`app.web.stream`: the websocket of telemetry events;
+* :mod:`app.web.worlds`: private worlds (``/api/worlds``), and every world-scoped route above
+  again under ``/api/worlds/{id}/...`` for one of them.
 
 Every request passes :class:`app.web.security.RequestGuard` first (Host, Origin, body size).
 The GUI and the API call the same session methods under the same lock, so each sees the
@@ -29,7 +31,7 @@ from fastapi.responses import JSONResponse
 from app.access.token import TokenRedactingFilter
 from app.session.limits import MAX_BODY_BYTES
 from app.session.schemas import describe_error
-from app.web import control, episodes, ghost, lessons, manual, pages, realism, state, stream
+from app.web import control, episodes, ghost, lessons, manual, pages, realism, state, stream, worlds
 from app.web.context import WebContext
 from app.web.security import RequestGuard, ServedNames
 
@@ -74,8 +76,11 @@ def create_app(ctx: WebContext, *, served: ServedNames, allowed_origins: Iterabl
     )
     app.state.context = ctx
     app.add_exception_handler(RequestValidationError, validation_error)
-    for module in (pages, state, control, manual, realism, episodes, ghost, lessons, stream):
+    for module in (pages, state, control, manual, realism, episodes, ghost, lessons, stream, worlds):
         app.include_router(module.router)
+    world_scoped = (state, control, manual, realism, episodes, ghost, lessons, stream)
+    app.include_router(worlds.world_routes(m.router for m in world_scoped))
+    app.include_router(worlds.viewer_routes(pages.router, ("/viser/", "/viser")))
     pages.mount_files(app)
     app.add_middleware(RequestGuard, served=served, allowed_origins=allowed_origins)
     return app
