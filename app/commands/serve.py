@@ -18,6 +18,7 @@ from app.access.token import ControlToken
 from app.server import DEFAULT_HOST, DEFAULT_PORT, PlaygroundServer, PortInUse, ServerOptions
 from app.session.guidance import DEFAULT_POLICY
 from app.session.limits import DEMO_START, HISTORY_LIMIT, INITIAL_CONDITIONS, SPEED_RANGE
+from app.session.worlds import MAX_WORLDS, WORLD_IDLE_S, WORLDS_PER_CLIENT
 from app.web.security import WILDCARD_HOSTS
 
 
@@ -38,6 +39,28 @@ def checked_token(value: str) -> str:
         return ControlToken.for_host("0.0.0.0", value).value
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def whole_number(value: str) -> int:
+    """A count >= 0 (``--max-worlds``, ``--worlds-per-client``)."""
+    try:
+        n = int(value)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a whole number >= 0")
+    return n
+
+
+def seconds(value: str) -> float:
+    """A finite time > 0 [s] (``--world-idle``)."""
+    try:
+        t = float(value)
+    except ValueError:
+        t = float("nan")
+    if not 0 < t < float("inf"):
+        raise argparse.ArgumentTypeError(f"{value!r} is not a time in seconds > 0")
+    return t
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -111,6 +134,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=HISTORY_LIMIT,
         help=f"finished episodes kept for download, oldest dropped (default {HISTORY_LIMIT})",
     )
+    parser.add_argument(
+        "--max-worlds",
+        metavar="N",
+        type=whole_number,
+        default=MAX_WORLDS,
+        help=f"private worlds (one per student's tab) running at once, beside the class world (default {MAX_WORLDS}; 0: none)",
+    )
+    parser.add_argument(
+        "--worlds-per-client",
+        metavar="N",
+        type=whole_number,
+        default=WORLDS_PER_CLIENT,
+        help=f"private worlds one client address may hold at once (default {WORLDS_PER_CLIENT})",
+    )
+    parser.add_argument(
+        "--world-idle",
+        metavar="SECONDS",
+        type=seconds,
+        default=WORLD_IDLE_S,
+        help=f"free a private world no tab has shown for this long (default {WORLD_IDLE_S:g} s)",
+    )
     parser.set_defaults(func=serve)
 
 
@@ -151,6 +195,9 @@ def serve(args: argparse.Namespace) -> int:
         allow_origins=tuple(args.allow_origin),
         allow_hosts=tuple(args.allow_host),
         record_dir=args.record,
+        max_worlds=args.max_worlds,
+        worlds_per_client=args.worlds_per_client,
+        world_idle=args.world_idle,
     )
     try:
         try:
