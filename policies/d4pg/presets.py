@@ -1,5 +1,7 @@
-"""Training presets: the original's hyperparameters (``paper``) and the one tuned for this
-2-core machine (``fast``).
+"""Training presets (:data:`PRESETS`, ``docs/training.md``): the original's hyperparameters
+(``paper``); ``prototype``, a first batched configuration; ``fast``, tuned on a 2-core x86 VM
+(AMD EPYC), with a collision penalty; ``v2``, ``fast`` with a Polyak-averaged actor (the
+shipped policy's); and ``v3``, ``v2`` trained for the lab's imperfections.
 
 Every field is a plain number or flag so a preset can be written into checkpoints and
 model cards as a dict. The task itself is the paper's (``variant``) unless a preset names
@@ -181,8 +183,8 @@ PRESETS = {
     # sensor noise, actuation delay and target mass/inertia spread drawn per episode between
     # none and twice the lab's, and a de-spin shaping of 5 reward per deg/s of post-capture
     # spin (at most 25) on top of Eq. 5's momentum term (about 3.8 per deg/s). In fp32: on
-    # this machine's CPU (no bf16 instructions) one learner update at batch 256 took 0.33 s
-    # under bf16 autocast against 0.033 s in fp32, one thread, core shared.
+    # the 2-core AMD EPYC VM it was measured on (no bf16 instructions) one learner update at
+    # batch 256 took 0.33 s under bf16 autocast against 0.033 s in fp32, one thread, core shared.
     "v3": replace(
         _V2,
         name="v3",
