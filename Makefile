@@ -1,12 +1,13 @@
 # capturelab: two commands for a fresh clone.
 #   make serve  - set up .venv, then run the playground on its default settings
 #   make test   - set up .venv, lint, then run the whole test suite
+#   make test-fast - lint, then the unit, physics and API tests (no browser, no Ray, nothing slow)
 #   make lint   - ruff check and ruff format --check on the whole tree, then the layer contracts (lint-imports)
 PY      := .venv/bin/python
 PIP     := .venv/bin/pip
 STAMP   := .venv/.capturelab-installed
 
-.PHONY: serve test lint setup bench clean-venv
+.PHONY: serve test test-fast lint setup bench clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv .venv
@@ -28,6 +29,10 @@ lint: $(STAMP)
 test: lint
 	bash .ci/ensure-chromium
 	$(PY) -m pytest -q
+
+# The markers are registered in pyproject.toml: browser (real Chromium), ray (real Ray), slow (> ~5 s or training).
+test-fast: lint
+	$(PY) -m pytest -q -m "not browser and not ray and not slow"
 
 bench: $(STAMP)
 	$(PY) -m bench.env_throughput
