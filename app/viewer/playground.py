@@ -35,12 +35,14 @@ import viser
 from app.access.viewer_guard import ViewerGuard
 from app.lessons.runner import LessonRunner
 from app.session.live import LiveSession
-from app.viewer.ghost_view import GhostScene
-from app.viewer.manual_panel import ManualHandle
-from app.viewer.panel.gui import PlaygroundGui, pressed
+from app.viewer.panel.common import pressed
+from app.viewer.panel.gui import PlaygroundGui
 from app.viewer.presentation import Presentation
-from app.viewer.scene.bodies import PlaygroundScene, canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
+from app.viewer.scene.bodies import PlaygroundScene
+from app.viewer.scene.camera import canvas_aspect, clamp_platform_to_table, clamp_to_table, is_top_view
+from app.viewer.scene.ghost import GhostScene
 from app.viewer.scene.lab import ThrusterJets
+from app.viewer.scene.manual import ManualHandle
 from sim.kinematics import body_positions, end_effector
 
 log = logging.getLogger(__name__)
@@ -64,10 +66,24 @@ class Playground:
     message a tab sends is checked by :attr:`guard` (:class:`app.access.viewer_guard.ViewerGuard`).
     ``announce_roles``: tell each tab whether it steers or watches (classroom mode).
     ``present``: every new tab starts in presentation mode (:mod:`app.viewer.presentation`).
-    ``port`` is the bound port.
+    ``port`` is the bound port. ``render_rate``: scene redraws per second; ``draw_unwatched``:
+    redraw while no tab is connected (a private world's viewer does not: nobody would see it).
+    :attr:`follow`, when set, gives the frame to draw instead of the session's (a spotlight).
     """
 
-    def __init__(self, session: LiveSession, *, relay_key: str, announce_roles: bool = False, present: bool = False):
+    def __init__(
+        self,
+        session: LiveSession,
+        *,
+        relay_key: str,
+        announce_roles: bool = False,
+        present: bool = False,
+        render_rate: float = RENDER_RATE,
+        draw_unwatched: bool = True,
+    ):
+        self.render_rate, self.draw_unwatched = render_rate, draw_unwatched
+        self.follow = None
+        """A callable giving the :class:`app.session.frame.SceneFrame` to draw instead of the session's, or None."""
         self.lessons = LessonRunner(session)
         """The lesson in progress, shared by the panel and the web API."""
         self.session = session
@@ -189,17 +205,21 @@ class Playground:
             )
 
     def _render_loop(self) -> None:
-        period, panel_every = 1.0 / RENDER_RATE, max(1, round(RENDER_RATE / PANEL_RATE))
+        period, panel_every = 1.0 / self.render_rate, max(1, round(self.render_rate / PANEL_RATE))
         k = 0
         next_time = time.monotonic()
         while not self._stop.is_set():
             try:
-                replayed = self.gui.replay.scrubber.frame()
-                frame = replayed or self.session.frame()
+                if not self.draw_unwatched and not self.server.get_clients():
+                    self._stop.wait(period)
+                    continue
+                replayed = self.gui.episodes.replay.scrubber.frame()
+                followed = None if replayed or self.follow is None else self.follow()
+                frame = replayed or followed or self.session.frame()
                 self.scene.update(frame)
                 self.handle.update(end_effector(frame.q[None])[0])
                 self.ghost.update(None if replayed else self.session.ghost_frame())
-                self.jets.update(None if self.gui.replay.scrubber.active else self.session.lab_readout())
+                self.jets.update(None if self.gui.episodes.replay.scrubber.active else self.session.lab_readout())
                 if k % panel_every == 0:
                     self.gui.refresh()
             except Exception:  # drawing must never take the server down

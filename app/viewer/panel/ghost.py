@@ -1,9 +1,5 @@
-"""The ghost run in the viewer: translucent copies of the chaser, its arm and the target drawn
-from :class:`app.session.ghost.GhostFrame` under ``/ghost``, and the Episodes tab's "Replay beside" controls.
-
-The copies are the live scene's bodies (:class:`app.viewer.scene.bodies.Bodies`) at
-:data:`GHOST_OPACITY`; they have no grab pads (a drag never reaches the ghost) and are hidden
-while there is no ghost.
+"""The Episodes tab's "Replay beside" controls: fly a ghost run from a finished episode's start
+beside the live world, and the ghost's line (its bodies in the scene: :mod:`app.viewer.scene.ghost`).
 """
 
 from __future__ import annotations
@@ -12,40 +8,16 @@ from collections.abc import Callable
 
 import viser
 
-from app.session.ghost import GHOST_GUIDANCE, RECORDED, GhostFrame, check_guidance
+from app.session.ghost import GHOST_GUIDANCE, RECORDED, check_guidance
 from app.session.live import LiveSession
 from app.viewer.notices import for_person
-from app.viewer.scene.bodies import Bodies
 
-GHOST_OPACITY = 0.35
-"""Opacity of the ghost's bodies (0: invisible, 1: as the live ones)."""
-GHOST_LIFT = 0.003
-"""The ghost is drawn this much above the live bodies [m], so coinciding faces do not flicker."""
 GUIDANCE_LABELS = {
     "d4pg": "learned (D4PG)",
     "classical": "classical",
     "zero": "no guidance",
     RECORDED: "its own commands",
 }
-
-
-class GhostScene:
-    """The ghost's nodes on ``server.scene`` (built once, hidden until :meth:`update` gets a frame)."""
-
-    def __init__(self, server: viser.ViserServer):
-        self.server = server
-        self.root = server.scene.add_frame("/ghost", show_axes=False, position=(0.0, 0.0, GHOST_LIFT), visible=False)
-        self.bodies = Bodies(server.scene, "/ghost", GHOST_OPACITY)
-
-    def update(self, frame: GhostFrame | None) -> None:
-        """Pose the ghost's bodies from ``frame``, or hide them (None)."""
-        if frame is None:
-            if self.root.visible:
-                self.root.visible = False
-            return
-        with self.server.atomic():
-            self.root.visible = True
-            self.bodies.pose(frame.q, frame.target_pose)
 
 
 def ghost_readout(ghost: dict | None) -> str:

@@ -11,23 +11,17 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 
 import numpy as np
 import viser
 
 from app.session.frame import SceneFrame
+from app.viewer.scene.camera import CAMERA_FOV, DEFAULT_ASPECT, TABLE_CENTRE, canvas_aspect, top_view_pose
+from app.viewer.scene.trail import Trail, circle_segments, polyline_segments
 from sim import params as P
 from sim.kinematics import body_positions, docking_port, end_effector
 from sim.momentum import combined_centre_of_mass
 
-TABLE_CENTRE = (P.TABLE_X / 2, P.TABLE_Y / 2)
-CAMERA_FOV = math.radians(30.0)
-"""Vertical field of view of the top-down camera [rad] (viser has no orthographic camera)."""
-VIEW_MARGIN = 0.15
-"""Table margin kept visible around the table in the top view [m]."""
-DEFAULT_ASPECT = 1.0
-"""Canvas width / height assumed before a browser has reported its size."""
 GRID_CELL = 0.1
 """Side of the table grid's small squares [m]."""
 GRID_SECTION = 0.5
@@ -48,12 +42,6 @@ PUSH_ARROW_LENGTH = 0.5
 """Length of the arrow the paper's push (experiment 1) draws [m]."""
 IMPULSE_ARROW_SCALE = PUSH_ARROW_LENGTH / float(np.linalg.norm(P.CHASER_MASS * P.PUSH_DELTA_V))
 """Length of an impulse arrow per unit impulse [m per N s]."""
-TRAIL_POINTS = 600
-"""Points kept in each trail."""
-TRAIL_SPACING = 0.004
-"""A new trail point is added once the tracked point moved this far [m]."""
-TRAIL_RATE = 8.0
-"""Trail redraws per second at most [Hz]."""
 
 SHOULDER_LOCAL = (P.SHOULDER_DISTANCE * math.cos(P.SHOULDER_ANGLE), P.SHOULDER_DISTANCE * math.sin(P.SHOULDER_ANGLE))
 """The shoulder in the base frame [m]."""
@@ -96,22 +84,6 @@ COLOURS = {
 def yaw_quaternion(angle: float) -> tuple[float, float, float, float]:
     """wxyz quaternion of a rotation by ``angle`` [rad] about +z."""
     return (math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2))
-
-
-def circle_segments(radius: float, centre=(0.0, 0.0), z: float = 0.0, n: int = 48) -> np.ndarray:
-    """A circle as line segments, shape (n, 2, 3) [m]."""
-    a = np.linspace(0.0, 2 * math.pi, n + 1)
-    pts = np.stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), np.full_like(a, z)], -1)
-    return np.stack([pts[:-1], pts[1:]], axis=1)
-
-
-def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
-    """Consecutive 2-D points (K, 2) as K-1 segments (K-1, 2, 3); one degenerate segment if K < 2."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if len(pts) < 2:
-        pts = np.zeros((2, 2)) if len(pts) == 0 else np.repeat(pts, 2, axis=0)
-    p3 = np.concatenate([pts, np.full((len(pts), 1), z)], axis=1)
-    return np.stack([p3[:-1], p3[1:]], axis=1)
 
 
 class Bodies:
@@ -178,44 +150,6 @@ class Bodies:
         self.target.wxyz = yaw_quaternion(target_pose[2])
 
 
-class Trail:
-    """A bounded trail of a moving point, thinned to one point per TRAIL_SPACING and sent to the
-    browsers at most TRAIL_RATE times a second (its segments are the scene's largest message).
-
-    Each point keeps the simulated time it was passed at, so a replay seeking back in time
-    drops the points after the instant shown (sent at once) instead of keeping the future."""
-
-    def __init__(self, handle: viser.LineSegmentsHandle, z: float):
-        self.handle = handle
-        self.z = z
-        self.points: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
-        self.times: deque[float] = deque(maxlen=TRAIL_POINTS)
-        """Simulated time of each point [s]."""
-        self._sent_at = -math.inf
-        self._dirty = False
-
-    def clear(self) -> None:
-        self.points.clear()
-        self.times.clear()
-        self.handle.points = polyline_segments(np.zeros((0, 2)), self.z)
-        self._dirty = False
-
-    def add(self, point: np.ndarray, t: float, now: float) -> None:
-        """The tracked point at simulated time ``t`` [s], drawn at clock ``now`` [s]."""
-        if self.times and t < self.times[-1]:  # a seek back: forget the points after t
-            while self.times and self.times[-1] > t:
-                self.times.pop()
-                self.points.pop()
-            self._dirty, self._sent_at = True, -math.inf
-        if not self.points or np.linalg.norm(point - self.points[-1]) >= TRAIL_SPACING:
-            self.points.append(np.array(point, dtype=float))
-            self.times.append(float(t))
-            self._dirty = True
-        if self._dirty and now - self._sent_at >= 1.0 / TRAIL_RATE:
-            self.handle.points = polyline_segments(np.array(self.points), self.z)
-            self._sent_at, self._dirty = now, False
-
-
 class PlaygroundScene:
     """Builds the scene once on ``server.scene`` and redraws it from frames.
 
@@ -239,6 +173,17 @@ class PlaygroundScene:
         s.world_axes.visible = False
         s.configure_environment_map(None)
         s.configure_default_lights(enabled=True, cast_shadow=False)
+        self._add_table()
+        self._add_trails()
+        self.bodies = Bodies(s)
+        self._add_chaser()
+        self._add_target()
+        self._add_markers()
+        self._add_arrows()
+
+    def _add_table(self) -> None:
+        """The table top, its grid and its edges."""
+        s = self.scene
         cx, cy = TABLE_CENTRE
         s.add_box(
             "/table/top", color=COLOURS["table"], dimensions=(P.TABLE_X, P.TABLE_Y, 0.02), position=(cx, cy, -0.011)
@@ -259,6 +204,9 @@ class PlaygroundScene:
         corners = np.array([[0, 0], [P.TABLE_X, 0], [P.TABLE_X, P.TABLE_Y], [0, P.TABLE_Y], [0, 0]], dtype=float)
         s.add_line_segments("/table/edges", polyline_segments(corners, 0.002), COLOURS["edge"], thickness=0.02)
 
+    def _add_trails(self) -> None:
+        """The end-effector's and the docking port's trails."""
+        s = self.scene
         self.ee_trail = Trail(
             s.add_line_segments(
                 "/trails/end_effector", polyline_segments(np.zeros((0, 2)), 0.003), COLOURS["ee_trail"], thickness=0.008
@@ -272,8 +220,9 @@ class PlaygroundScene:
             0.002,
         )
 
-        side = P.PLATFORM_SIDE
-        self.bodies = Bodies(s)
+    def _add_chaser(self) -> None:
+        """The chaser's heading stripe, joint pins and the grab pads of its base and links."""
+        s, side = self.scene, P.PLATFORM_SIDE
         pad = side + 2 * GRAB_MARGIN
         self.nodes["chaser"] = [
             self.bodies.shapes["chaser"],
@@ -299,6 +248,11 @@ class PlaygroundScene:
                     0.004 - ARM_Z,
                 ),
             ]
+
+    def _add_target(self) -> None:
+        """The target's grab pad, its docking cone and mount, the capture and mid-way rings."""
+        s = self.scene
+        pad = P.PLATFORM_SIDE + 2 * GRAB_MARGIN
         self.nodes["target"] = [
             self.bodies.shapes["target"],
             self._grab_pad("/target/grab_pad", (pad, pad), (0.0, 0.0)),
@@ -331,6 +285,9 @@ class PlaygroundScene:
             thickness=0.004,
         )
 
+    def _add_markers(self) -> None:
+        """The combined centre of mass and the capture pin."""
+        s = self.scene
         self.com = s.add_frame("/com", show_axes=False, position=(0, 0, MARKER_Z))
         s.add_icosphere("/com/dot", radius=0.022, color=COLOURS["com"])
         s.add_line_segments(
@@ -342,36 +299,26 @@ class PlaygroundScene:
         self.pin = s.add_cylinder(
             "/pin", radius=0.03, height=0.02, color=COLOURS["pin"], position=(0, 0, MARKER_Z + 0.01), visible=False
         )
-        self.momentum = {
-            key: s.add_arrows(
-                f"/momentum/{key}",
+
+    def _add_arrows(self) -> None:
+        """The momentum arrows, the impulse arrow and the drag-force arrow (hidden until drawn)."""
+
+        def arrows(name: str, colour: str, shaft: float, head: float, head_length: float) -> viser.ArrowsHandle:
+            return self.scene.add_arrows(
+                name,
                 np.zeros((1, 2, 3)),
-                COLOURS[f"p_{key}"],
-                shaft_radius=0.008,
-                head_radius=0.022,
-                head_length=0.045,
+                COLOURS[colour],
+                shaft_radius=shaft,
+                head_radius=head,
+                head_length=head_length,
                 visible=False,
             )
-            for key in ("chaser", "target", "total")
+
+        self.momentum = {
+            key: arrows(f"/momentum/{key}", f"p_{key}", 0.008, 0.022, 0.045) for key in ("chaser", "target", "total")
         }
-        self.impulse_arrow = s.add_arrows(
-            "/impulse",
-            np.zeros((1, 2, 3)),
-            COLOURS["impulse"],
-            shaft_radius=0.014,
-            head_radius=0.04,
-            head_length=0.07,
-            visible=False,
-        )
-        self.drag_arrow = s.add_arrows(
-            "/drag_force",
-            np.zeros((1, 2, 3)),
-            COLOURS["drag"],
-            shaft_radius=0.01,
-            head_radius=0.028,
-            head_length=0.05,
-            visible=False,
-        )
+        self.impulse_arrow = arrows("/impulse", "impulse", 0.014, 0.04, 0.07)
+        self.drag_arrow = arrows("/drag_force", "drag", 0.01, 0.028, 0.05)
 
     def _grab_pad(self, name: str, size: tuple[float, float], centre: tuple[float, float], z: float = 0.004):
         """An invisible, clickable slab of ``size`` [m] around a body, centred at ``centre``, ``z``
@@ -454,51 +401,3 @@ class PlaygroundScene:
             self._draw_impulse(now)
             self.ee_trail.add(ee, frame.time, now)
             self.port_trail.add(port, frame.time, now)
-
-
-def top_view_pose(aspect: float, inset: float = 0.0) -> tuple[float, float, float]:
-    """Where the top-down camera looks (x, y) and its height [m] so that the table plus
-    VIEW_MARGIN fills, centred, the part of a canvas of ``aspect`` (width / height) right of the
-    left ``inset`` (a share of the canvas's width, 0 <= inset < 1)."""
-    half_tan = math.tan(CAMERA_FOV / 2)
-    free_aspect = max(aspect, 0.2) * (1.0 - inset)
-    vertical = (P.TABLE_Y / 2 + VIEW_MARGIN) / half_tan
-    horizontal = (P.TABLE_X / 2 + VIEW_MARGIN) / (half_tan * max(free_aspect, 0.2))
-    height = max(vertical, horizontal)
-    canvas_width = 2.0 * height * half_tan * max(aspect, 0.2)  # the canvas's width on the table [m]
-    cx, cy = TABLE_CENTRE
-    return cx - inset / 2 * canvas_width, cy, height
-
-
-def is_top_view(client: viser.ClientHandle, aspect: float, inset: float = 0.0, tolerance: float = 0.02) -> bool:
-    """Whether ``client``'s camera is (nearly) where :meth:`PlaygroundScene.set_top_view` puts it
-    for a canvas of ``aspect`` and ``inset`` [m tolerance on position and look-at]."""
-    x, y, height = top_view_pose(aspect, inset)
-    expected = np.array([x, y - 0.001, height])
-    try:
-        position, look_at = np.asarray(client.camera.position), np.asarray(client.camera.look_at)
-    except (AssertionError, ZeroDivisionError):
-        return True
-    return bool(
-        np.linalg.norm(position - expected) < tolerance * expected[2]
-        and np.linalg.norm(look_at[:2] - (x, y)) < tolerance
-    )
-
-
-def canvas_aspect(client: viser.ClientHandle) -> float:
-    """Width / height of the client's scene canvas, or DEFAULT_ASPECT before it has reported one."""
-    try:
-        return client.camera.aspect
-    except (AssertionError, ZeroDivisionError):
-        return DEFAULT_ASPECT
-
-
-def clamp_platform_to_table(x: float, y: float, angle: float) -> tuple[float, float]:
-    """The nearest centre to (x, y) [m] that keeps a platform square at ``angle`` on the table."""
-    extent = P.PLATFORM_HALF_SIDE * (abs(math.cos(angle)) + abs(math.sin(angle)))
-    return (min(max(x, extent), P.TABLE_X - extent), min(max(y, extent), P.TABLE_Y - extent))
-
-
-def clamp_to_table(point) -> np.ndarray:
-    """A table-frame point (2,) [m] moved onto the table rectangle."""
-    return np.clip(np.asarray(point, dtype=float)[:2], (0.0, 0.0), (P.TABLE_X, P.TABLE_Y))

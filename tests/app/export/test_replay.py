@@ -230,15 +230,15 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
     assert wait_until(page.get_by_text(f"t = {pinned['time']:.2f} s").is_visible, timeout=10.0), (
         "the time readout follows"
     )
-    plots = playground.viewer.gui
-    assert wait_until(lambda: cursor_at(plots.rate_plot.data) == pytest.approx(pinned["time"]), timeout=10.0)
-    x, target, chaser, combined, _ = (np.asarray(c) for c in plots.rate_plot.data)
+    plots = playground.viewer.gui.plots.plots
+    assert wait_until(lambda: cursor_at(plots["rates"].data) == pytest.approx(pinned["time"]), timeout=10.0)
+    x, target, chaser, combined, _ = (np.asarray(c) for c in plots["rates"].data)
     at = np.flatnonzero(np.isclose(x, pinned["time"], rtol=0, atol=1e-6))
     assert len(at) == 3, "the step's sample and the cursor's two sit at the instant shown"
     np.testing.assert_allclose(chaser[at], math.degrees(pinned["qd_c"]), rtol=1e-6)
     np.testing.assert_allclose(target[at], math.degrees(pinned["qd_t"]), rtol=1e-6)
     np.testing.assert_allclose(combined[at], math.degrees(pinned["post_capture_rate"]), rtol=1e-6)
-    distance = plots.distance_plot.data
+    distance = plots["distance"].data
     assert cursor_at(distance) == pytest.approx(pinned["time"])
     np.testing.assert_allclose(
         distance[1][np.isclose(distance[0], pinned["time"], rtol=0, atol=1e-6)], pinned["docking_distance"]
@@ -248,8 +248,8 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
     earlier = records[len(records) // 3]
     box.fill(f"{earlier['time']:.3f}")
     box.press("Enter")
-    assert wait_until(lambda: cursor_at(plots.momentum_plot.data) == pytest.approx(earlier["time"]), timeout=10.0)
-    m = plots.momentum_plot.data
+    assert wait_until(lambda: cursor_at(plots["momentum"].data) == pytest.approx(earlier["time"]), timeout=10.0)
+    m = plots["momentum"].data
     np.testing.assert_allclose(
         m[3][np.isclose(m[0], earlier["time"], rtol=0, atol=1e-6)], earlier["h_total"], rtol=1e-6
     )
@@ -267,7 +267,7 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
         ),
         timeout=10.0,
     ), "the scene shows the live world again"
-    assert wait_until(lambda: cursor_at(plots.rate_plot.data) is None, timeout=10.0), "the live plots have no cursor"
+    assert wait_until(lambda: cursor_at(plots["rates"].data) is None, timeout=10.0), "the live plots have no cursor"
 
 
 def cursor_at(columns) -> float | None:
@@ -288,7 +288,7 @@ def test_seeking_back_drops_the_trail_points_after_the_instant_shown(playground)
     viewer = playground.viewer
     with httpx.Client(base_url=playground.url, timeout=30.0) as api:
         summary = finish_an_episode(api)
-    scrubber = viewer.gui.replay.scrubber
+    scrubber = viewer.gui.episodes.replay.scrubber
     episode = scrubber.enter(summary["id"])
     arrays = episode.arrays()
     times, ee = arrays["time"], end_effector(arrays["q"])  # (F,), (F, 2): where the trail's points come from

@@ -215,7 +215,8 @@ def test_ghost_over_the_web_api(playground):
         assert stepped["state"]["time"] == pytest.approx(10 * P.CONTROL_DT)  # paused since the episode ended
         assert stepped["state"]["ghost"]["time"] == stepped["state"]["time"]
         assert np.abs(session.ghost_frame().q - session.frame().q).max() > 1e-4  # classical moves, zero does not
-        readout = playground.viewer.gui.episodes.ghost.readout  # the Episodes tab's line, refreshed by the render thread
+        # the Episodes tab's line, refreshed by the render thread
+        readout = playground.viewer.gui.episodes.ghost.readout
         assert wait_until(lambda: readout.content.startswith(f"Ghost of episode {finished['id']} flying classical"))
 
         run = api.get(f"/api/episodes/{finished['id']}/run").json()

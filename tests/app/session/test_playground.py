@@ -15,7 +15,7 @@ from support.waiting import wait_until
 from app.session.limits import SPEED_RANGE, TARGET_SPIN_LIMIT
 from app.session.live import LiveSession
 from app.session.telemetry import RECORD_KEYS, EpisodeSummary, Snapshot, StepRecord
-from app.viewer.panel.gui import learn_markdown
+from app.viewer.panel.learn import learn_markdown
 from sim import params as P
 
 

@@ -24,7 +24,7 @@ from app.session.live import LiveSession
 from app.session.manual import BRAKE, KEYS, MANUAL, MANUAL_SPEED, PAD_BUTTONS, ManualGuidance, check_command
 from app.session.runs import RecordedRun, RunStart
 from app.session.score import TERM_LABELS, learned_run, start_key
-from app.viewer.manual_panel import HANDLE_NAME
+from app.viewer.scene.manual import HANDLE_NAME
 from sim import params as P
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import docking_port, end_effector
@@ -207,7 +207,7 @@ def test_bad_handle_drags_and_pad_presses_from_the_viewer_are_refused(server):
     session = manual_session(server)
     session.pause()
     session.manual.set_goal((1.5, 1.0))
-    panel = server.viewer.gui.manual
+    panel = server.viewer.gui.control.manual
     with viewer(server) as ws:  # a non-finite number is a malformed frame: the relay closes that tab
         ws.send(drag_message("start", (1.5, 1.0), (float("nan"), 1.0), node=HANDLE_NAME))
         with pytest.raises(websockets.exceptions.ConnectionClosed):
@@ -345,7 +345,7 @@ def test_in_classroom_mode_a_read_only_tab_cannot_fly_by_hand():
             assert api.post("/api/manual/pilot", json={"name": "Eve"}).status_code == 401
             dropped = classroom.guard.dropped_messages
             with viewer(classroom) as ws:  # no token: a watching tab
-                panel = classroom.viewer.gui.manual
+                panel = classroom.viewer.gui.control.manual
                 ws.send(drag_message("start", (1.5, 1.0), (1.7, 1.1), node=HANDLE_NAME))
                 ws.send(gui_update(panel.pad, value=BRAKE))
                 ws.send(gui_update(panel.pilot, value="Eve"))

@@ -79,7 +79,7 @@ def test_spin_sets_the_target_rate_in_the_world_and_the_gui_slider(live, api):
     reply = api.post("/api/spin", json={"deg_per_s": -7.5})
     assert reply.status_code == 200
     assert world(live)[3][2] == pytest.approx(math.radians(-7.5), abs=1e-12)
-    assert wait_until(lambda: live.viewer.gui.spin.value == -7.5, timeout=3)
+    assert wait_until(lambda: live.viewer.gui.control.spin.value == -7.5, timeout=3)
 
 
 def test_reset_to_a_preset_a_seeded_draw_and_explicit_conditions(live, api):
@@ -133,7 +133,7 @@ def test_an_infeasible_start_is_refused_and_leaves_the_world_alone(live, api):
 def test_policy_switch_is_seen_by_the_gui_and_flies(live, api):
     assert api.get("/api/policies").json()["current"] == "zero"
     assert api.post("/api/policy", json={"name": "random"}).json()["policy"] == "random"
-    assert wait_until(lambda: live.viewer.gui.policy.value == "random", timeout=3)
+    assert wait_until(lambda: live.viewer.gui.control.policy.value == "random", timeout=3)
     assert wait_until(lambda: any(abs(r["a_x"]) > 0 for r in live.session.records()), timeout=3)
     reply = api.post("/api/policy", json={"name": "../../etc/passwd"})
     assert reply.status_code == 422 and "allowed" in reply.json()["detail"]

@@ -223,25 +223,25 @@ def notifications(ws, seconds: float) -> list[dict]:
 def crafted(gui) -> list[bytes]:
     """Messages a crafted tab might send: handle fields, presses, bad and good-looking values, a drag."""
     return [
-        gui_update(gui.top_view, update_cb=[]),
-        gui_update(gui.top_view, removed=True),
-        gui_update(gui.pause, update_cb=[]),
-        gui_update(gui.pause, disabled=True),
-        gui_update(gui.spin, min=-1000.0, max=1000.0),
-        gui_update(gui.pause, value=True),
-        gui_update(gui.reset, value=True),
-        gui_update(gui.push, value=True),
-        gui_update(gui.policy, value=str(SHIPPED_WEIGHTS)),
-        gui_update(gui.policy, value="/etc/passwd"),
-        gui_update(gui.policy, value="random"),
-        gui_update(gui.spin, value=12.0),
-        gui_update(gui.spin, value="abc"),
-        gui_update(gui.speed, value=5.0),
-        gui_update(gui.seed, value=1e308),
-        gui_update(gui.initial_condition, value="bogus"),
-        gui_update(gui.auto_restart, value=True),
-        gui_update(gui.ghost.start, value=True),
-        gui_update(gui.ghost.clear, value=True),
+        gui_update(gui.control.top_view, update_cb=[]),
+        gui_update(gui.control.top_view, removed=True),
+        gui_update(gui.control.pause, update_cb=[]),
+        gui_update(gui.control.pause, disabled=True),
+        gui_update(gui.control.spin, min=-1000.0, max=1000.0),
+        gui_update(gui.control.pause, value=True),
+        gui_update(gui.control.reset, value=True),
+        gui_update(gui.control.push, value=True),
+        gui_update(gui.control.policy, value=str(SHIPPED_WEIGHTS)),
+        gui_update(gui.control.policy, value="/etc/passwd"),
+        gui_update(gui.control.policy, value="random"),
+        gui_update(gui.control.spin, value=12.0),
+        gui_update(gui.control.spin, value="abc"),
+        gui_update(gui.control.speed, value=5.0),
+        gui_update(gui.control.seed, value=1e308),
+        gui_update(gui.control.initial_condition, value="bogus"),
+        gui_update(gui.control.auto_restart, value=True),
+        gui_update(gui.episodes.ghost.start, value=True),
+        gui_update(gui.episodes.ghost.clear, value=True),
         drag_message("start", (1.2, 1.2), (1.6, 1.0)),
         drag_message("end", (1.2, 1.2), (1.6, 1.0)),
     ]
@@ -257,7 +257,7 @@ def test_a_read_only_tab_changes_nothing_not_even_a_control(world):
             ws.send(message)
         assert wait_until(lambda: any(n["title"] == "Watching (read-only)" for n in notifications(ws, 0.5)), 15)
         (client,) = world.viewer.server.get_clients().values()
-        ws.send(gui_update(gui.orbit, value=True))  # this tab turns orbiting on (the camera is locked otherwise)
+        ws.send(gui_update(gui.control.orbit, value=True))  # this tab turns orbiting on (else the camera is locked)
         assert wait_until(lambda: any(n["title"] == "Orbiting on" for n in notifications(ws, 0.5)), 15)
 
         def orbited():  # the person moves the camera away (the viewer fits the top view once first)
@@ -266,10 +266,10 @@ def test_a_read_only_tab_changes_nothing_not_even_a_control(world):
             return tuple(client.camera.position) == (0.5, 0.5, 3.0)
 
         assert wait_until(orbited, timeout=10)
-        ws.send(gui_update(gui.top_view, value=True))  # Top view, acting on this tab alone, brings it back
+        ws.send(gui_update(gui.control.top_view, value=True))  # Top view, acting on this tab alone, brings it back
         assert wait_until(lambda: any(m["type"] == "SetCameraPositionMessage" for m in received(ws, 0.5)), timeout=10)
     assert world.guard.dropped_messages == dropped + len(crafted(gui))
-    assert len(gui.pause._impl.update_cb) == 1 and not gui.top_view._impl.removed
+    assert len(gui.control.pause._impl.update_cb) == 1 and not gui.control.top_view._impl.removed
     assert_untouched(world, before, panel)
 
 
@@ -280,13 +280,13 @@ def test_a_controlling_tab_may_set_values_only_and_only_valid_ones(world):
         for message in crafted(gui)[:5]:  # updates of other fields than the value: dropped for every tab
             ws.send(message)
         bad = [
-            (gui.policy, str(SHIPPED_WEIGHTS)),  # a path, even to real weights, is not a policy name
-            (gui.spin, "abc"),
-            (gui.speed, 50.0),
-            (gui.seed, 1e308),
-            (gui.initial_condition, "bogus"),
-            (gui.auto_restart, "yes"),
-            (gui.pause, "click"),
+            (gui.control.policy, str(SHIPPED_WEIGHTS)),  # a path, even to real weights, is not a policy name
+            (gui.control.spin, "abc"),
+            (gui.control.speed, 50.0),
+            (gui.control.seed, 1e308),
+            (gui.control.initial_condition, "bogus"),
+            (gui.control.auto_restart, "yes"),
+            (gui.control.pause, "click"),
         ]
         for handle, value in bad:
             ws.send(gui_update(handle, value=value))
@@ -300,7 +300,7 @@ def test_a_controlling_tab_may_set_values_only_and_only_valid_ones(world):
         assert any("policy" in n["body"] for n in refused)
         assert_untouched(world, before, panel)
 
-        ws.send(gui_update(gui.spin, value=12.0))  # a valid value from this tab does act
+        ws.send(gui_update(gui.control.spin, value=12.0))  # a valid value from this tab does act
         assert wait_until(lambda: abs(world.session.snapshot()["target_spin"] - 12.0 * P.DEG) < 1e-9)
     world.session.set_target_spin(before["target"][2])
 
@@ -309,10 +309,10 @@ def test_the_viewer_and_the_api_refuse_a_value_in_the_same_words(world):
     rules = {handle._impl.uuid: rule for handle, rule in world.viewer.gui.inputs()}
     gui = world.viewer.gui
     cases = [
-        (gui.spin, 25.0, "/api/spin", {"deg_per_s": 25.0}),
-        (gui.speed, 0.1, "/api/speed", {"factor": 0.1}),
-        (gui.policy, "../../etc/passwd", "/api/policy", {"name": "../../etc/passwd"}),
-        (gui.seed, -1, "/api/reset", {"preset": "random", "seed": -1}),
+        (gui.control.spin, 25.0, "/api/spin", {"deg_per_s": 25.0}),
+        (gui.control.speed, 0.1, "/api/speed", {"factor": 0.1}),
+        (gui.control.policy, "../../etc/passwd", "/api/policy", {"name": "../../etc/passwd"}),
+        (gui.control.seed, -1, "/api/reset", {"preset": "random", "seed": -1}),
     ]
     for handle, value, path, body in cases:
         with pytest.raises(ValueError) as viewer_refusal:
@@ -331,7 +331,7 @@ def test_the_viewer_admits_only_the_relay(world):
         pytest.raises(ConnectionClosed),
     ):
         ws.send(camera_message())
-        ws.send(gui_update(world.viewer.gui.pause, value=True))
+        ws.send(gui_update(world.viewer.gui.control.pause, value=True))
         ws.send(drag_message("start", (1.2, 1.2), (1.6, 1.0)))
         for _ in range(100):
             ws.recv(timeout=5)
@@ -390,7 +390,7 @@ def test_the_guard_forgets_the_controls_viser_removed(world):
     """A tab in presentation mode has a "Leave presentation mode" button of its own; once the tab
     left presentation mode, or closed, the guard no longer knows that button, and a press on it
     does nothing."""
-    guard, presentation, present = world.viewer.guard, world.viewer.presentation, world.viewer.gui.present
+    guard, presentation, present = world.viewer.guard, world.viewer.presentation, world.viewer.gui.control.present
     before, tabs = guard.allowed, set(world.viewer.server.get_clients())
     with viewer(world, TOKEN) as ws:
         assert wait_until(lambda: set(world.viewer.server.get_clients()) - tabs, timeout=10)

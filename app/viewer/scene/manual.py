@@ -1,0 +1,55 @@
+"""The "You fly" handle in the scene: a sphere at the end-effector while ``manual`` flies; a drag
+(mouse or touch) puts it where the end-effector should go (its panel folder is
+:mod:`app.viewer.panel.manual`). The goal passes the rules of :mod:`app.session.manual`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+
+from app.viewer.scene.bodies import MARKER_Z
+
+HANDLE_NAME = "/manual/handle"
+HANDLE_RADIUS = 0.04
+"""Radius of the drawn handle [m] (big enough for a finger on a tablet)."""
+HANDLE_COLOUR = (255, 200, 40)
+HANDLE_Z = MARKER_Z + 0.05
+"""Height of the handle above the table [m]: above every body, so a press on it picks it."""
+HANDLE_MOVE = 1e-3
+"""The drawn handle is moved once the point it marks moved this far [m]."""
+
+
+class ManualHandle:
+    """The draggable end-effector handle on ``scene`` for ``session``; drawn at the goal while
+    one is set, else at the end-effector, and only while ``manual`` flies."""
+
+    def __init__(self, scene: viser.SceneApi, session):
+        self.session = session
+        self.node = scene.add_icosphere(
+            HANDLE_NAME, radius=HANDLE_RADIUS, color=HANDLE_COLOUR, position=(0.0, 0.0, HANDLE_Z), visible=False
+        )
+        self._drawn: tuple[bool, np.ndarray] | None = None
+        self.node.on_drag("left")(self._on_drag)
+
+    async def _on_drag(self, event: viser.SceneNodeDragEvent) -> None:
+        try:
+            self.session.manual.set_goal(np.array(event.end_position[:2]))
+        except ValueError as exc:  # off the table or not flying by hand: the goal stays
+            if event.phase == "start" and event.client is not None:
+                event.client.add_notification("Not applied", str(exc), auto_close_seconds=5.0, color="red")
+
+    def update(self, end_effector: np.ndarray) -> None:
+        """Draw the handle (``end_effector`` (2,) [m]: where it sits without a goal)."""
+        state = self.session.manual.state()
+        visible = state["active"]
+        point = np.array(state["goal"]) if state["goal"] is not None else np.asarray(end_effector, dtype=float)
+        if (
+            self._drawn is not None
+            and self._drawn[0] == visible
+            and np.linalg.norm(point - self._drawn[1]) < HANDLE_MOVE
+        ):
+            return
+        self._drawn = (visible, point)
+        self.node.position = (float(point[0]), float(point[1]), HANDLE_Z)
+        self.node.visible = visible

@@ -1,0 +1,71 @@
+"""Line segments of the scene (circles, polylines) and the trails of the end-effector and the
+docking port."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import viser
+
+TRAIL_POINTS = 600
+"""Points kept in each trail."""
+TRAIL_SPACING = 0.004
+"""A new trail point is added once the tracked point moved this far [m]."""
+TRAIL_RATE = 8.0
+"""Trail redraws per second at most [Hz]."""
+
+
+def circle_segments(radius: float, centre=(0.0, 0.0), z: float = 0.0, n: int = 48) -> np.ndarray:
+    """A circle as line segments, shape (n, 2, 3) [m]."""
+    a = np.linspace(0.0, 2 * math.pi, n + 1)
+    pts = np.stack([centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a), np.full_like(a, z)], -1)
+    return np.stack([pts[:-1], pts[1:]], axis=1)
+
+
+def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
+    """Consecutive 2-D points (K, 2) as K-1 segments (K-1, 2, 3); one degenerate segment if K < 2."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 2:
+        pts = np.zeros((2, 2)) if len(pts) == 0 else np.repeat(pts, 2, axis=0)
+    p3 = np.concatenate([pts, np.full((len(pts), 1), z)], axis=1)
+    return np.stack([p3[:-1], p3[1:]], axis=1)
+
+
+class Trail:
+    """A bounded trail of a moving point, thinned to one point per TRAIL_SPACING and sent to the
+    browsers at most TRAIL_RATE times a second (its segments are the scene's largest message).
+
+    Each point keeps the simulated time it was passed at, so a replay seeking back in time
+    drops the points after the instant shown (sent at once) instead of keeping the future."""
+
+    def __init__(self, handle: viser.LineSegmentsHandle, z: float):
+        self.handle = handle
+        self.z = z
+        self.points: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
+        self.times: deque[float] = deque(maxlen=TRAIL_POINTS)
+        """Simulated time of each point [s]."""
+        self._sent_at = -math.inf
+        self._dirty = False
+
+    def clear(self) -> None:
+        self.points.clear()
+        self.times.clear()
+        self.handle.points = polyline_segments(np.zeros((0, 2)), self.z)
+        self._dirty = False
+
+    def add(self, point: np.ndarray, t: float, now: float) -> None:
+        """The tracked point at simulated time ``t`` [s], drawn at clock ``now`` [s]."""
+        if self.times and t < self.times[-1]:  # a seek back: forget the points after t
+            while self.times and self.times[-1] > t:
+                self.times.pop()
+                self.points.pop()
+            self._dirty, self._sent_at = True, -math.inf
+        if not self.points or np.linalg.norm(point - self.points[-1]) >= TRAIL_SPACING:
+            self.points.append(np.array(point, dtype=float))
+            self.times.append(float(t))
+            self._dirty = True
+        if self._dirty and now - self._sent_at >= 1.0 / TRAIL_RATE:
+            self.handle.points = polyline_segments(np.array(self.points), self.z)
+            self._sent_at, self._dirty = now, False
