@@ -305,6 +305,121 @@ class Plan:
     attitude_goal: np.ndarray
 
 
+def _geometry(q, qd, target_pose, target_vel) -> dict:
+    """Where the chaser stands about the target (each (N,) or (N, 2)): the target spin ``spin``, its
+    centre ``r_t``, the base's distance ``rho``, direction ``e_r`` and polar rate ``beta_rate`` about
+    it, its angle ``delta`` from the docking axis, the stand-off point ``station``, the end-effector
+    point ``p_e``, heading ``phi_e`` and distance ``r_ee`` from the target, and the elbow sign."""
+    spin = target_vel[:, 2]
+    r_t = target_pose[:, :2]
+    offset = q[:, :2] - r_t
+    rho = np.hypot(offset[:, 0], offset[:, 1])
+    e_r = offset / rho[:, None]
+    beta = np.arctan2(offset[:, 1], offset[:, 0])
+    beta_rate = _cross(offset, qd[:, :2]) / rho**2
+    delta = wrap_angle(beta - (target_pose[:, 2] + AXIS_ANGLE))
+    p_e = end_effector(q)
+    return {
+        "spin": spin,
+        "r_t": r_t,
+        "rho": rho,
+        "e_r": e_r,
+        "beta_rate": beta_rate,
+        "delta": delta,
+        "station": r_t + STATION_RADIUS * e_r,
+        "p_e": p_e,
+        "phi_e": end_effector_angle(q),
+        "r_ee": np.linalg.norm(p_e - r_t, axis=1),
+        "elbow": np.where(q[:, 4] >= 0.0, 1.0, -1.0),
+    }
+
+
+def _working_frame(q, target_pose, geo, phase) -> dict:
+    """The frame the arm works in: the real target attitude inside the window or once engaged in
+    its corridor, else one turned to the window's edge, where the end-effector waits. The final
+    approach may go on while the capture pose is reachable and the base is not too far out of the
+    window. Returns ``in_window``, the capture pose's joints ``j_cap`` and reach ``reach_cap``,
+    the frame's rate ``frame_rate`` [rad/s] and its pose ``virtual`` (N, 3)."""
+    delta, spin, r_t = geo["delta"], geo["spin"], geo["r_t"]
+    delta_v = np.clip(delta, phase["lo"], phase["hi"])
+    in_window = delta == delta_v
+    capture_pose, capture_heading = _approach_pose(target_pose, CAPTURE_STANDOFF)
+    j_cap, reach_cap = arm_ik(q[:, :2], q[:, 2], capture_pose, capture_heading, geo["elbow"])
+    reachable = reach_cap & (np.abs(j_cap).max(-1) < P.JOINT_LIMIT - REACH_MARGIN)
+    reachable &= np.abs(delta - delta_v) < WINDOW_OVERRUN
+    axial, lateral = _corridor_coordinates(geo["p_e"], target_pose)
+    engaged = reachable & _in_corridor(axial, lateral)
+    real = in_window | engaged
+    q_tv = np.where(real, target_pose[:, 2], target_pose[:, 2] + (delta - delta_v))
+    return {
+        "in_window": in_window,
+        "j_cap": j_cap,
+        "reach_cap": reach_cap,
+        "reachable": reachable,
+        "frame_rate": np.where(real, spin, geo["beta_rate"]),
+        "virtual": np.stack([r_t[:, 0], r_t[:, 1], q_tv], 1),
+    }
+
+
+def _end_effector_goal(geo, frame) -> dict:
+    """The end-effector's goal in the working frame: along the docking corridor when in it (a
+    carrot that advances as the alignment improves), else round the target on a safe arc to the
+    ready point. Returns the corridor coordinates ``axial``, ``lateral`` [m], ``heading_error``
+    [rad], ``in_corridor``, ``misalignment`` (inf where the capture pose is out of reach), the goal
+    ``point`` (N, 2) [m] and its ``velocity`` (N, 2) [m/s]."""
+    p_e, r_t, virtual = geo["p_e"], geo["r_t"], frame["virtual"]
+    q_tv = virtual[:, 2]
+    p_body = rotate(-q_tv, p_e - r_t)
+    axial, lateral = _corridor_coordinates(p_e, virtual)
+    heading_error = wrap_angle(q_tv + AXIS_ANGLE + math.pi - geo["phi_e"])
+    in_corridor = _in_corridor(axial, lateral)
+    tolerance = LATERAL_TOLERANCE + LATERAL_SLOPE * np.maximum(axial, 0.0)
+    misalignment = np.maximum(np.abs(lateral) / tolerance, np.abs(heading_error) / HEADING_TOLERANCE)
+    misalignment = np.where(frame["reachable"], misalignment, np.inf)
+    advance = CARROT * np.clip(2.0 - misalignment, 0.0, 1.0)
+    floor = READY_STANDOFF * np.clip(misalignment - 3.0, 0.0, 1.0)
+    s_goal = np.clip(axial - advance, floor, READY_STANDOFF)
+    corridor_goal = P.DOCKING_PORT + s_goal[:, None] * PORT_AXIS
+    ready = P.DOCKING_PORT + READY_STANDOFF * PORT_AXIS
+    theta = np.arctan2(p_body[:, 1], p_body[:, 0])
+    turn = wrap_angle(math.atan2(ready[1], ready[0]) - theta)
+    arc_radius = max(SAFE_RADIUS, float(np.linalg.norm(ready)))
+    theta_goal = theta + np.clip(turn, -ARC_STEP, ARC_STEP)
+    arc_goal = np.where(
+        (np.abs(turn) <= ARC_STEP)[:, None],
+        ready,
+        arc_radius * np.stack([np.cos(theta_goal), np.sin(theta_goal)], 1),
+    )
+    goal_rel = rotate(q_tv, np.where(in_corridor[:, None], corridor_goal, arc_goal))
+    return {
+        "axial": axial,
+        "lateral": lateral,
+        "heading_error": heading_error,
+        "in_corridor": in_corridor,
+        "misalignment": misalignment,
+        "point": r_t + goal_rel,
+        "velocity": frame["frame_rate"][:, None] * _perp(goal_rel),
+    }
+
+
+def _translation_command(q, qd, geo, phase, frame) -> np.ndarray:
+    """Desired base accelerations (N, 2) [m/s^2]: the stand-off radius (adapted to the arm's bend),
+    the phasing round the target and the table's edges."""
+    rho, e_r, r_ee = geo["rho"], geo["e_r"], geo["r_ee"]
+    j_cap = frame["j_cap"]
+    misturn = np.clip(np.abs(wrap_angle(phase["attitude"] - q[:, 2])) / ATTITUDE_READY, 0.0, 1.0)
+    bend_error = np.where(frame["reach_cap"] & (r_ee < NEAR_RADIUS), np.abs(j_cap[:, 1]) - BEND_NOMINAL, 0.0)
+    rho_goal = STATION_RADIUS + RETREAT * misturn + K_BEND * np.clip(bend_error, -0.5, 0.5)
+    v_r = np.clip(K_RADIAL * (rho_goal - rho), -BASE_SPEED, BASE_SPEED)
+    v_t = np.clip(phase["polar_rate"] * rho, -BASE_SPEED, BASE_SPEED)
+    v_cmd = _cap(v_r[:, None] * e_r + v_t[:, None] * _perp(e_r), BASE_SPEED)
+    extent = P.PLATFORM_HALF_SIDE * math.sqrt(2.0) + TABLE_MARGIN
+    room_low = np.maximum(q[:, :2] - extent, 0.0)
+    room_high = np.maximum(np.array([P.TABLE_X, P.TABLE_Y]) - q[:, :2] - extent, 0.0)
+    v_cmd = np.clip(v_cmd, -K_TABLE * room_low, K_TABLE * room_high)
+    return -(v_t**2 / rho)[:, None] * e_r + K_BASE_VELOCITY * (v_cmd - qd[:, :2])
+
+
 class ClassicalGuidance(Policy):
     """The classical capture-then-detumble guidance (see the module docstring).
 
@@ -323,83 +438,45 @@ class ClassicalGuidance(Policy):
     def plan(self, obs) -> tuple[np.ndarray, Plan]:
         """Actions (N, 6) and the :class:`Plan` behind them."""
         q, qd, target_pose, target_vel = state_from_observation(check_observation(obs))
-        n = len(q)
-        spin = target_vel[:, 2]
-        r_t = target_pose[:, :2]
-        offset = q[:, :2] - r_t
-        rho = np.hypot(offset[:, 0], offset[:, 1])
-        e_r = offset / rho[:, None]
-        beta = np.arctan2(offset[:, 1], offset[:, 0])
-        beta_rate = _cross(offset, qd[:, :2]) / rho**2
-        delta = wrap_angle(beta - (target_pose[:, 2] + AXIS_ANGLE))
-        station = r_t + STATION_RADIUS * e_r
-        p_e, phi_e = end_effector(q), end_effector_angle(q)
-        r_ee = np.linalg.norm(p_e - r_t, axis=1)
-        elbow = np.where(q[:, 4] >= 0.0, 1.0, -1.0)
-
-        # the window of the arm's elbow sign, the phasing towards it and the base attitude goal
-        phase = self._phasing(elbow, q, target_pose, spin, delta, rho, beta_rate, station)
-        w_lo, w_hi = phase["lo"], phase["hi"]
-
-        # the final approach may go on while the capture pose is reachable from here and the base
-        # is not too far out of the window
-        delta_v = np.clip(delta, w_lo, w_hi)
-        in_window = delta == delta_v
-        capture_pose, capture_heading = _approach_pose(target_pose, CAPTURE_STANDOFF)
-        j_cap, reach_cap = arm_ik(q[:, :2], q[:, 2], capture_pose, capture_heading, elbow)
-        reachable = reach_cap & (np.abs(j_cap).max(-1) < P.JOINT_LIMIT - REACH_MARGIN)
-        reachable &= np.abs(delta - delta_v) < WINDOW_OVERRUN
-        axial, lateral = _corridor_coordinates(p_e, target_pose)
-        engaged = reachable & _in_corridor(axial, lateral)
-
-        # the virtual target attitude: the real one inside the window or once engaged in its
-        # corridor, else turned to the window's edge (the end-effector waits there)
-        real = in_window | engaged
-        q_tv = np.where(real, target_pose[:, 2], target_pose[:, 2] + (delta - delta_v))
-        frame_rate = np.where(real, spin, beta_rate)
-        virtual = np.stack([r_t[:, 0], r_t[:, 1], q_tv], 1)
-
-        # ---- end-effector goal
-        p_body = rotate(-q_tv, p_e - r_t)
-        axial, lateral = _corridor_coordinates(p_e, virtual)
-        phi_goal = q_tv + AXIS_ANGLE + math.pi
-        heading_error = wrap_angle(phi_goal - phi_e)
-        in_corridor = _in_corridor(axial, lateral)
-        tolerance = LATERAL_TOLERANCE + LATERAL_SLOPE * np.maximum(axial, 0.0)
-        misalignment = np.maximum(np.abs(lateral) / tolerance, np.abs(heading_error) / HEADING_TOLERANCE)
-        misalignment = np.where(reachable, misalignment, np.inf)
-        advance = CARROT * np.clip(2.0 - misalignment, 0.0, 1.0)
-        floor = READY_STANDOFF * np.clip(misalignment - 3.0, 0.0, 1.0)
-        s_goal = np.clip(axial - advance, floor, READY_STANDOFF)
-        corridor_goal = P.DOCKING_PORT + s_goal[:, None] * PORT_AXIS
-        ready = P.DOCKING_PORT + READY_STANDOFF * PORT_AXIS
-        theta = np.arctan2(p_body[:, 1], p_body[:, 0])
-        turn = wrap_angle(math.atan2(ready[1], ready[0]) - theta)
-        arc_radius = max(SAFE_RADIUS, float(np.linalg.norm(ready)))
-        theta_goal = theta + np.clip(turn, -ARC_STEP, ARC_STEP)
-        arc_goal = np.where(
-            (np.abs(turn) <= ARC_STEP)[:, None],
-            ready,
-            arc_radius * np.stack([np.cos(theta_goal), np.sin(theta_goal)], 1),
+        geo = _geometry(q, qd, target_pose, target_vel)
+        phase = self._phasing(
+            geo["elbow"], q, target_pose, geo["spin"], geo["delta"], geo["rho"], geo["beta_rate"], geo["station"]
         )
-        goal_rel = rotate(q_tv, np.where(in_corridor[:, None], corridor_goal, arc_goal))
-        goal = r_t + goal_rel
-        goal_velocity = frame_rate[:, None] * _perp(goal_rel)
+        frame = _working_frame(q, target_pose, geo, phase)
+        goal = _end_effector_goal(geo, frame)
+        a_rot = self._rotation_command(q, qd, geo, phase, frame, goal)
+        a_xy = _translation_command(q, qd, geo, phase, frame)
+        action = np.clip(np.concatenate([a_xy, a_rot], 1), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
+        plan = Plan(
+            elbow=geo["elbow"],
+            delta=geo["delta"],
+            in_window=frame["in_window"],
+            in_corridor=goal["in_corridor"],
+            aligned=goal["misalignment"] <= 1.0,
+            axial=goal["axial"],
+            lateral=goal["lateral"],
+            heading_error=goal["heading_error"],
+            attitude_goal=phase["attitude"],
+        )
+        return action, plan
 
-        # ---- base attitude: its goal, with the rotation of the frame the arm works in as feed-forward
+    def _rotation_command(self, q, qd, geo, phase, frame, goal) -> np.ndarray:
+        """Desired accelerations (N, 4) of the base attitude and the three joints [rad/s^2]: the base
+        attitude towards its goal with the working frame's rotation as feed-forward; the arm in its
+        posture far away, limit-aware resolved rate near the target."""
+        n = len(q)
         rate_c = RATE_FRACTION * P.VELOCITY_LIMITS[2]
-        qd_c = np.clip(frame_rate + K_ATTITUDE * wrap_angle(phase["attitude"] - q[:, 2]), -rate_c, rate_c)
-
-        # ---- arm: posture far away, limit-aware resolved rate near the target
-        ready_pose, ready_heading = _approach_pose(virtual, READY_STANDOFF)
-        posture, _ = arm_ik(station, phase["attitude"], ready_pose, ready_heading, elbow)
+        qd_c = np.clip(frame["frame_rate"] + K_ATTITUDE * wrap_angle(phase["attitude"] - q[:, 2]), -rate_c, rate_c)
+        elbow, r_ee, p_e = geo["elbow"], geo["r_ee"], geo["p_e"]
+        ready_pose, ready_heading = _approach_pose(frame["virtual"], READY_STANDOFF)
+        posture, _ = arm_ik(geo["station"], phase["attitude"], ready_pose, ready_heading, elbow)
         qd_posture = K_POSTURE * (np.clip(posture, -JOINT_SOFT_LIMIT, JOINT_SOFT_LIMIT) - q[:, 3:6])
         jv, _ = link_jacobians(q, POINT_LEVERS["end_effector"][None])
         jac = np.concatenate([jv[:, 0, :, 2:6], np.ones((n, 1, 4))], 1)  # (x, y, heading) by (q_c, q1, q2, q3)
         v_task = np.concatenate(
             [
-                goal_velocity + _cap(K_EE * (goal - p_e), EE_SPEED) - qd[:, :2],
-                (frame_rate + K_HEADING * heading_error)[:, None],
+                goal["velocity"] + _cap(K_EE * (goal["point"] - p_e), EE_SPEED) - qd[:, :2],
+                (frame["frame_rate"] + K_HEADING * goal["heading_error"])[:, None],
             ],
             1,
         )
@@ -415,34 +492,7 @@ class ClassicalGuidance(Policy):
         qd_arm[:, 1] = np.where(
             bend < MIN_BEND, elbow * np.maximum(elbow * qd_arm[:, 1], K_LIMIT * (MIN_BEND - bend)), qd_arm[:, 1]
         )
-        a_rot = K_JOINT_VELOCITY * (np.concatenate([qd_c[:, None], qd_arm], 1) - qd[:, 2:6])
-
-        # ---- base translation: stand-off radius (adapted to the arm's bend), phasing, table edge
-        misturn = np.clip(np.abs(wrap_angle(phase["attitude"] - q[:, 2])) / ATTITUDE_READY, 0.0, 1.0)
-        bend_error = np.where(reach_cap & (r_ee < NEAR_RADIUS), np.abs(j_cap[:, 1]) - BEND_NOMINAL, 0.0)
-        rho_goal = STATION_RADIUS + RETREAT * misturn + K_BEND * np.clip(bend_error, -0.5, 0.5)
-        v_r = np.clip(K_RADIAL * (rho_goal - rho), -BASE_SPEED, BASE_SPEED)
-        v_t = np.clip(phase["polar_rate"] * rho, -BASE_SPEED, BASE_SPEED)
-        v_cmd = _cap(v_r[:, None] * e_r + v_t[:, None] * _perp(e_r), BASE_SPEED)
-        extent = P.PLATFORM_HALF_SIDE * math.sqrt(2.0) + TABLE_MARGIN
-        room_low = np.maximum(q[:, :2] - extent, 0.0)
-        room_high = np.maximum(np.array([P.TABLE_X, P.TABLE_Y]) - q[:, :2] - extent, 0.0)
-        v_cmd = np.clip(v_cmd, -K_TABLE * room_low, K_TABLE * room_high)
-        a_xy = -(v_t**2 / rho)[:, None] * e_r + K_BASE_VELOCITY * (v_cmd - qd[:, :2])
-
-        action = np.clip(np.concatenate([a_xy, a_rot], 1), -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
-        plan = Plan(
-            elbow=elbow,
-            delta=delta,
-            in_window=in_window,
-            in_corridor=in_corridor,
-            aligned=misalignment <= 1.0,
-            axial=axial,
-            lateral=lateral,
-            heading_error=heading_error,
-            attitude_goal=phase["attitude"],
-        )
-        return action, plan
+        return K_JOINT_VELOCITY * (np.concatenate([qd_c[:, None], qd_arm], 1) - qd[:, 2:6])
 
     @staticmethod
     def _phasing(elbow, q, target_pose, spin, delta, rho, beta_rate, station) -> dict:

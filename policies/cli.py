@@ -54,6 +54,12 @@ def _report(args) -> int:
 
 
 def register(subparsers) -> None:
+    """Add ``train``, ``sweep``, ``evaluate`` and ``report`` to the ``capturelab`` command line."""
+    for add in (_add_train, _add_sweep, _add_evaluate, _add_report):
+        add(subparsers)
+
+
+def _add_train(subparsers) -> None:
     train = subparsers.add_parser("train", help="train D4PG guidance on the analytic env")
     train.add_argument("--preset", choices=sorted(PRESETS), default="fast")
     train.add_argument("--minutes", type=_positive(float), required=True, help="total training wall time of the run")
@@ -84,6 +90,8 @@ def register(subparsers) -> None:
     )
     train.set_defaults(func=_train)
 
+
+def _add_sweep(subparsers) -> None:
     sweep = subparsers.add_parser("sweep", help="train one run per seed (x grid point) as parallel Ray trials")
     sweep.add_argument("--preset", choices=sorted(PRESETS), default=None, help="(default: fast)")
     sweep.add_argument("--seeds", default=None, help="comma-separated integer seeds, e.g. 1,2,3")
@@ -103,6 +111,8 @@ def register(subparsers) -> None:
     sweep.add_argument("--ray", default=None, metavar="auto|HOST:PORT", help="join this Ray cluster")
     sweep.set_defaults(func=_sweep)
 
+
+def _add_evaluate(subparsers) -> None:
     ev = subparsers.add_parser("evaluate", help="greedy evaluation of a policy")
     ev.add_argument("--policy", default="d4pg", help="d4pg, classical, zero, random, or a .pt actor/checkpoint path")
     ev.add_argument("--episodes", type=_positive(int), default=1000)
@@ -121,6 +131,8 @@ def register(subparsers) -> None:
     ev.add_argument("--figures", default=None, help="folder for the experiments' PNGs (default out/experiments)")
     ev.set_defaults(func=_evaluate)
 
+
+def _add_report(subparsers) -> None:
     rep = subparsers.add_parser(
         "report",
         help="learning-curve figures of a run (Fig. 3a/3b/3c), or the aggregate of a sweep or of several runs",

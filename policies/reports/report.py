@@ -54,8 +54,18 @@ def make_report(run: str | Path) -> list[Path]:
     if not episodes_csv.is_file():
         raise ValueError(f"{run} is not a training run: {episodes_csv} does not exist")
     ep = read_csv(episodes_csv)
-    written = []
+    written = [
+        _learning_curve(ep, run, plt),
+        _post_capture_rate(ep, run, plt),
+        _capture_against_spin(ep, run, plt),
+    ]
+    if (run / "critic_loss.csv").is_file():
+        written.append(_critic_loss(read_csv(run / "critic_loss.csv"), run, plt))
+    return written
 
+
+def _learning_curve(ep: dict, run: Path, plt) -> Path:
+    """Fig. 3a: training episode returns (smoothed), and the greedy evaluations below."""
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=False)
     axes[0].plot(ep["episode"], ep["return"], color="0.85", lw=0.3, label="episode return")
     axes[0].plot(ep["episode"], smooth(ep["return"]), color="C0", label="smoothed (0.95)")
@@ -75,8 +85,11 @@ def make_report(run: str | Path) -> list[Path]:
         axes[1].grid(alpha=0.3)
     fig.suptitle("Fig. 3a: learning curve")
     fig.tight_layout()
-    written.append(save_figure(fig, run / "fig3a_learning_curve.png", plt))
+    return save_figure(fig, run / "fig3a_learning_curve.png", plt)
 
+
+def _post_capture_rate(ep: dict, run: Path, plt) -> Path:
+    """Fig. 3b: the post-capture rate of the captured training episodes, smoothed mean +/- 1 sigma."""
     captured = ep["captured"] == 1
     rate = ep["post_capture_rate_deg_s"][captured]
     fig, ax = plt.subplots(figsize=(7, 3.6))
@@ -95,8 +108,12 @@ def make_report(run: str | Path) -> list[Path]:
     ax.set_title("Fig. 3b: post-capture angular rate of the combined system")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    written.append(save_figure(fig, run / "fig3b_post_capture_rate.png", plt))
+    return save_figure(fig, run / "fig3b_post_capture_rate.png", plt)
 
+
+def _capture_against_spin(ep: dict, run: Path, plt) -> Path:
+    """Fig. 3c: success and capture of the last episodes in bins of the target spin."""
+    captured = ep["captured"] == 1
     last = slice(-LAST_EPISODES, None)
     spin, ret, cap = ep["target_spin_deg_s"][last], ep["return"][last], captured[last]
     half = np.degrees(P.RESET_HALF_RANGE["qd_t"])
@@ -115,18 +132,18 @@ def make_report(run: str | Path) -> list[Path]:
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    written.append(save_figure(fig, run / "fig3c_capture_vs_spin.png", plt))
+    return save_figure(fig, run / "fig3c_capture_vs_spin.png", plt)
 
-    if (run / "critic_loss.csv").is_file():
-        loss = read_csv(run / "critic_loss.csv")
-        fig, ax = plt.subplots(figsize=(7, 3.2))
-        ax.plot(loss["updates"], loss["critic_loss"], lw=0.5)
-        ax.set_xlabel("learner updates")
-        ax.set_ylabel("critic cross-entropy [nats]")
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        written.append(save_figure(fig, run / "critic_loss.png", plt))
-    return written
+
+def _critic_loss(loss: dict, run: Path, plt) -> Path:
+    """The critic's cross-entropy against learner updates."""
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.plot(loss["updates"], loss["critic_loss"], lw=0.5)
+    ax.set_xlabel("learner updates")
+    ax.set_ylabel("critic cross-entropy [nats]")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, run / "critic_loss.png", plt)
 
 
 def run_summary(evals: dict) -> str:

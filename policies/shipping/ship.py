@@ -41,6 +41,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import platform
 import sys
 import time
@@ -185,14 +186,13 @@ def refresh_seeds(run: Path, seed_runs: list[Path], lever_runs: list[Path], leve
 def machine() -> str:
     with open("/proc/cpuinfo") as f:
         cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), platform.processor())
-    import os
-
     return (
         f"{os.cpu_count()} CPU cores ({cpu}), {platform.system()} {platform.release()}, torch {torch.__version__} CPU"
     )
 
 
-def main() -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m policies.shipping.ship``."""
     parser = argparse.ArgumentParser(description="choose, evaluate and ship a trained actor")
     parser.add_argument("--run", required=True)
     parser.add_argument("--candidates", type=int, default=4)
@@ -213,9 +213,63 @@ def main() -> int:
         action="store_true",
         help="only recompute the shipped card's per-seed table and ablations (step 3)",
     )
-    args = parser.parse_args()
+    return parser
+
+
+def evaluate_shipped(pymunk_episodes: int, lab_episodes: int) -> tuple[dict, dict]:
+    """Step 2 on the shipped weights: the card's ``evaluation`` section and its learned-vs-classical
+    ``comparison``."""
+    analytic = evaluate("d4pg", 1000, REPORT_SEED, "analytic")
+    log(f"analytic 1000: capture {analytic['capture_rate']:.1%}")
+    guard = evaluate("d4pg", GUARD_EPISODES, REPORT_SEED, "analytic")
+    experiments = {}
+    for sim in SIMS:
+        figures = TRAINED_DIR / "figures" if sim == "pymunk" else Path("out") / "experiments"
+        experiments[sim] = run_experiments(load_policy("d4pg"), sim, figures, log)
+        for e in experiments[sim]:
+            if "figure" in e:
+                e["figure"] = str(Path(e["figure"]).relative_to(TRAINED_DIR)) if sim == "pymunk" else e["figure"]
+    pymunk = evaluate("d4pg", pymunk_episodes, REPORT_SEED, "pymunk", log)
+    log(f"pymunk {pymunk_episodes}: capture {pymunk['capture_rate']:.1%}")
+    robustness = {}
+    for name in ROBUSTNESS:
+        robustness[name] = evaluate("d4pg", 1000, REPORT_SEED, "analytic", realism=name)
+        log(f"analytic 1000 under {name}: capture {robustness[name]['capture_rate']:.1%}")
+    evaluation = {
+        "analytic": analytic,
+        "analytic_guard": {"episodes": GUARD_EPISODES, "seed": REPORT_SEED, "capture_rate": guard["capture_rate"]},
+        "pymunk": pymunk,
+        "experiments": experiments,
+        "robustness": robustness,
+        "lab_realism": lab_robustness(lab_episodes),
+    }
+    return evaluation, compare(log=log)
+
+
+def training_record(run: Path, table: list[dict], chosen: str) -> dict:
+    """The card's ``training`` section: the run's greedy evaluation at the chosen actor's last
+    snapshot and the whole run's totals."""
+    checkpoint = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
+    chosen_snapshots = next(r["snapshots"] for r in table if r["candidate"] == chosen)
+    last_step = int(chosen_snapshots[-1].split("_")[-1].split(".")[0])
+    with open(run / "eval.csv", newline="") as f:
+        at_choice = next((r for r in csv.DictReader(f) if int(r["updates"]) == last_step), None)
+    return {
+        "at_last_chosen_snapshot": at_choice,
+        "whole_run": {
+            "wall_time_s": checkpoint["wall_time"],
+            "env_steps": checkpoint["env_steps"],
+            "updates": checkpoint["learner"]["updates"],
+            "episodes": checkpoint["episodes"],
+        },
+    }
+
+
+def main() -> int:
+    cli = parser()
+    args = cli.parse_args()
     if args.lever_runs and (args.lever_updates is None or args.lever_updates < 1):
-        parser.error(f"--lever-runs needs --lever-updates N with N >= 1, got {args.lever_updates}")
+        cli.error(f"--lever-runs needs --lever-updates N with N >= 1, got {args.lever_updates}")
     run = Path(args.run)
     seed_runs, lever_runs = [Path(r) for r in args.seed_runs], [Path(r) for r in args.lever_runs]
     torch.set_num_threads(1)
@@ -227,32 +281,8 @@ def main() -> int:
     log(f"chosen {chosen}")
     TRAINED_DIR.mkdir(exist_ok=True)
     torch.save(actor.state_dict(), SHIPPED_WEIGHTS)
-
-    analytic = evaluate("d4pg", 1000, REPORT_SEED, "analytic")
-    log(f"analytic 1000: capture {analytic['capture_rate']:.1%}")
-    guard = evaluate("d4pg", GUARD_EPISODES, REPORT_SEED, "analytic")
-    experiments = {}
-    for sim in SIMS:
-        figures = TRAINED_DIR / "figures" if sim == "pymunk" else Path("out") / "experiments"
-        experiments[sim] = run_experiments(load_policy("d4pg"), sim, figures, log)
-        for e in experiments[sim]:
-            if "figure" in e:
-                e["figure"] = str(Path(e["figure"]).relative_to(TRAINED_DIR)) if sim == "pymunk" else e["figure"]
-    pymunk = evaluate("d4pg", args.pymunk_episodes, REPORT_SEED, "pymunk", log)
-    log(f"pymunk {args.pymunk_episodes}: capture {pymunk['capture_rate']:.1%}")
-    robustness = {}
-    for name in ROBUSTNESS:
-        robustness[name] = evaluate("d4pg", 1000, REPORT_SEED, "analytic", realism=name)
-        log(f"analytic 1000 under {name}: capture {robustness[name]['capture_rate']:.1%}")
-    lab_realism = lab_robustness(args.lab_episodes)
-    comparison = compare(log=log)
-
-    checkpoint = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
+    evaluation, comparison = evaluate_shipped(args.pymunk_episodes, args.lab_episodes)
     config = json.loads((run / "config.json").read_text())
-    chosen_snapshots = next(r["snapshots"] for r in table if r["candidate"] == chosen)
-    last_step = int(chosen_snapshots[-1].split("_")[-1].split(".")[0])
-    with open(run / "eval.csv", newline="") as f:
-        at_choice = next((r for r in csv.DictReader(f) if int(r["updates"]) == last_step), None)
     card = {
         "policy": "d4pg",
         "weights": "d4pg.pt",
@@ -260,26 +290,11 @@ def main() -> int:
         "seed": config["seed"],
         "run": str(run),
         "chosen_actor": chosen,
-        "chosen_snapshots": chosen_snapshots,
-        "training": {
-            "at_last_chosen_snapshot": at_choice,
-            "whole_run": {
-                "wall_time_s": checkpoint["wall_time"],
-                "env_steps": checkpoint["env_steps"],
-                "updates": checkpoint["learner"]["updates"],
-                "episodes": checkpoint["episodes"],
-            },
-        },
+        "chosen_snapshots": next(r["snapshots"] for r in table if r["candidate"] == chosen),
+        "training": training_record(run, table, chosen),
         "machine": machine(),
         "selection": {"seed": SELECTION_SEED, "episodes": 1000, "candidates": table},
-        "evaluation": {
-            "analytic": analytic,
-            "analytic_guard": {"episodes": GUARD_EPISODES, "seed": REPORT_SEED, "capture_rate": guard["capture_rate"]},
-            "pymunk": pymunk,
-            "experiments": experiments,
-            "robustness": robustness,
-            "lab_realism": lab_realism,
-        },
+        "evaluation": evaluation,
         "comparison": comparison,
         **seeds_and_ablations([run, *seed_runs], lever_runs, args.lever_updates),
         "paper": PAPER,
