@@ -146,6 +146,54 @@ class StepResult:
     reward_terms: np.ndarray
 
 
+def capture_terms(q, qd, target_pose, target_vel, h, variant: P.TaskVariant) -> np.ndarray:
+    """The four penalties of a capture, paper Eq. 5 (N, 4): the docking-angle term, the end-effector's
+    speed relative to the port, its rate relative to the target's spin and |h_cmt| (``h`` (N,)
+    [N m s]), each with its weight."""
+    ee_rate = qd[:, 2] + qd[:, 3] + qd[:, 4] + qd[:, 5]
+    relative_speed = np.linalg.norm(
+        end_effector_velocity(q, qd) - docking_port_velocity(target_pose, target_vel), axis=-1
+    )
+    return np.stack(
+        [
+            docking_angle_penalty(q, target_pose, variant),
+            P.EE_VELOCITY_WEIGHT * relative_speed,
+            variant.ee_rate_weight * np.abs(ee_rate - target_vel[:, 2]),
+            P.MOMENTUM_WEIGHT * np.abs(h),
+        ],
+        axis=1,
+    )
+
+
+def leaves_table(q: np.ndarray, variant: P.TaskVariant) -> np.ndarray:
+    """The off-table test of ``variant`` (N,) bool: the code's whole-square test (plus too many base
+    turns) or the paper's centre-of-mass test."""
+    if variant.off_table == "square":
+        return ~square_within_table(q[:, :3]) | (np.abs(q[:, 2]) > P.MAX_BASE_TURNS)
+    return (q[:, 0] < 0) | (q[:, 0] > P.TABLE_X) | (q[:, 1] < 0) | (q[:, 1] > P.TABLE_Y)
+
+
+def collision_kind(q: np.ndarray, target_pose: np.ndarray, ee: np.ndarray, elbow: np.ndarray) -> np.ndarray:
+    """The first collision predicate that holds (N,) :class:`Collision` codes, in the original's
+    order: end-effector in the target, in the cone walls, chaser square meeting the target's,
+    elbow in the target; ``ee`` and ``elbow`` are the arm's points (N, 2) [m]."""
+    return np.select(
+        [
+            point_in_square(ee, target_pose),
+            point_in_polygon(ee, target_pose, P.FORBIDDEN_POLYGON),
+            squares_intersect(q[:, :3], target_pose),
+            point_in_square(elbow, target_pose),
+        ],
+        [
+            Collision.END_EFFECTOR_IN_TARGET,
+            Collision.END_EFFECTOR_IN_CONE_WALL,
+            Collision.CHASER_HITS_TARGET,
+            Collision.ELBOW_IN_TARGET,
+        ],
+        Collision.NONE,
+    )
+
+
 def evaluate(
     q: np.ndarray,
     qd: np.ndarray,
@@ -173,43 +221,11 @@ def evaluate(
     momentum = angular_momentum(q, qd, target_pose, target_vel, original_momentum_bugs, target_scale)
     h = momentum["total"]
 
-    chaser_pose = q[:, :3]
-    ee_rate = qd[:, 2] + qd[:, 3] + qd[:, 4] + qd[:, 5]
-    relative_speed = np.linalg.norm(
-        end_effector_velocity(q, qd) - docking_port_velocity(target_pose, target_vel), axis=-1
-    )
-    terms = np.stack(
-        [
-            docking_angle_penalty(q, target_pose, variant),
-            P.EE_VELOCITY_WEIGHT * relative_speed,
-            variant.ee_rate_weight * np.abs(ee_rate - target_vel[:, 2]),
-            P.MOMENTUM_WEIGHT * np.abs(h),
-        ],
-        axis=1,
-    )
-
+    terms = capture_terms(q, qd, target_pose, target_vel, h, variant)
     captured = distance < P.DOCKING_RADIUS
     midway = midway_armed & (distance < P.MIDWAY_RADIUS)
-    if variant.off_table == "square":
-        off_table = ~square_within_table(chaser_pose) | (np.abs(q[:, 2]) > P.MAX_BASE_TURNS)
-    else:
-        off_table = (q[:, 0] < 0) | (q[:, 0] > P.TABLE_X) | (q[:, 1] < 0) | (q[:, 1] > P.TABLE_Y)
-
-    collision = np.select(
-        [
-            point_in_square(ee, target_pose),
-            point_in_polygon(ee, target_pose, P.FORBIDDEN_POLYGON),
-            squares_intersect(chaser_pose, target_pose),
-            point_in_square(elbow, target_pose),
-        ],
-        [
-            Collision.END_EFFECTOR_IN_TARGET,
-            Collision.END_EFFECTOR_IN_CONE_WALL,
-            Collision.CHASER_HITS_TARGET,
-            Collision.ELBOW_IN_TARGET,
-        ],
-        Collision.NONE,
-    )
+    off_table = leaves_table(q, variant)
+    collision = collision_kind(q, target_pose, ee, elbow)
 
     limit_count = joints_at_limit if variant.arm_limit == "per_joint" else (joints_at_limit > 0)
     reward_terms = np.column_stack(
