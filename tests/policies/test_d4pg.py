@@ -110,6 +110,7 @@ def _fixed_batch(size, seed):
     return buf.data
 
 
+@pytest.mark.slow  # trains a learner
 @pytest.mark.parametrize("bf16", [False, True])
 def test_learner_overfits_a_fixed_batch(bf16):
     """With done=1 the target is the projected return alone: the critic must learn it.

@@ -58,6 +58,7 @@ def test_summary_counts_and_spin_bins():
     assert s["capture_rate"] == s["outcomes"]["captured"] / 40
 
 
+@pytest.mark.slow
 def test_evaluate_json_is_alone_on_stdout():
     proc = subprocess.run(
         [

@@ -5,6 +5,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from policies.evaluation.evaluate import evaluate
 from policies.evaluation.experiments import TwinEpisode, jittered, run_episode
 from policies.registry import TRAINED_DIR, available_policies, load_policy
@@ -53,6 +55,7 @@ def test_refreshing_the_seeds_of_the_card_from_another_run_is_refused(tmp_path):
     assert (TRAINED_DIR / "model_card.json").read_bytes() == card
 
 
+@pytest.mark.slow
 def test_levers_without_their_budget_are_refused(tmp_path):
     card = (TRAINED_DIR / "model_card.json").read_bytes()
     command = [sys.executable, "-m", "policies.shipping.ship", "--run", str(tmp_path), "--refresh-seeds"]

@@ -19,6 +19,7 @@ from policies.registry import load_policy
 from policies.training.trainer import EPISODE_COLUMNS
 
 
+@pytest.mark.slow  # trains
 def test_tiny_run_checkpoints_and_resumes(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["train", "--preset", "paper", "--out", str(out), "--seed", "3", "--threads", "1", "--eval-episodes", "8"]
@@ -100,6 +101,7 @@ def _rows_raw(path):
         return list(csv.reader(f))
 
 
+@pytest.mark.slow  # trains
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_stops_the_run_with_a_checkpoint_it_resumes_from(tmp_path, sig):
     out = tmp_path / "run"

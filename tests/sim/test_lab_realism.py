@@ -510,6 +510,7 @@ def test_the_cli_names_a_bad_condition(capsys):
     assert "'spot-lab'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_evaluate_flies_a_condition_in_the_twin():
     summary = evaluate("zero", 2, 0, "pymunk", realism="spot-lab")
     assert (

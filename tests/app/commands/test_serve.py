@@ -44,6 +44,7 @@ def test_serve_shows_the_scene_and_stops_on_sigterm_with_its_recording_complete(
     assert len(rows) == steps and [int(r["step"]) for r in rows] == list(range(1, steps + 1))
 
 
+@pytest.mark.slow
 def test_serve_stops_on_ctrl_c():
     with ServeProcess("--port", str(free_port()), "--policy", "zero") as server:
         server.wait_for_url()

@@ -15,6 +15,8 @@ from schemathesis import GenerationMode
 
 from app.server import PlaygroundServer
 
+pytestmark = pytest.mark.slow  # hundreds of generated requests
+
 FUZZ_EXAMPLES = 20
 """Generated requests per operation and generation mode."""
 
