@@ -3,8 +3,9 @@
 Prints three figures the project's rules are about:
 
 * **import cycles**: the strongly connected groups of two or more modules (or a module importing
-  itself) in the graph of every import statement, lazy ones inside functions included (the graph
-  is grimp's, the library ``lint-imports`` is built on); 0 is the goal;
+  itself) in the graph of every import statement, lazy ones inside functions and type-only ones
+  under ``TYPE_CHECKING`` included (the graph is grimp's, the library ``lint-imports`` is built on);
+  0 is the goal;
 * the **largest modules** of ``app/`` in lines (the rule: none over 450);
 * the **longest product functions** in lines, ``def`` to last line (the rule: none over 80),
   leaving out data tables: functions whose lines are mostly multi-line literal dicts, lists, tuples
