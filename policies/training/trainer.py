@@ -346,6 +346,44 @@ class Trainer:
             )
             self.loss_sum, self.loss_n = 0.0, 0
 
+    def _progress_bar(self, budget: float) -> tqdm:
+        """The progress bar of a run over its wall-time ``budget`` [s] (on stderr; off without progress)."""
+        return tqdm(
+            total=round(budget),
+            initial=min(round(self.wall_time), round(budget)),
+            unit="s",
+            file=sys.stderr,
+            mininterval=5.0,
+            dynamic_ncols=True,
+            desc=f"train {self.preset.name}",
+            disable=not self.progress,
+        )
+
+    def _evaluate_and_log(self) -> dict:
+        """A greedy evaluation (:meth:`evaluate`), logged in one line; returns its row."""
+        row = self.evaluate()
+        self.log(
+            f"[eval] updates {self.learner.updates}  env steps {self.env_steps}  "
+            f"greedy capture {row['capture_rate']:.1%}  return {row['mean_return']:.1f}  "
+            f"collided {row['collided']:.1%}  best {self.best['capture_rate']:.1%}"
+        )
+        return row
+
+    def _show_rates(self, bar: tqdm, budget: float, workers: int, restarts: int, since: tuple) -> None:
+        """Update the bar with the rates since ``since = (seconds ago, updates then, env steps then)``
+        and the recent training episodes' return and capture."""
+        elapsed, updates, env_steps = since
+        bar.set_postfix(
+            workers=workers,
+            env_s=f"{(self.env_steps - env_steps) / elapsed:.0f}",
+            upd_s=f"{(self.learner.updates - updates) / elapsed:.0f}",
+            ret=f"{np.mean(self.recent_return[-200:]) if self.recent_return else math.nan:.1f}",
+            cap=f"{np.mean(self.recent_capture[-200:]) if self.recent_capture else 0:.0%}",
+            **({"restarts": restarts} if restarts else {}),
+            refresh=False,
+        )
+        bar.update(min(round(self.wall_time), round(budget)) - bar.n)
+
     def run(self, minutes: float) -> dict:
         """Train until the run's total wall time reaches ``minutes``; returns the last evaluation."""
         budget = minutes * 60.0
@@ -362,16 +400,7 @@ class Trainer:
         start = time.perf_counter() - self.wall_time
         rate_t, rate_u, rate_s = time.perf_counter(), self.learner.updates, self.env_steps
         restarts = sum(e["restarts"] for e in self.ledger)
-        bar = tqdm(
-            total=round(budget),
-            initial=min(round(self.wall_time), round(budget)),
-            unit="s",
-            file=sys.stderr,
-            mininterval=5.0,
-            dynamic_ncols=True,
-            desc=f"train {p.name}",
-            disable=not self.progress,
-        )
+        bar = self._progress_bar(budget)
         self.log(
             f"{'resuming' if self.env_steps else 'starting'} {p.name} seed {self.seed}: "
             + (f"{pool.count} Ray workers with {pool.num_envs} envs" if pool.count else "in-process worker")
@@ -401,32 +430,16 @@ class Trainer:
 
                 self.wall_time = time.perf_counter() - start
                 if self.wall_time - last_eval >= p.eval_every_s or self.wall_time >= budget:
-                    last_row = self.evaluate()
+                    last_row = self._evaluate_and_log()
                     last_eval = self.wall_time
-                    self.log(
-                        f"[eval] updates {self.learner.updates}  env steps {self.env_steps}  "
-                        f"greedy capture {last_row['capture_rate']:.1%}  return {last_row['mean_return']:.1f}  "
-                        f"collided {last_row['collided']:.1%}  best {self.best['capture_rate']:.1%}"
-                    )
                 if self.wall_time - last_ckpt >= p.checkpoint_every_s or self.wall_time >= budget:
                     self._flush_loss()
                     self.checkpoint()
                     last_ckpt = self.wall_time
                 now = time.perf_counter()
                 if now - rate_t >= RATE_EVERY_S:
-                    ups = (self.learner.updates - rate_u) / (now - rate_t)
-                    sps = (self.env_steps - rate_s) / (now - rate_t)
+                    self._show_rates(bar, budget, pool.count, restarts, (now - rate_t, rate_u, rate_s))
                     rate_t, rate_u, rate_s = now, self.learner.updates, self.env_steps
-                    bar.set_postfix(
-                        workers=pool.count,
-                        env_s=f"{sps:.0f}",
-                        upd_s=f"{ups:.0f}",
-                        ret=f"{np.mean(self.recent_return[-200:]) if self.recent_return else math.nan:.1f}",
-                        cap=f"{np.mean(self.recent_capture[-200:]) if self.recent_capture else 0:.0%}",
-                        **({"restarts": restarts} if restarts else {}),
-                        refresh=False,
-                    )
-                    bar.update(min(round(self.wall_time), round(budget)) - bar.n)
             if self.stop_requested and self.wall_time < budget:
                 self._flush_loss()
                 self.checkpoint()
