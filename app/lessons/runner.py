@@ -5,7 +5,7 @@ up (auto-restart off, paused, the first run's policy, start and spin, the lesson
 next step asks the question; the next resumes the world and runs the lesson's episodes (a push
 is applied when due, the next run starts when one is done: :meth:`tick`, called a few times a
 second by the panel); the reveal, allowed once every run is done, measures them
-(:func:`app.lessons.content.measure`) and judges which choice they bore out; then the explanation;
+(:func:`app.lessons.measures.measure`) and judges which choice they bore out; then the explanation;
 the step after it ends the lesson.
 
 Who may do what is decided outside: the web API lets only the token steer (start, advance,
@@ -21,7 +21,8 @@ import threading
 from collections.abc import Hashable
 from dataclasses import dataclass
 
-from app.lessons.content import COAST_S, LESSONS, LETTERS, STEP_TITLES, STEPS, Lesson, measure
+from app.lessons.content import COAST_S, LESSONS, LETTERS, STEP_TITLES, STEPS, Lesson
+from app.lessons.measures import measure
 from app.session.limits import excerpt
 from app.session.live import LiveSession
 from app.session.telemetry import json_safe
@@ -178,8 +179,8 @@ class LessonRunner:
                 self.session.pause()
 
     def _finished(self, snap: dict) -> bool:
-        """Whether the current run is over (ended, or captured and watched for COAST_S)."""
-        if snap["outcome"] is None:
+        """Whether the current run is over (ended, or captured, its detumble over, and watched for COAST_S)."""
+        if snap["outcome"] is None or snap["phase"] == "detumbling":
             return False
         if snap["outcome"] != "captured" or snap["phase"] == "finished":
             return True
@@ -252,4 +253,4 @@ class LessonRunner:
                     f"**This run bore out {LETTERS[self._judged]}**: {lesson.choices[self._judged]}.\n\n"
                     f"The class answered {tally}."
                 )
-            return head + lesson.explain
+            return head + lesson.explain(self._measures)

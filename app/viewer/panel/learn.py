@@ -10,6 +10,7 @@ from pathlib import Path
 
 import viser
 
+from app.lessons.measures import SIGN_SURVEY, survey_sentence
 from app.lessons.runner import LessonRunner
 from app.viewer.panel.common import pressed
 from app.viewer.panel.lessons import LessonPanel
@@ -20,7 +21,8 @@ LEARN_TEXT = Path(__file__).with_name("learn.md")
 
 
 def learn_markdown() -> str:
-    """The Learn tab's text, its numbers taken from :mod:`sim.params`."""
+    """The Learn tab's text, its numbers taken from :mod:`sim.params` and the measured survey of the
+    shipped policy's captures (:data:`app.lessons.measures.SIGN_SURVEY`)."""
     return string.Template(LEARN_TEXT.read_text(encoding="utf-8")).substitute(
         episode_s=f"{P.MAX_EPISODE_STEPS * P.CONTROL_DT:g}",
         capture_cm=f"{100 * P.DOCKING_RADIUS:g}",
@@ -33,6 +35,9 @@ def learn_markdown() -> str:
         joint_limit_deg=f"{math.degrees(P.JOINT_LIMIT):.0f}",
         off_table_penalty=f"{P.OFF_TABLE_PENALTY:g}",
         training_spin_deg_s=f"{math.degrees(P.TARGET_SPIN_TRAINING_RANGE):.0f}",
+        survey=survey_sentence(),
+        inertia_ratio="{:.0f} to {:.0f}".format(*SIGN_SURVEY["inertia_ratio"]),
+        target_inertia=f"{P.TARGET_INERTIA:.3f}",
     )
 
 

@@ -17,7 +17,8 @@ from support.browser import choose, fresh_start, open_landing
 from support.sessions import TEST_SESSION
 from support.waiting import wait_until
 
-from app.lessons.content import LESSONS, LETTERS, seconds
+from app.lessons.content import LESSONS, LETTERS
+from app.lessons.measures import seconds
 from app.lessons.runner import MAX_ANSWERS, LessonRunner, NotAsking
 from app.server import PlaygroundServer, ServerOptions
 from sim import params as P
