@@ -44,6 +44,7 @@ def test_table4_ic1_pymunk_outcome_matches_the_card():
         assert abs(run.capture_time_s - stated["capture_time_s"]) <= 1.0
 
 
+@pytest.mark.slow
 def test_refreshing_the_seeds_of_the_card_from_another_run_is_refused(tmp_path):
     card = (TRAINED_DIR / "model_card.json").read_bytes()
     done = subprocess.run(

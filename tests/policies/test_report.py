@@ -138,6 +138,7 @@ def _checkpoint(folder, preset_name, scratch):
     shutil.copy(scratch / "checkpoint.pt", folder / "checkpoint.pt")
 
 
+@pytest.mark.slow
 def test_the_averaging_ablation_flies_both_actors_of_each_final_checkpoint(tmp_path, capsys):
     runs = [_run(tmp_path / f"v2_s{i}", get_preset("v2").as_dict(), i, [0.4, 0.6]) for i in (1, 2)]
     plain = _run(tmp_path / "fast_s1", get_preset("fast").as_dict(), 1, [0.5])

@@ -141,6 +141,7 @@ def test_live_records_become_frames_exact_at_every_step():
         episode_from_records(summary, [])
 
 
+@pytest.mark.slow
 @pytest.mark.playground()
 def test_api_serves_a_finished_episode_as_mp4_and_replay(playground):
     with httpx.Client(base_url=playground.url, timeout=120.0) as api:

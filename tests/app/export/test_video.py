@@ -137,6 +137,7 @@ def test_hermite_is_exact_for_a_cubic():
     np.testing.assert_allclose(rate, fd(t), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_a_captured_twin_episode_coasts_then_stops(policy):
     recorded = record_episode(policy, "ic2", sim="pymunk", frame_period=0.5, post_capture_s=2.0)
     assert recorded.outcome == "captured"
@@ -194,6 +195,7 @@ def test_renderer_refuses_a_frame_too_small_or_narrow_for_its_panel():
 
 # ---------------------------------------------------------------------------------------
 # encoding
+@pytest.mark.slow
 def test_mp4_decodes_to_the_recorded_frames(tmp_path, episode, renderer, pictures):
     path = tmp_path / "episode.mp4"
     assert write_video(iter(pictures), path, FRAME_RATE) == len(pictures)

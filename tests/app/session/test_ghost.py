@@ -112,6 +112,7 @@ def test_the_learned_policy_keeps_stopping_guidance_at_capture():
     assert run.steps[-1].values == (0.0,) * 6  # no guidance after the capture
 
 
+@pytest.mark.slow
 def test_a_run_of_arbitrary_commands_from_a_seeded_draw_replays_exactly():
     """The random policy's commands, as arbitrary as a student's (it is not re-run: its stream is
     unseeded), from a seeded Table 3 draw with the target's spin overridden."""
@@ -159,6 +160,7 @@ def test_a_recorded_ghost_flies_in_step_with_the_live_rerun_and_never_touches_it
     assert session.snapshot()["ghost"] is None and session.ghost_frame() is None
 
 
+@pytest.mark.slow
 def test_a_recorded_ghost_of_a_perturbed_episode_says_it_does_not_repeat_the_perturbations():
     session = LiveSession("classical", initial_condition="ic1", post_capture_s=0.0)
     try:
@@ -177,6 +179,7 @@ def test_a_recorded_ghost_of_a_perturbed_episode_says_it_does_not_repeat_the_per
         session.stop()
 
 
+@pytest.mark.slow
 def test_a_classical_ghost_detumbles_like_the_live_classical_run(classical_ic1):
     session, _, _ = classical_ic1
     flown = next(e for e in session.episodes() if e["policy"] == "classical")

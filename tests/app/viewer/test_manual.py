@@ -356,6 +356,7 @@ def test_in_classroom_mode_a_read_only_tab_cannot_fly_by_hand():
             assert api.post("/api/manual", json=command, headers=good).json()["held"][0] == 0.02
 
 
+@pytest.mark.slow
 def test_the_learned_reference_flies_the_episodes_own_start_and_lab_condition():
     """The leaderboard's reference is flown from the recorded start, target spin override
     included, under the lab condition the episode ended in; each start and condition is its

@@ -386,6 +386,7 @@ def test_the_model_card_route_serves_the_card_and_its_figures_only(world):
         world.session.set_policy("zero")
 
 
+@pytest.mark.slow
 def test_the_guard_forgets_the_controls_viser_removed(world):
     """A tab in presentation mode has a "Leave presentation mode" button of its own; once the tab
     left presentation mode, or closed, the guard no longer knows that button, and a press on it
