@@ -87,6 +87,8 @@ def decode_frame(raw) -> Message:
         mapping = msgspec.msgpack.decode(raw)
     except msgspec.DecodeError as exc:
         raise MalformedFrame(f"not msgpack ({exc})") from None
+    except RecursionError:
+        raise MalformedFrame("msgpack nested too deep") from None
     if not isinstance(mapping, dict) or not isinstance(mapping.get("type"), str):
         raise MalformedFrame("no message type")
     kind = mapping.pop("type")

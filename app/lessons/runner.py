@@ -10,13 +10,17 @@ the step after it ends the lesson.
 
 Who may do what is decided outside: the web API lets only the token steer (start, advance,
 stop), the viewer lets only steering tabs press those buttons, and every tab may answer.
-Answers are counted per choice, at most one per tab (a tab's later answer replaces its
-earlier one); nothing names who answered. An answer is taken only while the question is
-asked, and must be a choice index in range: anything else is refused with ``ValueError``.
+Answers are counted per choice, at most one per connected viewer tab (a tab's later answer
+replaces its earlier one; a tab that leaves while the question is asked takes its answer with
+it); nothing names who answered. A script answers for a tab with that tab's answer key
+(:meth:`LessonRunner.answer_key`, shown to the tab alone), so no client can answer more often than
+the tabs it has open. An answer is taken only while the question is asked, and must be a choice
+index in range: anything else is refused with ``ValueError``.
 """
 
 from __future__ import annotations
 
+import secrets
 import threading
 from collections.abc import Hashable
 from dataclasses import dataclass
@@ -28,7 +32,7 @@ from app.session.live import LiveSession
 from app.session.telemetry import json_safe
 
 MAX_ANSWERS = 1000
-"""Most answers one question takes (tabs and API calls together)."""
+"""Most answers one question takes (one per connected tab)."""
 PREDICT, RUN, REVEAL = STEPS.index("predict"), STEPS.index("run"), STEPS.index("reveal")
 
 
@@ -57,7 +61,8 @@ class LessonRunner:
         self.step = 0
         self._counts: list[int] = []
         self._voters: dict[Hashable, int] = {}
-        self._anonymous = 0
+        self._keys: dict[str, Hashable] = {}
+        """Answer keys issued, with the tab each answers for."""
         self._runs: list[RunProgress] = []
         self._measures: list[dict] = []
         self._judged: int | None = None
@@ -81,7 +86,7 @@ class LessonRunner:
         lesson = self.check_lesson(key)
         with self._lock:
             self.lesson, self.step = lesson, 0
-            self._counts, self._voters, self._anonymous = [0] * len(lesson.choices), {}, 0
+            self._counts, self._voters = [0] * len(lesson.choices), {}
             self._runs, self._measures, self._judged = [], [], None
             self.session.set_auto_restart(False)
             self.session.pause()
@@ -127,26 +132,54 @@ class LessonRunner:
             self.version += 1
             return self.state()
 
-    def answer(self, choice, voter: Hashable | None = None) -> dict:
-        """Count ``choice`` (an index of the question's choices) from ``voter`` (a tab's id: its
-        earlier answer is replaced; None: an anonymous API call). ValueError unless the question
-        is being asked and ``choice`` is an index in range."""
+    def answer(self, choice, voter: Hashable) -> dict:
+        """Count ``choice`` (an index of the question's choices) from ``voter`` (a connected tab's
+        id: its earlier answer is replaced). ValueError unless the question is being asked and
+        ``choice`` is an index in range."""
         with self._lock:
             if self.lesson is None or self.step != PREDICT:
                 raise NotAsking("answers are taken only while a lesson asks its question")
             n = len(self.lesson.choices)
             if isinstance(choice, bool) or not isinstance(choice, int) or not 0 <= choice < n:
                 raise ValueError(f"choice {excerpt(choice)} is not a choice index from 0 to {n - 1}")
-            previous = self._voters.get(voter) if voter is not None else None
+            if voter is None:
+                raise ValueError("an answer comes from a connected tab")
+            previous = self._voters.get(voter)
             if previous is None and sum(self._counts) >= MAX_ANSWERS:
                 raise ValueError(f"this question has taken its {MAX_ANSWERS} answers")
             if previous is not None:
                 self._counts[previous] -= 1
-            if voter is not None:
-                self._voters[voter] = choice
+            self._voters[voter] = choice
             self._counts[choice] += 1
             self.version += 1
             return self.state()
+
+    def answer_key(self, voter: Hashable) -> str:
+        """The key by which a script answers for tab ``voter`` (the same key while the tab stays)."""
+        with self._lock:
+            for key, owner in self._keys.items():
+                if owner == voter:
+                    return key
+            key = secrets.token_urlsafe(12)
+            self._keys[key] = voter
+            return key
+
+    def voter_of(self, key) -> Hashable:
+        """The tab an answer key answers for; ValueError for a key no connected tab holds."""
+        with self._lock:
+            voter = self._keys.get(key) if isinstance(key, str) else None
+            if voter is None:
+                raise ValueError("this answer key belongs to no connected viewer tab (each tab shows its own)")
+            return voter
+
+    def forget(self, voter: Hashable) -> None:
+        """Tab ``voter`` left: its key stops answering and, while the question is asked, its answer goes."""
+        with self._lock:
+            self._keys = {k: v for k, v in self._keys.items() if v != voter}
+            previous = self._voters.pop(voter, None)
+            if previous is not None and self.lesson is not None and self.step == PREDICT:
+                self._counts[previous] -= 1
+                self.version += 1
 
     # ----------------------------------------------------------------------------------
     def tick(self) -> None:

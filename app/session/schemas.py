@@ -13,7 +13,7 @@ model's field and words a refusal exactly as the API's 422 does (:func:`describe
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -235,37 +235,27 @@ PerturbRequest = Annotated[
 ]
 
 
-REQUEST_MODELS = (
-    SpinRequest,
-    SpeedRequest,
-    PolicyRequest,
-    StepRequest,
-    InitialConditionFields,
-    ResetRequest,
-    ImpulsePerturbation,
-    MovePerturbation,
-    StopTargetPerturbation,
-    PushChaserPerturbation,
-    ReleaseCapture,
-    ManualRequest,
-    PilotRequest,
-)
-
-
-def _field_ranges() -> dict[str, tuple[float, float, str]]:
-    """Field name -> (lowest, highest, unit) for every bounded field of the request models."""
-    ranges = {}
-    for model in REQUEST_MODELS:
-        for name, field in model.model_fields.items():
+def field_ranges(annotation) -> dict[str, tuple[float, float, str]]:
+    """Field name -> (lowest, highest, unit) of every bounded field of a request body's type
+    (a model, or a union of models, with the models nested in them)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        ranges = {}
+        for name, field in annotation.model_fields.items():
             bounds = {k: getattr(m, k) for m in field.metadata for k in ("ge", "le") if hasattr(m, k)}
             if len(bounds) == 2:
-                unit = (field.json_schema_extra or {}).get("x-unit", "")
-                ranges[name] = (bounds["ge"], bounds["le"], unit)
-    return ranges
+                ranges[name] = (bounds["ge"], bounds["le"], (field.json_schema_extra or {}).get("x-unit", ""))
+            ranges.update(field_ranges(field.annotation))
+        return ranges
+    out = {}
+    for arg in get_args(annotation):
+        out.update(field_ranges(arg))
+    return out
 
 
-FIELD_RANGES = _field_ranges()
-"""Allowed range of each bounded request field, for error messages (names are unique across models)."""
+RANGE_ERRORS = frozenset(
+    ("greater_than", "greater_than_equal", "less_than", "less_than_equal", "int_type", "float_type", "finite_number")
+)
+"""Kinds of refusal that concern a field's value, for which its allowed range is named."""
 
 
 # --------------------------------------------------------------------------------------
@@ -275,16 +265,17 @@ def number(x: float) -> str:
     return str(x) if isinstance(x, int) else f"{x:g}"
 
 
-def describe_error(error: dict) -> dict:
-    """One pydantic error as ``{field, message, allowed?, got?}``, naming the allowed range and
-    quoting at most a short excerpt of the bad value."""
+def describe_error(error: dict, ranges: dict[str, tuple[float, float, str]] | None = None) -> dict:
+    """One pydantic error as ``{field, message, allowed?, got?}``: a refused value of a field in
+    ``ranges`` (:func:`field_ranges` of the body's own type) names that field's allowed range; a
+    short excerpt of the bad value is quoted."""
     loc = [str(p) for p in error.get("loc", ())]
     if loc[:1] == ["body"]:
         loc = loc[1:]
     field = ".".join(loc) or "body"
     message = str(error.get("msg", "invalid")).removeprefix("Value error, ")
     out = {"field": field, "message": f"{field}: {message}"}
-    bounds = FIELD_RANGES.get(loc[-1]) if loc else None
+    bounds = (ranges or {}).get(loc[-1]) if loc and error.get("type") in RANGE_ERRORS else None
     if bounds is not None:
         low, high, unit = bounds
         out["allowed"] = {"min": low, "max": high, "unit": unit}
@@ -302,4 +293,5 @@ def check(model: type[Request], **fields) -> Request:
     try:
         return model.model_validate(fields)
     except ValidationError as exc:
-        raise ValueError("; ".join(describe_error(e)["message"] for e in exc.errors())) from None
+        ranges = field_ranges(model)
+        raise ValueError("; ".join(describe_error(e, ranges)["message"] for e in exc.errors())) from None

@@ -24,16 +24,17 @@ import contextlib
 import logging
 from collections.abc import Iterable
 
-from fastapi import FastAPI, Request
+from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.routing import APIRoute
 
 from app.access.token import TokenRedactingFilter
 from app.session.limits import MAX_BODY_BYTES
-from app.session.schemas import describe_error
+from app.session.schemas import describe_error, field_ranges
 from app.web import control, episodes, ghost, lessons, manual, pages, realism, state, stream, worlds
-from app.web.context import WebContext
-from app.web.security import RequestGuard, ServedNames
+from app.web.context import WebContext, bearer, context, require_control
+from app.web.security import OneLineFrameErrors, RequestGuard, ServedNames
 
 DESCRIPTION = (
     "Script the live capture playground: the same world every browser shows. SI units and radians "
@@ -44,27 +45,63 @@ DESCRIPTION = (
 )
 
 
+def _needs_control(dependant) -> bool:
+    return any(d.call is require_control or _needs_control(d) for d in dependant.dependencies)
+
+
+async def _control_refusal(request: Request) -> JSONResponse | None:
+    """The token check of a route that needs the control token, made before its body is looked at
+    (FastAPI reads the body first): the 401 or 403 it gives, or None when it passes."""
+    route = request.scope.get("route")
+    if not isinstance(route, APIRoute) or not _needs_control(route.dependant):
+        return None
+    try:
+        require_control(await bearer(request), context(request))
+    except HTTPException as exc:
+        return JSONResponse(status_code=exc.status_code, content={"detail": exc.detail}, headers=exc.headers)
+    return None
+
+
+def _body_ranges(request: Request) -> dict:
+    """The allowed ranges of the fields of the route's own body (for its 422's messages)."""
+    route = request.scope.get("route")
+    if not isinstance(route, APIRoute):
+        return {}
+    ranges = {}
+    for param in route.dependant.body_params:
+        ranges.update(field_ranges(param.field_info.annotation))
+    return ranges
+
+
 async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
-    """A 422 naming each bad field and its allowed range."""
-    errors = [describe_error(e) for e in exc.errors()]
+    """A 422 naming each bad field and its allowed range; in classroom mode a route that needs the
+    token answers 401 or 403 first, whatever its body."""
+    refusal = await _control_refusal(request)
+    if refusal is not None:
+        return refusal
+    ranges = _body_ranges(request)
+    errors = [describe_error(e, ranges) for e in exc.errors()]
     return JSONResponse(status_code=422, content={"detail": "; ".join(e["message"] for e in errors), "errors": errors})
 
 
 def create_app(ctx: WebContext, *, served: ServedNames, allowed_origins: Iterable[str] = ()) -> FastAPI:
     """The web app for a running session and viewer (see the module docstring)."""
     redactor = TokenRedactingFilter(ctx.token)
+    frame_errors = OneLineFrameErrors()
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
         ctx.broadcaster.loop = asyncio.get_running_loop()
         unsubscribe = ctx.session.subscribe(ctx.broadcaster.publish)
         logging.getLogger("uvicorn.access").addFilter(redactor)
+        logging.getLogger("uvicorn.error").addFilter(frame_errors)
         try:
             yield
         finally:
             unsubscribe()
             ctx.broadcaster.loop = None
             logging.getLogger("uvicorn.access").removeFilter(redactor)
+            logging.getLogger("uvicorn.error").removeFilter(frame_errors)
 
     app = FastAPI(
         title="capturelab web API",

@@ -2,7 +2,9 @@
 (:class:`app.lessons.runner.LessonRunner`, the same one the Learn tab shows).
 
 Reading and answering need no token: in a classroom every student may answer (counted per
-choice, no names). Starting, advancing and ending a lesson change the shared world, so they
+choice, no names), at most once per connected viewer tab: a script answers with the answer key a
+tab shows its own person (Learn tab, *Answer key for scripts*), and a key no connected tab holds is
+refused with 403. Starting, advancing and ending a lesson change the shared world, so they
 need the control token like every other mutating call (:func:`app.web.context.require_control`).
 An answer that is not a choice index of the question being asked gets a 422; one given while no
 question is asked, or a step the lesson cannot take yet, gets a 409 with the reason."""
@@ -30,6 +32,12 @@ class AnswerRequest(Request):
     """One prediction for the question being asked."""
 
     choice: int = Field(description="Index of the chosen answer (0 is A).", ge=0, le=len(LETTERS) - 1)
+    key: str = Field(
+        description="The answer key of the viewer tab this answer is for (its Learn tab shows it); "
+        "a tab's later answer replaces its earlier one.",
+        min_length=1,
+        max_length=64,
+    )
 
 
 def runner(ctx: WebContext = Depends(context)) -> LessonRunner:
@@ -54,9 +62,14 @@ def current(r: LessonRunner = Depends(runner)):
 
 @router.post("/api/lessons/answer")
 def answer(body: AnswerRequest, r: LessonRunner = Depends(runner)):
-    """Count one answer to the question being asked (no token needed; no name is stored)."""
+    """Count one answer to the question being asked for the tab holding ``key`` (no token needed;
+    no name is stored); 403 for a key no connected tab holds."""
     try:
-        return r.answer(body.choice)
+        voter = r.voter_of(body.key)
+    except ValueError as exc:
+        raise HTTPException(403, f"key: {exc}") from None
+    try:
+        return r.answer(body.choice, voter=voter)
     except NotAsking as exc:
         raise HTTPException(409, str(exc)) from None
     except ValueError as exc:

@@ -15,6 +15,7 @@ from typing import Any
 from fastapi import APIRouter, Body, Depends, HTTPException
 from pydantic import Field
 
+from app.session.limits import excerpt
 from app.session.schemas import Request
 from app.web.context import WebContext, context, require_control
 from sim.realism import LEVELS, REALISM
@@ -34,6 +35,18 @@ class RealismRequest(Request):
     settings: dict[str, Any] = Field(
         default_factory=dict, description="setting name -> value, as GET /api/realism lists them"
     )
+
+
+def check_counts(settings: dict) -> None:
+    """A count setting (a whole number of steps) must be a JSON integer, as every integer field of the
+    API is: ``1.0`` is refused like ``"1"`` (ValueError naming the setting and its range)."""
+    for name, value in settings.items():
+        level = LEVELS.get(name) if isinstance(name, str) else None
+        if level is not None and level.kind == "count" and (isinstance(value, bool) or not isinstance(value, int)):
+            raise ValueError(
+                f"settings.{name}: expected an integer (allowed range {level.low:g} to {level.high:g} {level.unit}), "
+                f"got {excerpt(value)}"
+            )
 
 
 def levels() -> dict:
@@ -72,6 +85,7 @@ def set_realism(body: RealismRequest = Body(...), ctx: WebContext = Depends(cont
     {"table_slope": 2e-4}}`` or both (the bundle, then the changes). 422 naming a bad value.
     Returns what GET returns."""
     try:
+        check_counts(body.settings)
         ctx.session.set_realism(body.bundle, body.settings)
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from None

@@ -13,14 +13,21 @@ In order:
    from steering the playground.
 3. A request body is read, up to :data:`app.session.limits.MAX_BODY_BYTES`, before anything parses
    it: a longer one is refused with 413 without being read.
+4. A body that is not valid UTF-8, or whose JSON holds a string that no UTF-8 text can carry (a
+   lone surrogate such as ``"\\ud800"``), is refused with 422 and a short ``detail`` before any
+   route sees it (the connection stays open for the next request).
 
-A refusal is 403 (or 413) with a short JSON ``detail`` that names the flag allowing it.
+A refusal is 403 (or 413, 422) with a short JSON ``detail`` that names the flag allowing it.
+A websocket text frame that is not UTF-8 is closed by uvicorn (code 1007); :class:`OneLineFrameErrors`
+makes its log record one line, without the traceback.
 """
 
 from __future__ import annotations
 
 import ipaddress
 import json
+import logging
+import re
 import socket
 from collections.abc import Iterable
 from urllib.parse import urlsplit
@@ -32,6 +39,8 @@ from app.access.token import LOOPBACK_NAMES
 from app.session.limits import MAX_BODY_BYTES, short
 
 READ_ONLY_METHODS = ("GET", "HEAD", "OPTIONS")
+SURROGATE_ESCAPE = re.compile(r"\\u[dD][89a-fA-F][0-9a-fA-F]{2}")
+"""A JSON escape of a UTF-16 surrogate (paired, it is one character; alone, no text can hold it)."""
 WILDCARD_HOSTS = ("0.0.0.0", "::", "")
 
 
@@ -70,6 +79,38 @@ class ServedNames:
             return True
         ip = _ip(name)
         return ip is not None and (ip.is_loopback or self.any_interface)
+
+
+def _unencodable(value) -> bool:
+    if isinstance(value, str):
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            return True
+        return False
+    if isinstance(value, dict):
+        return any(_unencodable(k) or _unencodable(v) for k, v in value.items())
+    if isinstance(value, list):
+        return any(_unencodable(v) for v in value)
+    return False
+
+
+def text_problem(body: bytes) -> str | None:
+    """Why a request body cannot be read as text (not UTF-8, or a JSON string with a lone
+    surrogate), or None; a body that is not JSON at all is left to the route's own 422."""
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError:
+        return "the request body is not valid UTF-8 text"
+    if not SURROGATE_ESCAPE.search(text):
+        return None
+    try:
+        parsed = json.loads(text)
+    except ValueError:
+        return None
+    if _unencodable(parsed):
+        return "the request body holds a string with a lone surrogate escape (such as \\ud800), which is not text"
+    return None
 
 
 def normal_origin(origin: str) -> str:
@@ -145,6 +186,10 @@ class RequestGuard:
                 return
             if not message.get("more_body", False):
                 break
+        problem = text_problem(bytes(body))
+        if problem is not None:
+            await self._refuse(scope, receive, send, 422, problem, close=False)
+            return
         replayed = False
 
         async def replay():
@@ -157,13 +202,15 @@ class RequestGuard:
         await self.app(scope, replay, send)
 
     @staticmethod
-    async def _refuse(scope: Scope, receive: Receive, send: Send, status: int, detail: str) -> None:
+    async def _refuse(
+        scope: Scope, receive: Receive, send: Send, status: int, detail: str, *, close: bool = True
+    ) -> None:
+        """Answer ``status`` with ``detail``; ``close``: end the connection (a body left unread)."""
         body = json.dumps({"detail": detail}).encode()
         headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
         if scope["type"] == "http":
-            await send(
-                {"type": "http.response.start", "status": status, "headers": [*headers, (b"connection", b"close")]}
-            )
+            closing = [(b"connection", b"close")] if close else []
+            await send({"type": "http.response.start", "status": status, "headers": [*headers, *closing]})
             await send({"type": "http.response.body", "body": body})
             return
         await receive()  # websocket.connect
@@ -172,3 +219,18 @@ class RequestGuard:
             await send({"type": "websocket.http.response.body", "body": body})
         else:
             await send({"type": "websocket.close", "code": 1008, "reason": detail[:120]})
+
+
+class OneLineFrameErrors(logging.Filter):
+    """On uvicorn's error log: the record of a websocket text frame that is not UTF-8 (uvicorn
+    closes that connection with 1007) as one line, without its traceback; other records pass as
+    they are."""
+
+    MESSAGE = "Invalid UTF-8 sequence received from client."
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.getMessage() == self.MESSAGE:
+            record.msg, record.args = "a websocket text frame that is not UTF-8 was refused (closed with 1007)", ()
+            record.exc_info = record.exc_text = None
+            record.levelno, record.levelname = logging.WARNING, "WARNING"
+        return True

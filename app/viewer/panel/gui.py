@@ -98,7 +98,12 @@ class PlaygroundGui:
             self.episodes = EpisodesPanel(gui, session)
         with tabs.add_tab("Learn"):
             self.learn = LearnPanel(gui, self.lesson_runner)
-        server.on_client_disconnect(lambda client: self._episode_notices.pop(client.client_id, None))
+        server.on_client_disconnect(self._forget_tab)
+
+    def _forget_tab(self, client: viser.ClientHandle) -> None:
+        """A tab closed: its notice handle goes, and its lesson answer key (and an answer it gave while asked)."""
+        self._episode_notices.pop(client.client_id, None)
+        self.lesson_runner.forget(client.client_id)
 
     def _act(self, event: viser.GuiEvent, fn: Callable[[], object]) -> None:
         """Run a control's action for a person's event; a refusal is shown to that person and the

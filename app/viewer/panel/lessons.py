@@ -4,7 +4,9 @@ The lesson controls (pick, start, next step, end) are the panel's shared control
 steering tab may press them (in classroom mode, the instructor's). The answer buttons act for
 the pressing tab alone, so every tab may answer, watching tabs too
 (:meth:`LessonPanel.per_tab_inputs`); :class:`app.lessons.runner.LessonRunner` counts one answer
-per tab and refuses anything that is not a choice of the question being asked.
+per tab and refuses anything that is not a choice of the question being asked. *Answer key for
+scripts* shows the pressing tab alone the key a script answers for that tab with
+(``POST /api/lessons/answer``).
 """
 
 from __future__ import annotations
@@ -50,6 +52,11 @@ class LessonPanel:
         self.next = gui.add_button("Next step", icon=viser.Icon.PLAYER_TRACK_NEXT, disabled=True)
         self.end = gui.add_button("End lesson", icon=viser.Icon.X, disabled=True)
         self.text = gui.add_markdown(lesson_list(runner))
+        self.key = gui.add_button(
+            "Answer key for scripts",
+            icon=viser.Icon.KEY,
+            hint="This tab only: the key a script answers for this tab with (one answer per tab)",
+        )
         self.answer_buttons = [
             gui.add_button(f"{letter}", visible=False, hint="Your prediction (one per tab; press another to change it)")
             for letter in LETTERS
@@ -84,6 +91,15 @@ class LessonPanel:
 
         return answer
 
+    def _show_key(self, client: viser.ClientHandle) -> None:
+        key = self.runner.answer_key(client.client_id)
+        client.add_notification(
+            "This tab's answer key",
+            f'POST /api/lessons/answer {{"choice": 0, "key": "{key}"}} answers for this tab (a new answer '
+            "replaces its earlier one); the key stops working when the tab closes.",
+            auto_close_seconds=30.0,
+        )
+
     def inputs(self, pressed: Callable[[object], object]) -> list[tuple]:
         """The shared controls with their rules (the button rule is ``pressed``)."""
 
@@ -95,8 +111,9 @@ class LessonPanel:
         return [(self.choice, one_of_titles), (self.start, pressed), (self.next, pressed), (self.end, pressed)]
 
     def per_tab_inputs(self, pressed: Callable[[object], object]) -> list[tuple]:
-        """The answer buttons: any tab may press one, for itself."""
-        return [(button, pressed, self._answerer(i)) for i, button in enumerate(self.answer_buttons)]
+        """The answer buttons and the key: any tab may press one, for itself."""
+        answers = [(button, pressed, self._answerer(i)) for i, button in enumerate(self.answer_buttons)]
+        return [*answers, (self.key, pressed, self._show_key)]
 
     def refresh(self) -> None:
         """Drive the lesson's runs, then show its step when it changed."""

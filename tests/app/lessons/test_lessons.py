@@ -138,8 +138,12 @@ def test_a_watching_tab_follows_the_instructor_and_answers_but_cannot_steer(clas
         assert api.post("/api/lessons/advance").status_code == 401
         assert api.post("/api/lessons/stop", headers={"Authorization": "Bearer wrong-token"}).status_code == 403
         assert api.post("/api/lessons/start", json={"lesson": "push"}).status_code == 401
-        assert api.post("/api/lessons/answer", json={"choice": 3}).status_code == 200  # answering is open
-        assert api.get("/api/lessons/current").json()["answers_total"] == 2
+        (student_tab,) = runner._voters
+        key = runner.answer_key(student_tab)  # what the student's tab shows under "Answer key for scripts"
+        assert api.post("/api/lessons/answer", json={"choice": 3, "key": key}).status_code == 200  # no token
+        assert api.get("/api/lessons/current").json()["answers_total"] == 1, "the tab's answer, replaced"
+        assert runner._counts == [0, 0, 0, 1]
+        assert api.post("/api/lessons/answer", json={"choice": 3, "key": "guess"}).status_code == 403
     assert runner.state()["step"] == "predict" and runner.lesson is lesson
     runner.stop()
 
@@ -148,19 +152,20 @@ def test_bad_answers_are_refused_and_nothing_breaks(classroom):
     runner, session = classroom.viewer.lessons, classroom.session
     runner.stop()
     good = {"Authorization": f"Bearer {TOKEN}"}
+    key = runner.answer_key("a tab")
     with httpx.Client(base_url=classroom.url, timeout=30.0) as api:
-        assert api.post("/api/lessons/answer", json={"choice": 0}).status_code == 409  # no question asked
+        assert api.post("/api/lessons/answer", json={"choice": 0, "key": key}).status_code == 409  # no question
         assert api.post("/api/lessons/start", json={"lesson": "nope"}, headers=good).status_code == 422
         assert api.post("/api/lessons/advance", headers=good).status_code == 409
         assert api.post("/api/lessons/start", json={"lesson": "push"}, headers=good).status_code == 200
-        assert api.post("/api/lessons/answer", json={"choice": 1}).status_code == 409  # still at the set-up
+        assert api.post("/api/lessons/answer", json={"choice": 1, "key": key}).status_code == 409  # at the set-up
         assert api.post("/api/lessons/advance", headers=good).json()["step"] == "predict"
         for bad in (-1, 3, 4, 99, 1.5, "1", True, None, [1], {"x": 1}):
-            reply = api.post("/api/lessons/answer", json={"choice": bad})
+            reply = api.post("/api/lessons/answer", json={"choice": bad, "key": key})
             assert reply.status_code == 422, (bad, reply.text)
-        infinite = api.post("/api/lessons/answer", content=b'{"choice": Infinity}', headers=JSON)
+        infinite = api.post("/api/lessons/answer", content=b'{"choice": Infinity, "key": "k"}', headers=JSON)
         assert infinite.status_code == 422
-        assert api.post("/api/lessons/answer", json={"choice": 1, "name": "Ann"}).status_code == 422
+        assert api.post("/api/lessons/answer", json={"choice": 1, "key": key, "name": "Ann"}).status_code == 422
         assert api.post("/api/lessons/answer", json={}).status_code == 422
         assert api.get("/api/lessons/current").json()["answers_total"] == 0
         assert api.post("/api/lessons/advance", headers=good).json()["step"] == "run"
@@ -188,7 +193,9 @@ def test_answers_are_capped_and_one_per_tab(classroom):
     assert runner._counts == [2, 2, 0, 1]
     runner._counts = [MAX_ANSWERS, 0, 0, 0]
     with pytest.raises(ValueError, match="answers"):
-        runner.answer(1)
+        runner.answer(1, voter=99)
+    with pytest.raises(ValueError, match="connected tab"):
+        runner.answer(1, voter=None)
     runner.advance()
     with pytest.raises(NotAsking):
         runner.answer(0, voter=1)

@@ -22,11 +22,13 @@ from websockets.exceptions import ConnectionClosed, InvalidStatus
 from app.access.viewer_guard import decode_frame
 from app.server import PlaygroundServer, ServerOptions
 from app.session.limits import MAX_BODY_BYTES
+from app.session.schemas import MAX_TARGET_SPIN_DEG_S
 from policies.registry import SHIPPED_WEIGHTS
 from sim import params as P
 
 TOKEN = "security-test-token"
 GOOD = {"Authorization": f"Bearer {TOKEN}"}
+JSON = {"Content-Type": "application/json"}
 EVIL = "http://evil.example"
 LAB_ORIGIN = "http://lab.example:9000"
 LAB_HOST = "lab.example"
@@ -409,3 +411,147 @@ def test_the_guard_forgets_the_controls_viser_removed(world):
         assert again != leave
     assert wait_until(lambda: guard.allowed == before, timeout=10)  # closed while presenting
     assert not presentation.active(tab)
+
+
+# ---------------------------------------------------------------------------------------- edge cases
+ANSWER = "/api/lessons/answer"
+
+
+def test_a_lone_surrogate_or_bad_utf8_in_a_body_is_a_short_422_and_the_connection_keeps_working(world):
+    before = state(world)
+    bad_bodies = (
+        b'{"name": "\\ud800"}',  # a lone surrogate as a value
+        b'{"\\udfff": 1}',  # as a key
+        b'{"choice": "\\ud800", "key": "k"}',
+        b'{"choice": "\xff\xfe"}',  # not UTF-8 at all
+    )
+    with httpx.Client(base_url=world.url, timeout=30) as api:
+        for path in (*POSTS, ANSWER):
+            for content in bad_bodies:
+                reply = api.post(path, content=content, headers={"Content-Type": "application/json", **GOOD})
+                assert reply.status_code == 422, (path, content, reply.text)
+                detail = reply.json()["detail"]
+                assert len(reply.content) < 200 and ("surrogate" in detail or "UTF-8" in detail), detail
+                assert reply.headers.get("connection") != "close", "the connection stays open"
+                assert api.get("/api/state").status_code == 200, "the next request on it is served"
+        paired = api.post("/api/policy", content=b'{"name": "\\ud83d\\ude00"}', headers={**JSON, **GOOD})
+        assert paired.status_code == 422 and "😀" in paired.text, "a pair is a character: an unknown policy"
+    assert_untouched(world, before)
+
+
+def test_one_client_answers_at_most_once_per_connected_tab(world):
+    runner = world.viewer.lessons
+    with httpx.Client(base_url=world.url, timeout=30) as api:
+        assert api.post("/api/lessons/start", json={"lesson": "push"}, headers=GOOD).status_code == 200
+        assert api.post("/api/lessons/advance", headers=GOOD).json()["step"] == "predict"
+        paused = state(world)
+        with viewer(world) as ws:
+            (client_id,) = world.viewer.server.get_clients()
+            key = runner.answer_key(client_id)
+            for i in range(200):  # one script, many posts: one tab's answer, the last one
+                assert api.post(ANSWER, json={"choice": i % 3, "key": key}).status_code == 200
+            assert api.get("/api/lessons/current").json()["answers_total"] == 1
+            assert runner._counts == [0, 1, 0]
+            for body in ({"choice": 0, "key": "made-up"}, {"choice": 0, "key": key + "x"}):
+                reply = api.post(ANSWER, json=body)
+                assert reply.status_code == 403 and "no connected viewer tab" in reply.json()["detail"]
+            assert api.post(ANSWER, json={"choice": 0}).status_code == 422, "an answer names its tab's key"
+            assert api.get("/api/lessons/current").json()["answers_total"] == 1
+            ws.close()
+        assert wait_until(lambda: not world.viewer.server.get_clients(), timeout=10)
+        assert wait_until(lambda: api.post(ANSWER, json={"choice": 1, "key": key}).status_code == 403, timeout=10)
+        assert api.get("/api/lessons/current").json()["answers_total"] == 0, "a tab that left takes its answer"
+        assert state(world) == paused
+    runner.stop()
+    fresh_episode(world.session)
+    assert_untouched(world, state(world))
+
+
+def test_the_token_is_checked_before_the_body_is_parsed(world):
+    before = state(world)
+    malformed = {"Content-Type": "application/json"}
+    with httpx.Client(base_url=world.url, timeout=30) as api:
+        for path in (*POSTS, "/api/realism", "/api/manual", "/api/lessons/start"):
+            for content in (b'{"oops', b"[1, 2", b'{"deg_per_s": "x"}'):
+                assert api.post(path, content=content, headers=malformed).status_code == 401, path
+                wrong = {**malformed, "Authorization": "Bearer wrong"}
+                assert api.post(path, content=content, headers=wrong).status_code == 403, path
+                if path not in ("/api/pause", "/api/resume"):  # routes without a body ignore it
+                    reply = api.post(path, content=content, headers={**malformed, **GOOD})
+                    assert reply.status_code == 422, (path, reply.text)
+        assert api.post(ANSWER, content=b'{"oops', headers=malformed).status_code == 422, "answering is open"
+    assert_untouched(world, before)
+
+
+def test_a_deeply_nested_viewer_frame_closes_with_1008_and_one_log_line(open_server, caplog, capfd):
+    server = fresh(open_server)
+    before = state(server)
+    nested = b"\x81\xa4type" + b"\x91" * 1000 + b"\xc0"  # a 1 KB map whose "type" is 1000 lists deep
+    with caplog.at_level(logging.DEBUG), viewer(server) as ws:
+        ws.send(nested)
+        with pytest.raises(ConnectionClosed):
+            for _ in range(1000):
+                ws.recv(timeout=5)
+        assert ws.close_code == 1008
+        time.sleep(0.2)
+    problems = [r for r in caplog.records if r.levelno >= logging.WARNING]
+    assert len(problems) == 1 and "nested too deep" in problems[0].getMessage(), problems
+    assert "Traceback" not in capfd.readouterr().err
+    assert_untouched(server, before)
+
+
+class Records(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record):
+        self.records.append(record)
+
+
+@pytest.mark.parametrize("path", ["/api/stream", "/viser"])
+def test_an_invalid_utf8_text_frame_logs_one_line(open_server, path, capfd):
+    server = fresh(open_server)
+    before = state(server)
+    handler, log = Records(), logging.getLogger("uvicorn.error")
+    log.addHandler(handler)
+    try:
+        with websockets.sync.client.connect(ws_url(server, path), subprotocols=[SUBPROTOCOL], open_timeout=10) as ws:
+            ws.send(b"\xff\xfe not UTF-8", text=True)
+            with pytest.raises(ConnectionClosed):
+                for _ in range(1000):
+                    ws.recv(timeout=5)
+            assert ws.close_code == 1007
+        time.sleep(0.2)
+    finally:
+        log.removeHandler(handler)
+    assert [r.getMessage() for r in handler.records] == [
+        "a websocket text frame that is not UTF-8 was refused (closed with 1007)"
+    ]
+    assert not any(r.exc_info for r in handler.records)
+    assert "Traceback" not in capfd.readouterr().err
+    assert_untouched(server, before)
+
+
+def test_errors_name_the_routes_own_ranges_and_integers_refuse_whole_floats(world):
+    before, realism = state(world), world.session.realism
+    with httpx.Client(base_url=world.url, headers=GOOD, timeout=30) as api:
+        extra = api.post("/api/manual", json={"x": 1})
+        assert extra.status_code == 422 and "allowed range" not in extra.json()["detail"], extra.text
+        spin = api.post("/api/spin", json={"deg_per_s": 1e6}).json()["detail"]
+        assert f"allowed range {-MAX_TARGET_SPIN_DEG_S:g} to {MAX_TARGET_SPIN_DEG_S:g} deg/s" in spin
+        moved = api.post("/api/perturb", json={"kind": "move", "body": "chaser", "x": 99.0, "y": 1, "angle_deg": 0})
+        assert f"allowed range 0 to {P.TABLE_X:g} m" in moved.json()["detail"]
+        for path, body, field in (
+            ("/api/step", {"steps": 2.0}, "steps"),
+            ("/api/reset", {"preset": "random", "seed": 7.0}, "seed"),
+            ("/api/realism", {"settings": {"action_delay_steps": 1.0}}, "action_delay_steps"),
+            ("/api/realism", {"settings": {"action_delay_steps": True}}, "action_delay_steps"),
+            (ANSWER, {"choice": 1.0, "key": "k"}, "choice"),
+        ):
+            reply = api.post(path, json=body)
+            assert reply.status_code == 422 and field in reply.json()["detail"], (path, reply.text)
+        delay = api.post("/api/realism", json={"settings": {"action_delay_steps": 1.0}}).json()["detail"]
+        assert "allowed range 0 to 10 guidance steps" in delay
+    assert world.session.realism == realism
+    assert_untouched(world, before)
