@@ -27,6 +27,7 @@ from collections.abc import Callable
 import numpy as np
 
 from app.session.episodes import Episode, EpisodeHistory, Phase
+from app.session.failure import why_it_failed
 from app.session.ghost import GhostRun
 from app.session.guidance import Guidance
 from app.session.runs import ACT, POST_CAPTURE, RunStart, guidance_step
@@ -107,6 +108,7 @@ class ControlStep:
     def perturbed(self, kind: str, **details) -> None:
         """Count a perturbation of the episode and queue its event."""
         self.episode.perturbations += 1
+        self.episode.perturbation_log.append({"kind": kind, "time": self.world.time, **details})
         self._emit({"type": "perturbation", "kind": kind, "time": self.world.time, **details})
 
     def detumble_state(self) -> dict | None:
@@ -182,6 +184,9 @@ class ControlStep:
         self._emit({"type": "step", "record": record})
         if episode.phase is Phase.RUNNING and (terminated or truncated):
             episode.end(info, telemetry, time.monotonic())
+            episode.summary["why"] = why_it_failed(
+                episode.summary, info, telemetry, episode.records, episode.perturbation_log
+            )
             if episode.phase is Phase.POST_CAPTURE and self.guidance.policy.post_capture is not None:
                 episode.start_detumble(fuel_spent(self.world))
             self.history.add(episode)

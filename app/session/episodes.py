@@ -64,6 +64,8 @@ class Episode:
         self.hold_from = math.inf
         """Simulated time from which the post-capture time counts [s] (the capture, or the end of the detumble)."""
         self.perturbations = 0
+        self.perturbation_log: list[dict] = []
+        """Each perturbation of the episode as queued: {kind, time [s], ...} (for :mod:`app.session.failure`)."""
         self.finished_at = math.inf
         """Wall time [s, time.monotonic()] at which the episode froze; inf while it flies."""
         self.summary: EpisodeSummary = {
@@ -85,6 +87,7 @@ class Episode:
             "rest_time": None,
             "detumble_fuel": None,
             "perturbations": 0,
+            "why": None,
         }
 
     @property

@@ -256,6 +256,7 @@ class EpisodeSummary(TypedDict):
     rest_time: Annotated[float | None, unit("capture to rest in a detumble phase; None: none, or not at rest", "s")]
     detumble_fuel: Annotated[float | None, unit("thruster impulse of the detumble phase", "N s")]
     perturbations: int
+    why: Annotated[str | None, unit("why it failed, one line from the run (app.session.failure); None: captured")]
 
 
 class EpisodeTelemetry(TypedDict):

@@ -17,6 +17,7 @@ Each tab chooses for itself (the panel's "Presentation mode" button); ``capturel
 
 from __future__ import annotations
 
+import html
 import math
 import threading
 from collections.abc import Callable
@@ -70,6 +71,10 @@ body .mantine-Notifications-root {{ left: {HUD_GAP_VW}vw !important; bottom: {HU
 """The style sheet of a presentation-mode tab (a style element in its overlay applies to the page)."""
 
 
+NBSP = "\u00a0"
+"""Between a number and its unit, so a line never breaks between them."""
+
+
 def _colour(key: str) -> str:
     return "#{:02x}{:02x}{:02x}".format(*COLOURS[key])
 
@@ -82,9 +87,9 @@ def _number(x: float | None, spec: str) -> str:
     return "—" if x is None or not math.isfinite(x) else format(x, spec)
 
 
-def hud_html(snap: Snapshot, status_label: str) -> str:
-    """The overlay's content for ``snap``: time, status, the angular-momentum bars [N m s] on one
-    scale, the predicted and the measured post-capture spin [deg/s]."""
+def hud_html(snap: Snapshot, status_label: str, why: str | None = None) -> str:
+    """The overlay's content for ``snap``: time, status (and ``why`` a failed episode failed), the
+    angular-momentum bars [N m s] on one scale, the predicted and the measured post-capture spin [deg/s]."""
     h = snap["angular_momentum"]
     values = {key: h.get(key) for _, key, _ in BARS}
     finite = [abs(v) for v in values.values() if v is not None and math.isfinite(v)]
@@ -102,14 +107,15 @@ def hud_html(snap: Snapshot, status_label: str) -> str:
     predicted = snap["post_capture_rate_predicted"]
     measured = snap["post_capture_rate_measured"]
     deg = math.degrees
+    why_line = "" if why is None else f"<div data-hud='why'>{html.escape(why)}</div>"
     return (
         f"<div class='{HUD_CLASS}'>"
-        f"<div><b>t = {snap['time']:.1f} s</b> · <span data-hud='status'>{status_label}</span></div>"
+        f"<div><b>t = {snap['time']:.1f}{NBSP}s</b> · <span data-hud='status'>{status_label}</span></div>{why_line}"
         f"<div>Angular momentum about the combined centre of mass [N·m·s]</div>{''.join(rows)}"
         f"<div class='spin' data-hud='predicted'>Spin if captured now: "
-        f"{_number(None if predicted is None else deg(predicted), '+.2f')} °/s</div>"
+        f"{_number(None if predicted is None else deg(predicted), '+.2f')}{NBSP}°/s</div>"
         f"<div data-hud='measured'>Measured spin after capture: "
-        f"{_number(None if measured is None else deg(measured), '+.2f')} °/s</div>"
+        f"{_number(None if measured is None else deg(measured), '+.2f')}{NBSP}°/s</div>"
         "</div>"
     )
 
@@ -182,12 +188,12 @@ class Presentation:
         with self._lock:
             return self._overlays.pop(client_id, None)
 
-    def refresh(self, snap: Snapshot, status_label: str) -> None:
-        """Write ``snap`` into every overlay."""
+    def refresh(self, snap: Snapshot, status_label: str, why: str | None = None) -> None:
+        """Write ``snap`` (and ``why`` its episode failed) into every overlay."""
         with self._lock:
             overlays = list(self._overlays.values())
         if not overlays:
             return
-        html = hud_html(snap, status_label)
+        text = hud_html(snap, status_label, why)
         for _, content in overlays:
-            content.content = html
+            content.content = text

@@ -16,6 +16,8 @@ from app.viewer.scrubber import ScrubberPanel
 
 SHORT_IC_LABELS = {"ic1": "IC 1", "ic2": "IC 2", "ic3": "IC 3", EASY_START: "easy", "custom": "custom"}
 """How the episode list names a start."""
+WHY_SHOWN = 5
+"""Failed episodes whose explanation the list shows (newest first)."""
 
 
 def history_markdown(episodes: list[dict]) -> str:
@@ -41,6 +43,10 @@ def history_markdown(episodes: list[dict]) -> str:
         "\nSpin: the combined body's rate at capture, predicted (total angular momentum over the combined "
         "moment of inertia) / measured (mean after capture)."
     )
+    failed = [e for e in reversed(episodes) if e.get("why")][:WHY_SHOWN]
+    if failed:
+        lines.append("\n**Why it failed**\n")
+        lines.extend(f"- {e['id']}: {e['why']}" for e in failed)
     return "\n".join(lines)
 
 
@@ -50,6 +56,7 @@ class EpisodesPanel:
     def __init__(self, gui: viser.GuiApi, session: LiveSession):
         self.session = session
         self._shown: tuple = ()
+        self._episodes: list[dict] = []
         self.downloads = EpisodeDownloads(gui, session)
         self.replay = ScrubberPanel(gui, session, self.downloads.choice, lambda: self.downloads.ids)
         self.ghost = GhostPanel(gui, session, self.downloads.choice, lambda: self.downloads.ids)
@@ -61,11 +68,17 @@ class EpisodesPanel:
     def per_tab_inputs(self) -> list[tuple]:
         return self.downloads.per_tab_inputs(pressed)
 
+    def why(self, snap: dict) -> str | None:
+        """Why the episode ``snap`` shows failed (:mod:`app.session.failure`), once it has; else None."""
+        if snap["outcome"] is None or snap["outcome"] == "captured":
+            return None
+        return next((e["why"] for e in self._episodes if e["id"] == snap["episode_id"]), None)
+
     def refresh(self, snap: dict) -> None:
         """The replay's and the ghost's readouts, and the list once an episode ended or was measured."""
         self.replay.refresh()
         self.ghost.refresh(snap)
-        episodes = self.session.episodes()
+        episodes = self._episodes = self.session.episodes()
         shown = tuple((e["id"], e["post_capture_rate_measured"]) for e in episodes)
         if shown != self._shown:
             self._shown = shown

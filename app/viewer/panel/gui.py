@@ -125,7 +125,7 @@ class PlaygroundGui:
         """Bring the readouts, the status line, the controls and the plots up to date."""
         snap = self.session.snapshot()
         self.status.content = status_line(snap)
-        self.presentation.refresh(snap, status_label(snap["status"]))
+        self.presentation.refresh(snap, status_label(snap["status"]), self.episodes.why(snap))
         self.readouts.refresh(snap)
         self.lab.refresh()
         self.control.refresh(snap)
@@ -169,6 +169,8 @@ def episode_notice(episode: dict) -> tuple[str, str, str]:
             f" Predicted spin of the joined pair {fmt(deg(episode['post_capture_rate_predicted']), '+.2f')} °/s "
             "(total angular momentum over the combined moment of inertia); the measured spin follows on screen."
         )
+    elif episode.get("why"):
+        body += f" {episode['why']}"
     elif episode.get("detail"):
         body += f" {plain_language(str(episode['detail']))}."
     return title, body, colour

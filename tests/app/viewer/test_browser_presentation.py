@@ -53,7 +53,7 @@ def hud_numbers(text: str) -> dict[str, float]:
     for name in ("chaser", "target", "total"):
         values[name] = float(re.search(rf"{name}\s*([+-]\d+\.\d+)", text).group(1))
     values["predicted"] = float(re.search(r"Spin if captured now: ([+-]\d+\.\d+)", text).group(1))
-    values["time"] = float(re.search(r"t = (\d+\.\d) s", text).group(1))
+    values["time"] = float(re.search(r"t = (\d+\.\d)\s+s", text).group(1))  # a no-break space before its unit
     return values
 
 

@@ -1,0 +1,110 @@
+"""Why an episode failed (app.session.failure), one test per failure kind, each from a real run:
+a pymunk TwinWorld stepped by hand through the control step (app.session.control), pushed as the
+session pushes it, no thread; the line is checked against the run's own figures."""
+
+from __future__ import annotations
+
+import html
+import math
+import re
+
+import httpx
+import numpy as np
+import pytest
+from support.sessions import TEST_SESSION, finish_an_episode
+
+from app.server import PlaygroundServer
+from app.session.control import ControlStep
+from app.session.episodes import EpisodeHistory, Phase
+from app.session.guidance import Guidance
+from app.session.starts import Starts
+from app.viewer.panel.episodes import history_markdown
+from app.viewer.panel.gui import episode_notice
+from app.viewer.presentation import hud_html
+from sim import params as P
+from sim.twin import TwinWorld
+
+CHASER_MASS = float(P.BODY_MASSES.sum())
+"""Base and arm together [kg]."""
+
+
+def fly(policy: str, start, *, push_at: float | None = None, impulse=(0.0, 0.0), target_spin=None) -> ControlStep:
+    """``policy`` from ``start`` to the episode's end; at ``push_at`` [s] the chaser's base is given
+    ``impulse`` [N s] and the perturbation logged, as the session's impulse does."""
+    world = TwinWorld()
+    control = ControlStep(world, Guidance(policy), EpisodeHistory(3), lambda event: None)
+    control.begin_episode(Starts().begin(world, start, None, target_spin, policy))
+    per_step = world.config.substeps_per_step
+    while control.episode.phase is Phase.RUNNING:
+        if push_at is not None and world.time >= push_at:
+            world.apply_impulse("chaser", np.array(impulse))
+            control.perturbed("impulse", body="chaser", impulse=list(impulse))
+            push_at = None
+        control.advance(per_step)
+    return control
+
+
+def fields(**changes) -> dict:
+    start = dict(x_c=1.2, y_c=1.2, q_c=0.0, q1=0.0, q2=0.0, q3=0.0, x_t=2.3, y_t=1.2, q_t=0.0, qd_t=0.0)
+    return {**start, **changes}
+
+
+def test_a_collision_says_what_touched_what_where_and_how_fast():
+    impulse = (0.6, 0.0)
+    control = fly("zero", fields(), push_at=0.4, impulse=impulse)
+    summary = control.episode.summary
+    assert summary["outcome"] == "collided"
+    why = summary["why"]
+    found = re.fullmatch(
+        r"Collision: (the [a-z'\- ]+) touched (the [a-z'\- ]+) at \((\d\.\d\d), (\d\.\d\d)\)\xa0m, (\d+)\xa0cm from the "
+        r"docking port, closing at (\d+)\xa0mm/s\.",
+        why,
+    )
+    assert found, why
+    assert found[1] in ("the chaser's base", "the end-effector", "the elbow")
+    speed = 1000 * impulse[0] / CHASER_MASS  # the pushed chaser drifts at this into a target at rest
+    assert int(found[6]) == pytest.approx(speed, rel=0.35), (why, speed)
+    x, y = float(found[3]), float(found[4])
+    assert 1.2 < x < 2.3 and abs(y - 1.2) < 0.3, "between the two platforms"
+
+
+def test_leaving_the_table_names_the_body_the_edge_and_the_push_before():
+    control = fly("zero", fields(x_c=0.3), push_at=1.0, impulse=(-0.8, 0.0))
+    summary = control.episode.summary
+    assert summary["outcome"] == "off_table"
+    why = summary["why"]
+    assert why.startswith("Off the table: the chaser left over the table's left edge at ("), why
+    push = control.episode.perturbation_log[0]["time"]
+    after = summary["duration"] - push
+    assert f"{after:.1f}\xa0s after the impulse on the chaser at t = {push:.1f}\xa0s" in why
+    assert f"at t = {summary['duration']:.1f}\xa0s" in why
+
+
+def test_a_timeout_gives_the_closest_approach_and_what_held_it_back():
+    spin = 1.5 * P.TARGET_SPIN_TRAINING_RANGE
+    control = fly("zero", "ic1", target_spin=spin)
+    summary, records = control.episode.summary, control.episode.records
+    assert summary["outcome"] == "timeout"
+    why = summary["why"]
+    closest = min(records, key=lambda r: r["docking_distance"])
+    assert why.startswith(
+        f"Timed out after {summary['duration']:.0f}\xa0s: closest approach "
+        f"{100 * closest['docking_distance']:.1f}\xa0cm at t = {closest['time']:.1f}\xa0s"
+    ), why
+    assert f"the target spun at {math.degrees(spin):+.1f}\xa0°/s, beyond the" in why
+    assert "the `zero` policy never thrusts" in why
+    assert "plume" not in why and "friction" not in why, "the ideal twin has neither"
+
+
+def test_the_line_reaches_the_api_the_notice_the_overlay_and_the_episode_list():
+    with PlaygroundServer(**TEST_SESSION) as server, httpx.Client(base_url=server.url, timeout=30) as api:
+        summary = finish_an_episode(api)  # pushed off the table's left edge through the API
+        listed = api.get("/api/episodes").json()
+    why = summary["why"]
+    assert summary["outcome"] == "off_table" and why.startswith("Off the table: the chaser left over the table's left")
+    assert "after the impulse on the chaser at t = " in why
+    assert [e["why"] for e in listed if e["id"] == summary["id"]] == [why]
+    assert why in episode_notice(summary)[1]
+    assert f"- {summary['id']}: {why}" in history_markdown([summary])
+    snap = {**server.session.snapshot(), "outcome": "off_table"}
+    assert f"<div data-hud='why'>{html.escape(why)}</div>" in hud_html(snap, "off the table", why)
