@@ -34,7 +34,7 @@ from app.session.ghost import GhostFrame, check_guidance
 from app.session.guidance import DEFAULT_POLICY, Guidance
 from app.session.limits import DEMO_START, HISTORY_LIMIT
 from app.session.loop import FRAME_PERIOD, RealTimeLoop
-from app.session.manual import MANUAL, MANUAL_SPEED, ManualGuidance
+from app.session.manual import ManualGuidance, ManualSpeed
 from app.session.pacing import PacingClock, checked_speed
 from app.session.perturbations import Perturbations
 from app.session.runs import RecordedRun
@@ -87,6 +87,7 @@ class LiveSession:
         self._events = EventBus()
         self._world = TwinWorld(**dict(world_options or {}))
         self._clock = PacingClock(self._world.config.substep, speed)
+        self._manual_speed = ManualSpeed()
         self._control = ControlStep(self._world, Guidance(policy), EpisodeHistory(history_limit), self._events.emit)
         self._guidance = self._control.guidance
         self._starts = Starts()
@@ -278,11 +279,10 @@ class LiveSession:
         """Fly ``name`` (one of :meth:`policy_names`) from the next guidance step."""
         self._guidance.check(name)
 
-        def apply():
+        def apply():  # a person flies in slow motion by default; the speed before comes back after
+            speed = self._manual_speed.switch(self._clock, self._guidance.name, name)
             self._guidance.select(name)
-            self._changed(policy=name)
-            if name == MANUAL:  # a person flies: slow motion by default
-                self._changed(speed=self._clock.set_speed(MANUAL_SPEED))
+            self._changed(policy=name, **({} if speed is None else {"speed": speed}))
 
         self._mutate(apply)
 

@@ -278,6 +278,24 @@ class ManualGuidance(Policy):
         return np.clip(action, -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
 
 
+class ManualSpeed:
+    """The speed of a run flown by hand: choosing ``manual`` slows it to :data:`MANUAL_SPEED`;
+    choosing another policy gives back the speed it had before, unless a person changed it since."""
+
+    def __init__(self):
+        self.before: float | None = None
+
+    def switch(self, clock, was: str, name: str) -> float | None:
+        """Set ``clock``'s speed for a switch from policy ``was`` to ``name``: the new speed, or None (unchanged)."""
+        if name == MANUAL and was != MANUAL:
+            self.before = clock.speed
+            return clock.set_speed(MANUAL_SPEED)
+        before, self.before = self.before, (self.before if name == MANUAL else None)
+        if was == MANUAL and name != MANUAL and before is not None and clock.speed == MANUAL_SPEED:
+            return clock.set_speed(before)
+        return None
+
+
 def keys_markdown() -> str:
     """The key map for a person, built from :data:`KEYS` and the bounds."""
     rows = []

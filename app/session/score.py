@@ -47,10 +47,15 @@ LEADERBOARD_SHOWN = 10
 """Rows the panel shows."""
 
 
+def cell(text: str) -> str:
+    """``text`` inside a Markdown table cell (a ``|`` in it would end the cell)."""
+    return text.replace("|", "\\|")
+
+
 def score_markdown(terms: dict[str, float] | None, total: float) -> str:
     """The return so far, term by term (``terms``: :data:`sim.task.REWARD_TERMS` -> sum)."""
     terms = terms or {}
-    rows = "\n".join(f"| {TERM_LABELS[key]} | {terms.get(key, 0.0):+.2f} |" for key in REWARD_TERMS)
+    rows = "\n".join(f"| {cell(TERM_LABELS[key])} | {terms.get(key, 0.0):+.2f} |" for key in REWARD_TERMS)
     return f"**Score (the task's return)**\n\n| term | so far |\n|---|---:|\n{rows}\n| **total** | **{total:+.2f}** |"
 
 

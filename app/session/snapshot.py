@@ -14,6 +14,7 @@ from app.session.settings import RunSettings
 from app.session.starts import Starts
 from app.session.telemetry import Snapshot, builtin
 from sim import params as P
+from sim.controller import thruster_impulse
 from sim.momentum import angular_momentum, linear_momentum
 
 RELEASED = "released"
@@ -87,7 +88,11 @@ class SnapshotBuilder:
                 "post_capture_rate_measured": t["post_capture_rate"]["measured"],
                 "linear_momentum": t["linear_momentum"],
                 "kinetic_energy": t["kinetic_energy"],
-                "fuel": {"force": t["fuel"]["force"], "torque": t["fuel"]["base_torque"] + t["fuel"]["joint_torque"]},
+                "fuel": {
+                    "force": t["fuel"]["force"],
+                    "torque": t["fuel"]["base_torque"] + t["fuel"]["joint_torque"],
+                    "thruster_impulse": float(thruster_impulse(t["fuel"]["force"], t["fuel"]["base_torque"])),
+                },
                 "joints": q[3:6],
                 "joint_limit": P.JOINT_LIMIT,
                 "docking_distance": t["docking_distance"],

@@ -75,10 +75,12 @@ class LinearMomenta(TypedDict):
 
 
 class Fuel(TypedDict):
-    """Effort spent this episode: impulse of the thrust [N s] and of every torque [N m s]."""
+    """Effort spent this episode: impulse of the thrust [N s] and of every torque [N m s], and the
+    fuel as ``capturelab evaluate`` counts it (:func:`sim.controller.thruster_impulse`)."""
 
     force: float
     torque: float
+    thruster_impulse: Annotated[float, unit("thrust impulse plus base torque impulse over the lever arm", "N s")]
 
 
 class Snapshot(TypedDict):

@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import viser
 
-from app.export.files import EXPORT_SLOT, export_bytes
+from app.export.files import EXPORTS, ExportBusy, episode_key, export_bytes
 from app.export.frames import episode_from_records
 from app.session.limits import excerpt
 from app.session.live import LiveSession
@@ -76,23 +76,27 @@ class EpisodeDownloads:
             if episode_id is None:
                 client.add_notification("Nothing to download", NONE_YET, auto_close_seconds=4.0, color="yellow")
                 return
-            if not EXPORT_SLOT.acquire(blocking=False):
-                client.add_notification(
-                    "Busy", "Another episode is being exported; try again shortly.", auto_close_seconds=5.0
-                )
-                return
             notice = client.add_notification(
                 f"Preparing episode {episode_id}", DOWNLOADS[suffix], loading=True, with_close_button=False
             )
             try:
                 data = self.session.episode(episode_id)
-                content = export_bytes(episode_from_records(data["episode"], data["records"]), suffix)
+                summary, records = data["episode"], data["records"]
+                content = EXPORTS.get_or_make(
+                    episode_key(summary, records, suffix),
+                    lambda: export_bytes(episode_from_records(summary, records), suffix),
+                    wait=False,
+                )
+            except ExportBusy:
+                notice.remove()
+                client.add_notification(
+                    "Busy", "Another episode is being exported; try again shortly.", auto_close_seconds=5.0
+                )
+                return
             except (KeyError, ValueError) as exc:
                 notice.remove()
                 client.add_notification("Not exported", str(exc), auto_close_seconds=6.0, color="red")
                 return
-            finally:
-                EXPORT_SLOT.release()
             notice.remove()
             name = f"episode-{episode_id}-{data['episode']['outcome']}{suffix}"
             client.send_file_download(name, content, save_immediately=True)

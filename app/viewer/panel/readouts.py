@@ -83,7 +83,7 @@ def readouts_markdown(snap: dict) -> str:
         ("Target spin", f"{fmt(deg(snap['target_spin']), '+.2f')} °/s"),
         ("Linear momentum [kg·m/s]", f"chaser {vec(p['chaser'])}, target {vec(p['target'])}, total {vec(p['total'])}"),
         ("Kinetic energy", f"{snap['kinetic_energy'] * 1000:.2f} mJ"),
-        ("Fuel used (impulse)", f"thrust {fuel['force']:.3f} N·s, torques {fuel['torque']:.4f} N·m·s"),
+        ("Fuel used (thruster impulse)", f"{fuel['thruster_impulse']:.3f} N·s"),
         ("Detumble after capture", detumble_text(snap["detumble"])),
         ("End-effector to port", f"{snap['docking_distance']:.3f} m"),
         (f"Joints (limits ±{math.degrees(P.JOINT_LIMIT):.0f}°)", joints),

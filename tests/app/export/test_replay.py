@@ -8,6 +8,7 @@ from __future__ import annotations
 import io
 import math
 import re
+import threading
 import time
 from pathlib import Path
 
@@ -16,12 +17,14 @@ import httpx
 import numpy as np
 import pytest
 from support.browser import choose, number_box
-from support.sessions import finish_an_episode
+from support.sessions import NEAR_THE_EDGE, TEST_SESSION, finish_an_episode
 from support.waiting import wait_until
 
 from app.cli import main
-from app.export.files import export_format
+from app.export.files import EXPORT_SLOT, export_format
 from app.export.frames import FRAME_RATE, episode_from_records, record_episode
+from app.server import PlaygroundServer, ServerOptions
+from app.session.limits import MAX_STEPS_PER_REQUEST
 from app.viewer.panel.exports import episode_label
 from policies.registry import load_policy
 from sim import params as P
@@ -158,6 +161,10 @@ def test_api_serves_a_finished_episode_as_mp4_and_replay(playground):
         span = summary["duration"] - P.CONTROL_DT  # from the first step's end to the last
         assert len(pictures) == round(span * FRAME_RATE) + 1
         assert np.abs(pictures[0].astype(int) - pictures[-1]).sum(-1).max() > 100, "the chaser moved"
+
+        began = time.monotonic()
+        again = api.get(f"{base}/video.mp4")
+        assert time.monotonic() - began < 1.0 and again.content == reply.content, "the second request is kept's"
 
         reply = api.get(f"{base}/replay.html")
         assert reply.status_code == 200 and reply.headers["content-type"].startswith("text/html")
@@ -339,3 +346,39 @@ def test_playback_runs_at_the_chosen_rate_and_the_current_episode_can_be_replaye
     assert scrubber.scene_frame() is episode.frames[-1]
     scrubber.leave()
     assert scrubber.frame() is None and not session.snapshot()["paused"]
+
+
+def test_the_instructor_waits_for_someone_elses_export_and_is_never_refused():
+    token = "export-test-token"
+    good = {"Authorization": f"Bearer {token}"}
+    with (
+        PlaygroundServer(ServerOptions(token=token), **TEST_SESSION) as server,
+        httpx.Client(base_url=server.url, headers=good, timeout=180.0) as instructor,
+        httpx.Client(base_url=server.url, timeout=60.0) as watcher,
+    ):
+        instructor.post("/api/pause")
+        start = {**NEAR_THE_EDGE, "qd_t_deg_per_s": 7.0}  # an episode no other test exported
+        assert instructor.post("/api/reset", json={"initial_conditions": start}).status_code == 200
+        push = {"kind": "impulse", "body": "chaser", "impulse_x": -1.0, "impulse_y": 0.0}
+        assert instructor.post("/api/perturb", json=push).status_code == 200
+        episode_id = instructor.post("/api/step", json={"steps": MAX_STEPS_PER_REQUEST}).json()["state"]["episode_id"]
+        path = f"/api/episodes/{episode_id}/replay.html"
+        replies = {}
+        assert EXPORT_SLOT.acquire(timeout=60), "another export (held here) is being made"
+        try:
+            asking = threading.Thread(target=lambda: replies.setdefault("instructor", instructor.get(path)))
+            asking.start()
+            busy = watcher.get(path)
+            assert busy.status_code == 503 and "another episode is being exported" in busy.json()["detail"]
+            time.sleep(0.5)
+            assert "instructor" not in replies, "the instructor waits, not refused"
+        finally:
+            EXPORT_SLOT.release()
+        asking.join(120)
+        assert replies["instructor"].status_code == 200 and replies["instructor"].text.count(EMBED) == 1
+        kept = watcher.get(path)  # made once: a watcher gets the kept file, whoever asked first
+        assert kept.status_code == 200 and kept.content == replies["instructor"].content
+        assert instructor.post("/api/reset", json={"preset": "ic1"}).status_code == 200
+        assert instructor.post("/api/resume").status_code == 200
+        t0 = server.session.time
+        assert wait_until(lambda: server.session.time > t0, timeout=10), "the world still steps"

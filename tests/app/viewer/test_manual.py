@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import time
 
 import httpx
@@ -23,7 +24,7 @@ from app.session.limits import EASY_START, EASY_START_FIELDS
 from app.session.live import LiveSession
 from app.session.manual import BRAKE, KEYS, MANUAL, MANUAL_SPEED, PAD_BUTTONS, ManualGuidance, check_command
 from app.session.runs import RecordedRun, RunStart
-from app.session.score import TERM_LABELS, learned_run, start_key
+from app.session.score import TERM_LABELS, learned_run, score_markdown, start_key
 from app.viewer.scene.manual import HANDLE_NAME
 from sim import params as P
 from sim.initial_conditions import InitialConditions
@@ -380,3 +381,28 @@ def test_the_learned_reference_flies_the_episodes_own_start_and_lab_condition():
     assert returns[("plain", "delay")] != returns[("plain", "ideal")]
     # Flown again, a reference is the same (the cache is of a deterministic run).
     assert learned_run(spun, config, ideal)["episode_return"] == returns[("spun", "ideal")]
+
+
+def test_leaving_manual_gives_back_the_speed_it_had():
+    session = LiveSession("zero", initial_condition=EASY_START)
+    session.set_speed(2.0)
+    session.set_policy(MANUAL)
+    assert session.snapshot()["speed"] == MANUAL_SPEED
+    session.set_policy("zero")
+    assert session.snapshot()["speed"] == 2.0, "the speed before manual comes back"
+    session.set_policy(MANUAL)
+    session.set_speed(1.5)  # a person chose a speed while flying: it stays
+    session.set_policy("classical")
+    assert session.snapshot()["speed"] == 1.5
+    session.set_policy("zero")
+    assert session.snapshot()["speed"] == 1.5, "only leaving manual gives a speed back"
+
+
+def test_every_score_row_shows_its_label_and_its_value():
+    terms = {key: -0.25 * (i + 1) for i, key in enumerate(REWARD_TERMS)}
+    rows = score_markdown(terms, 12.5).splitlines()[4:-1]  # the term rows, between the head and the total
+    assert len(rows) == len(REWARD_TERMS)
+    for row, key in zip(rows, REWARD_TERMS, strict=True):
+        cells = [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", row)[1:-1]]
+        assert cells == [TERM_LABELS[key], f"{terms[key]:+.2f}"], row
+    assert "(|h|)" in TERM_LABELS["post_capture_spin"], "the label keeps its symbol, escaped in the table"
