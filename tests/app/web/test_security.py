@@ -439,6 +439,7 @@ def test_a_lone_surrogate_or_bad_utf8_in_a_body_is_a_short_422_and_the_connectio
     assert_untouched(world, before)
 
 
+@pytest.mark.slow
 def test_one_client_answers_at_most_once_per_connected_tab(world):
     runner = world.viewer.lessons
     with httpx.Client(base_url=world.url, timeout=30) as api:
