@@ -8,9 +8,9 @@ table plane):
 * Shift + drag: move the platform's whole assembly rigidly (``LiveSession.set_pose``);
 * Ctrl/Cmd + drag: rotate it rigidly about its centre.
 
-A press on a body's grab pad (:data:`app.viewer.scene.bodies.GRAB_MARGIN` around it, about
-:data:`GRAB_RADIUS_PX` on screen) grabs it; a press off the body itself pulls at its centre
-of mass. The camera stays on the top view unless the tab turned orbiting on ("Orbit the
+A press on a body's grab pad (:data:`app.viewer.scene.bodies.GRAB_MARGIN` around it on the
+table; its size on screen follows the layout) grabs it; a press off the body itself pulls at its
+centre of mass. The camera stays on the top view unless the tab turned orbiting on ("Orbit the
 camera"); then a drag on empty table orbits it.
 
 Drags are kept on the table (and a moved platform wholly on it); a rigid move the physics
@@ -221,7 +221,7 @@ class Playground:
                 self.ghost.update(None if replayed else self.session.ghost_frame())
                 self.jets.update(None if self.gui.episodes.replay.scrubber.active else self.session.lab_readout())
                 if k % panel_every == 0:
-                    self.gui.refresh()
+                    self.ghost.name(self.gui.refresh()["ghost"])
             except Exception:  # drawing must never take the server down
                 log.exception("playground redraw failed")
             k += 1

@@ -20,7 +20,7 @@ Act = Callable[[viser.GuiEvent, Callable[[], object]], None]
 
 STATUS_LABELS = {
     "approaching": "approaching",
-    "mid_way": f"mid-way (inside {P.MIDWAY_RADIUS:g} m)",
+    "mid_way": f"mid-way (inside {P.MIDWAY_RADIUS:g}\u00a0m)",
     "captured": "captured",
     RELEASED: "released: two free bodies drifting on together",
     "collided": "collided",

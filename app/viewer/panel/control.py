@@ -17,7 +17,7 @@ from app.session.live import LiveSession
 from app.session.schemas import ResetRequest, SpeedRequest, SpinRequest, check
 from app.viewer.panel.common import Act, deg, one_of, pressed
 from app.viewer.panel.manual import ManualPanel
-from app.viewer.scene.bodies import GRAB_RADIUS_PX
+from app.viewer.scene.bodies import GRAB_MARGIN
 from sim import params as P
 
 IC_LABELS = {
@@ -35,7 +35,7 @@ GESTURES_HELP = (
     "while the policy keeps flying.\n"
     "- **Shift + drag** a platform: move it rigidly (its arm or a captured target comes along).\n"
     "- **Ctrl + drag** a platform: rotate it rigidly about its centre.\n"
-    "- A press within {grab_px:.0f} px of a body grabs it. The camera stays on the top view unless "
+    "- A press within {grab_cm:.0f} cm (on the table) of a body grabs it. The camera stays on the top view unless "
     "**Orbit the camera** is on; **Top view** puts it back."
 )
 
@@ -167,7 +167,7 @@ class ControlPanel:
             self.release = gui.add_button(
                 "Release capture", icon=viser.Icon.UNLINK, hint="Open the pin joint after a capture"
             )
-            gui.add_markdown(GESTURES_HELP.format(force=drag_force_limit, grab_px=GRAB_RADIUS_PX))
+            gui.add_markdown(GESTURES_HELP.format(force=drag_force_limit, grab_cm=100 * GRAB_MARGIN))
 
     # ----------------------------------------------------------------------------------
     def _wire(self) -> None:

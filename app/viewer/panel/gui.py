@@ -121,17 +121,21 @@ class PlaygroundGui:
         and their action on that tab's client."""
         return [*self.control.per_tab_inputs(), *self.episodes.per_tab_inputs(), *self.learn.per_tab_inputs()]
 
-    def refresh(self) -> None:
-        """Bring the readouts, the status line, the controls and the plots up to date."""
+    def refresh(self) -> dict:
+        """Bring the readouts, the status line, the controls and the plots up to date; returns the
+        snapshot shown."""
         snap = self.session.snapshot()
         self.status.content = status_line(snap)
-        self.presentation.refresh(snap, status_label(snap["status"]), self.episodes.why(snap))
+        self.presentation.refresh(
+            snap, status_label(snap["status"]), self.episodes.why(snap), self.session.realism.name
+        )
         self.readouts.refresh(snap)
         self.lab.refresh()
         self.control.refresh(snap)
         self.episodes.refresh(snap)
         self.learn.refresh()
         self.plots.refresh(self.episodes.replay)
+        return snap
 
     def on_record(self, record: dict) -> None:
         """Add one control step's telemetry to the plots (drawn at the next refresh)."""

@@ -11,7 +11,7 @@ import viser
 from app.session.live import LiveSession
 from app.viewer.panel.common import deg, fmt, rgb_hex, status_label
 from app.viewer.panel.lab import LabPanel
-from app.viewer.scene.bodies import COLOURS, GRID_CELL, MOMENTUM_ARROW_SCALE
+from app.viewer.scene.bodies import COLOURS, LEGEND, MOMENTUM_ARROW_SCALE
 from sim import params as P
 
 
@@ -25,23 +25,7 @@ def joint_gauge(angle: float, limit: float = P.JOINT_LIMIT, width: int = 15) -> 
 
 def legend_markdown() -> str:
     """What the colours in the scene mean."""
-    capture_cm = 100 * P.DOCKING_RADIUS
-    items = [
-        ("grid_cell", f"table grid, {GRID_CELL:g} m squares"),
-        ("chaser", "chaser base"),
-        ("arm", "arm links"),
-        ("end_effector", "end-effector (and its trail)"),
-        ("target", "target"),
-        ("port", f"docking port (and its trail); the small ring is the {capture_cm:g} cm capture radius"),
-        ("com", "combined centre of mass"),
-        ("p_chaser", "linear momentum of the chaser"),
-        ("p_target", "linear momentum of the target"),
-        ("p_total", "total linear momentum (from the COM)"),
-        ("pin", "the pin joint, once captured"),
-        ("drag", "the spring force of a drag"),
-        ("impulse", "a push or an impulse (fades out)"),
-    ]
-    rows = "\n".join(f"- <span style='color:{rgb_hex(COLOURS[key])}'>■</span> {text}" for key, text in items)
+    rows = "\n".join(f"- <span style='color:{rgb_hex(COLOURS[key])}'>■</span> {text}" for key, text in LEGEND)
     return f"**Legend** (1 m of arrow = {1 / MOMENTUM_ARROW_SCALE:g} kg·m/s)\n\n{rows}"
 
 

@@ -33,9 +33,6 @@ MIN_ARROW_LENGTH = 0.01
 GRAB_MARGIN = 0.09
 """Width of the invisible grab pad around each platform and arm link [m]: a press that
 close to a body grabs it."""
-GRAB_RADIUS_PX = 20
-"""What :data:`GRAB_MARGIN` is on screen in the top view of a 1280 x 800 window with the panel
-docked [px] (more in presentation mode; ``bench/presentation_sizes.py`` measures it)."""
 IMPULSE_FADE_S = 2.5
 """Wall time a push's impulse arrow takes to fade out [s]."""
 PUSH_ARROW_LENGTH = 0.5
@@ -79,6 +76,22 @@ COLOURS = {
     "midway_ring": (110, 130, 150),
 }
 """Scene colours (RGB 0-255); the GUI legend names them."""
+LEGEND = (
+    ("grid_cell", f"table grid, {GRID_CELL:g} m squares"),
+    ("chaser", "chaser base"),
+    ("arm", "arm links"),
+    ("end_effector", "end-effector (and its trail)"),
+    ("target", "target"),
+    ("port", f"docking port (and its trail); the small ring is the {100 * P.DOCKING_RADIUS:g} cm capture radius"),
+    ("com", "combined centre of mass"),
+    ("p_chaser", "linear momentum of the chaser"),
+    ("p_target", "linear momentum of the target"),
+    ("p_total", "total linear momentum (from the COM)"),
+    ("pin", "the pin joint, once captured"),
+    ("drag", "the spring force of a drag"),
+    ("impulse", "a push or an impulse (fades out)"),
+)
+"""What each colour of the scene shows (the panel's legend, the replay page's)."""
 
 
 def yaw_quaternion(angle: float) -> tuple[float, float, float, float]:

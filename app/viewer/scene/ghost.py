@@ -4,7 +4,7 @@ from :class:`app.session.ghost.GhostFrame` under ``/ghost`` (its controls are th
 
 The copies are the live scene's bodies (:class:`app.viewer.scene.bodies.Bodies`) at
 :data:`GHOST_OPACITY`; they have no grab pads (a drag never reaches the ghost) and are hidden
-while there is no ghost.
+while there is no ghost. A label over the ghost's chaser says that it is the ghost and what it flies.
 """
 
 from __future__ import annotations
@@ -12,12 +12,20 @@ from __future__ import annotations
 import viser
 
 from app.session.ghost import GhostFrame
+from app.viewer.panel.ghost import GUIDANCE_LABELS
 from app.viewer.scene.bodies import Bodies
 
 GHOST_OPACITY = 0.35
 """Opacity of the ghost's bodies (0: invisible, 1: as the live ones)."""
 GHOST_LIFT = 0.003
 """The ghost is drawn this much above the live bodies [m], so coinciding faces do not flicker."""
+LABEL_HEIGHT = 0.12
+"""Height of the ghost's label above its chaser [m]."""
+
+
+def ghost_label(guidance: str) -> str:
+    """The scene's words for a ghost flying ``guidance`` (a name of :data:`app.session.ghost.GHOST_GUIDANCE`)."""
+    return f"ghost: flies {GUIDANCE_LABELS.get(guidance, guidance)}"
 
 
 class GhostScene:
@@ -27,6 +35,15 @@ class GhostScene:
         self.server = server
         self.root = server.scene.add_frame("/ghost", show_axes=False, position=(0.0, 0.0, GHOST_LIFT), visible=False)
         self.bodies = Bodies(server.scene, "/ghost", GHOST_OPACITY)
+        self.label = server.scene.add_label(
+            "/ghost/chaser/label", "ghost", position=(0.0, 0.0, LABEL_HEIGHT), anchor="bottom-center"
+        )
+
+    def name(self, ghost: dict | None) -> None:
+        """Label the ghost with what it flies (``ghost``: the snapshot's ``ghost`` entry)."""
+        text = "ghost" if ghost is None else ghost_label(ghost["guidance"])
+        if self.label.text != text:
+            self.label.text = text
 
     def update(self, frame: GhostFrame | None) -> None:
         """Pose the ghost's bodies from ``frame``, or hide them (None)."""

@@ -23,6 +23,7 @@ from support.waiting import wait_until
 from app.cli import main
 from app.export.files import EXPORT_SLOT, export_format
 from app.export.frames import FRAME_RATE, episode_from_records, record_episode
+from app.export.replay3d import HUD_ID, title
 from app.server import PlaygroundServer, ServerOptions
 from app.session.limits import MAX_STEPS_PER_REQUEST
 from app.viewer.panel.exports import episode_label
@@ -89,6 +90,10 @@ def test_replay_opens_offline_and_seeking_shows_the_recorded_state(chromium, rep
             seen.append((t, frame.q[:2]))
         assert seen[1][0] - seen[0][0] > 0.4 * DURATION
         assert np.linalg.norm(np.subtract(seen[1][1], seen[0][1])) > 0.02, "the chaser moved between the two times"
+        now = page.locator(f"#{HUD_ID}-now")  # the heads-up box follows the player's time
+        assert wait_until(lambda: now.inner_text().startswith(f"t = {seen[1][0]:.1f}"), timeout=5.0), now.inner_text()
+        assert page.title() == title(recorded) and title(recorded).startswith(f"capturelab replay: {recorded.policy}")
+        assert page.locator(f"#{HUD_ID} details").get_by_text("combined centre of mass").count() == 1, "the legend"
         assert remote == []
     finally:
         context.close()

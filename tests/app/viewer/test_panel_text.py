@@ -1,13 +1,23 @@
 """The panel's text from a real session (no browser): fuel in one unit everywhere, the thruster
-impulse as ``capturelab evaluate`` counts it."""
+impulse as ``capturelab evaluate`` counts it; the grab pad the size the help and the README say."""
 
 from __future__ import annotations
 
+import contextlib
+import io
+import re
+from pathlib import Path
+
 import pytest
+import viser
 
 from app.session.live import LiveSession
+from app.viewer.panel.control import GESTURES_HELP
 from app.viewer.panel.ghost import ghost_readout
 from app.viewer.panel.readouts import detumble_text, readouts_markdown
+from app.viewer.presentation import hud_html
+from app.viewer.scene.bodies import GRAB_MARGIN, LINK_WIDTH, PlaygroundScene
+from app.viewer.scene.ghost import GhostScene
 from sim import params as P
 from sim.controller import thruster_impulse
 
@@ -38,3 +48,44 @@ def test_fuel_is_the_thruster_impulse_in_every_readout():
         "fuel": 0.5,
     }
     assert "fuel 0.500 N·s" in ghost_readout(ghost)
+
+
+def test_the_grab_pad_is_the_size_the_help_and_the_readme_say():
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        scene = PlaygroundScene(server)
+        pads = {name: nodes[1] for name, nodes in scene.nodes.items()}
+        for name in ("chaser", "target"):
+            assert pads[name].dimensions[:2] == pytest.approx((P.PLATFORM_SIDE + 2 * GRAB_MARGIN,) * 2)
+        assert pads["link1"].dimensions[1] == pytest.approx(LINK_WIDTH + 2 * GRAB_MARGIN)
+    finally:
+        with contextlib.redirect_stdout(io.StringIO()):
+            server.stop()
+    said = f"within {100 * GRAB_MARGIN:.0f} cm (on the table) of a body grabs it"
+    assert said in GESTURES_HELP.format(force=10.0, grab_cm=100 * GRAB_MARGIN)
+    readme = (Path(__file__).parents[3] / "README.md").read_text(encoding="utf-8")
+    platform_px = re.search(r"a platform (\d+) px instead of (\d+) px", readme)  # measured by bench.presentation_sizes
+    presenting, docked = (int(platform_px[i]) * GRAB_MARGIN / P.PLATFORM_SIDE for i in (1, 2))
+    assert f"within {100 * GRAB_MARGIN:.0f} cm (on the table) of a body grabs it: about {docked:.0f} px" in readme
+    assert f"{presenting:.0f} px in presentation mode" in readme
+
+
+def test_the_ghost_is_labelled_with_what_it_flies_and_the_overlay_names_the_condition():
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        ghost = GhostScene(server)
+        assert ghost.label.name.startswith("/ghost/chaser/"), "the label rides on the ghost's chaser"
+        ghost.name({"guidance": "classical"})
+        assert ghost.label.text == "ghost: flies classical"
+        ghost.name({"guidance": "recorded"})
+        assert ghost.label.text == "ghost: flies its own commands"
+    finally:
+        with contextlib.redirect_stdout(io.StringIO()):
+            server.stop()
+    session = LiveSession("zero", initial_condition="ic1")
+    session.set_realism("spot-lab")
+    text = hud_html(session.snapshot(), "approaching", None, session.realism.name)
+    assert "<div data-hud='condition'>Lab condition: <b>spot-lab</b></div>" in text
+    assert re.search(r"t = \d+\.\d\xa0s", text) and "\xa0°/s" in text, "numbers keep their units"
