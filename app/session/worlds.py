@@ -5,7 +5,7 @@ thread and lock (a slow or failing world never holds another's lock).
 A private world is named by a server-issued, unguessable id (:data:`WORLD_ID_BYTES` random
 bytes, URL-safe); whoever holds the id flies that world. :class:`WorldRegistry` caps the worlds
 (``max_worlds`` in all, ``per_client`` per client address), counts the tabs attached to each
-(:meth:`WorldRegistry.attach`), and runs a reaper: a world with no tab attached is paused after
+(:meth:`WorldRegistry.attach`, and :attr:`World.watchers`), and runs a reaper: a world with no tab attached is paused after
 :data:`UNWATCHED_PAUSE_S` without a call, and freed after ``idle_s``; its finished episodes go
 to the class results first (:attr:`WorldRegistry.results`). A tab that attaches again resumes a
 world the reaper paused.
@@ -60,9 +60,17 @@ class World:
     session: LiveSession
     client: str
     attached: int = 0
+    """Tabs showing the world's viewer (:meth:`WorldRegistry.attach`)."""
+    watchers: list[Callable[[], int]] = field(default_factory=list)
+    """Other counts of tabs following the world (e.g. its telemetry stream's clients)."""
     last_call: float = field(default_factory=time.monotonic)
     """When the world was last called or left by a tab [s, time.monotonic()]."""
     paused_by_reaper: bool = False
+
+    @property
+    def tabs(self) -> int:
+        """Tabs attached now: showing its viewer or following its telemetry."""
+        return self.attached + sum(count() for count in self.watchers)
 
     def row(self) -> dict:
         """The world as the instructor's list shows it (pilot, status, time, outcome, return, policy, lab condition)."""
@@ -81,7 +89,7 @@ class World:
             "initial_condition": snap["initial_condition"],
             "paused": snap["paused"],
             "realtime_factor": snap["realtime_factor"],
-            "tabs": self.attached,
+            "tabs": self.tabs,
             "episodes": len(self.session.episodes()),
         }
 
@@ -219,7 +227,11 @@ class WorldRegistry:
         now = time.monotonic() if now is None else now
         freed = []
         for world in self.worlds():
-            if world.attached:
+            if world.tabs:
+                world.last_call = now
+                if world.paused_by_reaper:  # a tab follows it again
+                    world.paused_by_reaper = False
+                    world.session.resume()
                 continue
             quiet = now - world.last_call
             if quiet >= self.idle_s:

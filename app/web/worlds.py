@@ -69,6 +69,7 @@ class WorldsWeb:
         broadcaster.loop = self._class().broadcaster.loop
         ctx = WebContext(world.session, OPEN, view.guard, view.port, view.relay_key, broadcaster, False, view.lessons)
         self._contexts[world.id] = (ctx, view, world.session.subscribe(broadcaster.publish))
+        world.watchers.append(lambda: len(broadcaster.queues))  # a tab following its telemetry keeps it
 
     def _freed(self, world: World) -> None:
         entry = self._contexts.pop(world.id, None)

@@ -74,7 +74,8 @@ async function fetchInfo() {
 
 function stream() {
   const proto = window.location.protocol === "https:" ? "wss:" : "ws:";
-  const ws = new WebSocket(`${proto}//${window.location.host}/api/stream`);
+  const path = window.capturelabWorld ? window.capturelabWorld.api("/stream") : "/api/stream";
+  const ws = new WebSocket(`${proto}//${window.location.host}${path}`);
   ws.onmessage = async (ev) => {
     const msg = JSON.parse(ev.data);
     if (msg.type === "snapshot") showReadouts(msg.state);
@@ -113,6 +114,9 @@ function setPresenting(on, { viewer = true } = {}) {
 
 async function main() {
   const token = takeToken();
+  const world = window.capturelabWorld;
+  if (world) await world.ready; // which world this tab shows (worlds.js)
+  const own = Boolean(world && world.id);
   const info = await fetchInfo();
   setSide(!NARROW.matches);
   document.getElementById("side-toggle").onclick = () =>
@@ -120,9 +124,10 @@ async function main() {
   document.getElementById("present").onclick = () =>
     setPresenting(!document.body.classList.contains("present"));
   if (info.present) setPresenting(true, { viewer: false }); // serve --present starts the viewer in it too
-  document.getElementById("viewer").src = viewerUrl(info.viser, token);
+  document.getElementById("viewer").src = own ? world.viewerPath() : viewerUrl(info.viser, token);
   showModelCard(info);
-  await showAccess(info, token);
+  if (own) world.showAccess();
+  else await showAccess(info, token);
   stream();
 }
 

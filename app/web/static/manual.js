@@ -39,7 +39,8 @@ async function sendManual() {
       const headers = { "Content-Type": "application/json" };
       if (token) headers.Authorization = `Bearer ${token}`;
       const body = JSON.stringify({ acceleration: command });
-      const reply = await fetch("/api/manual", { method: "POST", headers, body });
+      const url = window.capturelabWorld ? window.capturelabWorld.api("/manual") : "/api/manual";
+      const reply = await fetch(url, { method: "POST", headers, body });
       manual.refused = reply.ok ? null : (await reply.json()).detail;
       manual.lastSent = reply.ok ? text : null;
       if (!reply.ok) break; // refused (not flying by hand, or a watching tab): the next change tries again

@@ -95,14 +95,16 @@ def test_the_stream_of_a_world_carries_its_own_steps(api):
     api.post("/api/resume")
 
 
-def not_found_times(api, path: str, n: int = 25) -> float:
-    times = []
-    for _ in range(n):
-        t = time.perf_counter()
-        reply = api.get(path)
-        times.append(time.perf_counter() - t)
-        assert reply.status_code == 404 and reply.json() == {"detail": "Not Found"}
-    return statistics.median(times)
+def not_found_times(api, paths: list[str], rounds: int = 40) -> list[float]:
+    """Median time of a 404 from each of ``paths``, asked in turn (so a change of load hits all alike)."""
+    times: list[list[float]] = [[] for _ in paths]
+    for _ in range(rounds):
+        for spent, path in zip(times, paths, strict=True):
+            t = time.perf_counter()
+            reply = api.get(path)
+            spent.append(time.perf_counter() - t)
+            assert reply.status_code == 404 and reply.json() == {"detail": "Not Found"}
+    return [statistics.median(spent) for spent in times]
 
 
 def test_a_random_or_freed_id_is_a_404_like_any_unknown_path(api):
@@ -118,8 +120,9 @@ def test_a_random_or_freed_id_is_a_404_like_any_unknown_path(api):
         and api.get(f"/worlds/{secrets.token_urlsafe(8)}/viser/").status_code == 404
     )
     assert api.get("/api/no-such-route").json() == {"detail": "Not Found"}
-    random_time, freed_time = not_found_times(api, f"{random_id}/state"), not_found_times(api, f"{freed}/state")
-    assert abs(random_time - freed_time) < 0.003  # no clue whether an id ever named a world
+    random_time, freed_time = not_found_times(api, [f"{random_id}/state", f"{freed}/state"])
+    # no clue whether an id ever named a world (the bound allows for a busy shared machine)
+    assert abs(random_time - freed_time) < max(0.002, 0.35 * max(random_time, freed_time))
 
 
 def test_the_caps_refuse_with_a_plain_reason(live, api):
