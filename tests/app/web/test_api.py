@@ -40,7 +40,7 @@ def api(live):
 
 def world(live):
     """(q (6,), qd (6,), target pose (3,), target velocity (3,)) read from the pymunk world."""
-    return live.session._world.generalised_state()
+    return live.session.generalised_state()
 
 
 def test_state_has_simulated_time_and_status_and_time_advances(live, api):
@@ -61,7 +61,7 @@ def test_pause_step_resume(live, api):
     times = [r["time"] for r in reply["records"]]
     assert len(times) == 3 and t0 < times[0] <= t0 + P.CONTROL_DT + 1e-9
     np.testing.assert_allclose(np.diff(times), P.CONTROL_DT, atol=1e-9)
-    assert reply["state"]["time"] == pytest.approx(times[-1]) == pytest.approx(live.session._world.time)
+    assert reply["state"]["time"] == pytest.approx(times[-1]) == pytest.approx(live.session.time)
     assert reply["state"]["paused"]
     api.post("/api/resume")
     assert wait_until(lambda: api.get("/api/state").json()["time"] > times[-1] + 0.2, timeout=5)

@@ -145,7 +145,7 @@ def page_point(page, frame, name: str, offset=(0.0, 0.0)):
 
 
 def chaser_pose(classroom) -> np.ndarray:
-    return classroom.session._world.generalised_state()[0][:3].copy()
+    return classroom.session.generalised_state()[0][:3].copy()
 
 
 @pytest.mark.browser
