@@ -69,6 +69,18 @@ class LessonRunner:
         self.version = 0
         """Counts changes of what the panel shows (a lesson, a step, an answer, a run's progress)."""
 
+    @property
+    def counts(self) -> list[int]:
+        """The answers to the question asked so far, per choice (a copy)."""
+        with self._lock:
+            return list(self._counts)
+
+    @property
+    def voters(self) -> dict[Hashable, int]:
+        """The choice of each tab that answered, by the tab (a copy; no names are kept)."""
+        with self._lock:
+            return dict(self._voters)
+
     # ----------------------------------------------------------------------------------
     def catalogue(self) -> list[dict]:
         """The lessons: key, title and the number of runs."""

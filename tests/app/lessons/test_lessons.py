@@ -127,22 +127,22 @@ def test_a_watching_tab_follows_the_instructor_and_answers_but_cannot_steer(clas
     lead.get_by_role("button", name="Ask the question").click()
     assert wait_until(lambda: shows(follow, "Step 2 of 5 · Predict"), timeout=10.0)
     follow.get_by_role("button", name=f"C: {lesson.choices[2]}").click()
-    assert wait_until(lambda: runner._counts == [0, 0, 1, 0], timeout=10.0)
+    assert wait_until(lambda: runner.counts == [0, 0, 1, 0], timeout=10.0)
     follow.get_by_role("button", name=f"B: {lesson.choices[1]}").click()  # a tab's new answer replaces its old
-    assert wait_until(lambda: runner._counts == [0, 1, 0, 0], timeout=10.0)
+    assert wait_until(lambda: runner.counts == [0, 1, 0, 0], timeout=10.0)
     assert wait_until(lambda: shows(lead, "Answers so far: 1."), timeout=10.0), "the instructor sees the count"
     assert runner.state()["answers"] is None, "per-choice counts wait for the reveal"
-    assert all(isinstance(voter, int) for voter in runner._voters), "only tab numbers are kept, no names"
+    assert all(isinstance(voter, int) for voter in runner.voters), "only tab numbers are kept, no names"
 
     with httpx.Client(base_url=classroom.url, timeout=30.0) as api:
         assert api.post("/api/lessons/advance").status_code == 401
         assert api.post("/api/lessons/stop", headers={"Authorization": "Bearer wrong-token"}).status_code == 403
         assert api.post("/api/lessons/start", json={"lesson": "push"}).status_code == 401
-        (student_tab,) = runner._voters
+        (student_tab,) = runner.voters
         key = runner.answer_key(student_tab)  # what the student's tab shows under "Answer key for scripts"
         assert api.post("/api/lessons/answer", json={"choice": 3, "key": key}).status_code == 200  # no token
         assert api.get("/api/lessons/current").json()["answers_total"] == 1, "the tab's answer, replaced"
-        assert runner._counts == [0, 0, 0, 1]
+        assert runner.counts == [0, 0, 0, 1]
         assert api.post("/api/lessons/answer", json={"choice": 3, "key": "guess"}).status_code == 403
     assert runner.state()["step"] == "predict" and runner.lesson is lesson
     runner.stop()
@@ -190,7 +190,7 @@ def test_answers_are_capped_and_one_per_tab(classroom):
     for voter in range(5):
         runner.answer(voter % 2, voter=voter)
     runner.answer(3, voter=0)
-    assert runner._counts == [2, 2, 0, 1]
+    assert runner.counts == [2, 2, 0, 1]
     runner._counts = [MAX_ANSWERS, 0, 0, 0]
     with pytest.raises(ValueError, match="answers"):
         runner.answer(1, voter=99)
