@@ -105,11 +105,19 @@ class PlaygroundServer:
     Construction validates everything (the session options, the token, the port, the
     recording folder: ``ValueError`` or :class:`PortInUse`) and binds the port; :meth:`start`
     serves. Use as a context manager to start and stop. ``present``: open every tab in
-    presentation mode (:mod:`app.viewer.presentation`). ``session_options`` pass to
+    presentation mode (:mod:`app.viewer.presentation`); ``first_tab_starts``: the first episode waits
+    at t = 0 until the first tab connects (``capturelab serve``). ``session_options`` pass to
     :class:`app.session.live.LiveSession`.
     """
 
-    def __init__(self, options: ServerOptions = ServerOptions(), *, present: bool = False, **session_options):
+    def __init__(
+        self,
+        options: ServerOptions = ServerOptions(),
+        *,
+        present: bool = False,
+        first_tab_starts: bool = False,
+        **session_options,
+    ):
         self.options = options
         self.token = ControlToken.for_host(options.host, options.token)
         served = ServedNames(options.host, options.allow_hosts)
@@ -131,8 +139,13 @@ class PlaygroundServer:
             self.port: int = self._sock.getsockname()[1]
             relay_key = secrets.token_urlsafe(RELAY_KEY_BYTES)
             self.viewer = Playground(
-                self.session, relay_key=relay_key, announce_roles=self.token.required, present=present
+                self.session,
+                relay_key=relay_key,
+                announce_roles=self.token.required,
+                present=present,
+                first_tab_starts=first_tab_starts,
             )
+            self.viewer.follow = self.worlds.spotlit_frame  # the class board's spotlight
             if options.record_dir is not None:
                 self.recorder = EpisodeRecorder(self.session, options.record_dir)
             context = WebContext(
@@ -189,8 +202,7 @@ class PlaygroundServer:
         """A private world's viewer: its own viser server, drawn only while a tab shows it; the
         tabs it serves are the world's attached tabs."""
         relay_key = secrets.token_urlsafe(RELAY_KEY_BYTES)
-        viewer = Playground(world.session, relay_key=relay_key)
-        viewer.render_rate, viewer.draw_unwatched = WORLD_RENDER_RATE, False
+        viewer = Playground(world.session, relay_key=relay_key, render_rate=WORLD_RENDER_RATE, draw_unwatched=False)
         viewer.server.on_client_connect(lambda _client: self.worlds.attach(world))
         viewer.server.on_client_disconnect(lambda _client: self.worlds.detach(world))
         viewer.start()

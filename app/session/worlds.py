@@ -122,6 +122,8 @@ class WorldRegistry:
         self._numbers = 0
         self.results: deque[dict] = deque(maxlen=CLASS_RESULTS)
         """Finished episodes of freed worlds (each summary with the world's ``pilot`` and ``world`` number)."""
+        self.spotlight: str | None = None
+        """The id of the world the class world's view follows, or None."""
         self._on_create: list[Callable[[World], None]] = []
         self._on_free: list[Callable[[World], None]] = []
         self._stop = threading.Event()
@@ -198,6 +200,15 @@ class WorldRegistry:
                 hook(world)
             except Exception:
                 log.exception("freeing world %s: a hook failed", world.number)
+
+    def spotlit_frame(self):
+        """The spotlit world's :class:`app.session.frame.SceneFrame` now, or None (no spotlight, or
+        its world was freed: the spotlight goes out)."""
+        world = self._worlds.get(self.spotlight) if self.spotlight is not None else None
+        if world is None:
+            self.spotlight = None
+            return None
+        return world.session.frame()
 
     @staticmethod
     def tagged(world: World, summary: dict) -> dict:

@@ -10,7 +10,8 @@
 * :mod:`app.web.lessons`: the lessons (any tab may answer; steering them needs the token);
 * :mod:`app.web.stream`: the websocket of telemetry events;
 * :mod:`app.web.worlds`: private worlds (``/api/worlds``), and every world-scoped route above
-  again under ``/api/worlds/{id}/...`` for one of them.
+  again under ``/api/worlds/{id}/...`` for one of them;
+* :mod:`app.web.class_board`: the instructor's class board (``/class``, ``/api/class/...``).
 
 Every request passes :class:`app.web.security.RequestGuard` first (Host, Origin, body size).
 The GUI and the API call the same session methods under the same lock, so each sees the
@@ -32,7 +33,7 @@ from fastapi.routing import APIRoute
 from app.access.token import TokenRedactingFilter
 from app.session.limits import MAX_BODY_BYTES
 from app.session.schemas import describe_error, field_ranges
-from app.web import control, episodes, ghost, lessons, manual, pages, realism, state, stream, worlds
+from app.web import class_board, control, episodes, ghost, lessons, manual, pages, realism, state, stream, worlds
 from app.web.context import WebContext, bearer, context, require_control
 from app.web.security import OneLineFrameErrors, RequestGuard, ServedNames
 
@@ -118,6 +119,8 @@ def create_app(ctx: WebContext, *, served: ServedNames, allowed_origins: Iterabl
     world_scoped = (state, control, manual, realism, episodes, ghost, lessons, stream)
     app.include_router(worlds.world_routes(m.router for m in world_scoped))
     app.include_router(worlds.viewer_routes(pages.router, ("/viser/", "/viser")))
+    app.include_router(class_board.router)
+    app.include_router(class_board.page)
     pages.mount_files(app)
     app.add_middleware(RequestGuard, served=served, allowed_origins=allowed_origins)
     return app
