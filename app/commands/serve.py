@@ -206,6 +206,7 @@ def serve(args: argparse.Namespace) -> int:
                 policy=args.policy,
                 initial_condition=args.initial_condition,
                 present=args.present,
+                first_tab_starts=True,
                 speed=args.speed,
                 auto_restart=args.auto_restart,
                 history_limit=args.history,

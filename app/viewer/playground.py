@@ -66,7 +66,8 @@ class Playground:
     message a tab sends is checked by :attr:`guard` (:class:`app.access.viewer_guard.ViewerGuard`).
     ``announce_roles``: tell each tab whether it steers or watches (classroom mode).
     ``present``: every new tab starts in presentation mode (:mod:`app.viewer.presentation`).
-    ``port`` is the bound port. ``render_rate``: scene redraws per second; ``draw_unwatched``:
+    ``first_tab_starts``: the world waits, paused at the first episode's t = 0, until the first tab
+    connects (nobody opens the page on a result already over). ``port`` is the bound port. ``render_rate``: scene redraws per second; ``draw_unwatched``:
     redraw while no tab is connected (a private world's viewer does not: nobody would see it).
     :attr:`follow`, when set, gives the frame to draw instead of the session's (a spotlight).
     """
@@ -80,6 +81,7 @@ class Playground:
         present: bool = False,
         render_rate: float = RENDER_RATE,
         draw_unwatched: bool = True,
+        first_tab_starts: bool = False,
     ):
         self.render_rate, self.draw_unwatched = render_rate, draw_unwatched
         self.follow = None
@@ -119,6 +121,7 @@ class Playground:
                 presentation=self.presentation,
                 on_orbit=self._toggle_orbit,
                 lessons=self.lessons,
+                allow_input=self.guard.allow_input,
             )
             for handle, rule in self.gui.inputs():
                 self.guard.allow_input(handle, rule)
@@ -135,23 +138,30 @@ class Playground:
         self._threads: list[threading.Thread] = []
         self._unsubscribe = session.subscribe(self._on_event)
         self._bind_gestures()
+        self._waiting_for_a_tab = first_tab_starts
+        if first_tab_starts:
+            session.pause()
 
-        @self.server.on_client_connect
-        def _(client: viser.ClientHandle) -> None:
-            fitted = []  # the (aspect, inset) last fitted
-
-            @client.camera.on_update
-            def _(camera) -> None:  # fit the table to the free canvas whenever its shape changes (panel, resize)
-                aspect, inset = canvas_aspect(client), self.presentation.inset(client.client_id)
-                moved = client.client_id not in self._orbiting and not is_top_view(client, aspect, inset)
-                if moved or not fitted or abs(aspect - fitted[-1][0]) > 0.02 or inset != fitted[-1][1]:
-                    fitted[:] = [(aspect, inset)]
-                    self.fit_top_view(client)
-
-            if self.presentation.default:
-                self.presentation.enter(client)
-
+        self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(lambda client: self._orbiting.discard(client.client_id))
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        """A new tab: keep its camera fitted, present it if every tab presents, start the first episode."""
+        fitted = []  # the (aspect, inset) last fitted
+
+        @client.camera.on_update
+        def _(camera) -> None:  # fit the table to the free canvas whenever its shape changes (panel, resize)
+            aspect, inset = canvas_aspect(client), self.presentation.inset(client.client_id)
+            moved = client.client_id not in self._orbiting and not is_top_view(client, aspect, inset)
+            if moved or not fitted or abs(aspect - fitted[-1][0]) > 0.02 or inset != fitted[-1][1]:
+                fitted[:] = [(aspect, inset)]
+                self.fit_top_view(client)
+
+        if self.presentation.default:
+            self.presentation.enter(client)
+        if self._waiting_for_a_tab:  # the first tab: the first episode starts now
+            self._waiting_for_a_tab = False
+            self.session.resume()
 
     @property
     def port(self) -> int:

@@ -8,8 +8,11 @@ bars on one scale (so a class can compare them), the spin the joined pair would 
 captured now (paper Eq. 6: ``h_total / I_total``) and, after a capture, the measured spin.
 
 The overlay is a column down the canvas's left edge, sized in shares of the window's width
-(``vw``, so browser zoom changes nothing), and notifications stack at the column's foot; the
-camera fits the table into the rest of the canvas (:data:`INSET`), so neither covers it.
+(``vw``, so browser zoom changes nothing), with the essential controls in large type (its
+``controls`` hook builds them); it takes at most :data:`HUD_HEIGHT_VH` of the window's height
+(scrolling within), and notifications stack in the column below it, so they cover neither the
+overlay nor the table; the camera fits the table into the rest of the canvas (:data:`INSET`).
+Labels wrap rather than being cut, and a number never parts from its unit.
 
 Each tab chooses for itself (the panel's "Presentation mode" button); ``capturelab serve
 --present`` starts every new tab in it. The overlay is refreshed with the panel's readouts.
@@ -37,6 +40,8 @@ HUD_WIDTH_VW = 24.0
 """Width of the heads-up overlay column [% of the window's width]."""
 HUD_GAP_VW = 1.0
 """Gap between the overlay and the window's edges, and between the overlay and the table [% of the window's width]."""
+HUD_HEIGHT_VH = 66.0
+"""Most of the window's height the overlay takes [% of it]; notifications stack in the column below."""
 INSET = (2 * HUD_GAP_VW + HUD_WIDTH_VW) / 100.0
 """Share of the canvas's width, from its left edge, that the overlay reserves (the canvas is the
 window less the panel's thin strip, so the overlay takes a little less of it)."""
@@ -53,10 +58,16 @@ body *:not(.{HUD_CLASS}, .{HUD_CLASS} *) {{ font-size: max({MIN_TEXT_PX}px, 1em)
 .mantine-Notification-description, .mantine-Paper-root p, .mantine-Paper-root li, .mantine-Paper-root td {{
   color: #ffffff !important; }}
 .mantine-Paper-root:has(.{HUD_CLASS}) {{ left: {HUD_GAP_VW}vw !important; top: {HUD_GAP_VW}vw !important;
-  right: auto !important; bottom: auto !important; width: {HUD_WIDTH_VW}vw !important; }}
+  right: auto !important; bottom: auto !important; width: {HUD_WIDTH_VW}vw !important;
+  max-height: {HUD_HEIGHT_VH}vh !important; overflow-y: auto !important; }}
+.mantine-Paper-root:has(.{HUD_CLASS}) .mantine-Button-root {{ height: auto !important; min-height: 2.2em;
+  width: 100%; margin-top: 0.25em; }}
+.mantine-Paper-root:has(.{HUD_CLASS}) .mantine-Button-label {{ white-space: normal !important;
+  overflow: visible !important; text-align: left; line-height: 1.2; }}
 body .mantine-Notifications-root {{ left: {HUD_GAP_VW}vw !important; bottom: {HUD_GAP_VW}vw !important;
   top: auto !important; right: auto !important; transform: none !important;
-  width: {HUD_WIDTH_VW}vw !important; max-width: {HUD_WIDTH_VW}vw !important; }}
+  width: {HUD_WIDTH_VW}vw !important; max-width: {HUD_WIDTH_VW}vw !important;
+  max-height: calc({100 - HUD_HEIGHT_VH}vh - {3 * HUD_GAP_VW}vw) !important; overflow: hidden !important; }}
 .{HUD_CLASS} {{ font-size: clamp({HUD_TEXT_PX[0]}px, {HUD_TEXT_PX[1]}vw, {HUD_TEXT_PX[2]}px); line-height: 1.35;
   color: #ffffff; font-variant-numeric: tabular-nums; }}
 .{HUD_CLASS} .bar {{ display: grid; grid-template-columns: 1fr auto; grid-template-areas: "label value" "track track";
@@ -145,6 +156,10 @@ class Presentation:
         self.default = default
         self.on_layout = on_layout
         self._overlays: dict[int, tuple[viser.PanelHandle, viser.GuiHtmlHandle]] = {}
+        self.controls: Callable[[viser.ClientHandle], None] = lambda client: None
+        """Builds the essential controls into a tab's overlay (set by the panel)."""
+        self.forget_controls: Callable[[int], None] = lambda client_id: None
+        """Drops a tab's overlay controls (set by the panel)."""
         self._lock = threading.Lock()
         server.on_client_disconnect(lambda client: self._forget(client.client_id))
 
@@ -171,6 +186,7 @@ class Presentation:
         with panel.add_tab("Now"):
             client.gui.add_html(PRESENT_STYLE)
             content = client.gui.add_html(f"<div class='{HUD_CLASS}'>…</div>")
+            self.controls(client)
             leave = client.gui.add_button("Leave presentation mode", icon=viser.Icon.X)
         self.allow(leave, self.leave)
         panel.float(x=16, y=16)  # the style sheet places and sizes it in shares of the window
@@ -188,6 +204,7 @@ class Presentation:
             self.on_layout(client)
 
     def _forget(self, client_id: int):
+        self.forget_controls(client_id)
         with self._lock:
             return self._overlays.pop(client_id, None)
 

@@ -56,9 +56,13 @@ class ControlPanel:
         on_present: Callable[[viser.ClientHandle], None],
         on_orbit: Callable[[viser.ClientHandle], None],
         drag_force_limit: float,
+        allow_input: Callable[[viser.GuiInputHandle, Callable[[object], object]], None],
     ):
         self.session = session
         self._act = act
+        self._allow_input = allow_input
+        self._overlays: dict[int, dict[str, viser.GuiButtonHandle]] = {}
+        """Each presenting tab's overlay controls, by client id."""
         self._per_tab = (on_top_view, on_present, on_orbit)
         self._synced: dict[str, object] = {}
         snap = session.snapshot()
@@ -186,6 +190,38 @@ class ControlPanel:
         self.stop_target.on_click(lambda event: act(event, s.stop_target_spin))
         self.release.on_click(lambda event: act(event, s.release_capture))
 
+    def add_overlay(self, client: viser.ClientHandle) -> None:
+        """The essential controls, in large type, in ``client``'s presentation overlay (shared
+        controls: the guard lets only a steering tab's presses through)."""
+        s, gui = self.session, client.gui
+        actions = {
+            "again": ("Run again", viser.Icon.REFRESH, "green", lambda: s.reset()),
+            "pause": ("Pause", viser.Icon.PLAYER_PAUSE, None, lambda: s.set_paused(not s.snapshot()["paused"])),
+            "reset": ("Reset", viser.Icon.REFRESH, "red", self._reset),
+            "push": ("Push chaser off course", viser.Icon.ARROW_BIG_RIGHT, None, s.push_chaser),
+            "stop": ("Stop target spin", viser.Icon.HAND_STOP, None, s.stop_target_spin),
+        }
+        buttons = {}
+        for key, (label, icon, colour, fn) in actions.items():
+            buttons[key] = gui.add_button(label, icon=icon, color=colour, visible=key != "again")
+            buttons[key].on_click(lambda event, fn=fn: self._act(event, fn))
+            self._allow_input(buttons[key], pressed)
+        self._overlays[client.client_id] = buttons
+
+    def forget_overlay(self, client_id: int) -> None:
+        self._overlays.pop(client_id, None)
+
+    def _refresh_overlays(self, snap: dict) -> None:
+        finished = snap["outcome"] is not None and snap["phase"] == "finished"
+        for buttons in list(self._overlays.values()):
+            pause, again = buttons["pause"], buttons["again"]
+            label = "Resume" if snap["paused"] else "Pause"
+            if pause.label != label:
+                pause.label = label
+                pause.icon = viser.Icon.PLAYER_PLAY if snap["paused"] else viser.Icon.PLAYER_PAUSE
+            if again.visible != finished:
+                again.visible = finished
+
     def _reset(self) -> None:
         self.session.reset(
             IC_BY_LABEL[self.initial_condition.value],
@@ -259,3 +295,4 @@ class ControlPanel:
         self._sync("seed", int(snap["seed"] or 0), lambda v: setattr(self.seed, "value", v))
         spin = min(max(round(deg(snap["target_spin"]) * 2) / 2, self.spin.min), self.spin.max)
         self._sync("spin", spin, lambda v: setattr(self.spin, "value", v))
+        self._refresh_overlays(snap)

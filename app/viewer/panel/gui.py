@@ -68,6 +68,7 @@ class PlaygroundGui:
         presentation: Presentation,
         on_orbit: Callable[[viser.ClientHandle], None],
         lessons: LessonRunner | None = None,
+        allow_input: Callable[[viser.GuiInputHandle, Callable[[object], object]], None] = lambda handle, rule: None,
     ):
         self.server = server
         self.lesson_runner = lessons or LessonRunner(session)
@@ -87,7 +88,9 @@ class PlaygroundGui:
                 on_present=presentation.toggle,
                 on_orbit=on_orbit,
                 drag_force_limit=drag_force_limit,
+                allow_input=allow_input,
             )
+        presentation.controls, presentation.forget_controls = self.control.add_overlay, self.control.forget_overlay
         with tabs.add_tab("Readouts"):
             self.readouts = ReadoutsPanel(gui, session, self.lab)
         with tabs.add_tab("Plots"):

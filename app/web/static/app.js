@@ -80,6 +80,8 @@ function stream() {
     const msg = JSON.parse(ev.data);
     if (msg.type === "snapshot") showReadouts(msg.state);
     else if (msg.type === "step") showReadouts(msg.record);
+    else if (msg.type === "reset") showReadouts({ time: 0, status: "approaching", episode_id: msg.episode_id });
+    else if (msg.type === "episode_end") showReadouts({ time: msg.episode.duration, status: msg.episode.outcome });
     else if (msg.type === "settings" && msg.changes.policy) {
       document.getElementById("r-policy").textContent = msg.changes.policy;
       showModelCard(await fetchInfo());

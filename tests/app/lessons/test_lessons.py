@@ -200,3 +200,17 @@ def test_answers_are_capped_and_one_per_tab(classroom):
     with pytest.raises(NotAsking):
         runner.answer(0, voter=1)
     runner.stop()
+
+
+def test_the_side_columns_now_box_follows_a_lessons_reset(classroom, open_page):
+    runner, session = classroom.viewer.lessons, classroom.session
+    runner.stop()
+    page, _ = open_landing(open_page, f"{classroom.url}/?token={TOKEN}", VIEWPORT, timeout_ms=CLICK_TIMEOUT_MS)
+    session.resume()
+    assert wait_until(lambda: float(page.locator("#r-time").inner_text().split()[0]) > 0.5, timeout=20.0)
+    runner.start("push")  # the lesson resets the world to its start and pauses it there
+    episode = session.snapshot()["episode_id"]
+    assert wait_until(lambda: page.locator("#r-time").inner_text() == "0.0 s", timeout=10.0)
+    assert page.locator("#r-episode").inner_text() == f"#{episode}"
+    assert page.locator("#r-status").inner_text() == "approaching"
+    runner.stop()

@@ -98,7 +98,8 @@ def test_presentation_mode_fills_the_window_with_large_text_and_a_live_overlay(l
     time.sleep(1.0)  # the panel minimises and the canvas widens; the camera refits
     wait_for_still_camera(page)
     assert assert_table_fits_the_free_area(page)  # right of the overlay, notifications at its foot
-    (leave,) = server.viewer.guard.allowed - allowed  # the overlay's "Leave presentation mode"
+    added = server.viewer.guard.allowed - allowed  # the overlay's controls and "Leave presentation mode"
+    assert len(added) == len(OVERLAY_BUTTONS) + 1
     seen = layout(page)
     assert seen["canvas_width"] >= CANVAS_SHARE * seen["window_width"], seen["canvas_width"]
     small = [(text, px) for text, px, _ in seen["texts"] if px < MIN_TEXT_PX]
@@ -126,7 +127,7 @@ def test_presentation_mode_fills_the_window_with_large_text_and_a_live_overlay(l
     page.wait_for_selector(".capturelab-hud", state="detached", timeout=10_000)
     notice.remove()
     # the guard forgot the removed overlay's button
-    assert leave not in server.viewer.guard.allowed and server.viewer.guard.allowed == allowed
+    assert not added & server.viewer.guard.allowed and server.viewer.guard.allowed == allowed
 
 
 def test_a_press_15_px_off_a_moving_platform_grabs_it_and_the_camera_stays_on_top(live):
@@ -321,3 +322,53 @@ def test_serve_present_opens_a_fresh_tab_in_presentation_mode(open_page):
         assert layout(frame)["canvas_width"] >= CANVAS_SHARE * 1280
         assert_table_fits_the_free_area(frame)
         assert serve.stop() == 0, serve.stderr
+
+
+OVERLAY_BUTTONS = ("Run again", "Pause", "Reset", "Push chaser off course", "Stop target spin")
+"""The overlay's shared controls (Run again shows once an episode is over)."""
+JS_OVERLAY_FITS = """() => {
+  const paper = document.querySelector('.capturelab-hud').closest('.mantine-Paper-root');
+  const cut = [];
+  for (const el of paper.querySelectorAll('.mantine-Button-label, .capturelab-hud div')) {
+    const r = el.getBoundingClientRect();
+    if (r.width === 0 || r.height === 0) continue;
+    const right = Math.max(...[...el.querySelectorAll('*'), el].map((e) => e.getBoundingClientRect().right));
+    if (el.scrollWidth > el.clientWidth + 1 || right > paper.getBoundingClientRect().right + 1)
+      cut.push(el.textContent.trim().slice(0, 40));
+  }
+  return cut;
+}"""
+
+
+@pytest.mark.parametrize("viewport", [(1280, 800), (1920, 1080)], ids=["1280x800", "1920x1080"])
+def test_the_overlay_fits_names_the_condition_and_its_controls_steer(live, viewport):
+    server, page = live
+    session = server.session
+    page.set_default_timeout(90_000)  # software WebGL on a busy machine answers clicks slowly
+    page.set_viewport_size({"width": viewport[0], "height": viewport[1]})
+    page.get_by_role("button", name="Presentation mode", exact=True).click()
+    page.wait_for_function("() => /t = \\d/.test(document.querySelector('.capturelab-hud').innerText)")
+    overlay = page.locator(".mantine-Paper-root", has=page.locator(".capturelab-hud"))
+    for name in OVERLAY_BUTTONS[1:]:
+        overlay.get_by_role("button", name=name, exact=True).wait_for(timeout=20_000)
+    hud = layout(page)["hud"]
+    assert f"Lab condition: {session.realism.name}" in hud
+    assert not re.search(r"\d [°smN]", hud), f"a number and its unit may part: {hud!r}"
+    assert page.evaluate(JS_OVERLAY_FITS) == [], "every overlay text fits its box"
+    notice = show_a_notice(server, page)
+    wait_for_still_camera(page)
+    seen, table = boxes(page), table_box(page)
+    assert seen["notifications"] and all(
+        overlap(card, seen["overlay"]) == 0 and overlap(card, table) == 0 for card in seen["notifications"]
+    ), (seen, table)
+    still = session.snapshot()["chaser"]  # the zero policy keeps it where it is
+    overlay.get_by_role("button", name="Push chaser off course", exact=True).click()
+    pushed = lambda: abs(session.snapshot()["chaser"]["vy"] - still["vy"]) > 0.5 * abs(P.PUSH_DELTA_V[1])  # noqa: E731
+    assert wait_until(pushed, timeout=10.0), "the overlay's push reached the world"
+    overlay.get_by_role("button", name="Pause", exact=True).click()
+    assert wait_until(lambda: session.snapshot()["paused"], timeout=10.0)
+    overlay.get_by_role("button", name="Resume", exact=True).click()
+    assert wait_until(lambda: not session.snapshot()["paused"], timeout=10.0)
+    notice.remove()
+    overlay.get_by_role("button", name="Leave presentation mode").click()
+    page.wait_for_selector(".capturelab-hud", state="detached", timeout=30_000)

@@ -6,11 +6,16 @@ from __future__ import annotations
 import contextlib
 import io
 import re
+import time
 from pathlib import Path
 
 import pytest
 import viser
+from support.sessions import TEST_SESSION
+from support.viewer_client import viewer
+from support.waiting import wait_until
 
+from app.server import PlaygroundServer
 from app.session.live import LiveSession
 from app.viewer.panel.control import GESTURES_HELP
 from app.viewer.panel.ghost import ghost_readout
@@ -89,3 +94,13 @@ def test_the_ghost_is_labelled_with_what_it_flies_and_the_overlay_names_the_cond
     text = hud_html(session.snapshot(), "approaching", None, session.realism.name)
     assert "<div data-hud='condition'>Lab condition: <b>spot-lab</b></div>" in text
     assert re.search(r"t = \d+\.\d\xa0s", text) and "\xa0°/s" in text, "numbers keep their units"
+
+
+def test_the_first_episode_waits_at_t_0_for_the_first_tab():
+    with PlaygroundServer(first_tab_starts=True, **TEST_SESSION) as server:
+        time.sleep(1.0)
+        snap = server.session.snapshot()
+        assert snap["paused"] and snap["time"] == 0.0, "nobody watches yet: the episode waits at its start"
+        with viewer(server):
+            assert wait_until(lambda: server.session.time > 0.1, timeout=10), "the first tab starts it"
+        assert server.session.snapshot()["episode_id"] == snap["episode_id"], "the same first episode"
