@@ -11,6 +11,11 @@ paper's Eq. 8 describes it loosely):
 
 Shapes: q, qd, action, returned effort are (N, 6); units as in :mod:`sim.dynamics`.
 
+Optional tracking feedback (:class:`TrackingController`, off by default): an integral of the
+acceleration-tracking error, the lab controller's answer to what the feed-forward model leaves
+out (joint friction, slope, drag, thrust errors; ``docs/realism.md``, "The controller's tracking
+feedback"). With its gain at 0 it is :func:`control_effort` itself, bit for bit.
+
 Fuel (:func:`thruster_impulse`) is what the base's thrusters spend: the impulse of the base
 force plus the base torque over the thrusters' lever arm, integral of (|F| + |tau_c| / r) dt
 [N s], r = :data:`sim.params.THRUSTER_LEVER_ARM`; the joint motors are electric.
@@ -49,3 +54,62 @@ def thruster_impulse(force_impulse, base_torque_impulse):
 def base_impulses(u: np.ndarray, dt: float = P.CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     """The integrals of |F| dt [N s] and |tau_c| dt [N m s] of efforts u (N, 6) held for ``dt`` [s], each (N,)."""
     return np.hypot(u[:, 0], u[:, 1]) * dt, np.abs(u[:, 2]) * dt
+
+
+MAX_TRACKING_GAIN = 1.0
+"""Largest accepted tracking gain [-] (1: the whole last step's error is corrected at once)."""
+
+
+def check_tracking_gain(gain) -> float:
+    """The tracking gain as a float; ValueError naming it unless it is a finite number in [0, 1]."""
+    if isinstance(gain, bool) or not isinstance(gain, int | float | np.integer | np.floating):
+        raise ValueError(f"tracking_gain must be a number in [0, {MAX_TRACKING_GAIN:g}], got {gain!r}")
+    if not (np.isfinite(gain) and 0.0 <= gain <= MAX_TRACKING_GAIN):
+        raise ValueError(f"tracking_gain must be in [0, {MAX_TRACKING_GAIN:g}], got {gain!r}")
+    return float(gain)
+
+
+class TrackingController:
+    """The feed-forward controller of N environments with an integral of the acceleration error.
+
+    At guidance step k, with the measured rates qd_k, the acceleration achieved over the last
+    step, (qd_k - qd_{k-1}) / dt, is compared with the gated action a_{k-1} it was to achieve, and
+    the shortfall, mapped to generalised force by M(q), is integrated into a correction
+    ``tau (N, 6) [N, N m] <- clip(tau + gain M(q_k) (a_{k-1} - achieved), +/-EFFORT_LIMITS)``; the
+    controller flies ``clip(M a_k + C (qd + a_k dt) + tau)``. An unmodelled generalised force
+    (joint friction, a slope, drag) is thus learnt and cancelled, its error shrinking by
+    (1 - gain) per step; it is integrated in force rather than acceleration because friction
+    acts at one joint while its acceleration spreads over the whole chain (through M^-1). Axes
+    whose effort was saturated over the last step are not integrated (anti-windup), nor is the
+    first step of an episode (no previous rate). ``gain`` = 0 is :func:`control_effort` bit for bit.
+
+    ``reset(mask)`` forgets the state of the environments in ``mask`` (a new episode).
+    """
+
+    def __init__(self, n: int, gain: float = 0.0, dt: float = P.CONTROL_DT):
+        self.gain = check_tracking_gain(gain)
+        self.dt = float(dt)
+        self.correction = np.zeros((n, 6))
+        """The integrated generalised force tau (N, 6) [N, N m]."""
+        self._qd = np.zeros((n, 6))
+        self._target = np.zeros((n, 6))
+        self._free = np.zeros((n, 6), dtype=bool)
+        """Per axis: the last step had a previous rate and an unsaturated effort."""
+
+    def reset(self, mask=slice(None)) -> None:
+        self.correction[mask] = 0.0
+        self._free[mask] = False
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """Effort u (N, 6) for the measured q, qd (N, 6) and the (already delayed) action (N, 6)."""
+        if self.gain == 0.0:
+            return control_effort(q, qd, action, self.dt)
+        shortfall = self._target - (qd - self._qd) / self.dt
+        self.correction += np.where(self._free, self.gain * mass_times(q, shortfall), 0.0)
+        np.clip(self.correction, -P.EFFORT_LIMITS, P.EFFORT_LIMITS, out=self.correction)
+        target = gate_action(qd, action)
+        u = feedforward_effort(q, qd, target, self.dt) + self.correction
+        self._free = np.abs(u) < P.EFFORT_LIMITS
+        self._qd = np.array(qd, dtype=float)
+        self._target = target
+        return np.clip(u, -P.EFFORT_LIMITS, P.EFFORT_LIMITS)

@@ -16,6 +16,8 @@ Shapes: q, qd, u are (N, 6); M and C are (N, 6, 6).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from sim import params as P
@@ -108,8 +110,17 @@ def accelerations(q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
     return qdd
 
 
-def rk4_step(q: np.ndarray, qd: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """One classical RK4 step of length ``dt`` [s] with u held constant (zero-order hold)."""
+GeneralisedForce = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""(q, qd) (N, 6) -> an external generalised force (N, 6) [N, N m] added to u at every RK4 stage."""
+
+
+def rk4_step(
+    q: np.ndarray, qd: np.ndarray, u: np.ndarray, dt: float, force: GeneralisedForce | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """One classical RK4 step of length ``dt`` [s] with u held constant (zero-order hold), plus the
+    state-dependent ``force`` (friction, slope, drag: :mod:`sim.randomisation`) if given."""
+    if force is not None:
+        return _rk4(q, qd, dt, lambda q_, qd_: accelerations(q_, qd_, u + force(q_, qd_)))
     k1v = accelerations(q, qd, u)
     k1x = qd
     k2x = qd + 0.5 * dt * k1v
@@ -123,13 +134,31 @@ def rk4_step(q: np.ndarray, qd: np.ndarray, u: np.ndarray, dt: float) -> tuple[n
     return q_new, qd_new
 
 
+def _rk4(q, qd, dt, acc):
+    k1v = acc(q, qd)
+    k1x = qd
+    k2x = qd + 0.5 * dt * k1v
+    k2v = acc(q + 0.5 * dt * k1x, k2x)
+    k3x = qd + 0.5 * dt * k2v
+    k3v = acc(q + 0.5 * dt * k2x, k3x)
+    k4x = qd + dt * k3v
+    k4v = acc(q + dt * k3x, k4x)
+    return q + dt / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x), qd + dt / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+
+
 def integrate(
-    q: np.ndarray, qd: np.ndarray, u: np.ndarray, duration: float, substeps: int
+    q: np.ndarray,
+    qd: np.ndarray,
+    u: np.ndarray,
+    duration: float,
+    substeps: int,
+    force: GeneralisedForce | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate the free dynamics over ``duration`` [s] in ``substeps`` RK4 steps, u held."""
+    """Integrate over ``duration`` [s] in ``substeps`` RK4 steps, u held; ``force`` as in :func:`rk4_step`
+    (without it, the free dynamics)."""
     h = duration / substeps
     for _ in range(substeps):
-        q, qd = rk4_step(q, qd, u, h)
+        q, qd = rk4_step(q, qd, u, h, force)
     return q, qd
 
 

@@ -20,7 +20,7 @@ steps. ``info`` holds, per environment: ``outcome`` (:class:`~sim.task.Outcome` 
 post-step state (at capture: the combined body's spin), ``docking_distance`` [m],
 ``target_spin`` [rad/s], ``episode_return`` and ``episode_length`` (for finished envs),
 ``task_reward`` (the unshaped reward), ``strengths`` (the episode's randomisation factors,
-(N, 3), zeros without randomisation), ``effort`` (the controller's effort u held over the
+(N, 6) in :data:`sim.randomisation.FACTORS` order, zeros without randomisation), ``effort`` (the controller's effort u held over the
 step, (N, 6) [N, N m]) and, with ``auto_reset``, ``final_observation``.
 """
 
@@ -29,15 +29,20 @@ from __future__ import annotations
 import numpy as np
 
 from sim import params as P
-from sim.controller import control_effort
+from sim.controller import TrackingController
 from sim.dynamics import clamp_joints, integrate
 from sim.initial_conditions import InitialConditions, sample
 from sim.randomisation import (
+    FACTORS,
     LAB_NOISE_STD,
     NO_RANDOMISATION,
     Randomisation,
     VariableDelay,
+    advance_target,
+    drag_rates,
+    external_force,
     randomisation_generator,
+    slope_accelerations,
 )
 from sim.realism import LAB_DELAY, LAB_TARGET_MASS, ActionDelay, Realism, get_realism, realism_generator
 from sim.task import Outcome, evaluate, observe
@@ -72,6 +77,8 @@ class CaptureEnv:
         |post-capture rate| (at most ``despin_penalty_cap`` [reward]) is subtracted from the
         returned ``reward``; like ``collision_penalty`` it leaves ``info['task_reward']`` and
         episode returns unshaped.
+    tracking_gain: the controller's tracking feedback (:class:`sim.controller.TrackingController`),
+        in [0, 1]; 0 (default) is the original feed-forward controller.
     """
 
     def __init__(
@@ -89,6 +96,7 @@ class CaptureEnv:
         randomisation: Randomisation = NO_RANDOMISATION,
         despin_penalty: float = 0.0,
         despin_penalty_cap: float = float("inf"),
+        tracking_gain: float = 0.0,
     ):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -123,6 +131,8 @@ class CaptureEnv:
         self.realism_rng = realism_generator(seed)
         self.randomisation_rng = randomisation_generator(seed)
         n = self.num_envs
+        self.controller = TrackingController(n, tracking_gain)
+        """The controller, with its per-env tracking state."""
         self.q = np.zeros((n, 6))
         self.qd = np.zeros((n, 6))
         self.target_pose = np.zeros((n, 3))
@@ -133,8 +143,10 @@ class CaptureEnv:
         self.needs_reset = np.ones(n, dtype=bool)
         self.target_scale = np.ones((n, 2))
         """Per-episode factors on the target's mass and inertia (N, 2), from the realism condition."""
-        self.strengths = np.zeros((n, 3))
-        """Per-episode randomisation factors (N, 3) in the order of :class:`Randomisation`'s fields."""
+        self.strengths = np.zeros((n, len(FACTORS)))
+        """Per-episode randomisation factors (N, 6) in :data:`sim.randomisation.FACTORS` order."""
+        self.slope_direction = np.zeros(n)
+        """Per-episode direction of the randomised table slope (N,) [rad]."""
         if randomisation.action_delay > 0:
             self.delay = VariableDelay(randomisation.max_delay_steps, n)
         else:
@@ -181,11 +193,12 @@ class CaptureEnv:
         self.episode_return[mask] = 0.0
         self.needs_reset[mask] = False
         self.target_scale[mask] = self.realism.draw_target_scales(self.realism_rng, k)
+        self.controller.reset(mask)
         r = self.randomisation
         if not r.active:
             self.delay.clear(mask)
             return
-        f = r.draw(self.randomisation_rng, k)
+        f, self.slope_direction[mask] = r.draw(self.randomisation_rng, k)
         self.strengths[mask] = f
         if r.target_mass > 0:
             spread = f[:, 2:3] * LAB_TARGET_MASS["target_mass_spread"]
@@ -232,10 +245,18 @@ class CaptureEnv:
             self._reset_where(self.needs_reset)
             self._measure()
         q_measured, qd_measured = self.measured[:2]
-        u = control_effort(q_measured, qd_measured, self.delay(a))
-        self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps)
+        u = self.controller(q_measured, qd_measured, self.delay(a))
+        if self.randomisation.forces:
+            force = external_force(self.strengths, self.slope_direction)
+            self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps, force)
+        else:
+            self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps)
         clamped = clamp_joints(self.q, self.qd)
-        self.target_pose += self.target_vel * P.CONTROL_DT
+        if self.randomisation.table_slope > 0 or self.randomisation.bearing_drag > 0:
+            g = slope_accelerations(self.strengths, self.slope_direction)
+            advance_target(self.target_pose, self.target_vel, g, drag_rates(self.strengths), P.CONTROL_DT)
+        else:
+            self.target_pose += self.target_vel * P.CONTROL_DT
         self.steps += 1
 
         result = evaluate(

@@ -55,7 +55,8 @@ class Preset:
     variant: task variant trained on (:data:`sim.params.TASK_VARIANTS`).
     train_spin_half_range: half range of the training draw of the target spin [rad/s]
         (Table 3's 10 deg/s by default).
-    randomise_sensor_noise, randomise_action_delay, randomise_target_mass: f_max of each
+    randomise_sensor_noise, randomise_action_delay, randomise_target_mass,
+    randomise_joint_friction, randomise_table_slope, randomise_bearing_drag: f_max of each
         imperfection's per-episode strength factor U(0, f_max) on its lab value
         (:class:`sim.randomisation.Randomisation`; 0 = off).
     despin_penalty: training-only shaping [reward s/rad] subtracted at capture, times
@@ -92,6 +93,9 @@ class Preset:
     randomise_sensor_noise: float = 0.0
     randomise_action_delay: float = 0.0
     randomise_target_mass: float = 0.0
+    randomise_joint_friction: float = 0.0
+    randomise_table_slope: float = 0.0
+    randomise_bearing_drag: float = 0.0
     despin_penalty: float = 0.0
     despin_penalty_cap: float = P.MIDWAY_REWARD
     eval_episodes: int = 512
@@ -119,6 +123,9 @@ class Preset:
             sensor_noise=self.randomise_sensor_noise,
             action_delay=self.randomise_action_delay,
             target_mass=self.randomise_target_mass,
+            joint_friction=self.randomise_joint_friction,
+            table_slope=self.randomise_table_slope,
+            bearing_drag=self.randomise_bearing_drag,
         )
 
     def training_realism(self) -> Realism:

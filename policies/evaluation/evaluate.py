@@ -38,15 +38,17 @@ def pymunk_episodes(
     log=None,
     initial_conditions: InitialConditions | None = None,
     realism: str | Realism = "ideal",
+    tracking_gain: float = 0.0,
 ) -> EpisodeResults:
     """``num_episodes`` greedy episodes in the pymunk twin under ``realism``, one after another, from
     seeded Table 3 draws (or from the given starts, one episode each). A policy with a post-capture phase
     (``policy.post_capture``) goes on after a capture until the combined body is at rest, for at
     most :data:`sim.params.DETUMBLE_DURATION`; the results then hold the time to rest and the
-    detumble's fuel."""
+    detumble's fuel. ``tracking_gain``: the controller's tracking feedback
+    (:class:`sim.controller.TrackingController`; 0 = the original controller)."""
     if initial_conditions is not None:
         num_episodes = len(initial_conditions)
-    episode = EPISODES["pymunk"](realism=realism)
+    episode = EPISODES["pymunk"](realism=realism, tracking_gain=tracking_gain)
     world = episode.world
     res = EpisodeResults(*(np.zeros(num_episodes) for _ in range(5)))
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
@@ -156,9 +158,18 @@ def fuel_and_rest(res: EpisodeResults) -> dict:
     return out
 
 
-def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None, realism: str | Realism = "ideal") -> dict:
+def evaluate(
+    policy_name: str,
+    episodes: int,
+    seed: int,
+    sim: str,
+    log=None,
+    realism: str | Realism = "ideal",
+    tracking_gain: float = 0.0,
+) -> dict:
     """Summary dict of ``episodes`` greedy episodes of ``policy_name`` in ``sim`` under the
-    evaluation condition ``realism`` (:data:`sim.realism.REALISM`; lab physics needs the twin)."""
+    evaluation condition ``realism`` (:data:`sim.realism.REALISM`; lab physics needs the twin),
+    flown by the controller with tracking feedback ``tracking_gain`` (0: the original one)."""
     condition = get_realism(realism)
     if sim not in EPISODES:
         raise ValueError(f"unknown sim {sim!r}; expected one of {sorted(EPISODES)}")
@@ -170,14 +181,15 @@ def evaluate(policy_name: str, episodes: int, seed: int, sim: str, log=None, rea
     policy = load_policy(policy_name, seed=seed)
     start = time.perf_counter()
     if sim == "analytic":
-        res = run_greedy_episodes(policy, episodes, seed=seed, realism=condition)
+        res = run_greedy_episodes(policy, episodes, seed=seed, realism=condition, tracking_gain=tracking_gain)
     else:
-        res = pymunk_episodes(policy, episodes, seed, log, realism=condition)
+        res = pymunk_episodes(policy, episodes, seed, log, realism=condition, tracking_gain=tracking_gain)
     out = {
         "policy": policy_name,
         "sim": sim,
         "seed": seed,
         "realism": condition.name,
+        **({"tracking_gain": tracking_gain} if tracking_gain else {}),
         **summarise(res, condition.target_spin_half_range),
         "wall_time_s": round(time.perf_counter() - start, 2),
     }

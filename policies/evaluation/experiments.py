@@ -49,8 +49,14 @@ class AnalyticEpisode:
 
     sim = "analytic"
 
-    def __init__(self, variant: str = P.DEFAULT_VARIANT, realism: str | Realism = "ideal", seed: int | None = None):
-        self.env = CaptureEnv(1, variant=variant, realism=realism, seed=seed)
+    def __init__(
+        self,
+        variant: str = P.DEFAULT_VARIANT,
+        realism: str | Realism = "ideal",
+        seed: int | None = None,
+        tracking_gain: float = 0.0,
+    ):
+        self.env = CaptureEnv(1, variant=variant, realism=realism, seed=seed, tracking_gain=tracking_gain)
 
     def reset(self, ic: InitialConditions | None = None, seed: int | None = None) -> np.ndarray:
         return self.env.reset(seed=seed, initial_conditions=ic)[0]
@@ -76,10 +82,16 @@ class TwinEpisode:
 
     sim = "pymunk"
 
-    def __init__(self, variant: str = P.DEFAULT_VARIANT, realism: str | Realism = "ideal", seed: int | None = None):
-        from sim.twin import TwinWorld  # pymunk is only needed here
+    def __init__(
+        self,
+        variant: str = P.DEFAULT_VARIANT,
+        realism: str | Realism = "ideal",
+        seed: int | None = None,
+        tracking_gain: float = 0.0,
+    ):
+        from sim.twin import TwinConfig, TwinWorld  # pymunk is only needed here
 
-        self.world = TwinWorld(variant, realism=realism, seed=seed)
+        self.world = TwinWorld(variant, TwinConfig(tracking_gain=tracking_gain), realism=realism, seed=seed)
 
     def reset(self, ic: InitialConditions | None = None, seed: int | None = None) -> np.ndarray:
         return self.world.reset(initial_conditions=ic, seed=seed)

@@ -35,6 +35,8 @@ class TwinConfig:
     max_target_spin: largest accepted |target spin| [rad/s].
     max_advance: longest accepted :meth:`TwinWorld.advance` slice [s].
     contact_event_limit: how many contact events are kept.
+    tracking_gain: the controller's tracking feedback in [0, 1] (:class:`sim.controller.TrackingController`;
+        0, the default, is the original feed-forward controller).
     """
 
     substep: float = 1.0 / 1000.0
@@ -52,6 +54,7 @@ class TwinConfig:
     max_target_spin: float = 1.0
     max_advance: float = 10.0
     contact_event_limit: int = 1000
+    tracking_gain: float = 0.0
 
     def __post_init__(self):
         for name, value in asdict(self).items():

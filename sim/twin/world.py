@@ -64,7 +64,7 @@ import math
 import numpy as np
 
 from sim import params as P
-from sim.controller import control_effort
+from sim.controller import TrackingController
 from sim.initial_conditions import InitialConditions, sample
 from sim.realism import ActionDelay, Realism, get_realism, realism_generator
 from sim.task import Outcome, evaluate, observe
@@ -121,6 +121,7 @@ class TwinWorld:
         check_substep(self.realism, self.config.substep)
         self.rng = np.random.default_rng(seed)
         self.realism_rng = realism_generator(seed)
+        self._controller = TrackingController(1, self.config.tracking_gain)
         self._scene: Scene | None = None
 
     # ------------------------------------------------------------------ episode
@@ -174,6 +175,7 @@ class TwinWorld:
         self._lab = LabPhysics(self.realism, scene, c.substep)
         self._lab.set_mass_properties(self._target_scale[0])
         self._delay = ActionDelay(self.realism.action_delay_steps, 1)
+        self._controller.reset()
         self._frame, self._frame_time = None, -1
         self._step_start = (np.zeros(6), np.zeros(6))
         self._substeps = 0
@@ -336,7 +338,7 @@ class TwinWorld:
             effort = np.zeros(6)
         else:
             q, qd, _, _ = self.measured_state()
-            effort = control_effort(q[None], qd[None], a[None])[0]
+            effort = self._controller(q[None], qd[None], a[None])[0]
         self._start_step(effort, a)
         return effort.copy()
 

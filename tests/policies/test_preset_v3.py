@@ -37,6 +37,9 @@ def test_a_preset_dict_without_the_new_fields_loads_as_before():
         "randomise_target_mass",
         "despin_penalty",
         "despin_penalty_cap",
+        "randomise_joint_friction",
+        "randomise_table_slope",
+        "randomise_bearing_drag",
     ):
         old.pop(k)
     preset = Preset(**{**old, "hidden": tuple(old["hidden"])})
@@ -57,7 +60,7 @@ def test_the_workers_env_takes_the_presets_fields():
         env.despin_penalty == preset.despin_penalty * 13 / 100
     )  # last step at 5 + 8 env steps: phased in with the collision penalty
     assert env.despin_penalty_cap == P.MIDWAY_REWARD
-    assert (env.strengths > 0).all()
+    assert (env.strengths[:, :3] > 0).all() and (env.strengths[:, 3:] == 0).all()
     # spins are drawn over the preset's wider range
     spins = np.concatenate([(env.reset(), env.target_vel[:, 2].copy())[1] for _ in range(50)])
     assert np.abs(spins).max() > math.radians(10.5)

@@ -39,8 +39,9 @@ def test_each_env_draws_its_own_strengths_per_episode():
     r = Randomisation(sensor_noise=2.0, action_delay=2.0, target_mass=2.0)
     env = CaptureEnv(400, seed=1, randomisation=r)
     env.reset()
-    f = env.strengths
-    assert f.shape == (400, 3) and (f >= 0).all() and (f <= 2).all()
+    assert env.strengths.shape == (400, 6) and (env.strengths[:, 3:] == 0).all()
+    f = env.strengths[:, :3]
+    assert (f >= 0).all() and (f <= 2).all()
     assert abs(f.mean() - 1.0) < 0.1 and len(np.unique(f[:, 0])) == 400
     assert set(np.unique(env.delay.steps)) == {0, 1, 2}
     assert np.array_equal(env.delay.steps, np.rint(f[:, 1]).astype(int))
@@ -48,7 +49,7 @@ def test_each_env_draws_its_own_strengths_per_episode():
     assert (spread <= f[:, 2:3] * LAB_TARGET_MASS["target_mass_spread"] + 1e-12).all()
     first = f.copy()
     env.reset()
-    assert not np.array_equal(first, env.strengths)
+    assert not np.array_equal(first, env.strengths[:, :3])
 
 
 def test_noise_strength_scales_the_lab_noise_per_env():

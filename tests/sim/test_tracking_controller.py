@@ -1,0 +1,129 @@
+"""The controller's tracking feedback (sim.controller.TrackingController): off is the original
+controller bit for bit in both simulators, on it flies in both, bad gains are refused, and under
+the lab's joint friction it brings a scripted trajectory closer to the frictionless one."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sim import params as P
+from sim.controller import TrackingController, control_effort
+from sim.env import CaptureEnv
+from sim.initial_conditions import InitialConditions
+from sim.twin import TwinConfig, TwinWorld
+
+IC = InitialConditions.table4("ic1")
+
+
+def scripted_action(k: int) -> np.ndarray:
+    """A smooth command (6,) [m/s^2, rad/s^2] at 30 % of the bounds: sines of 12 s (base), 8 s (joints)."""
+    t = k * P.CONTROL_DT
+    phase = np.array([0.0, 1.0, 2.0])
+    return (
+        0.3
+        * P.ACTION_BOUNDS
+        * np.concatenate([np.sin(2 * math.pi * t / 12 + phase), np.sin(2 * math.pi * t / 8 + phase)])
+    )
+
+
+def twin_states(gain: float, realism: str = "ideal", steps: int = 50) -> np.ndarray:
+    world = TwinWorld(config=TwinConfig(tracking_gain=gain), realism=realism, seed=0)
+    world.reset(initial_conditions=IC)
+    out = []
+    for k in range(steps):
+        world.step(scripted_action(k))
+        q, qd, _, _ = world.generalised_state()
+        out.append(np.concatenate([q, qd]))
+    return np.array(out)
+
+
+def analytic_states(env: CaptureEnv, steps: int = 50) -> np.ndarray:
+    env.reset(initial_conditions=IC)
+    out = []
+    for k in range(steps):
+        env.step(scripted_action(k)[None])
+        out.append(np.concatenate([env.q[0], env.qd[0]]))
+    return np.array(out)
+
+
+def test_gain_zero_is_the_original_controller():
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, (64, 6))
+    qd = rng.uniform(-0.2, 0.2, (64, 6))
+    a = rng.uniform(-1, 1, (64, 6)) * P.ACTION_BOUNDS
+    c = TrackingController(64, 0.0)
+    for _ in range(3):
+        assert np.array_equal(c(q, qd, a), control_effort(q, qd, a))
+
+
+def test_off_is_bit_identical_in_the_analytic_model():
+    for realism in ("ideal", "sensor_noise"):
+        base = CaptureEnv(8, seed=4, auto_reset=True, realism=realism)
+        off = CaptureEnv(8, seed=4, auto_reset=True, realism=realism, tracking_gain=0.0)
+        rng = np.random.default_rng(1)
+        base.reset(), off.reset()
+        for _ in range(80):
+            a = rng.uniform(-1, 1, (8, 6)) * P.ACTION_BOUNDS
+            o1, r1, *_ = base.step(a)
+            o2, r2, *_ = off.step(a)
+            assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+        assert np.array_equal(base.q, off.q) and np.array_equal(base.qd, off.qd)
+
+
+@pytest.mark.slow
+def test_off_is_bit_identical_in_the_twin():
+    default = TwinWorld(seed=0)
+    default.reset(initial_conditions=IC)
+    ref = []
+    for k in range(20):
+        default.step(scripted_action(k))
+        ref.append(np.concatenate(default.generalised_state()[:2]))
+    assert np.array_equal(np.array(ref), twin_states(0.0, steps=20)[:, :12])
+
+
+def tracking_error(states: np.ndarray) -> np.ndarray:
+    """RMS over steps 5.. of achieved minus commanded acceleration, per action bound (6,)."""
+    qd = np.vstack([IC.qd[0], states[:, 6:]])
+    achieved = np.diff(qd, axis=0) / P.CONTROL_DT
+    commanded = np.array([scripted_action(k) for k in range(len(states))])
+    return np.sqrt(((achieved - commanded)[5:] ** 2).mean(0)) / P.ACTION_BOUNDS
+
+
+def test_on_flies_in_both_simulators_and_tracks_no_worse_in_the_ideal_model():
+    """With nothing unmodelled the feedback corrects only the feed-forward's own zero-order-hold
+    error: in the analytic model the acceleration tracking error grows on no axis by more than
+    1e-4 of its bound (link 3's
+    stays near one bound: its 0.2 mN m motor saturates, and saturated axes are not integrated)."""
+    off = analytic_states(CaptureEnv(1, seed=0))
+    on = analytic_states(CaptureEnv(1, seed=0, tracking_gain=0.5))
+    assert not np.array_equal(off, on)
+    assert (tracking_error(on) <= tracking_error(off) + 1e-4).all()  # to 1e-4 of a bound
+    twin_on = twin_states(0.5, steps=10)
+    twin_off = twin_states(0.0, steps=10)
+    assert np.isfinite(twin_on).all() and not np.array_equal(twin_on, twin_off)
+
+
+@pytest.mark.slow
+def test_under_joint_friction_the_feedback_reduces_the_tracking_error_in_the_twin():
+    """The error is the distance to the frictionless twin flying the same commands: the RMS rate
+    error over 10 s, per velocity limit, falls on every axis except link 3 (whose 0.2 mN m motor
+    saturates against the friction passed on from joints 1 and 2) and at least halves on the base
+    and joint 1."""
+    ideal = twin_states(0.0)
+    rms = {
+        g: np.sqrt(((twin_states(g, "joint_friction") - ideal)[:, 6:] ** 2).mean(0)) / P.VELOCITY_LIMITS
+        for g in (0.0, 0.5)
+    }
+    assert (rms[0.5][:5] <= rms[0.0][:5] * 1.0 + 1e-6).all()
+    assert (rms[0.5][:4] < 0.5 * rms[0.0][:4]).all()
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, math.nan, math.inf, True, "0.5", None])
+def test_bad_gains_are_refused_in_both_simulators(bad):
+    with pytest.raises(ValueError, match="tracking_gain"):
+        CaptureEnv(1, tracking_gain=bad)
+    with pytest.raises(ValueError, match="tracking_gain"):
+        TwinWorld(config=TwinConfig(tracking_gain=bad))
