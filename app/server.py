@@ -42,7 +42,7 @@ RELAY_KEY_BYTES = 24
 GRACEFUL_SHUTDOWN_S = 3.0
 """Time open connections get to finish when the web server stops [s]."""
 START_TIMEOUT_S = 20.0
-WORLD_RENDER_RATE = 30.0
+WORLD_RENDER_RATE = 24.0
 """Scene redraws per second of a private world's viewer while a tab shows it [Hz] (none while none does)."""
 
 
@@ -203,8 +203,15 @@ class PlaygroundServer:
         tabs it serves are the world's attached tabs."""
         relay_key = secrets.token_urlsafe(RELAY_KEY_BYTES)
         viewer = Playground(world.session, relay_key=relay_key, render_rate=WORLD_RENDER_RATE, draw_unwatched=False)
-        viewer.server.on_client_connect(lambda _client: self.worlds.attach(world))
-        viewer.server.on_client_disconnect(lambda _client: self.worlds.detach(world))
+
+        async def attached(_client) -> None:  # on viser's event loop: a sync callback waits for its thread pool
+            self.worlds.attach(world)
+
+        async def detached(_client) -> None:
+            self.worlds.detach(world)
+
+        viewer.server.on_client_connect(attached)
+        viewer.server.on_client_disconnect(detached)
         viewer.start()
         return WorldView(viewer.port, relay_key, viewer.guard, viewer.lessons, viewer.stop)
 
