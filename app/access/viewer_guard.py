@@ -172,6 +172,13 @@ class ViewerGuard:
             self._forget_removed_locked()
             return frozenset(self._rules)
 
+    @property
+    def per_tab(self) -> frozenset[str]:
+        """Ids of the allowed controls that act on the pressing tab alone (removed ones forgotten)."""
+        with self._registry_lock:
+            self._forget_removed_locked()
+            return frozenset(self._per_tab)
+
     def _gone(self, handle) -> bool:
         """Whether viser removed ``handle``, or it is a control of one tab's own and that tab closed."""
         owner = handle._impl.gui_api._owner

@@ -400,14 +400,16 @@ def test_the_guard_forgets_the_controls_viser_removed(world):
         (tab,) = set(world.viewer.server.get_clients()) - tabs
         ws.send(gui_update(present, value=True))
         assert wait_until(lambda: presentation.active(tab), timeout=10)
-        (leave,) = guard.allowed - before
+        added = guard.allowed - before  # the overlay's shared controls and its own "Leave presentation mode"
+        (leave,) = added & guard.per_tab
+        assert len(added) == 6
         ws.send(encode(_messages.GuiUpdateMessage(leave, {"value": True})))
         assert wait_until(lambda: not presentation.active(tab), timeout=10)
         assert guard.allowed == before
         ws.send(encode(_messages.GuiUpdateMessage(leave, {"value": True})))  # the removed button: dropped
         ws.send(gui_update(present, value=True))
         assert wait_until(lambda: presentation.active(tab), timeout=10)
-        (again,) = guard.allowed - before
+        (again,) = (guard.allowed - before) & guard.per_tab
         assert again != leave
     assert wait_until(lambda: guard.allowed == before, timeout=10)  # closed while presenting
     assert not presentation.active(tab)
