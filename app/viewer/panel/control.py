@@ -208,6 +208,10 @@ class ControlPanel:
             self._allow_input(buttons[key], pressed)
         self._overlays[client.client_id] = buttons
 
+    def overlay(self, client_id: int) -> dict[str, viser.GuiButtonHandle]:
+        """Tab ``client_id``'s overlay controls by key (again, pause, reset, push, stop), if it presents."""
+        return dict(self._overlays.get(client_id, {}))
+
     def forget_overlay(self, client_id: int) -> None:
         self._overlays.pop(client_id, None)
 

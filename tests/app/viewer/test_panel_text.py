@@ -9,10 +9,11 @@ import re
 import time
 from pathlib import Path
 
+import httpx
 import pytest
 import viser
-from support.sessions import TEST_SESSION
-from support.viewer_client import viewer
+from support.sessions import TEST_SESSION, finish_an_episode
+from support.viewer_client import gui_update, viewer
 from support.waiting import wait_until
 
 from app.server import PlaygroundServer
@@ -104,3 +105,22 @@ def test_the_first_episode_waits_at_t_0_for_the_first_tab():
         with viewer(server):
             assert wait_until(lambda: server.session.time > 0.1, timeout=10), "the first tab starts it"
         assert server.session.snapshot()["episode_id"] == snap["episode_id"], "the same first episode"
+
+
+def test_a_finished_episode_offers_run_again_in_the_overlay():
+    with (
+        PlaygroundServer(**TEST_SESSION) as server,
+        httpx.Client(base_url=server.url, timeout=30) as api,
+        viewer(server) as ws,
+    ):
+        (tab,) = server.viewer.server.get_clients()
+        ws.send(gui_update(server.viewer.gui.control.present, value=True))
+        assert wait_until(lambda: server.viewer.presentation.active(tab), timeout=10)
+        buttons = server.viewer.gui.control.overlay(tab)
+        assert set(buttons) == {"again", "pause", "reset", "push", "stop"} and not buttons["again"].visible
+        summary = finish_an_episode(api)
+        assert wait_until(lambda: buttons["again"].visible, timeout=10), "offered once the episode is over"
+        ws.send(gui_update(buttons["again"], value=True))
+        assert wait_until(lambda: server.session.snapshot()["episode_id"] > summary["id"], timeout=10)
+        assert server.session.snapshot()["outcome"] is None
+        assert wait_until(lambda: not buttons["again"].visible, timeout=10)
