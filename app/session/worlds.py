@@ -28,8 +28,9 @@ log = logging.getLogger(__name__)
 
 WORLD_ID_BYTES = 24
 """Random bytes of a world id (192 bits; at least 128 are asked for)."""
-MAX_WORLDS = 12
-"""Default cap on private worlds running at once (``--max-worlds``; sized by ``bench/class_capacity.py``)."""
+MAX_WORLDS = 10
+"""Default cap on private worlds running at once (``--max-worlds``): what one free core holds at 1x, a
+watched world costing about 9 % of a core by ``bench/class_capacity.py``."""
 WORLDS_PER_CLIENT = 3
 """Default cap on the private worlds one client address holds at once."""
 WORLD_IDLE_S = 600.0

@@ -11,7 +11,8 @@
 * :mod:`app.web.stream`: the websocket of telemetry events;
 * :mod:`app.web.worlds`: private worlds (``/api/worlds``), and every world-scoped route above
   again under ``/api/worlds/{id}/...`` for one of them;
-* :mod:`app.web.class_board`: the instructor's class board (``/class``, ``/api/class/...``).
+* :mod:`app.web.class_board`: the instructor's class board (``/class``, ``/api/class/...``);
+* :mod:`app.web.ladder`: the flight school's rungs, per world and for the class.
 
 Every request passes :class:`app.web.security.RequestGuard` first (Host, Origin, body size).
 The GUI and the API call the same session methods under the same lock, so each sees the
@@ -33,7 +34,20 @@ from fastapi.routing import APIRoute
 from app.access.token import TokenRedactingFilter
 from app.session.limits import MAX_BODY_BYTES
 from app.session.schemas import describe_error, field_ranges
-from app.web import class_board, control, episodes, ghost, lessons, manual, pages, realism, state, stream, worlds
+from app.web import (
+    class_board,
+    control,
+    episodes,
+    ghost,
+    ladder,
+    lessons,
+    manual,
+    pages,
+    realism,
+    state,
+    stream,
+    worlds,
+)
 from app.web.context import WebContext, bearer, context, require_control
 from app.web.security import OneLineFrameErrors, RequestGuard, ServedNames
 
@@ -114,9 +128,9 @@ def create_app(ctx: WebContext, *, served: ServedNames, allowed_origins: Iterabl
     )
     app.state.context = ctx
     app.add_exception_handler(RequestValidationError, validation_error)
-    for module in (pages, state, control, manual, realism, episodes, ghost, lessons, stream, worlds):
+    for module in (pages, state, control, manual, realism, episodes, ghost, lessons, stream, worlds, ladder):
         app.include_router(module.router)
-    world_scoped = (state, control, manual, realism, episodes, ghost, lessons, stream)
+    world_scoped = (state, control, manual, realism, episodes, ghost, lessons, stream, ladder)
     app.include_router(worlds.world_routes(m.router for m in world_scoped))
     app.include_router(worlds.viewer_routes(pages.router, ("/viser/", "/viser")))
     app.include_router(class_board.router)

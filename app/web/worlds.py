@@ -31,7 +31,7 @@ log = logging.getLogger(__name__)
 API_PREFIX = "/api"
 WORLD_API = "/api/worlds/{world_id}"
 WORLD_VIEWER = "/worlds/{world_id}"
-SERVER_WIDE = {"info", "check_access", "model_card"}
+SERVER_WIDE = {"info", "check_access", "model_card", "class_ladder"}
 """Endpoints of the world-scoped routers that describe the server, not a world (not repeated per world)."""
 OPEN = ControlToken(None)
 

@@ -1,0 +1,122 @@
+"""The flight school: a ladder of named starts from the easy start to Table 4 IC 2, each with one
+line on what it teaches, and the best manual score on each rung, per world and for the class.
+
+A rung's start is the easy start (:data:`app.session.limits.EASY_START_FIELDS`) changed in one way,
+or a Table 4 case. An episode counts on a rung when it was flown by hand (``manual``) from that
+rung's start: a named start by its name, an explicit one by its fields.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from app.session.limits import EASY_START, EASY_START_FIELDS
+from app.session.manual import MANUAL
+from sim import params as P
+
+FARTHER_M = 0.5
+"""How much farther the chaser starts on the second rung [m]."""
+SLOW_SPIN = math.radians(1.0)
+FAST_SPIN = math.radians(3.0)
+"""Target spins of the spinning rungs [rad/s]."""
+PORT_RADIUS = float(math.hypot(*P.DOCKING_PORT))
+"""Distance of the docking port from the target's centre [m]."""
+BASE_ACCELERATION = float(P.ACTION_BOUNDS[0])
+"""The largest base acceleration a command asks for [m/s^2]."""
+
+
+@dataclass(frozen=True)
+class Rung:
+    name: str
+    title: str
+    teaches: str
+    start: str | dict
+    """A named start, or explicit fields [m, rad, rad/s]."""
+
+
+def _port_speed(rate: float) -> str:
+    return f"{1000 * abs(rate) * PORT_RADIUS:.1f} mm/s"
+
+
+RUNGS = (
+    Rung(
+        EASY_START,
+        "Easy",
+        "A still target, the arm already in its cone: one short push along the cone's axis, then coast "
+        "(nothing slows a free-floating base once its thrust stops).",
+        EASY_START,
+    ),
+    Rung(
+        "far",
+        "Farther away",
+        f"The same still target {FARTHER_M:g} m farther: only an opposite push stops what a push starts; at the "
+        f"base's {BASE_ACCELERATION:g} m/s² a speed v takes v²/(2·{BASE_ACCELERATION:g}) to stop "
+        f"({0.1**2 / (2 * BASE_ACCELERATION):.2f} m from 0.1 m/s).",
+        {**EASY_START_FIELDS, "x_c": EASY_START_FIELDS["x_c"] - FARTHER_M},
+    ),
+    Rung(
+        "slow-spin",
+        "A slow spin",
+        f"The target turns at {math.degrees(SLOW_SPIN):g} deg/s: its port, {PORT_RADIUS:.2f} m from its centre, moves "
+        f"at ω·r = {_port_speed(SLOW_SPIN)}, and the cone turns with it, so the arm must follow.",
+        {**EASY_START_FIELDS, "qd_t": SLOW_SPIN},
+    ),
+    Rung(
+        "fast-spin",
+        "A faster spin",
+        f"At {math.degrees(FAST_SPIN):g} deg/s the port moves at {_port_speed(FAST_SPIN)}; once joined, the pair "
+        "spins on at h/I, the total angular momentum over the joined inertia (the readout shows both).",
+        {**EASY_START_FIELDS, "qd_t": FAST_SPIN},
+    ),
+    Rung(
+        "ic3",
+        "Table 4 IC 3",
+        f"The paper's third case: the arm folded, the target spinning at "
+        f"{math.degrees(P.TABLE4_INITIAL_CONDITIONS['ic3']['qd_t']):g} deg/s the other way.",
+        "ic3",
+    ),
+    Rung(
+        "ic2",
+        "Table 4 IC 2",
+        f"The paper's second case: the chaser faces away and the target spins at "
+        f"{math.degrees(P.TABLE4_INITIAL_CONDITIONS['ic2']['qd_t']):g} deg/s.",
+        "ic2",
+    ),
+)
+RUNG_NAMES = tuple(r.name for r in RUNGS)
+
+
+def rung(name) -> Rung:
+    """The rung called ``name``, else ValueError naming it."""
+    for r in RUNGS:
+        if r.name == name:
+            return r
+    raise ValueError(f"unknown rung {name!r}; expected one of {RUNG_NAMES}")
+
+
+def rung_of(summary: dict) -> str | None:
+    """The rung an episode summary was flown on by hand, or None."""
+    if summary.get("policy") != MANUAL:
+        return None
+    for r in RUNGS:
+        if isinstance(r.start, str):
+            if summary.get("initial_condition") == r.start:
+                return r.name
+        elif summary.get("initial_condition") == "custom" and _same_fields(summary.get("initial_fields"), r.start):
+            return r.name
+    return None
+
+
+def _same_fields(fields: dict | None, start: dict) -> bool:
+    return fields is not None and all(math.isclose(fields.get(k, math.nan), v, abs_tol=1e-9) for k, v in start.items())
+
+
+def best_per_rung(summaries: list[dict]) -> dict[str, dict | None]:
+    """The best (highest return) manual episode on each rung among ``summaries``: {rung: summary or None}."""
+    best: dict[str, dict | None] = dict.fromkeys(RUNG_NAMES)
+    for summary in summaries:
+        name = rung_of(summary)
+        if name is not None and (best[name] is None or summary["episode_return"] > best[name]["episode_return"]):
+            best[name] = summary
+    return best
