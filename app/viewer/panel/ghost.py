@@ -11,13 +11,7 @@ import viser
 from app.session.ghost import GHOST_GUIDANCE, RECORDED, check_guidance
 from app.session.live import LiveSession
 from app.viewer.notices import for_person
-
-GUIDANCE_LABELS = {
-    "d4pg": "learned (D4PG)",
-    "classical": "classical",
-    "zero": "no guidance",
-    RECORDED: "its own commands",
-}
+from app.viewer.scene.ghost import GUIDANCE_LABELS
 
 
 def ghost_readout(ghost: dict | None) -> str:

@@ -11,14 +11,20 @@ from __future__ import annotations
 
 import viser
 
-from app.session.ghost import GhostFrame
-from app.viewer.panel.ghost import GUIDANCE_LABELS
+from app.session.ghost import RECORDED, GhostFrame
 from app.viewer.scene.bodies import Bodies
 
 GHOST_OPACITY = 0.35
 """Opacity of the ghost's bodies (0: invisible, 1: as the live ones)."""
 GHOST_LIFT = 0.003
 """The ghost is drawn this much above the live bodies [m], so coinciding faces do not flicker."""
+GUIDANCE_LABELS = {
+    "d4pg": "learned (D4PG)",
+    "classical": "classical",
+    "zero": "no guidance",
+    RECORDED: "its own commands",
+}
+"""How the viewer names each guidance a ghost can fly."""
 LABEL_HEIGHT = 0.12
 """Height of the ghost's label above its chaser [m]."""
 
