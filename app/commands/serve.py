@@ -134,6 +134,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=HISTORY_LIMIT,
         help=f"finished episodes kept for download, oldest dropped (default {HISTORY_LIMIT})",
     )
+    add_world_options(parser)
+    parser.set_defaults(func=serve)
+
+
+def add_world_options(parser: argparse.ArgumentParser) -> None:
+    """The private worlds' flags (:class:`app.session.worlds.WorldRegistry`)."""
     parser.add_argument(
         "--max-worlds",
         metavar="N",
@@ -155,7 +161,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=WORLD_IDLE_S,
         help=f"free a private world no tab has shown for this long (default {WORLD_IDLE_S:g} s)",
     )
-    parser.set_defaults(func=serve)
 
 
 def page_urls(server: PlaygroundServer) -> list[str]:
