@@ -20,8 +20,11 @@ from app.access.token import ControlToken, TokenRedactingFilter, is_loopback
 from app.server import PlaygroundServer, ServerOptions
 
 TOKEN = "classroom-secret-42"
-OPEN_POSTS = {"/api/lessons/answer"}
-"""POSTs every tab may send: a student's answer to a lesson's question (it steers nothing)."""
+OPEN_POSTS = {"/api/lessons/answer", "/api/worlds"}
+"""POSTs every tab may send: a student's answer to a lesson's question (it steers nothing), and the
+making of a private world of one's own (tests/app/web/test_worlds_api.py)."""
+WORLD_SCOPED = "/api/worlds/{world_id}/"
+"""A private world's calls: its id is the key, not the token (tests/app/web/test_worlds_api.py)."""
 VIEWPORT = {"width": 1000, "height": 640}
 """Small, so software WebGL keeps up on two cores."""
 
@@ -93,7 +96,7 @@ def test_every_mutating_call_needs_the_token_and_a_refused_one_changes_nothing(c
     session = classroom.session
     session.pause()
     before = session.snapshot()
-    paths = [path for path in post_operations(classroom.url) if path not in OPEN_POSTS]
+    paths = [p for p in post_operations(classroom.url) if p not in OPEN_POSTS and not p.startswith(WORLD_SCOPED)]
     assert {
         "/api/reset",
         "/api/spin",
