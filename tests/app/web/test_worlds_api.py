@@ -13,9 +13,10 @@ import time
 import httpx
 import pytest
 import websockets.sync.client
-from support.sessions import TEST_SESSION, fresh_episode
+from support.sessions import NEAR_THE_EDGE, TEST_SESSION, fresh_episode
 
 from app.server import PlaygroundServer, ServerOptions
+from app.session.limits import MAX_STEPS_PER_REQUEST
 from app.session.worlds import WORLD_ID_BYTES
 
 TOKEN = "worlds-test-token"
@@ -162,3 +163,19 @@ def test_in_classroom_mode_a_student_flies_a_world_without_the_token_but_never_t
         assert student.post(f"/api/worlds/{other.id}/pause", headers=teacher).json()["paused"] is True
         assert student.delete(mine).status_code == 204 and student.get(f"{mine}/state").status_code == 404
         assert classroom.session.snapshot()["policy"] == "zero"  # the class world never changed hands
+
+
+def test_a_manual_run_lands_on_its_own_worlds_leaderboard_only(api):
+    a, b = new_world(api), new_world(api)
+    assert api.post(f"{a}/policy", json={"name": "manual"}).status_code == 200
+    assert api.post(f"{a}/manual/pilot", json={"name": "Ada"}).status_code == 200
+    api.post(f"{a}/pause")
+    assert api.post(f"{a}/reset", json={"initial_conditions": NEAR_THE_EDGE}).status_code == 200
+    push = {"kind": "impulse", "body": "chaser", "impulse_x": -1.0, "impulse_y": 0.0}
+    assert api.post(f"{a}/perturb", json=push).status_code == 200
+    ended = api.post(f"{a}/step", json={"steps": MAX_STEPS_PER_REQUEST}).json()["state"]
+    assert ended["outcome"] == "off_table"
+    (entry,) = api.get(f"{a}/leaderboard").json()["entries"]
+    assert entry["pilot"] == "Ada" and entry["episode_id"] == ended["episode_id"]
+    assert api.get(f"{b}/leaderboard").json()["entries"] == []
+    assert all(e["pilot"] != "Ada" for e in api.get("/api/leaderboard").json()["entries"])
