@@ -169,12 +169,14 @@ class WorldRegistry:
             raise
         return world
 
-    def get(self, world_id) -> World:
-        """The world ``world_id`` (KeyError for any other value); counts as a call."""
+    def get(self, world_id, *, call: bool = True) -> World:
+        """The world ``world_id`` (KeyError for any other value); ``call``: it counts as a call to it
+        (which keeps it from the reaper; the instructor's board looks without calling)."""
         world = self._worlds.get(world_id) if isinstance(world_id, str) else None
         if world is None:
             raise KeyError("no such world")
-        world.last_call = time.monotonic()
+        if call:
+            world.last_call = time.monotonic()
         return world
 
     def worlds(self) -> list[World]:

@@ -108,7 +108,7 @@ def board(worlds: WorldsWeb = Depends(worlds_of)):
 def picture(world: str, worlds: WorldsWeb = Depends(worlds_of)):
     """A small picture of a world now (JPEG, top view of the table); 404 for an unknown world."""
     try:
-        found = worlds.registry.get(world)
+        found = worlds.registry.get(world, call=False)
     except KeyError:
         raise HTTPException(404, "Not Found") from None
     frame = found.session.frame()
@@ -121,7 +121,7 @@ def spotlight(body: SpotlightRequest, worlds: WorldsWeb = Depends(worlds_of)):
     """Make the class world's view follow a private world (null: the class world again)."""
     if body.world is not None:
         try:
-            worlds.registry.get(body.world)
+            worlds.registry.get(body.world, call=False)
         except KeyError:
             raise HTTPException(404, "Not Found") from None
     worlds.registry.spotlight = body.world

@@ -75,6 +75,13 @@ def test_an_unwatched_world_is_paused_then_freed_its_episodes_kept_for_the_class
         worlds.attach(world)  # the tab came back (a reload): it flies on
         assert not world.session.snapshot()["paused"]
         worlds.detach(world)
+        left = world.last_call
+        time.sleep(0.01)
+        worlds.get(world.id, call=False)  # the instructor's board looks: that keeps no world
+        assert world.last_call == left
+        worlds.get(world.id)  # a call does
+        assert world.last_call > left
+        world.last_call = left
         assert worlds.reap(t0 + 30) == []
         assert worlds.reap(t0 + 61 + UNWATCHED_PAUSE_S) == [world] and worlds.worlds() == []
         assert not world.session.running
