@@ -9,7 +9,7 @@ session, its viewer, an open token: the id is the key), any other path the class
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from fastapi import Depends, HTTPException
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -21,11 +21,15 @@ from app.lessons.runner import LessonRunner
 from app.session.live import LiveSession
 from app.web.broadcast import Broadcaster
 
-if TYPE_CHECKING:
-    from app.web.worlds import WorldsWeb
-
 WORLD_PARAMETER = "world_id"
 """The path parameter naming a private world."""
+
+
+class WorldContexts(Protocol):
+    """What :func:`context` needs of the private worlds (:class:`app.web.worlds.WorldsWeb`): the
+    context of the world an id names, or None."""
+
+    def context(self, world_id: str) -> WebContext | None: ...
 
 
 @dataclass(frozen=True)
@@ -44,7 +48,7 @@ class WebContext:
     broadcaster: Broadcaster
     present: bool = False
     lessons: LessonRunner | None = None
-    worlds: WorldsWeb | None = None
+    worlds: WorldContexts | None = None
 
 
 def context(connection: HTTPConnection) -> WebContext:
