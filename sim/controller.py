@@ -81,7 +81,11 @@ class TrackingController:
     (1 - gain) per step; it is integrated in force rather than acceleration because friction
     acts at one joint while its acceleration spreads over the whole chain (through M^-1). Axes
     whose effort was saturated over the last step are not integrated (anti-windup), nor is the
-    first step of an episode (no previous rate). ``gain`` = 0 is :func:`control_effort` bit for bit.
+    first step of an episode (no previous rate); a joint measured within
+    :data:`sim.params.TRACKING_LIMIT_MARGIN` of its +/-90 deg limit has its correction dropped,
+    since there the shortfall is the limit's doing (the analytic model's clamp zeroes the rate) and
+    integrating it would push the joint into the limit and hold it there. ``gain`` = 0 is
+    :func:`control_effort` bit for bit.
 
     ``reset(mask)`` forgets the state of the environments in ``mask`` (a new episode).
     """
@@ -107,6 +111,7 @@ class TrackingController:
         shortfall = self._target - (qd - self._qd) / self.dt
         self.correction += np.where(self._free, self.gain * mass_times(q, shortfall), 0.0)
         np.clip(self.correction, -P.EFFORT_LIMITS, P.EFFORT_LIMITS, out=self.correction)
+        self.correction[:, 3:][np.abs(q[:, 3:]) >= P.JOINT_LIMIT - P.TRACKING_LIMIT_MARGIN] = 0.0
         target = gate_action(qd, action)
         u = feedforward_effort(q, qd, target, self.dt) + self.correction
         self._free = np.abs(u) < P.EFFORT_LIMITS

@@ -101,6 +101,9 @@ VELOCITY_LIMITS = np.array([0.1, 0.1, 15 * DEG, 30 * DEG, 30 * DEG, 30 * DEG])
 """Velocity gate of the controller [m/s, m/s, rad/s x4] (paper Table 2)."""
 JOINT_LIMIT = math.pi / 2
 """Arm joint position limit |q_i| <= pi/2 [rad] (paper Table 2)."""
+TRACKING_LIMIT_MARGIN = math.radians(5.0)
+"""The controller's tracking feedback drops its correction on a joint within this of its limit [rad]
+(sim.controller.TrackingController)."""
 COULOMB_SMOOTHING_SPEED = 0.03
 """v_s of the analytic model's joint Coulomb friction c tanh(qd / v_s) [rad/s] (sim.randomisation):
 small against the joints' 0.52 rad/s limit, large enough for RK4 at 0.1 s sub-steps."""

@@ -117,9 +117,9 @@ def test_bearing_drag_decays_the_velocities_as_in_the_twin():
     """Coasting 20 s from a base push: the drag's share of the base velocity and of the target's
     spin is exp(-k t) in the analytic model to 1e-6 and in the twin within 1e-4."""
     decay = math.exp(-LAB_BEARING_DRAG["bearing_drag_rate"] * 100 * P.CONTROL_DT)
-    ratio = (
-        analytic(Randomisation(bearing_drag=1, fixed=True), 100, True)[-1] / analytic(Randomisation(), 100, True)[-1]
-    )
-    twin_ratio = twin("bearing_drag", 100, True)[-1] / twin("ideal", 100, True)[-1]
+    idx = [6, 7, 17]  # base velocity x, y; target spin (the rest start at zero)
+    drag = analytic(Randomisation(bearing_drag=1, fixed=True), 100, True)[-1, idx]
+    ratio = drag / analytic(Randomisation(), 100, True)[-1, idx]
+    twin_ratio = twin("bearing_drag", 100, True)[-1, idx] / twin("ideal", 100, True)[-1, idx]
     for r, tol in ((ratio, 1e-6), (twin_ratio, 1e-4)):
-        assert r[[6, 7, 17]] == pytest.approx(decay, abs=tol)
+        assert r == pytest.approx(decay, abs=tol)

@@ -127,3 +127,20 @@ def test_bad_gains_are_refused_in_both_simulators(bad):
         CaptureEnv(1, tracking_gain=bad)
     with pytest.raises(ValueError, match="tracking_gain"):
         TwinWorld(config=TwinConfig(tracking_gain=bad))
+
+
+def test_the_correction_is_dropped_near_a_joint_limit():
+    """A joint held on its limit (the analytic clamp zeroes its rate) would otherwise integrate the
+    limit's stop as a shortfall and push into the limit harder at every step."""
+    c = TrackingController(2, 1.0)
+    q = np.zeros((2, 6))
+    q[1, 4] = P.JOINT_LIMIT  # env 1: joint 2 on its limit
+    qd = np.zeros((2, 6))
+    a = np.tile(0.5 * P.ACTION_BOUNDS, (2, 1))
+    c(q, qd, a)
+    c(q, qd, a)  # nothing moved: a full shortfall on every axis
+    assert (np.abs(c.correction[0, 3:5]) > 0).all()  # (joint 3's tiny motor saturates: not integrated)
+    assert c.correction[1, 4] == 0.0 and abs(c.correction[1, 3]) > 0
+    q[1, 4] = P.JOINT_LIMIT - P.TRACKING_LIMIT_MARGIN - 1e-3
+    c(q, qd, a)
+    assert c.correction[1, 4] != 0.0
