@@ -69,6 +69,10 @@ def check_tracking_gain(gain) -> float:
     return float(gain)
 
 
+TRACKED_AXES = np.array([False, False, False, True, True, True])
+"""The axes the tracking feedback integrates: the arm's three joints (see :class:`TrackingController`)."""
+
+
 class TrackingController:
     """The feed-forward controller of N environments with an integral of the acceleration error.
 
@@ -86,6 +90,11 @@ class TrackingController:
     since there the shortfall is the limit's doing (the analytic model's clamp zeroes the rate) and
     integrating it would push the joint into the limit and hold it there. ``gain`` = 0 is
     :func:`control_effort` bit for bit.
+
+    Only the arm's joints are integrated (:data:`TRACKED_AXES`): the base's measured rates carry the
+    motion capture's noise, 5 mm/s per step, i.e. 0.025 m/s^2 in an acceleration differenced over
+    0.2 s, more than the base's whole 0.02 m/s^2 action bound, and integrating it cost captures under
+    ``spot-lab`` (docs/realism.md); the joints' encoders give 0.0175 rad/s^2 against 0.1.
 
     ``reset(mask)`` forgets the state of the environments in ``mask`` (a new episode).
     """
@@ -109,7 +118,7 @@ class TrackingController:
         if self.gain == 0.0:
             return control_effort(q, qd, action, self.dt)
         shortfall = self._target - (qd - self._qd) / self.dt
-        self.correction += np.where(self._free, self.gain * mass_times(q, shortfall), 0.0)
+        self.correction += np.where(self._free & TRACKED_AXES, self.gain * mass_times(q, shortfall), 0.0)
         np.clip(self.correction, -P.EFFORT_LIMITS, P.EFFORT_LIMITS, out=self.correction)
         self.correction[:, 3:][np.abs(q[:, 3:]) >= P.JOINT_LIMIT - P.TRACKING_LIMIT_MARGIN] = 0.0
         target = gate_action(qd, action)
