@@ -28,18 +28,32 @@ CHASER_MASS = float(P.BODY_MASSES.sum())
 """Base and arm together [kg]."""
 
 
-def fly(policy: str, start, *, push_at: float | None = None, impulse=(0.0, 0.0), target_spin=None) -> ControlStep:
-    """``policy`` from ``start`` to the episode's end; at ``push_at`` [s] the chaser's base is given
-    ``impulse`` [N s] and the perturbation logged, as the session's impulse does."""
-    world = TwinWorld()
+def fly(
+    policy: str,
+    start,
+    *,
+    push_at: float | None = None,
+    impulse=(0.0, 0.0),
+    target_spin=None,
+    realism: str = "ideal",
+    commands: tuple[tuple[float, tuple], ...] = (),
+) -> ControlStep:
+    """``policy`` from ``start`` to the episode's end in the twin under ``realism``; at ``push_at``
+    [s] the chaser's base is given ``impulse`` [N s] and the perturbation logged, as the session's
+    impulse does; with ``manual``, each (time [s], desired accelerations (6,)) of ``commands`` is
+    held from that time on, as a person's keys are."""
+    world = TwinWorld(realism=realism)
     control = ControlStep(world, Guidance(policy), EpisodeHistory(3), lambda event: None)
     control.begin_episode(Starts().begin(world, start, None, target_spin, policy))
     per_step = world.config.substeps_per_step
+    pending = list(commands)
     while control.episode.phase is Phase.RUNNING:
         if push_at is not None and world.time >= push_at:
             world.apply_impulse("chaser", np.array(impulse))
             control.perturbed("impulse", body="chaser", impulse=list(impulse))
             push_at = None
+        while pending and world.time >= pending[0][0]:
+            control.guidance.manual.set_command(pending.pop(0)[1])
         control.advance(per_step)
     return control
 
@@ -94,6 +108,37 @@ def test_a_timeout_gives_the_closest_approach_and_what_held_it_back():
     assert f"the target spun at {math.degrees(spin):+.1f}\xa0°/s, beyond the" in why
     assert "the `zero` policy never thrusts" in why
     assert "plume" not in why and "friction" not in why, "the ideal twin has neither"
+
+
+def test_a_timeout_under_plumes_names_their_impulse_on_the_target():
+    """A base fired away from the target for 1 s (its jets' exhaust toward the target), then
+    braked, then left to coast: the plumes of the first burst push the target."""
+    away, brake = P.ACTION_BOUNDS[0], -P.ACTION_BOUNDS[0]
+    commands = ((0.0, (-away, 0, 0, 0, 0, 0)), (1.0, (-brake, 0, 0, 0, 0, 0)), (2.0, (0, 0, 0, 0, 0, 0)))
+    control = fly("manual", fields(), realism="plume", commands=commands)
+    summary = control.episode.summary
+    assert summary["outcome"] == "timeout", summary
+    impulse = control.world.lab_readout()["linear_impulse"]["plume"]
+    plume = 1000 * float(np.hypot(*impulse))
+    assert plume > 1.0, "the burst's plumes reached the target"
+    assert f"the thruster plumes pushed the target with {plume:.1f}\xa0mN·s" in summary["why"], summary["why"]
+    assert "friction" not in summary["why"] and "beyond the" not in summary["why"]
+
+
+def test_a_timeout_under_joint_friction_names_the_arms_tracking_error():
+    """The shoulder commanded gently for the whole episode: the joints' Coulomb friction holds it
+    back, and the line gives by how much, from the recorded rates."""
+    gentle = 0.2 * P.ACTION_BOUNDS[3]
+    commands = ((0.0, (0, 0, 0, gentle, -gentle, gentle)),)
+    control = fly("manual", fields(), realism="joint_friction", commands=commands)
+    summary, records = control.episode.summary, control.episode.records
+    assert summary["outcome"] == "timeout", summary
+    rates = np.array([[r[k] for k in ("qd1", "qd2", "qd3")] for r in records])  # [rad/s]
+    desired = np.array([[r[k] for k in ("a_1", "a_2", "a_3")] for r in records])[1:]  # [rad/s^2]
+    share = np.mean(np.abs(np.diff(rates, axis=0) / P.CONTROL_DT - desired)) / np.mean(np.abs(desired))
+    assert share > 0.25, "friction held the joints well short of their command"
+    assert f"the arm's joints missed their commanded accelerations by {100 * share:.0f} %" in summary["why"]
+    assert "plume" not in summary["why"]
 
 
 def test_the_line_reaches_the_api_the_notice_the_overlay_and_the_episode_list():
