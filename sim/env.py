@@ -20,8 +20,13 @@ steps. ``info`` holds, per environment: ``outcome`` (:class:`~sim.task.Outcome` 
 post-step state (at capture: the combined body's spin), ``docking_distance`` [m],
 ``target_spin`` [rad/s], ``episode_return`` and ``episode_length`` (for finished envs),
 ``task_reward`` (the unshaped reward), ``strengths`` (the episode's randomisation factors,
-(N, 6) in :data:`sim.randomisation.FACTORS` order, zeros without randomisation), ``effort`` (the controller's effort u held over the
-step, (N, 6) [N, N m]) and, with ``auto_reset``, ``final_observation``.
+(N, 9) in :data:`sim.randomisation.FACTORS` order, zeros without randomisation), ``effort`` (the
+controller's effort u held over the step, (N, 6) [N, N m]) and, with ``auto_reset``,
+``final_observation``.
+
+With the thrusters, their plumes or the centre-of-mass offsets randomised, a step is flown as two
+0.1 s modulation periods, each with its own effort and plume push (:mod:`sim.thrust_effects`), and
+the target moves as a free body about its centre of mass; ``substeps`` must then be even.
 """
 
 from __future__ import annotations
@@ -38,14 +43,21 @@ from sim.randomisation import (
     NO_RANDOMISATION,
     Randomisation,
     VariableDelay,
+    advance_offset_target,
     advance_target,
     drag_rates,
     external_force,
+    impulse_bits,
+    plume_efficiencies,
     randomisation_generator,
     slope_accelerations,
 )
 from sim.realism import LAB_DELAY, LAB_TARGET_MASS, ActionDelay, Realism, get_realism, realism_generator
 from sim.task import Outcome, evaluate, observe
+from sim.thrust_effects import base_effort, plume_force
+
+PERIODS_PER_STEP = round(P.CONTROL_DT / P.THRUSTER_MODULATION_PERIOD)
+"""Modulation periods per guidance step."""
 
 
 class CaptureEnv:
@@ -124,6 +136,11 @@ class CaptureEnv:
                 f"({', '.join(self.realism.twin_physics)}); fly it in the pymunk twin (sim.twin.TwinWorld)"
             )
         randomisation.check_compatible(self.realism)
+        if randomisation.in_periods and self.substeps % PERIODS_PER_STEP:
+            raise ValueError(
+                f"substeps must be a multiple of {PERIODS_PER_STEP} (the modulation periods of a step) with the "
+                f"thrusters, plume or centre-of-mass offsets randomised, got {substeps!r}"
+            )
         self.randomisation = randomisation
         self.despin_penalty = float(despin_penalty)
         self.despin_penalty_cap = float(despin_penalty_cap)
@@ -144,7 +161,9 @@ class CaptureEnv:
         self.target_scale = np.ones((n, 2))
         """Per-episode factors on the target's mass and inertia (N, 2), from the realism condition."""
         self.strengths = np.zeros((n, len(FACTORS)))
-        """Per-episode randomisation factors (N, 6) in :data:`sim.randomisation.FACTORS` order."""
+        """Per-episode randomisation factors (N, 9) in :data:`sim.randomisation.FACTORS` order."""
+        self.com_offsets = np.zeros((n, 2, 2))
+        """Per-episode centre-of-mass offsets (N, 2, 2) [m]: the chaser's, the target's, in their body frames."""
         self.slope_direction = np.zeros(n)
         """Per-episode direction of the randomised table slope (N,) [rad]."""
         if randomisation.action_delay > 0:
@@ -200,6 +219,8 @@ class CaptureEnv:
             return
         f, self.slope_direction[mask] = r.draw(self.randomisation_rng, k)
         self.strengths[mask] = f
+        if r.com_offset > 0:
+            self.com_offsets[mask] = r.draw_offsets(self.randomisation_rng, f)
         if r.target_mass > 0:
             spread = f[:, 2:3] * LAB_TARGET_MASS["target_mass_spread"]
             self.target_scale[mask] = 1.0 + spread * self.randomisation_rng.uniform(-1.0, 1.0, size=(k, 2))
@@ -232,6 +253,40 @@ class CaptureEnv:
             raise ValueError(f"action[{bad[0]}, {bad[1]}] = {a[tuple(bad)]} is not finite")
         return np.clip(a, -P.ACTION_BOUNDS, P.ACTION_BOUNDS)
 
+    def _fly(self, u: np.ndarray) -> None:
+        """Hold the effort u (N, 6) over the step: the chaser integrated, the target moved."""
+        force = external_force(self.strengths, self.slope_direction) if self.randomisation.forces else None
+        self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps, force)
+        if self.randomisation.table_slope > 0 or self.randomisation.bearing_drag > 0:
+            g = slope_accelerations(self.strengths, self.slope_direction)
+            advance_target(self.target_pose, self.target_vel, g, drag_rates(self.strengths), P.CONTROL_DT)
+        else:
+            self.target_pose += self.target_vel * P.CONTROL_DT
+
+    def _fly_periods(self, u: np.ndarray) -> None:
+        """The step as modulation periods: each one's base effort (thrusters, the chaser's offset) at
+        its start held over it, and the target a free body under the plume, slope and drag."""
+        force = external_force(self.strengths, self.slope_direction) if self.randomisation.forces else None
+        g = slope_accelerations(self.strengths, self.slope_direction)
+        k = drag_rates(self.strengths)
+        bits, efficiency = impulse_bits(self.strengths), plume_efficiencies(self.strengths)
+        mass = P.TARGET_MASS * self.target_scale[:, 0:1]
+        inertia = P.TARGET_INERTIA * self.target_scale[:, 1]
+        period = P.CONTROL_DT / PERIODS_PER_STEP
+        for _ in range(PERIODS_PER_STEP):
+            effort, thrust = base_effort(self.q, u, bits, self.com_offsets[:, 0])
+            push = plume_force(self.q, self.target_pose, thrust, efficiency, self.com_offsets[:, 1])
+            self.q, self.qd = integrate(self.q, self.qd, effort, period, self.substeps // PERIODS_PER_STEP, force)
+            advance_offset_target(
+                self.target_pose,
+                self.target_vel,
+                g + push[:, :2] / mass,
+                k,
+                period,
+                push[:, 2] / inertia,
+                self.com_offsets[:, 1],
+            )
+
     def step(self, actions):
         """Advance every environment by one 0.2 s guidance step.
 
@@ -246,17 +301,11 @@ class CaptureEnv:
             self._measure()
         q_measured, qd_measured = self.measured[:2]
         u = self.controller(q_measured, qd_measured, self.delay(a))
-        if self.randomisation.forces:
-            force = external_force(self.strengths, self.slope_direction)
-            self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps, force)
+        if self.randomisation.in_periods:
+            self._fly_periods(u)
         else:
-            self.q, self.qd = integrate(self.q, self.qd, u, P.CONTROL_DT, self.substeps)
+            self._fly(u)
         clamped = clamp_joints(self.q, self.qd)
-        if self.randomisation.table_slope > 0 or self.randomisation.bearing_drag > 0:
-            g = slope_accelerations(self.strengths, self.slope_direction)
-            advance_target(self.target_pose, self.target_vel, g, drag_rates(self.strengths), P.CONTROL_DT)
-        else:
-            self.target_pose += self.target_vel * P.CONTROL_DT
         self.steps += 1
 
         result = evaluate(

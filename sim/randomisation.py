@@ -21,6 +21,15 @@ Imperfections (each a field of :class:`Randomisation`, its f_max; 0 = off):
 * ``table_slope``: every body, the target's included, accelerates at f x ``LAB_SLOPE['table_slope']``
   along a direction drawn per episode uniformly in [-pi, pi) (``LAB_SLOPE``'s own with ``fixed``).
 * ``bearing_drag``: every body's velocities decay at f x ``LAB_BEARING_DRAG['bearing_drag_rate']``.
+* ``thruster_quantisation``: the base's force and torque come from the eight on/off thrusters,
+  allocated per modulation period with a minimum impulse bit of f x
+  :data:`sim.params.MINIMUM_IMPULSE_BIT` (:mod:`sim.thruster_allocation`).
+* ``plume``: the jets push the target with an efficiency of f x ``LAB_PLUME['plume_efficiency']``;
+  the target, prescribed without it, becomes a free body pushed along them (:mod:`sim.thrust_effects`).
+* ``com_offset``: each platform's centre of mass f x ``LAB_COM_OFFSET``'s distance off its geometric
+  centre, in a direction drawn per episode and per platform uniformly (the lab's own with ``fixed``):
+  the target spins about it, so its geometric centre circles it, and the base's force acts
+  through it.
 
 A uniform acceleration g of every body is the generalised force M(q) [g, 0, 0, 0, 0] on the
 chaser, and a drag -k m v, -k I w on each body is -k M(q) qd (``docs/realism.md``, "In the analytic
@@ -41,8 +50,10 @@ from sim import params as P
 from sim.dynamics import mass_times
 from sim.realism import (
     LAB_BEARING_DRAG,
+    LAB_COM_OFFSET,
     LAB_DELAY,
     LAB_JOINT_FRICTION,
+    LAB_PLUME,
     LAB_SENSOR_NOISE,
     LAB_SLOPE,
     LAB_TARGET_MASS,
@@ -64,6 +75,9 @@ _LAB_VALUES = {
     "joint_friction": LAB_JOINT_FRICTION,
     "table_slope": {"table_slope": LAB_SLOPE["table_slope"]},
     "bearing_drag": LAB_BEARING_DRAG,
+    "thruster_quantisation": {"minimum_impulse_bit": P.MINIMUM_IMPULSE_BIT},
+    "plume": LAB_PLUME,
+    "com_offset": LAB_COM_OFFSET,
 }
 """For every field of :class:`Randomisation`, the lab values of :mod:`sim.realism` it scales."""
 
@@ -88,6 +102,9 @@ class Randomisation:
     joint_friction: float = 0.0
     table_slope: float = 0.0
     bearing_drag: float = 0.0
+    thruster_quantisation: float = 0.0
+    plume: float = 0.0
+    com_offset: float = 0.0
     fixed: bool = False
 
     def __post_init__(self):
@@ -101,7 +118,7 @@ class Randomisation:
             if not (math.isfinite(value) and 0.0 <= value <= top):
                 raise ValueError(f"randomisation {name} must be in [0, {top:g}], got {value!r}")
             for setting, lab in _LAB_VALUES[name].items():
-                level, largest = LEVELS[setting], float(np.max(lab))
+                level, largest = LEVELS[setting], float(np.max(np.abs(lab)))
                 if value * largest > level.high:
                     raise ValueError(
                         f"randomisation {name} = {value!r} puts {setting} at {value * largest:g} {level.unit}, "
@@ -119,6 +136,11 @@ class Randomisation:
     def forces(self) -> bool:
         """Whether a generalised force acts inside the integration (friction, slope or drag)."""
         return self.joint_friction > 0 or self.table_slope > 0 or self.bearing_drag > 0
+
+    @property
+    def in_periods(self) -> bool:
+        """Whether a guidance step is flown in modulation periods (thrusters, plume or offsets)."""
+        return self.thruster_quantisation > 0 or self.plume > 0 or self.com_offset > 0
 
     @property
     def max_delay_steps(self) -> int:
@@ -146,7 +168,7 @@ class Randomisation:
             )
 
     def draw(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Factors (n, 6) in :data:`FACTORS` order, each U(0, f_max) (f_max itself when ``fixed``; a
+        """Factors (n, 9) in :data:`FACTORS` order, each U(0, f_max) (f_max itself when ``fixed``; a
         field at zero gives zeros, no draw), and the slope directions (n,) [rad]."""
         out = np.zeros((n, len(FACTORS)))
         for j, name in enumerate(FACTORS):
@@ -156,6 +178,19 @@ class Randomisation:
         if self.table_slope > 0 and not self.fixed:
             direction = rng.uniform(-math.pi, math.pi, size=n)
         return out, direction
+
+    def draw_offsets(self, rng: np.random.Generator, factors: np.ndarray) -> np.ndarray:
+        """Centre-of-mass offsets (n, 2, 2) [m]: the chaser's and the target's, each in its body frame,
+        ``LAB_COM_OFFSET``'s vectors times the factor and turned by an angle drawn in [-pi, pi) per
+        platform (not turned with ``fixed``)."""
+        lab = np.array([LAB_COM_OFFSET["chaser_com_offset"], LAB_COM_OFFSET["target_com_offset"]])
+        f = factors[:, FACTORS.index("com_offset"), None, None]
+        if self.fixed or self.com_offset == 0:
+            return f * lab[None]
+        turn = rng.uniform(-math.pi, math.pi, size=(len(factors), 2))
+        c, s = np.cos(turn), np.sin(turn)
+        turned = np.stack([c * lab[:, 0] - s * lab[:, 1], s * lab[:, 0] + c * lab[:, 1]], axis=-1)
+        return f * turned
 
 
 FACTORS = tuple(f.name for f in fields(Randomisation) if f.name != "fixed")
@@ -171,19 +206,29 @@ def randomisation_generator(seed: int | None) -> np.random.Generator:
 
 
 def slope_accelerations(factors: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """Every body's slope acceleration (N, 2) [m/s^2] from the factors (N, 6) and directions (N,)."""
+    """Every body's slope acceleration (N, 2) [m/s^2] from the factors (N, 9) and directions (N,)."""
     a = factors[:, FACTORS.index("table_slope")] * LAB_SLOPE["table_slope"]
     return a[:, None] * np.stack([np.cos(direction), np.sin(direction)], axis=1)
 
 
 def drag_rates(factors: np.ndarray) -> np.ndarray:
-    """Every body's drag rate k (N,) [1/s] from the factors (N, 6)."""
+    """Every body's drag rate k (N,) [1/s] from the factors (N, 9)."""
     return factors[:, FACTORS.index("bearing_drag")] * LAB_BEARING_DRAG["bearing_drag_rate"]
+
+
+def impulse_bits(factors: np.ndarray) -> np.ndarray:
+    """Each env's minimum impulse bit (N,) [N s] from the factors (N, 9) (0: the ideal base force)."""
+    return factors[:, FACTORS.index("thruster_quantisation")] * P.MINIMUM_IMPULSE_BIT
+
+
+def plume_efficiencies(factors: np.ndarray) -> np.ndarray:
+    """Each env's plume efficiency (N,) [-] from the factors (N, 9) (0: no plume)."""
+    return factors[:, FACTORS.index("plume")] * LAB_PLUME["plume_efficiency"]
 
 
 def external_force(factors: np.ndarray, direction: np.ndarray):
     """The generalised force (q, qd) -> (N, 6) [N, N m] of the friction, slope and drag of the
-    factors (N, 6) and slope directions (N,), for :func:`sim.dynamics.integrate`."""
+    factors (N, 9) and slope directions (N,), for :func:`sim.dynamics.integrate`."""
     friction = factors[:, FACTORS.index("joint_friction"), None]
     coulomb, viscous = friction * LAB_COULOMB, friction * LAB_VISCOUS
     uniform = np.zeros((len(factors), 6))
@@ -198,9 +243,18 @@ def external_force(factors: np.ndarray, direction: np.ndarray):
     return force
 
 
-def advance_target(target_pose: np.ndarray, target_vel: np.ndarray, g: np.ndarray, k: np.ndarray, dt: float) -> None:
+def advance_target(
+    target_pose: np.ndarray,
+    target_vel: np.ndarray,
+    g: np.ndarray,
+    k: np.ndarray,
+    dt: float,
+    angular: np.ndarray | None = None,
+) -> None:
     """Move the free target (pose and velocity (N, 3), in place) over ``dt`` [s] under the slope
-    acceleration ``g`` (N, 2) [m/s^2] and the drag rate ``k`` (N,) [1/s], exactly: v' = g - k v."""
+    acceleration ``g`` (N, 2) [m/s^2] (and any other constant one of its centre of mass), the
+    angular acceleration ``angular`` (N,) [rad/s^2] if given and the drag rate ``k`` (N,) [1/s],
+    exactly: v' = g - k v. The pose is its centre of mass' (:func:`advance_offset_target`)."""
     decay = np.exp(-k * dt)
     # (1 - e^(-k dt)) / k, and its k -> 0 limit dt
     span = np.divide(-np.expm1(-k * dt), k, out=np.full_like(k, dt), where=k > 0)
@@ -208,9 +262,24 @@ def advance_target(target_pose: np.ndarray, target_vel: np.ndarray, g: np.ndarra
     ramp = np.divide(dt - span, k, out=np.full_like(k, 0.5 * dt * dt), where=k > 0)
     accel = np.zeros_like(target_vel)
     accel[:, :2] = g
+    if angular is not None:
+        accel[:, 2] = angular
     target_pose += target_vel * span[:, None] + accel * ramp[:, None]
     target_vel *= decay[:, None]
     target_vel += accel * span[:, None]
+
+
+def advance_offset_target(target_pose, target_vel, g, k, dt, angular, offset) -> None:
+    """:func:`advance_target` for a target whose centre of mass sits at ``offset`` (N, 2) [m] in its
+    body frame: ``target_pose`` (N, 3) is its geometric centre's (the docking port's frame), which
+    circles the centre of mass as it spins; ``target_vel`` (N, 3) is the centre of mass'."""
+    c, s = np.cos(target_pose[:, 2]), np.sin(target_pose[:, 2])
+    target_pose[:, 0] += c * offset[:, 0] - s * offset[:, 1]
+    target_pose[:, 1] += s * offset[:, 0] + c * offset[:, 1]
+    advance_target(target_pose, target_vel, g, k, dt, angular)
+    c, s = np.cos(target_pose[:, 2]), np.sin(target_pose[:, 2])
+    target_pose[:, 0] -= c * offset[:, 0] - s * offset[:, 1]
+    target_pose[:, 1] -= s * offset[:, 0] + c * offset[:, 1]
 
 
 class VariableDelay:

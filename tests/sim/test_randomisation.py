@@ -10,7 +10,7 @@ import pytest
 
 from sim import params as P
 from sim.env import CaptureEnv
-from sim.randomisation import LAB_NOISE_STD, NO_RANDOMISATION, Randomisation, VariableDelay
+from sim.randomisation import FACTORS, LAB_NOISE_STD, NO_RANDOMISATION, Randomisation, VariableDelay
 from sim.realism import LAB_TARGET_MASS, REALISM
 
 
@@ -39,7 +39,7 @@ def test_each_env_draws_its_own_strengths_per_episode():
     r = Randomisation(sensor_noise=2.0, action_delay=2.0, target_mass=2.0)
     env = CaptureEnv(400, seed=1, randomisation=r)
     env.reset()
-    assert env.strengths.shape == (400, 6) and (env.strengths[:, 3:] == 0).all()
+    assert env.strengths.shape == (400, len(FACTORS)) and (env.strengths[:, 3:] == 0).all()
     f = env.strengths[:, :3]
     assert (f >= 0).all() and (f <= 2).all()
     assert abs(f.mean() - 1.0) < 0.1 and len(np.unique(f[:, 0])) == 400

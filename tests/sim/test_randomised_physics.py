@@ -8,28 +8,16 @@ import math
 
 import numpy as np
 import pytest
+from support.trajectories import IC, scripted_action
 
 from sim import params as P
 from sim.env import CaptureEnv
-from sim.initial_conditions import InitialConditions
 from sim.randomisation import FACTORS, MAX_FRICTION_FACTOR, Randomisation
 from sim.realism import LAB_BEARING_DRAG, LAB_SLOPE
 from sim.twin import TwinWorld
 
-IC = InitialConditions.table4("ic1")
 PUSH = np.array([0.02, -0.01])
 """Initial base velocity of the coasting runs [m/s]."""
-
-
-def scripted_action(k: int) -> np.ndarray:
-    """Sines at 30 % of the bounds (6,): 12 s periods on the base, 8 s on the joints."""
-    t = k * P.CONTROL_DT
-    phase = np.array([0.0, 1.0, 2.0])
-    return (
-        0.3
-        * P.ACTION_BOUNDS
-        * np.concatenate([np.sin(2 * math.pi * t / 12 + phase), np.sin(2 * math.pi * t / 8 + phase)])
-    )
 
 
 def analytic(randomisation: Randomisation, steps: int, coast: bool = False) -> np.ndarray:

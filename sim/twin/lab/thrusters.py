@@ -1,6 +1,6 @@
-"""The platforms' eight on/off air thrusters: their layout, the control allocation and the pulse schedule.
+"""The platforms' eight on/off air thrusters in the twin: the control allocation and the pulse schedule.
 
-Layout (the lab's is not published; this is the usual design, a modelling choice)
+Layout (:data:`sim.jets.LAYOUT`, shared with the analytic model; re-exported here)
 ---------------------------------------------------------------------------------
 A pair of thrusters at each corner of the 0.3 m square, each exhausting along one of the two sides
 that meet there, away from the platform. Two thrusters push along each of +x, -x, +y, -y of the body
@@ -37,54 +37,15 @@ from __future__ import annotations
 
 import functools
 import itertools
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import lsq_linear, nnls
 
 from sim import params as P
+from sim.jets import LAYOUT, ThrusterLayout
 
 FUEL_WEIGHT = 1e-3
 """epsilon: weight of the fuel row relative to the wrench rows [-] (its bias on the wrench is ~epsilon^2)."""
-
-
-@dataclass(frozen=True)
-class ThrusterLayout:
-    """Thruster nozzles in the platform's body frame, origin at its geometric centre.
-
-    positions (K, 2) [m]; directions (K, 2): unit direction of each thruster's force on the platform
-    (its plume leaves the other way); names (K,).
-    """
-
-    positions: np.ndarray
-    directions: np.ndarray
-    names: tuple[str, ...]
-
-    @classmethod
-    def corner_pairs(cls, half_side: float = P.PLATFORM_HALF_SIDE) -> ThrusterLayout:
-        """Two thrusters at each corner, exhausting outward along the two sides that meet there."""
-        positions, directions, names = [], [], []
-        for cx, cy in ((1, 1), (-1, 1), (-1, -1), (1, -1)):
-            for axis in (0, 1):
-                force = np.zeros(2)
-                force[axis] = -(cx, cy)[axis]  # the plume leaves outward along the side
-                positions.append((cx * half_side, cy * half_side))
-                directions.append(force)
-                names.append(
-                    f"{'+-'[int(force[axis] < 0)]}{'xy'[axis]} at ({cx * half_side:+.2f}, {cy * half_side:+.2f})"
-                )
-        return cls(np.array(positions, dtype=float), np.array(directions, dtype=float), tuple(names))
-
-    def wrench_matrix(self, com_offset=(0.0, 0.0)) -> np.ndarray:
-        """(3, K): force (x, y) and torque about the centre of mass at ``com_offset`` (2,) [m], per unit thrust."""
-        r = self.positions - np.asarray(com_offset, dtype=float)
-        d = self.directions
-        return np.stack([d[:, 0], d[:, 1], r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0]])
-
-
-LAYOUT = ThrusterLayout.corner_pairs()
-"""The layout of both platforms (:data:`sim.params.THRUSTERS_PER_PLATFORM` thrusters)."""
-assert len(LAYOUT.names) == P.THRUSTERS_PER_PLATFORM
 
 
 def _roundings(m: int) -> np.ndarray:
