@@ -6,6 +6,7 @@ import argparse
 import math
 
 from policies.d4pg.presets import PRESETS
+from sim.controller import check_tracking_gain
 from sim.realism import REALISM
 
 
@@ -27,6 +28,24 @@ def _non_negative_int(text):
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
     return value
+
+
+def _tracking_gain(text):
+    """The controller's tracking gain from the command line: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number in [0, 1], got {text!r}") from None
+    try:
+        return check_tracking_gain(value)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} (from {text!r})") from None
+
+
+TRACKING_GAIN_HELP = (
+    "the controller's tracking feedback k in [0, 1] (docs/realism.md, 'The controller's tracking feedback'); "
+    "0 is the original feed-forward controller"
+)
 
 
 def _train(args) -> int:
@@ -77,6 +96,12 @@ def _add_train(subparsers) -> None:
         "--eval-episodes", type=_positive(int), default=None, help="greedy evaluation episodes (default: the preset's)"
     )
     train.add_argument(
+        "--tracking-gain",
+        type=_tracking_gain,
+        default=None,
+        help=TRACKING_GAIN_HELP + " (default: the preset's tracking_gain; training and its evaluations fly it)",
+    )
+    train.add_argument(
         "--actors",
         type=_non_negative_int,
         default=0,
@@ -125,6 +150,9 @@ def _add_evaluate(subparsers) -> None:
         help="evaluation condition (sim/realism.py, docs/realism.md): sensor noise, delay, target mass, wide spin "
         "in either sim; thrusters, pressure drop, plume, slope, bearing drag, joint friction, centre-of-mass "
         "offsets and spot-lab (all of the lab's) in the pymunk twin",
+    )
+    ev.add_argument(
+        "--tracking-gain", type=_tracking_gain, default=0.0, help=TRACKING_GAIN_HELP + ", in either sim (default 0)"
     )
     ev.add_argument("--json", action="store_true", help="print one JSON object alone on stdout")
     ev.add_argument("--experiments", action="store_true", help="also run Table 4 ICs and the perturbation runs")

@@ -56,9 +56,12 @@ class Preset:
     train_spin_half_range: half range of the training draw of the target spin [rad/s]
         (Table 3's 10 deg/s by default).
     randomise_sensor_noise, randomise_action_delay, randomise_target_mass,
-    randomise_joint_friction, randomise_table_slope, randomise_bearing_drag: f_max of each
+    randomise_joint_friction, randomise_table_slope, randomise_bearing_drag,
+    randomise_thruster_quantisation, randomise_plume, randomise_com_offset: f_max of each
         imperfection's per-episode strength factor U(0, f_max) on its lab value
         (:class:`sim.randomisation.Randomisation`; 0 = off).
+    tracking_gain: the controller's tracking feedback in [0, 1] that training and its greedy
+        evaluations fly (:class:`sim.controller.TrackingController`; 0 = the original controller).
     despin_penalty: training-only shaping [reward s/rad] subtracted at capture, times
         |post-capture rate| and at most ``despin_penalty_cap`` [reward]; phased in with the
         collision penalty (``penalty_start_steps``, ``penalty_ramp_steps``).
@@ -96,6 +99,10 @@ class Preset:
     randomise_joint_friction: float = 0.0
     randomise_table_slope: float = 0.0
     randomise_bearing_drag: float = 0.0
+    randomise_thruster_quantisation: float = 0.0
+    randomise_plume: float = 0.0
+    randomise_com_offset: float = 0.0
+    tracking_gain: float = 0.0
     despin_penalty: float = 0.0
     despin_penalty_cap: float = P.MIDWAY_REWARD
     eval_episodes: int = 512
@@ -126,6 +133,9 @@ class Preset:
             joint_friction=self.randomise_joint_friction,
             table_slope=self.randomise_table_slope,
             bearing_drag=self.randomise_bearing_drag,
+            thruster_quantisation=self.randomise_thruster_quantisation,
+            plume=self.randomise_plume,
+            com_offset=self.randomise_com_offset,
         )
 
     def training_realism(self) -> Realism:
@@ -143,6 +153,7 @@ class Preset:
             realism=self.training_realism(),
             randomisation=self.randomisation(),
             despin_penalty_cap=self.despin_penalty_cap,
+            tracking_gain=self.tracking_gain,
         )
 
     def as_dict(self) -> dict:

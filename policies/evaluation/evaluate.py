@@ -236,11 +236,17 @@ def main(args) -> int:
         return print(msg, file=sys.stderr, flush=True)
 
     try:
-        summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log, args.realism)
+        gain = getattr(args, "tracking_gain", 0.0)
+        summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log, args.realism, tracking_gain=gain)
         if args.experiments:
             figures = Path(args.figures) if args.figures else Path("out") / "experiments"
             summary["experiments"] = run_experiments(
-                load_policy(args.policy, seed=args.seed), args.sim, figures, log, realism=args.realism
+                load_policy(args.policy, seed=args.seed),
+                args.sim,
+                figures,
+                log,
+                realism=args.realism,
+                tracking_gain=gain,
             )
     except ValueError as exc:
         print(f"capturelab evaluate: error: {exc}", file=sys.stderr)

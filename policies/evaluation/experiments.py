@@ -186,11 +186,17 @@ def jittered(ic_name: str, trial: int) -> InitialConditions:
 
 
 def run_experiments(
-    policy, sim: str = "analytic", figures: str | Path | None = None, log=None, realism: str | Realism = "ideal"
+    policy,
+    sim: str = "analytic",
+    figures: str | Path | None = None,
+    log=None,
+    realism: str | Realism = "ideal",
+    tracking_gain: float = 0.0,
 ) -> list[dict]:
-    """Table 4 x 5 trials and the two perturbation runs under ``realism`` (its draws seeded with 0);
-    writes ``<figures>/<name>.png`` when given."""
-    episode = EPISODES[sim](realism=realism, seed=0)
+    """Table 4 x 5 trials and the two perturbation runs under ``realism`` (its draws seeded with 0),
+    flown by the controller with tracking feedback ``tracking_gain``; writes ``<figures>/<name>.png``
+    when given."""
+    episode = EPISODES[sim](realism=realism, seed=0, tracking_gain=tracking_gain)
     plans = [(f"{ic}_trial{k}", ic, k, None) for ic in P.TABLE4_INITIAL_CONDITIONS for k in range(TRIALS)]
     plans += [
         ("push", "ic2", 0, lambda e: e.push_chaser(PUSH_DELTA_V)),

@@ -258,7 +258,11 @@ class Trainer:
         """Greedy episodes on the fixed set; saves the actor, and best_actor.pt if it is the best."""
         actor = self.learner.greedy_actor
         res = run_greedy_episodes(
-            ActorPolicy(actor, "eval"), self.preset.eval_episodes, seed=EVAL_SEED, variant=self.preset.variant
+            ActorPolicy(actor, "eval"),
+            self.preset.eval_episodes,
+            seed=EVAL_SEED,
+            variant=self.preset.variant,
+            tracking_gain=self.preset.tracking_gain,
         )
         post = np.degrees(res.post_capture_rate[res.captured])
         row = {
@@ -489,6 +493,9 @@ def main(args) -> int:
         if not math.isfinite(args.collision_penalty) or args.collision_penalty < 0:
             return _error(f"--collision-penalty must be finite and >= 0, got {args.collision_penalty}")
         preset = preset.with_changes(collision_penalty=args.collision_penalty)
+    gain = getattr(args, "tracking_gain", None)
+    if gain is not None:
+        preset = preset.with_changes(tracking_gain=gain)
     if args.actors > preset.num_envs:
         return _error(f"--actors {args.actors} exceeds the {preset.num_envs} envs of preset {preset.name!r}")
     if args.ray is not None and args.actors == 0:
@@ -506,6 +513,15 @@ def main(args) -> int:
                 ray.shutdown()
             return _error(f"--actors {args.actors} needs {args.actors} CPUs; the Ray cluster has {cluster_cpus(ray):g}")
     out = Path(args.out)
+    if args.resume and gain is not None and (out / "config.json").exists():
+        kept = json.loads((out / "config.json").read_text())["preset"].get("tracking_gain", 0.0)
+        if gain != kept:
+            if started:
+                ray.shutdown()
+            return _error(
+                f"--tracking-gain {gain:g} differs from the resumed run's tracking_gain {kept:g}; "
+                "a resumed run keeps its own controller"
+            )
     created = not out.exists()
     try:
         try:

@@ -40,6 +40,10 @@ def test_a_preset_dict_without_the_new_fields_loads_as_before():
         "randomise_joint_friction",
         "randomise_table_slope",
         "randomise_bearing_drag",
+        "randomise_thruster_quantisation",
+        "randomise_plume",
+        "randomise_com_offset",
+        "tracking_gain",
     ):
         old.pop(k)
     preset = Preset(**{**old, "hidden": tuple(old["hidden"])})
@@ -47,6 +51,18 @@ def test_a_preset_dict_without_the_new_fields_loads_as_before():
     assert preset.randomisation() == NO_RANDOMISATION
     assert preset.training_realism().name == "ideal"
     assert preset.despin_penalty_at(10**9) == 0.0
+    assert preset.env_kwargs()["tracking_gain"] == 0.0
+
+
+def test_the_new_randomisation_fields_reach_the_randomisation():
+    preset = get_preset("v3").with_changes(
+        randomise_thruster_quantisation=1.5, randomise_plume=0.5, randomise_com_offset=2.0, tracking_gain=0.2
+    )
+    r = preset.env_kwargs()["randomisation"]
+    assert (r.thruster_quantisation, r.plume, r.com_offset) == (1.5, 0.5, 2.0)
+    assert preset.env_kwargs()["tracking_gain"] == 0.2
+    v3 = get_preset("v3").randomisation()
+    assert (v3.thruster_quantisation, v3.plume, v3.com_offset) == (0.0, 0.0, 0.0) and not v3.in_periods
 
 
 def test_the_workers_env_takes_the_presets_fields():
