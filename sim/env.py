@@ -60,6 +60,15 @@ PERIODS_PER_STEP = round(P.CONTROL_DT / P.THRUSTER_MODULATION_PERIOD)
 """Modulation periods per guidance step."""
 
 
+def _check_periods(randomisation: Randomisation, substeps: int) -> None:
+    """ValueError unless each modulation period gets whole RK4 sub-steps (when the step is flown in periods)."""
+    if randomisation.in_periods and substeps % PERIODS_PER_STEP:
+        raise ValueError(
+            f"substeps must be a multiple of {PERIODS_PER_STEP} (the modulation periods of a step) with the "
+            f"thrusters, plume or centre-of-mass offsets randomised, got {substeps!r}"
+        )
+
+
 class CaptureEnv:
     """Batched capture environment over ``num_envs`` episodes.
 
@@ -136,11 +145,7 @@ class CaptureEnv:
                 f"({', '.join(self.realism.twin_physics)}); fly it in the pymunk twin (sim.twin.TwinWorld)"
             )
         randomisation.check_compatible(self.realism)
-        if randomisation.in_periods and self.substeps % PERIODS_PER_STEP:
-            raise ValueError(
-                f"substeps must be a multiple of {PERIODS_PER_STEP} (the modulation periods of a step) with the "
-                f"thrusters, plume or centre-of-mass offsets randomised, got {substeps!r}"
-            )
+        _check_periods(randomisation, self.substeps)
         self.randomisation = randomisation
         self.despin_penalty = float(despin_penalty)
         self.despin_penalty_cap = float(despin_penalty_cap)
