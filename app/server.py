@@ -25,6 +25,8 @@ import uvicorn
 
 from app.access.token import ControlToken
 from app.export.recording import EpisodeRecorder
+from app.lessons.classwide import ClassLesson
+from app.session.ladder import class_leaderboard
 from app.session.limits import MAX_BODY_BYTES
 from app.session.live import LiveSession
 from app.session.worlds import MAX_WORLDS, WORLD_IDLE_S, WORLDS_PER_CLIENT, World, WorldRegistry
@@ -130,6 +132,8 @@ class PlaygroundServer:
             idle_s=options.world_idle,
         )
         """The private worlds beside the class world (:mod:`app.session.worlds`)."""
+        self.lessons = ClassLesson(self.session, self.worlds)
+        """The class world's lesson, which leads every private world's (:mod:`app.lessons.classwide`)."""
         self.viewer: Playground | None = None
         self.recorder: EpisodeRecorder | None = None
         self._sock: socket.socket | None = None
@@ -144,6 +148,8 @@ class PlaygroundServer:
                 announce_roles=self.token.required,
                 present=present,
                 first_tab_starts=first_tab_starts,
+                lessons=self.lessons,
+                class_ladder=self._class_ladder,
             )
             self.viewer.follow = self.worlds.spotlit_frame  # the class board's spotlight
             if options.record_dir is not None:
@@ -202,7 +208,14 @@ class PlaygroundServer:
         """A private world's viewer: its own viser server, drawn only while a tab shows it; the
         tabs it serves are the world's attached tabs."""
         relay_key = secrets.token_urlsafe(RELAY_KEY_BYTES)
-        viewer = Playground(world.session, relay_key=relay_key, render_rate=WORLD_RENDER_RATE, draw_unwatched=False)
+        viewer = Playground(
+            world.session,
+            relay_key=relay_key,
+            render_rate=WORLD_RENDER_RATE,
+            draw_unwatched=False,
+            lessons=self.lessons.runner_of(world),
+            class_ladder=self._class_ladder,
+        )
 
         async def attached(_client) -> None:  # on viser's event loop: a sync callback waits for its thread pool
             self.worlds.attach(world)
@@ -214,6 +227,10 @@ class PlaygroundServer:
         viewer.server.on_client_disconnect(detached)
         viewer.start()
         return WorldView(viewer.port, relay_key, viewer.guard, viewer.lessons, viewer.stop)
+
+    def _class_ladder(self) -> dict:
+        """The class leaderboard per rung (every private world's best, freed worlds included)."""
+        return class_leaderboard(self.worlds)
 
     # ----------------------------------------------------------------------------------
     def start(self) -> PlaygroundServer:

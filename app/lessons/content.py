@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from app.lessons import reveals as R
+from app.lessons.measures import Figure
 from sim import params as P
 
 STEPS = ("set_up", "predict", "run", "reveal", "explain")
@@ -68,11 +69,16 @@ class Lesson:
     reveal: Callable[[list[dict]], str]
     explain: Callable[[list[dict]], str]
     speed: float = 1.0
+    figures: tuple[Figure, ...] = ()
+    """The figures ``judge`` decides by (the spread over worlds shows them); none when the outcome alone decides."""
 
     def __post_init__(self):
         if not 2 <= len(self.choices) <= len(LETTERS):
             raise ValueError(f"lesson {self.key}: {len(self.choices)} choices; 2 to {len(LETTERS)} allowed")
 
+
+COMPARE_RUNS = (Run("d4pg", "ic3"), Run("classical", "ic3"))
+"""The learned-versus-classical lesson's runs: the same start, each guidance in turn."""
 
 LESSONS: tuple[Lesson, ...] = (
     Lesson(
@@ -96,6 +102,7 @@ LESSONS: tuple[Lesson, ...] = (
         judge=R.momentum_judge,
         reveal=R.momentum_reveal,
         explain=R.momentum_explain,
+        figures=R.MOMENTUM_FIGURES,
     ),
     Lesson(
         key="pre_rotation",
@@ -115,6 +122,7 @@ LESSONS: tuple[Lesson, ...] = (
         judge=R.pre_rotation_judge,
         reveal=R.pre_rotation_reveal,
         explain=R.pre_rotation_explain,
+        figures=R.PRE_ROTATION_FIGURES,
     ),
     Lesson(
         key="push",
@@ -152,6 +160,7 @@ LESSONS: tuple[Lesson, ...] = (
         judge=R.beyond_judge,
         reveal=R.beyond_reveal,
         explain=R.beyond_explain,
+        figures=R.BEYOND_FIGURES,
     ),
     Lesson(
         key="guidance_control",
@@ -171,6 +180,7 @@ LESSONS: tuple[Lesson, ...] = (
         judge=R.guidance_judge,
         reveal=R.guidance_reveal,
         explain=R.guidance_explain,
+        figures=R.GUIDANCE_FIGURES,
     ),
     Lesson(
         key="learned_classical",
@@ -182,11 +192,12 @@ LESSONS: tuple[Lesson, ...] = (
         ),
         question="At the instant of capture, before any thruster acts on the joined pair, which run leaves it spinning more slowly?",
         choices=("The learned policy", "The classical baseline", "About the same"),
-        runs=(Run("d4pg", "ic3"), Run("classical", "ic3")),
+        runs=COMPARE_RUNS,
         judge=R.compare_judge,
         reveal=R.compare_reveal,
         explain=R.compare_explain,
         speed=2.0,
+        figures=tuple(R.capture_spin_figure(i, run.policy) for i, run in enumerate(COMPARE_RUNS)),
     ),
 )
 """The lessons, in the order the Learn tab lists them."""

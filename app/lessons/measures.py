@@ -12,6 +12,8 @@ only in the text.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,6 +44,18 @@ SIGN_SURVEY = {
 """How the shipped policy's chaser arrives, over seeded Table 3 starts in the analytic model
 (``bench/momentum_signs.py``): captures, captures where its h had the opposite sign to the
 target's, captures where |h_total| ended below the target's own |h|."""
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A figure a lesson judges its runs by, for the spread over worlds (:mod:`app.lessons.spread`):
+    ``name`` as a person reads it, ``value(ms)`` from the runs' :func:`measure` dicts (SI; None
+    where the runs gave none, said by ``missing``), ``text(value)`` for a person."""
+
+    name: str
+    value: Callable[[list[dict]], float | None]
+    text: Callable[[float], str]
+    missing: str = "no capture"
 
 
 def measure(data: dict, push_time: float | None = None) -> dict:

@@ -13,6 +13,7 @@ import numpy as np
 from app.lessons.measures import (
     APPROACH_WINDOW,
     OUTCOME_WORDS,
+    Figure,
     bars_sentence,
     capture_lines,
     deg_s,
@@ -69,6 +70,10 @@ def momentum_judge(ms: list[dict]) -> int:
     return nearest(spin(ms[0]), _momentum_candidates(ms[0]))
 
 
+MOMENTUM_FIGURES = (Figure("spin of the joined pair after the capture", lambda ms: spin(ms[0]), deg_s),)
+"""What the momentum lesson judges by: the spin after the capture (measured, else h/I)."""
+
+
 def momentum_reveal(ms: list[dict]) -> str:
     m = ms[0]
     if m["outcome"] != "captured":
@@ -106,6 +111,13 @@ def pre_rotation_judge(ms: list[dict]) -> int:
     if chaser * target < 0:
         return 2
     return 3 if abs(chaser) > 2 * abs(target) else 1
+
+
+PRE_ROTATION_FIGURES = (
+    Figure(f"the base's mean rate over the last {APPROACH_WINDOW:g}\u00a0s", lambda ms: ms[0]["chaser_rate"], deg_s),
+    Figure("the target's mean rate over the same time", lambda ms: ms[0]["target_rate"], deg_s),
+)
+"""What the pre-rotation lesson judges by: the base's rate against the target's before the capture."""
 
 
 def pre_rotation_reveal(ms: list[dict]) -> str:
@@ -171,6 +183,15 @@ def beyond_judge(ms: list[dict]) -> int:
     return 0 if abs(spin(m)) <= STILL_FRACTION * abs(m["target_spin"]) else 2
 
 
+def _spin_share(ms: list[dict]) -> float | None:
+    m = ms[0]
+    return abs(spin(m) / m["target_spin"]) if m["outcome"] == "captured" and m["target_spin"] else None
+
+
+BEYOND_FIGURES = (Figure("the joined pair's spin over the target's spin before", _spin_share, lambda x: f"{x:.2f}"),)
+"""What the beyond-the-training-range lesson judges by (besides the outcome): how much spin is left."""
+
+
 def beyond_reveal(ms: list[dict]) -> str:
     m = ms[0]
     return (
@@ -208,6 +229,27 @@ def guidance_judge(ms: list[dict]) -> int:
     return 1
 
 
+def _command_difference(ms: list[dict]) -> float | None:
+    """The largest |command - output| / |command| over the six components (None when the network sent nothing)."""
+    action, effort = np.array(ms[0]["action_peak"]), np.array(ms[0]["effort_peak"])
+    if not action.any():
+        return None
+    gaps = [abs(a - u) / abs(u) if u else (0.0 if a == 0 else math.inf) for a, u in zip(action, effort, strict=True)]
+    return float(max(gaps))
+
+
+GUIDANCE_FIGURES = (
+    Figure(
+        "the largest |command − output| / |command| over the six components (0 would mean the network sent the "
+        "forces and torques themselves)",
+        _command_difference,
+        lambda x: f"{x:.3g}",
+        "no network output",
+    ),
+)
+"""What the guidance-versus-control lesson judges by: how far the outputs are from the commands."""
+
+
 def guidance_reveal(ms: list[dict]) -> str:
     m = ms[0]
     rows = "\n".join(
@@ -242,6 +284,18 @@ def guidance_explain(ms: list[dict]) -> str:
 def _capture_spin(m: dict) -> float | None:
     """The pair's spin at the capture, h_total / I_total, before anything acts on it (None without one)."""
     return m["predicted_spin"] if m["outcome"] == "captured" else None
+
+
+def capture_spin_figure(index: int, policy: str) -> Figure:
+    """The size of run ``index``'s spin at the capture (h/I, before anything acts on the pair)."""
+
+    def value(ms: list[dict]) -> float | None:
+        rate = _capture_spin(ms[index])
+        return None if rate is None else abs(rate)
+
+    return Figure(
+        f"`{policy}`'s spin at the capture (h/I), its size", value, lambda x: f"{math.degrees(x):.2f}\u00a0°/s"
+    )
 
 
 def compare_judge(ms: list[dict]) -> int:

@@ -16,6 +16,13 @@ it); nothing names who answered. A script answers for a tab with that tab's answ
 (:meth:`LessonRunner.answer_key`, shown to the tab alone), so no client can answer more often than
 the tabs it has open. An answer is taken only while the question is asked, and must be a choice
 index in range: anything else is refused with ``ValueError``.
+
+A lesson that runs in every world is led by the class world's
+(:class:`app.lessons.classwide.ClassLesson`): it brings each private world's runner to its step
+(:meth:`LessonRunner.follow`), so each world flies the runs itself; a led runner refuses its own
+start, advance and stop (:class:`Led`), reveals whatever it has at the class's reveal (runs not
+done are left out, and say so), and shows beside its own run what the class was shown
+(:attr:`LessonRunner.shared`: every world's answers and the spread of the figures over worlds).
 """
 
 from __future__ import annotations
@@ -24,9 +31,11 @@ import secrets
 import threading
 from collections.abc import Hashable
 from dataclasses import dataclass
+from typing import ClassVar
 
 from app.lessons.content import COAST_S, LESSONS, LETTERS, STEP_TITLES, STEPS, Lesson
 from app.lessons.measures import measure
+from app.lessons.spread import tally
 from app.session.limits import excerpt
 from app.session.live import LiveSession
 from app.session.telemetry import json_safe
@@ -40,6 +49,14 @@ class NotAsking(ValueError):
     """An answer came while no question is being asked."""
 
 
+class Led(ValueError):
+    """This world's lesson is stepped by the class lesson, not by its own controls."""
+
+
+LED = "the class lesson leads this world: the instructor steps it"
+UNFINISHED = "This world's runs were not done when the class revealed, so it has no figures of its own this time."
+
+
 @dataclass
 class RunProgress:
     """One run of the lesson so far: its episode, when the chaser was pushed [s], whether it is done."""
@@ -51,6 +68,9 @@ class RunProgress:
 
 class LessonRunner:
     """The lesson in progress on ``session`` (see the module docstring). Thread-safe."""
+
+    places: ClassVar[dict[str, str]] = {}
+    """Where a lesson's runs may fly, by key (what a person reads): a class lesson's choice; one world's runs in it."""
 
     def __init__(self, session: LiveSession, lessons: tuple[Lesson, ...] = LESSONS):
         self.session = session
@@ -66,8 +86,21 @@ class LessonRunner:
         self._runs: list[RunProgress] = []
         self._measures: list[dict] = []
         self._judged: int | None = None
-        self.version = 0
-        """Counts changes of what the panel shows (a lesson, a step, an answer, a run's progress)."""
+        self._version = 0
+        self.led = False
+        """A class lesson steps this one (:meth:`follow`); its own start, advance and stop are refused."""
+        self._followed: object = None
+        """Which class lesson this one follows (the class's start it was led by)."""
+        self.shared: dict | None = None
+        """What the class was shown at the reveal: ``answers`` (every world's tabs, per choice),
+        ``spread`` (:func:`app.lessons.spread.spread`) and its ``text``; None outside a class lesson."""
+        self._unfinished = False
+        """The class revealed before this world's runs were done."""
+
+    @property
+    def version(self) -> object:
+        """Changes whenever what the panel shows changes (a lesson, a step, an answer, a run's progress)."""
+        return self._version
 
     @property
     def counts(self) -> list[int]:
@@ -93,18 +126,30 @@ class LessonRunner:
             raise ValueError(f"unknown lesson {excerpt(key)}; expected one of {list(self._by_key)}")
         return lesson
 
-    def start(self, key: str) -> dict:
-        """Start lesson ``key`` at its set-up (the world paused at its first run's start)."""
+    def _refuse_if_led(self) -> None:
+        if self.led:
+            raise Led(LED)
+
+    def start(self, key: str, where: str | None = None) -> dict:
+        """Start lesson ``key`` at its set-up (the world paused at its first run's start); ``where``
+        is the class lesson's choice (:class:`app.lessons.classwide.ClassLesson`): one world's lesson
+        runs in that world alone. :class:`Led` while the class lesson leads this world."""
         lesson = self.check_lesson(key)
         with self._lock:
+            self._refuse_if_led()
+            return self._start(lesson)
+
+    def _start(self, lesson: Lesson) -> dict:
+        with self._lock:
             self.lesson, self.step = lesson, 0
+            self.shared, self._unfinished = None, False
             self._counts, self._voters = [0] * len(lesson.choices), {}
             self._runs, self._measures, self._judged = [], [], None
             self.session.set_auto_restart(False)
             self.session.pause()
             self.session.set_speed(lesson.speed)
             self._set_up_run(0)
-            self.version += 1
+            self._version += 1
             return self.state()
 
     def _set_up_run(self, index: int) -> None:
@@ -114,12 +159,25 @@ class LessonRunner:
         self._runs.append(RunProgress(snap["episode_id"]))
 
     def advance(self) -> dict:
-        """The next step; ValueError with no lesson, or at the reveal while a run is still going."""
+        """The next step; ValueError with no lesson, or at the reveal while a run is still going
+        (:class:`Led` while the class lesson leads this world)."""
+        with self._lock:
+            self._refuse_if_led()
+            return self._advance()
+
+    def runs_done(self) -> bool:
+        """Whether every run of the lesson is done."""
+        with self._lock:
+            return self.lesson is not None and len(self._runs) == len(self.lesson.runs) and self._runs[-1].done
+
+    def _advance(self, *, led: bool = False) -> dict:
         with self._lock:
             if self.lesson is None:
                 raise ValueError("no lesson is running; start one first")
-            if self.step + 1 == REVEAL:
-                if not all(r.done for r in self._runs) or len(self._runs) < len(self.lesson.runs):
+            if self.step + 1 == REVEAL and led:
+                self._reveal_led()
+            elif self.step + 1 == REVEAL:
+                if not self.runs_done():
                     snap = self.session.snapshot()
                     raise ValueError(
                         f"run {len(self._runs)} of {len(self.lesson.runs)} is still going (t = {snap['time']:.1f} s); "
@@ -128,21 +186,55 @@ class LessonRunner:
                 self._reveal()
             if self.step + 1 >= len(STEPS):
                 self.lesson = None
-                self.version += 1
+                self._version += 1
                 return self.state()
             self.step += 1
             if self.step == RUN:
                 self._runs[-1].episode_id = self.session.snapshot()["episode_id"]
                 self.session.resume()
-            self.version += 1
+            self._version += 1
             return self.state()
 
     def stop(self) -> dict:
-        """End the lesson (the world stays as it is)."""
+        """End the lesson (the world stays as it is); :class:`Led` while the class lesson leads this world."""
+        with self._lock:
+            self._refuse_if_led()
+            return self._stop()
+
+    def _stop(self) -> dict:
         with self._lock:
             self.lesson = None
-            self.version += 1
+            self._version += 1
             return self.state()
+
+    def follow(self, leader: object, key: str, step: int) -> None:
+        """Be led by the class lesson ``leader`` (one object per class start): its lesson ``key`` here,
+        brought up to step ``step`` (this world's runs start at the run step; at the reveal what is
+        not done is left out)."""
+        with self._lock:
+            if not self.led or self._followed is not leader:
+                self.led, self._followed = True, leader
+                self._start(self.check_lesson(key))
+            while self.lesson is not None and self.step < step:
+                self._advance(led=True)
+
+    def follows(self, leader: object) -> bool:
+        """Whether this lesson is led by the class lesson ``leader`` now."""
+        with self._lock:
+            return self.led and self._followed is leader and self.lesson is not None
+
+    def unfollow(self) -> None:
+        """The class lesson ended: this world's lesson ends too, and its own controls work again."""
+        with self._lock:
+            if self.led:
+                self.led, self._followed, self.shared = False, None, None
+                self._stop()
+
+    def share(self, shared: dict) -> None:
+        """What the class was shown at the reveal (see :attr:`shared`)."""
+        with self._lock:
+            self.shared = shared
+            self._version += 1
 
     def answer(self, choice, voter: Hashable) -> dict:
         """Count ``choice`` (an index of the question's choices) from ``voter`` (a connected tab's
@@ -163,7 +255,7 @@ class LessonRunner:
                 self._counts[previous] -= 1
             self._voters[voter] = choice
             self._counts[choice] += 1
-            self.version += 1
+            self._version += 1
             return self.state()
 
     def answer_key(self, voter: Hashable) -> str:
@@ -191,7 +283,7 @@ class LessonRunner:
             previous = self._voters.pop(voter, None)
             if previous is not None and self.lesson is not None and self.step == PREDICT:
                 self._counts[previous] -= 1
-                self.version += 1
+                self._version += 1
 
     # ----------------------------------------------------------------------------------
     def tick(self) -> None:
@@ -212,11 +304,11 @@ class LessonRunner:
             ):
                 self.session.push_chaser()
                 progress.push_time = snap["time"]
-                self.version += 1
+                self._version += 1
             if not self._finished(snap):
                 return
             progress.done = True
-            self.version += 1
+            self._version += 1
             if len(self._runs) < len(self.lesson.runs):
                 self._set_up_run(len(self._runs))
                 self.session.resume()
@@ -239,6 +331,21 @@ class LessonRunner:
             raise ValueError("a run's episode is no longer kept (the history is too short): start again") from None
         self._judged = self.lesson.judge(self._measures)
 
+    def _reveal_led(self) -> None:
+        """The class reveals: this world's figures if its runs are done (and kept), else none, and it waits."""
+        try:
+            if not self.runs_done():
+                raise ValueError("not done")
+            self._reveal()
+        except ValueError:
+            self._unfinished, self._measures, self._judged = True, [], None
+            self.session.pause()
+
+    def measures(self) -> list[dict] | None:
+        """This world's figures from the reveal on, one dict per run (None before, or when its runs were not done)."""
+        with self._lock:
+            return None if self.step < REVEAL or self._unfinished else list(self._measures)
+
     # ----------------------------------------------------------------------------------
     def state(self) -> dict:
         """What every tab shows now (JSON-safe): the lesson and step, the step's text, the
@@ -247,7 +354,7 @@ class LessonRunner:
         with self._lock:
             lesson = self.lesson
             if lesson is None:
-                return {"lesson": None, "lessons": self.catalogue()}
+                return {"lesson": None, "lessons": self.catalogue(), "led": self.led}
             step = STEPS[self.step]
             revealed = self.step >= REVEAL
             return json_safe(
@@ -266,8 +373,12 @@ class LessonRunner:
                         {"episode_id": r.episode_id, "push_time": r.push_time, "done": r.done} for r in self._runs
                     ],
                     "runs_total": len(lesson.runs),
-                    "measures": self._measures if revealed else None,
+                    "measures": self._measures if revealed and not self._unfinished else None,
                     "judged": self._judged if revealed else None,
+                    "led": self.led,
+                    "runs_done_at_reveal": not self._unfinished if revealed else None,
+                    "class_answers": self.shared["answers"] if revealed and self.shared else None,
+                    "spread": self.shared["spread"] if revealed and self.shared else None,
                 }
             )
 
@@ -283,19 +394,38 @@ class LessonRunner:
             if step == "set_up":
                 return head + lesson.set_up
             if step == "predict":
-                return f"{head}{lesson.question}\n\n{choices}\n\nAnswers so far: {sum(self._counts)}."
+                return f"{head}{lesson.question}\n\n{choices}\n\nAnswers so far: {self._answers_so_far()}."
             if step == "run":
                 done = sum(r.done for r in self._runs)
                 status = "done: reveal the result" if done == len(lesson.runs) else "running"
                 return (
                     f"{head}{lesson.question}\n\n{choices}\n\nRun {min(done + 1, len(lesson.runs))} of "
-                    f"{len(lesson.runs)}: {status}. Answers: {sum(self._counts)}."
+                    f"{len(lesson.runs)}: {status}. Answers: {self._answers_so_far()}.{self._worlds_line()}"
                 )
             if step == "reveal":
-                tally = " · ".join(f"{LETTERS[i]}: {n}" for i, n in enumerate(self._counts))
-                return (
-                    f"{head}{lesson.reveal(self._measures)}\n\n"
-                    f"**This run bore out {LETTERS[self._judged]}**: {lesson.choices[self._judged]}.\n\n"
-                    f"The class answered {tally}."
-                )
-            return head + lesson.explain(self._measures)
+                own = UNFINISHED
+                if not self._unfinished:
+                    own = (
+                        f"{lesson.reveal(self._measures)}\n\n"
+                        f"**This run bore out {LETTERS[self._judged]}**: {lesson.choices[self._judged]}."
+                    )
+                return f"{head}{own}\n\n{self._class_lines()}"
+            return head + (UNFINISHED if self._unfinished else lesson.explain(self._measures))
+
+    def _answers_so_far(self) -> int:
+        """The answers counted so far (a class lesson adds every world's)."""
+        return sum(self._counts)
+
+    def _worlds_line(self) -> str:
+        """How far the other worlds' runs are (a class lesson's; none here)."""
+        return ""
+
+    def _class_lines(self) -> str:
+        """The spread over worlds (when the class shared one) and the answers."""
+        if self.shared is None:
+            return f"The class answered {tally(self._counts)}."
+        spread = f"{self.shared['text']}\n\n" if self.shared.get("text") else ""
+        return (
+            f"{spread}The class answered {tally(self.shared['answers'])} (every world's tabs together; "
+            f"this world's: {tally(self._counts)})."
+        )

@@ -120,3 +120,42 @@ def best_per_rung(summaries: list[dict]) -> dict[str, dict | None]:
         if name is not None and (best[name] is None or summary["episode_return"] > best[name]["episode_return"]):
             best[name] = summary
     return best
+
+
+def start_rung(session, name: str) -> dict:
+    """A new episode of ``session`` (a :class:`app.session.live.LiveSession`) from rung ``name``'s start
+    (its snapshot); ValueError naming an unknown rung. The API and the panel's School tab both start
+    rungs here."""
+    return session.reset(rung(name).start)
+
+
+def entry(summary: dict | None) -> dict | None:
+    """An episode on a rung as the ladder lists it (None for none)."""
+    if summary is None:
+        return None
+    keys = ("id", "outcome", "episode_return", "duration", "capture_time")
+    return {k: summary.get(k) for k in keys}
+
+
+def class_leaderboard(registry) -> dict[str, list[dict]]:
+    """Per rung, one entry per private world of ``registry`` (a :class:`app.session.worlds.WorldRegistry`):
+    its best manual episode there, best return first, with the pilot and the world's number; the
+    freed worlds' (the class results) included."""
+    board: dict[str, dict] = {name: {} for name in RUNG_NAMES}
+    tagged = list(registry.results)  # freed worlds first, then the running ones (newer names win)
+    for world in registry.worlds():
+        tagged += [registry.tagged(world, s) for s in world.session.episodes()]
+    for summary in tagged:
+        name = rung_of(summary)
+        if name is None:
+            continue
+        held = board[name].get(summary["world"])
+        if held is None or summary["episode_return"] > held["episode_return"]:
+            board[name][summary["world"]] = summary
+    return {
+        name: [
+            {"pilot": s["pilot"], "world": s["world"], **entry(s)}
+            for s in sorted(entries.values(), key=lambda s: -s["episode_return"])
+        ]
+        for name, entries in board.items()
+    }

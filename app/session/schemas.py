@@ -17,6 +17,7 @@ from typing import Annotated, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from app.session.ladder import RUNG_NAMES, rung
 from app.session.limits import (
     EXCERPT_CHARS,
     INITIAL_CONDITIONS,
@@ -177,6 +178,17 @@ class PilotRequest(Request):
     @classmethod
     def _name(cls, value):
         return check_pilot(value)
+
+
+class RungRequest(Request):
+    """Start a new episode on a rung of the flight school."""
+
+    rung: str = Field(description=f"One of {', '.join(RUNG_NAMES)} (GET /api/ladder).", min_length=1, max_length=40)
+
+    @field_validator("rung")
+    @classmethod
+    def _rung(cls, value):
+        return rung(value).name
 
 
 Body = Literal["chaser", "target"]

@@ -28,6 +28,7 @@ import math
 import queue
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import viser
@@ -70,6 +71,8 @@ class Playground:
     connects (nobody opens the page on a result already over). ``port`` is the bound port. ``render_rate``: scene redraws per second; ``draw_unwatched``:
     redraw while no tab is connected (a private world's viewer does not: nobody would see it).
     :attr:`follow`, when set, gives the frame to draw instead of the session's (a spotlight).
+    ``lessons``: the lesson runner its Learn tab shows (a class lesson's, see :mod:`app.lessons.classwide`);
+    ``class_ladder``: the class leaderboard per rung its School tab shows (:func:`app.session.ladder.class_leaderboard`).
     """
 
     def __init__(
@@ -82,12 +85,14 @@ class Playground:
         render_rate: float = RENDER_RATE,
         draw_unwatched: bool = True,
         first_tab_starts: bool = False,
+        lessons: LessonRunner | None = None,
+        class_ladder: Callable[[], dict] | None = None,
     ):
         self.render_rate, self.draw_unwatched = render_rate, draw_unwatched
         self.follow = None
         """A callable giving the :class:`app.session.frame.SceneFrame` to draw instead of the session's, or None."""
-        self.lessons = LessonRunner(session)
-        """The lesson in progress, shared by the panel and the web API."""
+        self.lessons = lessons or LessonRunner(session)
+        """The lesson in progress, shared by the panel and the web API (default: one of its own)."""
         self.session = session
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints its own URL banner; serve prints one URL
             self.server = viser.ViserServer(host="127.0.0.1", port=0, label="capturelab", verbose=False)
@@ -122,6 +127,7 @@ class Playground:
                 on_orbit=self._toggle_orbit,
                 lessons=self.lessons,
                 allow_input=self.guard.allow_input,
+                class_ladder=class_ladder,
             )
             for handle, rule in self.gui.inputs():
                 self.guard.allow_input(handle, rule)

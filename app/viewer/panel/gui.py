@@ -1,5 +1,5 @@
 """The playground's control panel, bound to a :class:`app.session.live.LiveSession`: a status line
-over one tab per job (Control, Readouts, Plots, Lab, Episodes, Learn; each its own class in
+over one tab per job (Control, Readouts, Plots, Lab, Episodes, Learn, School; each its own class in
 :mod:`app.viewer.panel`), and the notices every tab is shown at an episode's end.
 
 The panel is shared by every browser tab (viser replays it to late joiners). Controls call
@@ -23,6 +23,7 @@ from app.viewer.panel.lab import LabPanel
 from app.viewer.panel.learn import LearnPanel
 from app.viewer.panel.plots import PlotsPanel
 from app.viewer.panel.readouts import ReadoutsPanel
+from app.viewer.panel.school import SchoolPanel
 from app.viewer.presentation import Presentation
 
 OUTCOME_NOTICES = {
@@ -54,7 +55,8 @@ class PlaygroundGui:
 
     Only tabs that steer reach the callbacks (the viewer guard drops a read-only tab's input
     before viser sees it). ``on_top_view(client)`` resets a tab's camera; ``lessons`` is the lesson
-    in progress (:class:`app.lessons.runner.LessonRunner`; default: one of its own). :meth:`inputs` and
+    in progress (:class:`app.lessons.runner.LessonRunner`; default: one of its own); ``class_ladder``
+    gives the School tab the class leaderboard per rung (None: none to show). :meth:`inputs` and
     :meth:`per_tab_inputs` give the guard each control's rule, collected from the tabs; a new
     control goes in its tab's class with its action and its rule.
     """
@@ -69,6 +71,7 @@ class PlaygroundGui:
         on_orbit: Callable[[viser.ClientHandle], None],
         lessons: LessonRunner | None = None,
         allow_input: Callable[[viser.GuiInputHandle, Callable[[object], object]], None] = lambda handle, rule: None,
+        class_ladder: Callable[[], dict] | None = None,
     ):
         self.server = server
         self.lesson_runner = lessons or LessonRunner(session)
@@ -101,6 +104,8 @@ class PlaygroundGui:
             self.episodes = EpisodesPanel(gui, session)
         with tabs.add_tab("Learn"):
             self.learn = LearnPanel(gui, self.lesson_runner)
+        with tabs.add_tab("School"):
+            self.school = SchoolPanel(gui, session, self._act, class_ladder)
         server.on_client_disconnect(self._forget_tab)
 
     def _forget_tab(self, client: viser.ClientHandle) -> None:
@@ -117,7 +122,13 @@ class PlaygroundGui:
     def inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object]]]:
         """Every control a tab may set, with the rule its new value must pass: the web API's
         rule for the same input (:mod:`app.session.schemas`, the session's policy catalogue)."""
-        return [*self.control.inputs(), *self.episodes.inputs(), *self.lab.inputs(), *self.learn.inputs()]
+        return [
+            *self.control.inputs(),
+            *self.episodes.inputs(),
+            *self.lab.inputs(),
+            *self.learn.inputs(),
+            *self.school.inputs(),
+        ]
 
     def per_tab_inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object], Callable]]:
         """Controls that act on the pressing tab alone (every tab may use them), with their rule
@@ -137,6 +148,7 @@ class PlaygroundGui:
         self.control.refresh(snap)
         self.episodes.refresh(snap)
         self.learn.refresh()
+        self.school.refresh(snap)
         self.plots.refresh(self.episodes.replay)
         return snap
 

@@ -7,6 +7,11 @@ the pressing tab alone, so every tab may answer, watching tabs too
 per tab and refuses anything that is not a choice of the question being asked. *Answer key for
 scripts* shows the pressing tab alone the key a script answers for that tab with
 (``POST /api/lessons/answer``).
+
+In the class world, *Runs in* chooses where a lesson's runs fly: every world (each private world
+flies its own, the reveal adds the spread over the worlds) or the class world only
+(:mod:`app.lessons.classwide`). A private world's tab shows the class lesson's step while it leads
+that world; its own lesson controls wait meanwhile.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from app.lessons.content import LETTERS, STEP_TITLES, STEPS
 from app.lessons.runner import LessonRunner
 from app.session.limits import excerpt
 from app.viewer.notices import for_person
+from app.viewer.panel.common import one_of
 
 NEXT_LABELS = {
     "set_up": "Ask the question",
@@ -28,6 +34,9 @@ NEXT_LABELS = {
     "explain": "Finish the lesson",
 }
 """The next-step button's label at each step (what pressing it does)."""
+
+
+LED_NOTE = "The class lesson leads this world: the instructor steps it, and your runs fly here."
 
 
 def lesson_list(runner: LessonRunner) -> str:
@@ -48,6 +57,10 @@ class LessonPanel:
         self._titles = {x["title"]: x["key"] for x in runner.catalogue()}
         self._shown = -1
         self.choice = gui.add_dropdown("Lesson", tuple(self._titles), hint="The lesson Start begins")
+        self._places = {label: key for key, label in runner.places.items()}
+        self.where = None
+        if self._places:
+            self.where = gui.add_dropdown("Runs in", tuple(self._places), hint="Where the lesson's runs fly")
         self.start = gui.add_button("Start lesson", icon=viser.Icon.SCHOOL)
         self.next = gui.add_button("Next step", icon=viser.Icon.PLAYER_TRACK_NEXT, disabled=True)
         self.end = gui.add_button("End lesson", icon=viser.Icon.X, disabled=True)
@@ -68,7 +81,8 @@ class LessonPanel:
 
         @self.start.on_click
         def _(event):
-            for_person(event, lambda: r.start(self._titles[self.choice.value]), "Not done")
+            where = None if self.where is None else self._places[self.where.value]
+            for_person(event, lambda: r.start(self._titles[self.choice.value], where), "Not done")
 
         @self.next.on_click
         def _(event):
@@ -108,7 +122,10 @@ class LessonPanel:
                 raise ValueError(f"Lesson: {excerpt(value)} is not one of {list(self._titles)}")
             return value
 
-        return [(self.choice, one_of_titles), (self.start, pressed), (self.next, pressed), (self.end, pressed)]
+        rules = [(self.choice, one_of_titles), (self.start, pressed), (self.next, pressed), (self.end, pressed)]
+        if self.where is not None:
+            rules.append((self.where, one_of("Runs in", tuple(self._places))))
+        return rules
 
     def per_tab_inputs(self, pressed: Callable[[object], object]) -> list[tuple]:
         """The answer buttons and the key: any tab may press one, for itself."""
@@ -122,9 +139,11 @@ class LessonPanel:
             return
         self._shown = self.runner.version
         state = self.runner.state()
-        running = state["lesson"] is not None
-        self.text.content = self.runner.text() if running else lesson_list(self.runner)
-        self.next.disabled = self.end.disabled = not running
+        running, led = state["lesson"] is not None, self.runner.led
+        text = self.runner.text() if running else lesson_list(self.runner)
+        self.text.content = f"*{LED_NOTE}*\n\n{text}" if led else text
+        self.next.disabled = self.end.disabled = not running or led
+        self.start.disabled = led
         if running:
             self.next.label = NEXT_LABELS[state["step"]]
         asking = running and state["step"] == "predict"
