@@ -165,6 +165,7 @@ class PlaygroundServer:
                 self.viewer.lessons,
                 WorldsWeb(self.worlds, self._world_view, lambda: context),
             )
+            self.viewer.gui.listeners.append(context.broadcaster.publish)  # replays and lessons reach the stream
             self.app = create_app(context, served=served, allowed_origins=options.allow_origins)
             self._web = uvicorn.Server(
                 uvicorn.Config(
@@ -226,7 +227,7 @@ class PlaygroundServer:
         viewer.server.on_client_connect(attached)
         viewer.server.on_client_disconnect(detached)
         viewer.start()
-        return WorldView(viewer.port, relay_key, viewer.guard, viewer.lessons, viewer.stop)
+        return WorldView(viewer.port, relay_key, viewer.guard, viewer.lessons, viewer.stop, viewer.gui.listeners)
 
     def _class_ladder(self) -> dict:
         """The class leaderboard per rung (every private world's best, freed worlds included)."""

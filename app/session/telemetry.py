@@ -302,7 +302,31 @@ class PerturbationEvent(TypedDict, total=False):
     time: float
 
 
+class ReplayEvent(TypedDict, total=False):
+    """What the viewer shows while it replays a finished episode (the live world paused): the
+    replayed ``episode_id``, the instant shown ``time`` [s] of ``duration`` [s] and its ``status``;
+    ``active`` False once the viewer is back on the live world. Sent by the viewer, not the session."""
+
+    type: Literal["replay"]
+    active: bool
+    episode_id: int
+    time: float
+    duration: float
+    status: str
+
+
+class LessonEvent(TypedDict):
+    """The lesson in progress changed: its ``lesson`` key (None: none runs) and ``step``. Sent by the
+    viewer's Learn tab, not the session."""
+
+    type: Literal["lesson"]
+    lesson: str | None
+    step: str | None
+
+
 Event = StepEvent | EpisodeEndEvent | ResetEvent | SettingsEvent | PerturbationEvent
+ViewerEvent = ReplayEvent | LessonEvent
+"""Events the viewer adds to the telemetry stream (what its tabs are shown)."""
 
 
 # --------------------------------------------------------------------------------------

@@ -152,7 +152,8 @@ class Playground:
         self.server.on_client_disconnect(lambda client: self._orbiting.discard(client.client_id))
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
-        """A new tab: keep its camera fitted, present it if every tab presents, start the first episode."""
+        """A new tab: keep its camera fitted, present it if every tab presents, mark a watching tab,
+        start the first episode."""
         fitted = []  # the (aspect, inset) last fitted
 
         @client.camera.on_update
@@ -165,6 +166,8 @@ class Playground:
 
         if self.presentation.default:
             self.presentation.enter(client)
+        if not self.guard.steers(client.client_id):  # the landing page hides what this tab cannot press
+            client.gui.add_html(self.gui.watching_marker())
         if self._waiting_for_a_tab:  # the first tab: the first episode starts now
             self._waiting_for_a_tab = False
             self.session.resume()

@@ -5,7 +5,9 @@ to the live world where it was.
 While a replay is shown the live world is paused (and resumed on leaving if it was running), and
 the viewer draws :meth:`Scrubber.frame` instead of the live frame: the episode's control steps
 (0.2 s apart) interpolated at the frame rate (:func:`app.export.frames.episode_from_records`),
-so playback is smooth. A readout in the tab shows that instant's time, status and spin. The
+so playback is smooth. A readout in the tab shows that instant's time, status and spin, and
+every function in :attr:`ScrubberPanel.listeners` is told it (a replay event of
+:data:`app.session.telemetry.ReplayEvent`: the landing page's "Now" box follows the replay). The
 controls are the panel's, shared by the tabs like the others (only a steering tab may use them).
 """
 
@@ -24,6 +26,7 @@ from app.export.frames import RecordedEpisode, episode_from_records
 from app.session.frame import SceneFrame
 from app.session.limits import excerpt
 from app.session.live import LiveSession
+from app.session.telemetry import ReplayEvent
 from app.viewer.notices import for_person
 from app.viewer.panel.plot_series import plot_columns, with_cursor
 
@@ -42,6 +45,8 @@ class Scrubber:
     def __init__(self, session: LiveSession):
         self.session = session
         self.episode: RecordedEpisode | None = None
+        self.episode_id: int | None = None
+        """Id of the episode replayed (None: the current one, or no replay)."""
         self.plots: dict[str, tuple[np.ndarray, ...]] = {}
         """The replayed episode's plot columns per plot (:func:`app.viewer.panel.plot_series.plot_columns`)."""
         self.time = 0.0
@@ -69,6 +74,7 @@ class Scrubber:
                 self._resume_live = not self.session.snapshot()["paused"]
             self.session.pause()
             self.episode, self.time, self.playing = episode, episode.frames[0].time, False
+            self.episode_id = data["episode"]["id"]
             self.plots = plots
             self._entries += 1
         return episode
@@ -78,7 +84,7 @@ class Scrubber:
         with self._lock:
             if self.episode is None:
                 return
-            self.episode, self.playing = None, False
+            self.episode, self.episode_id, self.playing = None, None, False
             resume, self._resume_live = self._resume_live, False
         if resume:
             self.session.resume()
@@ -126,6 +132,9 @@ class ScrubberPanel:
         self._choice, self._ids = choice, ids
         self._plotted: tuple[int, float] | None = None
         """(replay, time) the plots were last drawn for."""
+        self.listeners: list[Callable[[ReplayEvent], None]] = []
+        """Told each new instant of the replay shown, and its end (the telemetry stream's replay events)."""
+        self._announced: tuple | None = None
         with gui.add_folder("Replay"):
             self.source = gui.add_dropdown("Replay of", ("chosen episode", CURRENT), hint="What to replay")
             self.enter = gui.add_button("Replay", icon=viser.Icon.PLAYER_TRACK_PREV)
@@ -177,6 +186,16 @@ class ScrubberPanel:
         for handle in (self.time, self.play, self.leave):
             handle.disabled = True
         self.readout.content = "Not replaying: the scene shows the live world."
+        self._announce({"type": "replay", "active": False})
+
+    def _announce(self, event: ReplayEvent) -> None:
+        """Tell the listeners ``event`` unless it is the one told last."""
+        key = tuple(event.values())
+        if key == self._announced:
+            return
+        self._announced = key
+        for listener in list(self.listeners):
+            listener(event)
 
     def inputs(self, pressed: Callable[[object], object]) -> list[tuple]:
         """Each control with the rule its new value must pass."""
@@ -225,6 +244,16 @@ class ScrubberPanel:
             f"Spin if captured now (h/I): {_deg(frame.combined_spin)} · measured: {_deg(frame.measured_spin)}\n\n"
             f"Chaser ({frame.q[0]:.3f}, {frame.q[1]:.3f}) m · target ({frame.target_pose[0]:.3f}, "
             f"{frame.target_pose[1]:.3f}) m"
+        )
+        self._announce(
+            {
+                "type": "replay",
+                "active": True,
+                "episode_id": s.episode_id,
+                "time": round(frame.time, 2),
+                "duration": round(episode.frames[-1].time, 2),
+                "status": frame.status,
+            }
         )
 
     def draw_plots(self, handles: Mapping[str, viser.GuiUplotHandle]) -> None:

@@ -17,7 +17,9 @@ router = APIRouter(tags=["stream"])
 @router.websocket("/api/stream")
 async def stream(ws: WebSocket, ctx: WebContext = Depends(context)):
     """A snapshot, then every session event as JSON (:data:`app.session.telemetry.Event`): ``step`` (one
-    record per 0.2 s control step), ``episode_end``, ``reset``, ``settings``, ``perturbation``."""
+    record per 0.2 s control step), ``episode_end``, ``reset``, ``settings``, ``perturbation``; and the
+    viewer's events (:data:`app.session.telemetry.ViewerEvent`): ``replay`` (the instant a replay
+    shows, and its end) and ``lesson`` (the lesson or its step changed)."""
     await ws.accept()
     q: asyncio.Queue = asyncio.Queue(STREAM_QUEUE)
     ctx.broadcaster.queues.add(q)

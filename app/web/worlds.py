@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Request
 from fastapi.routing import APIRoute, APIWebSocketRoute
@@ -39,13 +39,15 @@ OPEN = ControlToken(None)
 @dataclass(frozen=True)
 class WorldView:
     """What the web app needs of a world's viewer: its loopback port, the relay's key, its guard,
-    its lessons, and how to stop it."""
+    its lessons, how to stop it, and the list its viewer events go to (the telemetry stream's
+    replay and lesson events, :data:`app.session.telemetry.ViewerEvent`)."""
 
     port: int
     relay_key: str
     guard: ViewerGuard
     lessons: LessonRunner | None
     stop: Callable[[], None]
+    listeners: list[Callable[[dict], None]] = field(default_factory=list)
 
 
 class WorldsWeb:
@@ -68,6 +70,7 @@ class WorldsWeb:
         broadcaster = Broadcaster()
         broadcaster.loop = self._class().broadcaster.loop
         ctx = WebContext(world.session, OPEN, view.guard, view.port, view.relay_key, broadcaster, False, view.lessons)
+        view.listeners.append(broadcaster.publish)
         self._contexts[world.id] = (ctx, view, world.session.subscribe(broadcaster.publish))
         world.watchers.append(lambda: len(broadcaster.queues))  # a tab following its telemetry keeps it
 

@@ -61,7 +61,7 @@ class ControlPanel:
         self.session = session
         self._act = act
         self._allow_input = allow_input
-        self._overlays: dict[int, dict[str, viser.GuiButtonHandle]] = {}
+        self._overlays: dict[int, dict[str, viser.GuiInputHandle]] = {}
         """Each presenting tab's overlay controls, by client id."""
         self._per_tab = (on_top_view, on_present, on_orbit)
         self._synced: dict[str, object] = {}
@@ -192,8 +192,23 @@ class ControlPanel:
 
     def add_overlay(self, client: viser.ClientHandle) -> None:
         """The essential controls, in large type, in ``client``'s presentation overlay (shared
-        controls: the guard lets only a steering tab's presses through)."""
-        s, gui = self.session, client.gui
+        controls: the guard lets only a steering tab's presses through): a start to begin now,
+        the policy, and the run's buttons."""
+        s, gui, snap = self.session, client.gui, self.session.snapshot()
+        controls: dict[str, viser.GuiInputHandle] = {
+            "start": gui.add_dropdown(
+                "Start",
+                tuple(IC_BY_LABEL),
+                initial_value=IC_LABELS[snap["initial_condition"]],
+                hint="Choosing a start begins a new episode from it now",
+            ),
+            "policy": gui.add_dropdown("Policy", tuple(s.policy_names()), initial_value=snap["policy"]),
+        }
+        start, policy = controls["start"], controls["policy"]
+        start.on_update(lambda event: self._act(event, lambda: s.reset(IC_BY_LABEL[start.value])))
+        policy.on_update(lambda event: self._act(event, lambda: s.set_policy(policy.value)))
+        self._allow_input(start, one_of("Start", tuple(IC_BY_LABEL)))
+        self._allow_input(policy, s.check_policy)
         actions = {
             "again": ("Run again", viser.Icon.REFRESH, "green", lambda: s.reset()),
             "pause": ("Pause", viser.Icon.PLAYER_PAUSE, None, lambda: s.set_paused(not s.snapshot()["paused"])),
@@ -201,15 +216,15 @@ class ControlPanel:
             "push": ("Push chaser off course", viser.Icon.ARROW_BIG_RIGHT, None, s.push_chaser),
             "stop": ("Stop target spin", viser.Icon.HAND_STOP, None, s.stop_target_spin),
         }
-        buttons = {}
         for key, (label, icon, colour, fn) in actions.items():
-            buttons[key] = gui.add_button(label, icon=icon, color=colour, visible=key != "again")
-            buttons[key].on_click(lambda event, fn=fn: self._act(event, fn))
-            self._allow_input(buttons[key], pressed)
-        self._overlays[client.client_id] = buttons
+            controls[key] = gui.add_button(label, icon=icon, color=colour, visible=key != "again")
+            controls[key].on_click(lambda event, fn=fn: self._act(event, fn))
+            self._allow_input(controls[key], pressed)
+        self._overlays[client.client_id] = controls
 
-    def overlay(self, client_id: int) -> dict[str, viser.GuiButtonHandle]:
-        """Tab ``client_id``'s overlay controls by key (again, pause, reset, push, stop), if it presents."""
+    def overlay(self, client_id: int) -> dict[str, viser.GuiInputHandle]:
+        """Tab ``client_id``'s overlay controls by key (start, policy, again, pause, reset, push,
+        stop), if it presents."""
         return dict(self._overlays.get(client_id, {}))
 
     def forget_overlay(self, client_id: int) -> None:
@@ -217,14 +232,20 @@ class ControlPanel:
 
     def _refresh_overlays(self, snap: dict) -> None:
         finished = snap["outcome"] is not None and snap["phase"] == "finished"
-        for buttons in list(self._overlays.values()):
-            pause, again = buttons["pause"], buttons["again"]
+        start = IC_LABELS.get(snap["initial_condition"])
+        for controls in list(self._overlays.values()):
+            pause, again = controls["pause"], controls["again"]
             label = "Resume" if snap["paused"] else "Pause"
             if pause.label != label:
                 pause.label = label
                 pause.icon = viser.Icon.PLAYER_PLAY if snap["paused"] else viser.Icon.PLAYER_PAUSE
             if again.visible != finished:
                 again.visible = finished
+            # written from the world only when it differs (a write from here acts for nobody)
+            if start is not None and controls["start"].value != start:
+                controls["start"].value = start
+            if controls["policy"].value != snap["policy"]:
+                controls["policy"].value = snap["policy"]
 
     def _reset(self) -> None:
         self.session.reset(

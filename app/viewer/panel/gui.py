@@ -4,23 +4,29 @@ over one tab per job (Control, Readouts, Plots, Lab, Episodes, Learn, School; ea
 
 The panel is shared by every browser tab (viser replays it to late joiners). Controls call
 the session; :meth:`PlaygroundGui.refresh` writes the session's state back into the panel, so
-a change made elsewhere (another tab, the web API) shows up everywhere.
+a change made elsewhere (another tab, the web API) shows up everywhere. What the tabs are shown
+beyond the session's own events (a replay's instant, a lesson's step) goes to
+:attr:`PlaygroundGui.listeners` (the telemetry stream's viewer events).
 """
 
 from __future__ import annotations
 
+import html
+import json
 from collections.abc import Callable
 
 import viser
 
 from app.lessons.runner import LessonRunner
 from app.session.live import LiveSession
+from app.session.telemetry import ViewerEvent
 from app.viewer.notices import for_person, plain_language
 from app.viewer.panel.common import deg, fmt, status_label
 from app.viewer.panel.control import ControlPanel
 from app.viewer.panel.episodes import EpisodesPanel
 from app.viewer.panel.lab import LabPanel
 from app.viewer.panel.learn import LearnPanel
+from app.viewer.panel.lessons import NEXT_LABELS
 from app.viewer.panel.plots import PlotsPanel
 from app.viewer.panel.readouts import ReadoutsPanel
 from app.viewer.panel.school import SchoolPanel
@@ -33,6 +39,8 @@ OUTCOME_NOTICES = {
     "timeout": ("Timeout", "yellow"),
 }
 """Notification title and colour per episode outcome."""
+WATCHING_CLASS = "capturelab-watching"
+"""CSS class of the marker a watching tab's panel holds (:meth:`PlaygroundGui.watching_marker`)."""
 RELEASE_NOTICE = (
     "Capture released",
     "The pin is open: chaser and target are two free bodies again. They drift on together because "
@@ -106,7 +114,22 @@ class PlaygroundGui:
             self.learn = LearnPanel(gui, self.lesson_runner)
         with tabs.add_tab("School"):
             self.school = SchoolPanel(gui, session, self._act, class_ladder)
+        self.listeners: list[Callable[[ViewerEvent], None]] = self.episodes.replay.listeners
+        """Told each viewer event (:data:`app.session.telemetry.ViewerEvent`)."""
+        self._lesson_told: tuple[int, tuple] = (-1, (None, None))
+        """(runner version, (lesson, step)) last looked at and told."""
         server.on_client_disconnect(self._forget_tab)
+
+    def watching_marker(self) -> str:
+        """An invisible element for a tab that watches (:data:`WATCHING_CLASS`), listing the labels
+        of the shared lesson buttons and dropdowns it cannot use, which the landing page then hides."""
+        lesson = self.learn.lessons
+        buttons = sorted({lesson.start.label, lesson.end.label, "Next step", *NEXT_LABELS.values()})
+        inputs = sorted(handle.label for handle in (lesson.choice, lesson.where) if handle is not None)
+        return (
+            f"<div class='{WATCHING_CLASS}' hidden data-hide='{html.escape(json.dumps(buttons))}' "
+            f"data-hide-inputs='{html.escape(json.dumps(inputs))}'></div>"
+        )
 
     def _forget_tab(self, client: viser.ClientHandle) -> None:
         """A tab closed: its notice handle goes, and its lesson answer key (and an answer it gave while asked)."""
@@ -149,8 +172,21 @@ class PlaygroundGui:
         self.episodes.refresh(snap)
         self.learn.refresh()
         self.school.refresh(snap)
+        self._tell_lesson()
         self.plots.refresh(self.episodes.replay)
         return snap
+
+    def _tell_lesson(self) -> None:
+        """A lesson event for the listeners once the lesson or its step changed."""
+        version, told = self._lesson_told
+        if self.lesson_runner.version == version:
+            return
+        state = self.lesson_runner.state()
+        now = (state["lesson"], state.get("step"))
+        self._lesson_told = (self.lesson_runner.version, now)
+        if now != told:
+            for listener in list(self.listeners):
+                listener({"type": "lesson", "lesson": now[0], "step": now[1]})
 
     def on_record(self, record: dict) -> None:
         """Add one control step's telemetry to the plots (drawn at the next refresh)."""

@@ -1,4 +1,6 @@
-// capturelab landing page: embeds the live viser scene, shows who may steer, streams readouts.
+// capturelab landing page: embeds the live viser scene, shows who may steer, streams readouts
+// (the replayed instant while the viewer replays an episode), opens the Learn tab when a lesson
+// starts, and hides the lesson controls a watching tab cannot press.
 // Plain ES2017, no dependencies, nothing fetched from outside this server.
 "use strict";
 
@@ -57,6 +59,78 @@ function showReadouts(snapshot) {
   if (snapshot.episode_id !== undefined) document.getElementById("r-episode").textContent = `#${snapshot.episode_id}`;
 }
 
+function showReplay(msg) {
+  // The viewer replays a finished episode (the live world is paused): the box shows that instant.
+  if (!msg.active) {
+    fetch(worldApi("/state")).then((r) => r.json()).then(showReadouts, () => {});
+    return;
+  }
+  document.getElementById("r-time").textContent = `${fmt(msg.time, 1)} s of ${fmt(msg.duration, 1)} s (replay)`;
+  document.getElementById("r-status").textContent = `replay: ${String(msg.status).replace("_", " ")}`;
+  document.getElementById("r-episode").textContent = `#${msg.episode_id} (replay)`;
+}
+
+function worldApi(path) {
+  return window.capturelabWorld ? window.capturelabWorld.api(path) : `/api${path}`;
+}
+
+function viewerDocument() {
+  const frame = document.getElementById("viewer");
+  return frame && frame.contentDocument;
+}
+
+function openViewerTab(label) {
+  // The viewer's panel is served from this origin: its tabs can be chosen from here.
+  const doc = viewerDocument();
+  const tab = doc && [...doc.querySelectorAll('[role="tab"]')].find((t) => t.textContent.trim() === label);
+  if (tab && tab.getAttribute("aria-selected") !== "true") {
+    const view = doc.defaultView; // viser's tabs answer the press itself, not a click event
+    for (const type of ["pointerdown", "mousedown", "pointerup", "mouseup", "click"]) {
+      tab.dispatchEvent(new view.MouseEvent(type, { bubbles: true, cancelable: true, view }));
+    }
+  }
+  return Boolean(tab);
+}
+
+let lessonShown = null;
+
+function followLesson(lesson, tries = 30) {
+  // A lesson that starts (or runs when the page opens) brings every tab to the Learn tab, once.
+  if (lesson && lesson !== lessonShown && !openViewerTab("Learn") && tries > 0) {
+    window.setTimeout(() => followLesson(lesson, tries - 1), 1000); // the viewer is still loading
+    return;
+  }
+  lessonShown = lesson;
+}
+
+function hideWhatThisTabCannotPress() {
+  // A watching tab's panel holds a marker listing the shared lesson buttons and dropdowns it cannot use.
+  const doc = viewerDocument();
+  const marker = doc && doc.querySelector(".capturelab-watching");
+  if (!marker) return;
+  const labels = new Set(JSON.parse(marker.dataset.hide || "[]"));
+  for (const button of doc.querySelectorAll("button")) {
+    if (labels.has(button.textContent.trim()) && button.style.display !== "none") button.style.display = "none";
+  }
+  const inputs = new Set(JSON.parse(marker.dataset.hideInputs || "[]"));
+  for (const row of doc.querySelectorAll(".mantine-Flex-root")) {
+    // a control's row: its label's text (an input's value is not text) and its input
+    const hit = inputs.has(row.textContent.trim()) && row.querySelector("input");
+    if (hit && row.style.display !== "none") row.style.display = "none";
+  }
+}
+
+function watchViewer() {
+  const frame = document.getElementById("viewer");
+  frame.addEventListener("load", () => {
+    const doc = viewerDocument();
+    if (!doc) return;
+    new MutationObserver(hideWhatThisTabCannotPress).observe(doc.body, { childList: true, subtree: true });
+    hideWhatThisTabCannotPress();
+    fetch(worldApi("/lessons/current")).then((r) => r.json()).then((s) => followLesson(s.lesson), () => {});
+  });
+}
+
 function showModelCard(info) {
   const card = document.getElementById("model-card");
   if (info.model_card) {
@@ -74,14 +148,15 @@ async function fetchInfo() {
 
 function stream() {
   const proto = window.location.protocol === "https:" ? "wss:" : "ws:";
-  const path = window.capturelabWorld ? window.capturelabWorld.api("/stream") : "/api/stream";
-  const ws = new WebSocket(`${proto}//${window.location.host}${path}`);
+  const ws = new WebSocket(`${proto}//${window.location.host}${worldApi("/stream")}`);
   ws.onmessage = async (ev) => {
     const msg = JSON.parse(ev.data);
     if (msg.type === "snapshot") showReadouts(msg.state);
     else if (msg.type === "step") showReadouts(msg.record);
     else if (msg.type === "reset") showReadouts({ time: 0, status: "approaching", episode_id: msg.episode_id });
     else if (msg.type === "episode_end") showReadouts({ time: msg.episode.duration, status: msg.episode.outcome });
+    else if (msg.type === "replay") showReplay(msg);
+    else if (msg.type === "lesson") followLesson(msg.lesson);
     else if (msg.type === "settings" && msg.changes.policy) {
       document.getElementById("r-policy").textContent = msg.changes.policy;
       showModelCard(await fetchInfo());
@@ -126,6 +201,7 @@ async function main() {
   document.getElementById("present").onclick = () =>
     setPresenting(!document.body.classList.contains("present"));
   if (info.present) setPresenting(true, { viewer: false }); // serve --present starts the viewer in it too
+  watchViewer();
   document.getElementById("viewer").src = own ? world.viewerPath() : viewerUrl(info.viser, token);
   showModelCard(info);
   if (own) world.showAccess();

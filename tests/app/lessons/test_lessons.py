@@ -119,7 +119,9 @@ def test_a_watching_tab_follows_the_instructor_and_answers_but_cannot_steer(clas
     assert wait_until(lambda: shows(follow, "Step 1 of 5 · Set-up"), timeout=10.0), "the student's tab follows"
 
     dropped = guard.dropped_messages
-    follow.get_by_role("button", name="Ask the question").click()  # steering from a watching tab: dropped
+    ask = follow.get_by_role("button", name="Ask the question", include_hidden=True)
+    assert wait_until(ask.is_hidden, timeout=10.0), "a watching tab is not shown what it cannot press"
+    ask.dispatch_event("click")  # a press forged all the same: dropped
     assert wait_until(lambda: guard.dropped_messages > dropped, timeout=10.0)
     time.sleep(0.5)
     assert runner.state()["step"] == "set_up"

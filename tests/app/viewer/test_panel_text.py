@@ -117,7 +117,10 @@ def test_a_finished_episode_offers_run_again_in_the_overlay():
         ws.send(gui_update(server.viewer.gui.control.present, value=True))
         assert wait_until(lambda: server.viewer.presentation.active(tab), timeout=10)
         buttons = server.viewer.gui.control.overlay(tab)
-        assert set(buttons) == {"again", "pause", "reset", "push", "stop"} and not buttons["again"].visible
+        assert (
+            set(buttons) == {"start", "policy", "again", "pause", "reset", "push", "stop"}
+            and not buttons["again"].visible
+        )
         summary = finish_an_episode(api)
         assert wait_until(lambda: buttons["again"].visible, timeout=10), "offered once the episode is over"
         ws.send(gui_update(buttons["again"], value=True))

@@ -402,7 +402,7 @@ def test_the_guard_forgets_the_controls_viser_removed(world):
         assert wait_until(lambda: presentation.active(tab), timeout=10)
         added = guard.allowed - before  # the overlay's shared controls and its own "Leave presentation mode"
         (leave,) = added & guard.per_tab
-        assert len(added) == 6
+        assert len(added) == len(world.viewer.gui.control.overlay(tab)) + 1 == 8  # start, policy, five buttons, leave
         ws.send(encode(_messages.GuiUpdateMessage(leave, {"value": True})))
         assert wait_until(lambda: not presentation.active(tab), timeout=10)
         assert guard.allowed == before
