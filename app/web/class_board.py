@@ -2,7 +2,7 @@
 2-D picture (:mod:`app.export.scene2d`) with its pilot, status, time and return; the spotlight
 (the class world's view follows one world until released); send-to-all (a start, a spin, a policy
 or a lab condition for every private world at once); and collect (every world's last episode as
-one CSV, :func:`app.session.classroom.collect`). Every route needs the control token in
+one CSV or as JSON, which the board draws as a table and plots; :func:`app.session.classroom.collect`). Every route needs the control token in
 classroom mode: the board shows, and steers, every student's world.
 """
 
@@ -25,6 +25,7 @@ from app.export.scene2d import MIN_SIZE, SceneRenderer
 from app.session.classroom import COLLECT_COLUMNS, collect, send_to_all
 from app.session.limits import INITIAL_CONDITIONS
 from app.session.schemas import MAX_TARGET_SPIN_DEG_S, Request
+from app.session.telemetry import json_safe
 from app.web.context import WebContext, context, require_control
 from app.web.pages import STATIC_DIR
 from app.web.worlds import WorldsWeb, worlds_of
@@ -141,6 +142,13 @@ def send(body: SendRequest, ctx: WebContext = Depends(context), worlds: WorldsWe
     return send_to_all(
         worlds.registry, start=body.start, spin_rad_s=spin, policy=body.policy, lab_condition=body.lab_condition
     )
+
+
+@router.get("/api/class/collect")
+def collected_rows(worlds: WorldsWeb = Depends(worlds_of)):
+    """Every world's last finished episode, one row per world, as JSON (the CSV's columns and
+    rows, SI units and radians; the board's table and plots draw these)."""
+    return {"columns": list(COLLECT_COLUMNS), "rows": json_safe(collect(worlds.registry))}
 
 
 @router.get("/api/class/collect.csv", response_class=Response, responses={200: {"content": {"text/csv": {}}}})

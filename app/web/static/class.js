@@ -1,6 +1,7 @@
 // capturelab class board: every private world as a small live picture with its pilot, status,
 // time and return; click a world to spotlight it on the class world's view; send a start, a spin,
-// a policy or a lab condition to every world; collect every world's last episode as CSV.
+// a policy or a lab condition to every world; collect every world's last episode as CSV, or show
+// it as a table and plots (collect.js).
 // The instructor opens /class?token=... (the token is kept for this tab, as on the landing page).
 "use strict";
 
@@ -132,6 +133,7 @@ async function boardMain() {
   document.getElementById("send-button").onclick = sendToAll;
   document.getElementById("release").onclick = () => spotlight(null);
   document.getElementById("collect").onclick = collectCsv;
+  document.getElementById("results-button").onclick = window.capturelabResults.show;
   const first = await call("/api/class/board");
   if (first.ok) options("send-start", (await first.json()).starts);
   await refreshRows();

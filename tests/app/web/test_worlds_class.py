@@ -106,3 +106,7 @@ def test_collect_gives_every_worlds_last_episode_freed_worlds_included(classroom
     (mine,) = [r for r in rows if r["freed"] == "False"]
     assert int(mine["id"]) == ended["episode_id"] and mine["outcome"] == "off_table"
     assert float(mine["thrust_impulse"]) >= 0 and c not in reply.text and a not in reply.text  # no ids leak
+    assert api.get("/api/class/collect").status_code == 401
+    table = api.get("/api/class/collect", headers=TEACHER).json()  # what the board's table and plots draw
+    assert table["columns"] == list(rows[0])
+    assert [{k: "" if v is None else str(v) for k, v in row.items()} for row in table["rows"]] == rows
