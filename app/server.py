@@ -151,7 +151,7 @@ class PlaygroundServer:
                 lessons=self.lessons,
                 class_ladder=self._class_ladder,
             )
-            self.viewer.follow = self.worlds.spotlit_frame  # the class board's spotlight
+            self.viewer.follow = self.worlds.spotlit  # the class board's spotlight
             if options.record_dir is not None:
                 self.recorder = EpisodeRecorder(self.session, options.record_dir)
             context = WebContext(

@@ -204,14 +204,14 @@ class WorldRegistry:
             except Exception:
                 log.exception("freeing world %s: a hook failed", world.number)
 
-    def spotlit_frame(self):
-        """The spotlit world's :class:`app.session.frame.SceneFrame` now, or None (no spotlight, or
-        its world was freed: the spotlight goes out)."""
+    def spotlit(self) -> tuple[str, LiveSession] | None:
+        """The spotlit world as (its label for a person, e.g. "world 3 (Ada)", its session), or None
+        (no spotlight, or its world was freed: the spotlight goes out)."""
         world = self._worlds.get(self.spotlight) if self.spotlight is not None else None
         if world is None:
             self.spotlight = None
             return None
-        return world.session.frame()
+        return f"world {world.number} ({world.session.manual.pilot})", world.session
 
     @staticmethod
     def tagged(world: World, summary: dict) -> dict:

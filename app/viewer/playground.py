@@ -70,7 +70,7 @@ class Playground:
     ``first_tab_starts``: the world waits, paused at the first episode's t = 0, until the first tab
     connects (nobody opens the page on a result already over). ``port`` is the bound port. ``render_rate``: scene redraws per second; ``draw_unwatched``:
     redraw while no tab is connected (a private world's viewer does not: nobody would see it).
-    :attr:`follow`, when set, gives the frame to draw instead of the session's (a spotlight).
+    :attr:`follow`, when set, gives the world to show instead of the session's (a spotlight).
     ``lessons``: the lesson runner its Learn tab shows (a class lesson's, see :mod:`app.lessons.classwide`);
     ``class_ladder``: the class leaderboard per rung its School tab shows (:func:`app.session.ladder.class_leaderboard`).
     """
@@ -89,8 +89,9 @@ class Playground:
         class_ladder: Callable[[], dict] | None = None,
     ):
         self.render_rate, self.draw_unwatched = render_rate, draw_unwatched
-        self.follow = None
-        """A callable giving the :class:`app.session.frame.SceneFrame` to draw instead of the session's, or None."""
+        self.follow: Callable[[], tuple[str, LiveSession] | None] | None = None
+        """A callable giving the world to show instead of the session, as (its label, its session), or
+        None: the scene draws its frames, the status line and the overlay its figures, naming it."""
         self.lessons = lessons or LessonRunner(session)
         """The lesson in progress, shared by the panel and the web API (default: one of its own)."""
         self.session = session
@@ -234,13 +235,14 @@ class Playground:
                     continue
                 replayed = self.gui.episodes.replay.scrubber.frame()
                 followed = None if replayed or self.follow is None else self.follow()
-                frame = replayed or followed or self.session.frame()
+                shown = followed[1] if followed else self.session  # a spotlit world's ghost and jets too
+                frame = replayed or shown.frame()
                 self.scene.update(frame)
                 self.handle.update(end_effector(frame.q[None])[0])
-                self.ghost.update(None if replayed else self.session.ghost_frame())
-                self.jets.update(None if self.gui.episodes.replay.scrubber.active else self.session.lab_readout())
+                self.ghost.update(None if replayed else shown.ghost_frame())
+                self.jets.update(None if self.gui.episodes.replay.scrubber.active else shown.lab_readout())
                 if k % panel_every == 0:
-                    self.ghost.name(self.gui.refresh()["ghost"])
+                    self.ghost.name(self.gui.refresh(followed)["ghost"])
             except Exception:  # drawing must never take the server down
                 log.exception("playground redraw failed")
             k += 1

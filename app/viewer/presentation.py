@@ -98,10 +98,17 @@ def _number(x: float | None, spec: str) -> str:
     return "—" if x is None or not math.isfinite(x) else format(x, spec)
 
 
-def hud_html(snap: Snapshot, status_label: str, why: str | None = None, condition: str | None = None) -> str:
-    """The overlay's content for ``snap``: time, status (and ``why`` a failed episode failed), the
-    lab ``condition`` flown, the angular-momentum bars [N m s] on one scale, the predicted and the
-    measured post-capture spin [deg/s]."""
+def hud_html(
+    snap: Snapshot,
+    status_label: str,
+    why: str | None = None,
+    condition: str | None = None,
+    spotlight: str | None = None,
+) -> str:
+    """The overlay's content for ``snap``: the ``spotlight`` world it belongs to (when it is not the
+    class world's), time, status (and ``why`` a failed episode failed), the lab ``condition``
+    flown, the angular-momentum bars [N m s] on one scale, the predicted and the measured
+    post-capture spin [deg/s]."""
     h = snap["angular_momentum"]
     values = {key: h.get(key) for _, key, _ in BARS}
     finite = [abs(v) for v in values.values() if v is not None and math.isfinite(v)]
@@ -122,8 +129,9 @@ def hud_html(snap: Snapshot, status_label: str, why: str | None = None, conditio
     why_line = "" if why is None else f"<div data-hud='why'>{html.escape(why)}</div>"
     if condition is not None:
         why_line += f"<div data-hud='condition'>Lab condition: <b>{html.escape(condition)}</b></div>"
+    spot = "" if spotlight is None else f"<div data-hud='spotlight'>Spotlight on <b>{html.escape(spotlight)}</b></div>"
     return (
-        f"<div class='{HUD_CLASS}'>"
+        f"<div class='{HUD_CLASS}'>{spot}"
         f"<div><b>t = {snap['time']:.1f}{NBSP}s</b> · <span data-hud='status'>{status_label}</span></div>{why_line}"
         f"<div>Angular momentum about the combined centre of mass [N·m·s]</div>{''.join(rows)}"
         f"<div class='spin' data-hud='predicted'>Spin if captured now: "
@@ -208,12 +216,20 @@ class Presentation:
         with self._lock:
             return self._overlays.pop(client_id, None)
 
-    def refresh(self, snap: Snapshot, status_label: str, why: str | None = None, condition: str | None = None) -> None:
-        """Write ``snap`` (``why`` its episode failed, the lab ``condition``) into every overlay."""
+    def refresh(
+        self,
+        snap: Snapshot,
+        status_label: str,
+        why: str | None = None,
+        condition: str | None = None,
+        spotlight: str | None = None,
+    ) -> None:
+        """Write ``snap`` (``why`` its episode failed, the lab ``condition``, the ``spotlight`` world
+        it is from) into every overlay."""
         with self._lock:
             overlays = list(self._overlays.values())
         if not overlays:
             return
-        text = hud_html(snap, status_label, why, condition)
+        text = hud_html(snap, status_label, why, condition, spotlight)
         for _, content in overlays:
             content.content = text

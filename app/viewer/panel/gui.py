@@ -39,6 +39,10 @@ OUTCOME_NOTICES = {
     "timeout": ("Timeout", "yellow"),
 }
 """Notification title and colour per episode outcome."""
+SPOTLIGHT_TAIL = (
+    ": the scene, this line and the overlay are that world's; the tabs below steer and show the class world."
+)
+"""What the status line adds after naming the spotlit world."""
 WATCHING_CLASS = "capturelab-watching"
 """CSS class of the marker a watching tab's panel holds (:meth:`PlaygroundGui.watching_marker`)."""
 RELEASE_NOTICE = (
@@ -49,13 +53,16 @@ RELEASE_NOTICE = (
 """What every tab is told after "Release capture"."""
 
 
-def status_line(snap: dict) -> str:
-    """The line above the tabs."""
+def status_line(snap: dict, spotlight: str | None = None) -> str:
+    """The line above the tabs (``spotlight``: the label of the world shown instead, whose ``snap`` it is)."""
     state = "⏸ paused" if snap["paused"] else f"▶ {snap['speed']:g}×"
-    return (
+    line = (
         f"**t = {snap['time']:.1f} s** · {status_label(snap['status'])} · "
         f"return {snap['episode_return']:+.1f} · {state} · `{snap['policy']}`"
     )
+    if spotlight is not None:
+        line = f"🔦 **Spotlight on {spotlight}**{SPOTLIGHT_TAIL}\n\n{line}"
+    return line
 
 
 class PlaygroundGui:
@@ -158,14 +165,22 @@ class PlaygroundGui:
         and their action on that tab's client."""
         return [*self.control.per_tab_inputs(), *self.episodes.per_tab_inputs(), *self.learn.per_tab_inputs()]
 
-    def refresh(self) -> dict:
+    def refresh(self, spotlight: tuple[str, LiveSession] | None = None) -> dict:
         """Bring the readouts, the status line, the controls and the plots up to date; returns the
-        snapshot shown."""
+        snapshot shown. ``spotlight``: (label, session) of a world the scene shows instead (the
+        class board's spotlight): the status line and the overlay show its figures and name it."""
         snap = self.session.snapshot()
-        self.status.content = status_line(snap)
-        self.presentation.refresh(
-            snap, status_label(snap["status"]), self.episodes.why(snap), self.session.realism.name
-        )
+        if spotlight is None:
+            self.status.content = status_line(snap)
+            self.presentation.refresh(
+                snap, status_label(snap["status"]), self.episodes.why(snap), self.session.realism.name
+            )
+        else:
+            label, shown = spotlight
+            seen = shown.snapshot()
+            self.status.content = status_line(seen, label)
+            why = next((e.get("why") for e in shown.episodes() if e["id"] == seen["episode_id"]), None)
+            self.presentation.refresh(seen, status_label(seen["status"]), why, shown.realism.name, label)
         self.readouts.refresh(snap)
         self.lab.refresh()
         self.control.refresh(snap)

@@ -95,6 +95,9 @@ def test_the_ghost_is_labelled_with_what_it_flies_and_the_overlay_names_the_cond
     text = hud_html(session.snapshot(), "approaching", None, session.realism.name)
     assert "<div data-hud='condition'>Lab condition: <b>spot-lab</b></div>" in text
     assert re.search(r"t = \d+\.\d\xa0s", text) and "\xa0°/s" in text, "numbers keep their units"
+    assert "data-hud='spotlight'" not in text, "the class world's own figures name no world"
+    spotlit = hud_html(session.snapshot(), "approaching", None, "ideal", "world 2 (Ada <3)")
+    assert "<div data-hud='spotlight'>Spotlight on <b>world 2 (Ada &lt;3)</b></div>" in spotlit
 
 
 def test_the_first_episode_waits_at_t_0_for_the_first_tab():

@@ -11,9 +11,11 @@ import httpx
 import numpy as np
 import pytest
 from support.sessions import NEAR_THE_EDGE, TEST_SESSION
+from support.waiting import wait_until
 
 from app.server import PlaygroundServer, ServerOptions
 from app.session.limits import MAX_STEPS_PER_REQUEST
+from app.viewer.panel.gui import SPOTLIGHT_TAIL, status_line
 
 TOKEN = "class-board-token"
 TEACHER = {"Authorization": f"Bearer {TOKEN}"}
@@ -66,13 +68,20 @@ def test_the_spotlight_makes_the_class_view_follow_a_world_until_released(classr
     assert api.post(f"/api/worlds/{a}/perturb", json=push).status_code == 200
     assert api.post("/api/class/spotlight", json={"world": a}).status_code == 401
     assert api.post("/api/class/spotlight", json={"world": a}, headers=TEACHER).json() == {"spotlight": a}
-    drawn = classroom.viewer.follow()  # what the class world's view draws now
-    own = classroom.worlds.get(a).session.frame()
+    world = classroom.worlds.get(a)
+    label, shown = classroom.viewer.follow()  # the world the class world's view shows now
+    assert shown is world.session and label == f"world {world.number} ({world.session.manual.pilot})"
+    drawn, own = shown.frame(), world.session.frame()
     np.testing.assert_allclose(drawn.q[:2], own.q[:2], atol=0.05)
     assert abs(drawn.q[0] - classroom.session.frame().q[0]) > 0.1  # not the class world's chaser
+    assert api.post(f"/api/worlds/{a}/pause").status_code == 200  # its figures hold still
+    said = f"🔦 **Spotlight on {label}**"
+    line = lambda: status_line(world.session.snapshot())  # noqa: E731
+    assert wait_until(lambda: classroom.viewer.gui.status.content == f"{said}{SPOTLIGHT_TAIL}\n\n{line()}", timeout=10)
     assert api.post("/api/class/spotlight", json={"world": "nope"}, headers=TEACHER).status_code == 404
     assert api.post("/api/class/spotlight", json={"world": None}, headers=TEACHER).json() == {"spotlight": None}
     assert classroom.viewer.follow() is None
+    assert wait_until(lambda: "Spotlight" not in classroom.viewer.gui.status.content, timeout=10), "and says so no more"
 
 
 def test_send_to_all_sets_every_private_world_and_leaves_the_class_world(classroom, api):
