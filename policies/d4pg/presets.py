@@ -215,6 +215,20 @@ PRESETS = {
         despin_penalty_cap=P.MIDWAY_REWARD,
     ),
 }
+# ``v3`` with every imperfection of the lab randomised, each between none and twice the lab's
+# (docs/training.md, "v3"): besides v3's noise, delay and target mass, the joints' friction, the
+# table's slope, the bearings' drag, the thrusters' minimum impulse bit, their plumes on the
+# target and both platforms' centre-of-mass offsets. The original controller (no tracking feedback).
+PRESETS["v3-lab"] = replace(
+    PRESETS["v3"],
+    name="v3-lab",
+    randomise_joint_friction=2.0,
+    randomise_table_slope=2.0,
+    randomise_bearing_drag=2.0,
+    randomise_thruster_quantisation=2.0,
+    randomise_plume=2.0,
+    randomise_com_offset=2.0,
+)
 
 
 def get_preset(name: str) -> Preset:

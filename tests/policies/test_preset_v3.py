@@ -81,3 +81,18 @@ def test_the_workers_env_takes_the_presets_fields():
     spins = np.concatenate([(env.reset(), env.target_vel[:, 2].copy())[1] for _ in range(50)])
     assert np.abs(spins).max() > math.radians(10.5)
     assert np.abs(spins).max() <= preset.train_spin_half_range + 1e-9
+
+
+def test_v3_lab_is_v3_with_every_imperfection_randomised():
+    v3, lab = get_preset("v3").as_dict(), get_preset("v3-lab").as_dict()
+    changed = {k for k in lab if lab[k] != v3[k]}
+    lab_fields = {k for k in lab if k.startswith("randomise_")}
+    assert changed == {"name"} | (
+        lab_fields - {f"randomise_{k}" for k in ("sensor_noise", "action_delay", "target_mass")}
+    )
+    assert all(lab[k] == 2.0 for k in lab_fields), "each between none and twice the lab's"
+    assert lab["tracking_gain"] == 0.0, "the original controller"
+    preset = get_preset("v3-lab").with_changes(num_envs=4)
+    worker = RolloutWorker(preset, 0, 1, seed=0)
+    worker.collect(1, env_steps=4, start=0)
+    assert (worker.env.strengths > 0).all(), "every env draws every strength"
