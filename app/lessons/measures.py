@@ -61,8 +61,8 @@ class Figure:
 def measure(data: dict, push_time: float | None = None) -> dict:
     """The figures of one run (``data``: :class:`app.session.telemetry.EpisodeTelemetry`), SI units:
 
-    ``policy``, ``outcome``, ``duration`` [s], ``capture_time`` [s] or None, ``target_spin`` at
-    the reset [rad/s], ``predicted_spin`` (h/I at the capture) and ``measured_spin``
+    ``policy``, ``outcome``, ``duration`` [s], ``capture_time`` [s] or None, ``target_spin`` as
+    flown at the run's first guidance step [rad/s] (a spin changed at the set-up counts), ``predicted_spin`` (h/I at the capture) and ``measured_spin``
     (mean spin after it) [rad/s] or None; just before the capture (or at the end): ``h_chaser``,
     ``h_target``, ``h_total`` [N m s] about the combined centre of mass, ``target_own_h``
     (the target's spin alone, I_target ω_target) [N m s] and ``inertia`` [kg m^2] (the joined
@@ -84,14 +84,13 @@ def measure(data: dict, push_time: float | None = None) -> dict:
     target = [np.array([[last[k] for k in keys]], dtype=float) for keys in (TARGET_POSE, TARGET_RATES)]
     h = angular_momentum(state[0], state[1], target[0], target[1])
     window = [r for r in before if r["time"] >= last["time"] - APPROACH_WINDOW]
-    fields = summary.get("initial_fields")
     after_push = [] if push_time is None else [r for r in records if r["time"] >= push_time]
     return {
         "policy": summary["policy"],
         "outcome": summary["outcome"],
         "duration": summary["duration"],
         "capture_time": summary["capture_time"],
-        "target_spin": fields["qd_t"] if fields else records[0]["qd_t"],
+        "target_spin": float(records[0]["qd_t"]),
         "predicted_spin": summary["post_capture_rate_predicted"],
         "measured_spin": summary["post_capture_rate_measured"],
         "h_chaser": float(h["chaser"][0]),

@@ -150,3 +150,16 @@ def test_beyond_training_and_push_are_judged_from_the_outcome():
     assert beyond.judge([spinning]) == 2
     assert push.judge([ADDS]) == 1 and push.judge([measure(run(0.3, outcome="collided"))]) == 0
     assert math.isfinite(ADDS["inertia"]) and ADDS["inertia"] > P.TARGET_INERTIA
+
+
+def test_the_target_spin_is_the_one_flown_not_the_resets():
+    """A spin changed at the set-up (the reset drew IC 2's, the run flew another) is what the reveal quotes."""
+    data = run(+0.3)
+    flown = -0.5 * START["qd_t"]
+    for r in data["records"]:
+        if r["status"] != "captured":
+            r["qd_t"] = flown
+    assert data["episode"]["initial_fields"]["qd_t"] == START["qd_t"] != flown
+    assert measure(data)["target_spin"] == flown
+    reveal = BY_KEY["momentum"].reveal([measure(data)])
+    assert f"{deg_s(flown)} at the start" in reveal and f"{deg_s(START['qd_t'])} at the start" not in reveal
