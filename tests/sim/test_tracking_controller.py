@@ -8,25 +8,12 @@ import math
 
 import numpy as np
 import pytest
+from support.trajectories import IC, scripted_action
 
 from sim import params as P
 from sim.controller import TrackingController, control_effort
 from sim.env import CaptureEnv
-from sim.initial_conditions import InitialConditions
 from sim.twin import TwinConfig, TwinWorld
-
-IC = InitialConditions.table4("ic1")
-
-
-def scripted_action(k: int) -> np.ndarray:
-    """A smooth command (6,) [m/s^2, rad/s^2] at 30 % of the bounds: sines of 12 s (base), 8 s (joints)."""
-    t = k * P.CONTROL_DT
-    phase = np.array([0.0, 1.0, 2.0])
-    return (
-        0.3
-        * P.ACTION_BOUNDS
-        * np.concatenate([np.sin(2 * math.pi * t / 12 + phase), np.sin(2 * math.pi * t / 8 + phase)])
-    )
 
 
 def twin_states(gain: float, realism: str = "ideal", steps: int = 50) -> np.ndarray:
