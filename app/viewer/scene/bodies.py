@@ -177,7 +177,33 @@ class PlaygroundScene:
         self._episode_id: int | None = None
         self._impulse: tuple[float, np.ndarray, np.ndarray] | None = None
         """(wall time, start (2,) [m], arrow (2,) [m]) of the last impulse still fading."""
+        self._drawn: tuple | None = None
+        """What the last :meth:`update` drew (:meth:`_key` of its frame)."""
         self._build()
+
+    @staticmethod
+    def _key(frame: SceneFrame) -> tuple:
+        return (
+            frame.episode_id,
+            frame.time,
+            frame.status,
+            frame.captured,
+            frame.q.tobytes(),
+            frame.target_pose.tobytes(),
+            frame.drag is None,
+        )
+
+    def unchanged(self, frame: SceneFrame) -> bool:
+        """Whether drawing ``frame`` would send nothing new: the instant last drawn (the same
+        episode, time, poses and status), no drag going on, no impulse arrow fading and every
+        trail point sent; a paused or finished world's scene then costs nothing to keep."""
+        return (
+            frame.drag is None
+            and self._impulse is None
+            and self.ee_trail.sent
+            and self.port_trail.sent
+            and self._key(frame) == self._drawn
+        )
 
     # ----------------------------------------------------------------------------------
     def _build(self) -> None:
@@ -392,6 +418,7 @@ class PlaygroundScene:
         com = combined_centre_of_mass(q, target_pose)[0]
         bodies = body_positions(q)[0]
         chaser_com = (P.BODY_MASSES[:, None] * bodies).sum(0) / P.BODY_MASSES.sum()
+        self._drawn = self._key(frame)
         with self.server.atomic():
             if frame.episode_id != self._episode_id:
                 self._episode_id = frame.episode_id

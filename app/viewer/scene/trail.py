@@ -49,6 +49,11 @@ class Trail:
         self._sent_at = -math.inf
         self._dirty = False
 
+    @property
+    def sent(self) -> bool:
+        """Every point added has reached the browsers."""
+        return not self._dirty
+
     def clear(self) -> None:
         self.points.clear()
         self.times.clear()
