@@ -99,7 +99,7 @@ def test_presentation_mode_fills_the_window_with_large_text_and_a_live_overlay(l
     wait_for_still_camera(page)
     assert assert_table_fits_the_free_area(page)  # right of the overlay, notifications at its foot
     added = server.viewer.guard.allowed - allowed  # the overlay's controls and "Leave presentation mode"
-    assert len(added) == len(OVERLAY_BUTTONS) + 1
+    assert len(added) == len(OVERLAY_DROPDOWNS) + len(OVERLAY_BUTTONS) + 1
     seen = layout(page)
     assert seen["canvas_width"] >= CANVAS_SHARE * seen["window_width"], seen["canvas_width"]
     small = [(text, px) for text, px, _ in seen["texts"] if px < MIN_TEXT_PX]
@@ -324,6 +324,7 @@ def test_serve_present_opens_a_fresh_tab_in_presentation_mode(open_page):
         assert serve.stop() == 0, serve.stderr
 
 
+OVERLAY_DROPDOWNS = ("Start", "Policy")
 OVERLAY_BUTTONS = ("Run again", "Pause", "Reset", "Push chaser off course", "Stop target spin")
 """The overlay's shared controls (Run again shows once an episode is over)."""
 JS_OVERLAY_FITS = """() => {
@@ -351,6 +352,8 @@ def test_the_overlay_fits_names_the_condition_and_its_controls_steer(live, viewp
     overlay = page.locator(".mantine-Paper-root", has=page.locator(".capturelab-hud"))
     for name in OVERLAY_BUTTONS[1:]:
         overlay.get_by_role("button", name=name, exact=True).wait_for(timeout=20_000)
+    for name in OVERLAY_DROPDOWNS:
+        overlay.get_by_role("combobox", name=name).wait_for(timeout=20_000)
     hud = layout(page)["hud"]
     assert f"Lab condition: {session.realism.name}" in hud
     assert not re.search(r"\d [°smN]", hud), f"a number and its unit may part: {hud!r}"
