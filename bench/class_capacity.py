@@ -26,7 +26,7 @@ Goals (on the machine it runs on): every world's median real-time factor >= 0.98
 0.95, >= 20 scene updates/s per client, key -> command <= 250 ms median. The largest N that
 holds them is printed last.
 
-    .venv/bin/python -m bench.class_capacity [--worlds 1 5 10 20 30] [--seconds 6]
+    .venv/bin/python -m bench.class_capacity [--worlds 1 5 10 20 30] [--seconds 6] [--server-cpu 0]
 """
 
 from __future__ import annotations
@@ -72,8 +72,11 @@ async def watch(url: str, connected: asyncio.Barrier, seconds: float, warmup: fl
         rates.append(counted / seconds)
 
 
-def run_clients(urls: list[str], seconds: float, warmup: float, queue) -> None:
-    """Child process: one client per URL; puts ``"connected"`` once all are, then their update rates."""
+def run_clients(urls: list[str], seconds: float, warmup: float, queue, cpus: set[int] | None = None) -> None:
+    """Child process (on ``cpus`` when given): one client per URL; puts ``"connected"`` once all are,
+    then their update rates."""
+    if cpus:
+        os.sched_setaffinity(0, cpus)
 
     async def main():
         rates: list = []
@@ -140,7 +143,7 @@ def key_latencies(client: httpx.Client, server: PlaygroundServer, worlds: list[s
     return out
 
 
-def measure(n: int, seconds: float, keys: int, policy: str) -> dict:
+def measure(n: int, seconds: float, keys: int, policy: str, client_cpus: set[int] | None = None) -> dict:
     rss0 = rss_mb()
     options = ServerOptions(max_worlds=n, worlds_per_client=n)
     server = PlaygroundServer(options, policy=policy, initial_condition="ic1", auto_restart=True, restart_delay_s=0.0)
@@ -156,7 +159,7 @@ def measure(n: int, seconds: float, keys: int, policy: str) -> dict:
             ctx = mp.get_context("spawn")
             queue = ctx.Queue()
             warmup = 1.0 + 0.05 * n
-            child = ctx.Process(target=run_clients, args=(urls, seconds, warmup, queue))
+            child = ctx.Process(target=run_clients, args=(urls, seconds, warmup, queue, client_cpus))
             child.start()
             assert queue.get(timeout=120) == "connected"
             time.sleep(warmup)  # the scene backlog
@@ -202,7 +205,18 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=6.0, help="measurement window per case [s]")
     parser.add_argument("--keys", type=int, default=3, help="private worlds whose key latency is measured")
     parser.add_argument("--policy", default="d4pg", help="policy every world flies (d4pg: the shipped one)")
+    parser.add_argument(
+        "--server-cpu",
+        type=int,
+        default=None,
+        help="pin the server to this CPU and the clients to the others (one interpreter's threads on two "
+        "cores hand its lock back and forth between them)",
+    )
     args = parser.parse_args()
+    client_cpus = None
+    if args.server_cpu is not None:
+        client_cpus = os.sched_getaffinity(0) - {args.server_cpu}
+        os.sched_setaffinity(0, {args.server_cpu})
     print(
         f"{'N':>3} | {'RTF median':>10} {'worst':>6} {'class':>6} | {'updates/s median':>16} {'worst':>6} | "
         f"{'key ms median':>13} {'worst':>6} | {'CPU/world: loop':>15} {'render':>6} {'other':>6} | "
@@ -210,7 +224,7 @@ def main() -> None:
     )
     best = 0
     for n in args.worlds:
-        r = measure(n, args.seconds, args.keys, args.policy)
+        r = measure(n, args.seconds, args.keys, args.policy, client_cpus)
         ok = holds(r)
         best = n if ok else best
         print(
