@@ -3,7 +3,7 @@
 The thruster layout (:class:`ThrusterLayout`, :data:`LAYOUT`) and the plume's ray geometry
 (:func:`jet_rays`, :func:`plume_wrenches`) are pure numpy, used by the pymunk twin's lab physics
 (:mod:`sim.twin.lab.thrusters`, :mod:`sim.twin.lab.plume`) and by the analytic model's batched
-approximation of them (:mod:`sim.thruster_allocation`, :mod:`sim.target_motion`).
+approximation of them (:mod:`sim.thruster_allocation`, :mod:`sim.thrust_effects`).
 
 Layout (the lab's is not published; this is the usual design, a modelling choice)
 ---------------------------------------------------------------------------------

@@ -48,6 +48,7 @@ import numpy as np
 
 from sim import params as P
 from sim.dynamics import mass_times
+from sim.kinematics import rotate
 from sim.realism import (
     LAB_BEARING_DRAG,
     LAB_COM_OFFSET,
@@ -188,9 +189,7 @@ class Randomisation:
         if self.fixed or self.com_offset == 0:
             return f * lab[None]
         turn = rng.uniform(-math.pi, math.pi, size=(len(factors), 2))
-        c, s = np.cos(turn), np.sin(turn)
-        turned = np.stack([c * lab[:, 0] - s * lab[:, 1], s * lab[:, 0] + c * lab[:, 1]], axis=-1)
-        return f * turned
+        return f * rotate(turn, lab)
 
 
 FACTORS = tuple(f.name for f in fields(Randomisation) if f.name != "fixed")
@@ -273,13 +272,9 @@ def advance_offset_target(target_pose, target_vel, g, k, dt, angular, offset) ->
     """:func:`advance_target` for a target whose centre of mass sits at ``offset`` (N, 2) [m] in its
     body frame: ``target_pose`` (N, 3) is its geometric centre's (the docking port's frame), which
     circles the centre of mass as it spins; ``target_vel`` (N, 3) is the centre of mass'."""
-    c, s = np.cos(target_pose[:, 2]), np.sin(target_pose[:, 2])
-    target_pose[:, 0] += c * offset[:, 0] - s * offset[:, 1]
-    target_pose[:, 1] += s * offset[:, 0] + c * offset[:, 1]
+    target_pose[:, :2] += rotate(target_pose[:, 2], offset)
     advance_target(target_pose, target_vel, g, k, dt, angular)
-    c, s = np.cos(target_pose[:, 2]), np.sin(target_pose[:, 2])
-    target_pose[:, 0] -= c * offset[:, 0] - s * offset[:, 1]
-    target_pose[:, 1] -= s * offset[:, 0] + c * offset[:, 1]
+    target_pose[:, :2] -= rotate(target_pose[:, 2], offset)
 
 
 class VariableDelay:

@@ -26,15 +26,10 @@ import numpy as np
 
 from sim import params as P
 from sim.jets import LAYOUT, jet_rays, plume_wrenches
+from sim.kinematics import rotate
 from sim.thruster_allocation import least_fuel_duties, quantised_on_times, thruster_wrench
 
 _RAYS = jet_rays(-LAYOUT.directions, P.PLUME_HALF_ANGLE)  # (K, R, 2) base frame
-
-
-def rotate(angle: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Vectors v (N, 2) turned by ``angle`` (N,) [rad] (a new array)."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
 
 
 def base_effort(

@@ -50,6 +50,14 @@ def history_markdown(episodes: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def why_failed(snap: dict, episodes: list[dict]) -> str | None:
+    """Why the episode ``snap`` shows failed (:mod:`app.session.failure`), from its world's finished
+    ``episodes`` (their summaries), once it has; else None."""
+    if snap["outcome"] is None or snap["outcome"] == "captured":
+        return None
+    return next((e["why"] for e in episodes if e["id"] == snap["episode_id"]), None)
+
+
 class EpisodesPanel:
     """The Episodes tab, built where it is called (inside the tab), bound to ``session``."""
 
@@ -69,10 +77,8 @@ class EpisodesPanel:
         return self.downloads.per_tab_inputs(pressed)
 
     def why(self, snap: dict) -> str | None:
-        """Why the episode ``snap`` shows failed (:mod:`app.session.failure`), once it has; else None."""
-        if snap["outcome"] is None or snap["outcome"] == "captured":
-            return None
-        return next((e["why"] for e in self._episodes if e["id"] == snap["episode_id"]), None)
+        """Why the episode ``snap`` shows failed, from this world's finished episodes (:func:`why_failed`)."""
+        return why_failed(snap, self._episodes)
 
     def refresh(self, snap: dict) -> None:
         """The replay's and the ghost's readouts, and the list once an episode ended or was measured."""

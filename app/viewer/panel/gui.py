@@ -23,7 +23,7 @@ from app.session.telemetry import ViewerEvent
 from app.viewer.notices import for_person, plain_language
 from app.viewer.panel.common import deg, fmt, status_label
 from app.viewer.panel.control import ControlPanel
-from app.viewer.panel.episodes import EpisodesPanel
+from app.viewer.panel.episodes import EpisodesPanel, why_failed
 from app.viewer.panel.lab import LabPanel
 from app.viewer.panel.learn import LearnPanel
 from app.viewer.panel.lessons import NEXT_LABELS
@@ -123,8 +123,8 @@ class PlaygroundGui:
             self.school = SchoolPanel(gui, session, self._act, class_ladder)
         self.listeners: list[Callable[[ViewerEvent], None]] = self.episodes.replay.listeners
         """Told each viewer event (:data:`app.session.telemetry.ViewerEvent`)."""
-        self._lesson_told: tuple[int, tuple] = (-1, (None, None))
-        """(runner version, (lesson, step)) last looked at and told."""
+        self._lesson_told: tuple = (None, None)
+        """(lesson, step) last told."""
         server.on_client_disconnect(self._forget_tab)
 
     def watching_marker(self) -> str:
@@ -179,27 +179,24 @@ class PlaygroundGui:
             label, shown = spotlight
             seen = shown.snapshot()
             self.status.content = status_line(seen, label)
-            why = next((e.get("why") for e in shown.episodes() if e["id"] == seen["episode_id"]), None)
+            why = why_failed(seen, shown.episodes())
             self.presentation.refresh(seen, status_label(seen["status"]), why, shown.realism.name, label)
         self.readouts.refresh(snap)
         self.lab.refresh()
         self.control.refresh(snap)
         self.episodes.refresh(snap)
-        self.learn.refresh()
+        lesson = self.learn.refresh()
         self.school.refresh(snap)
-        self._tell_lesson()
+        if lesson is not None:
+            self._tell_lesson(lesson)
         self.plots.refresh(self.episodes.replay)
         return snap
 
-    def _tell_lesson(self) -> None:
-        """A lesson event for the listeners once the lesson or its step changed."""
-        version, told = self._lesson_told
-        if self.lesson_runner.version == version:
-            return
-        state = self.lesson_runner.state()
+    def _tell_lesson(self, state: dict) -> None:
+        """A lesson event for the listeners once the lesson or its step (of the Learn tab's new ``state``) changed."""
         now = (state["lesson"], state.get("step"))
-        self._lesson_told = (self.lesson_runner.version, now)
-        if now != told:
+        if now != self._lesson_told:
+            self._lesson_told = now
             for listener in list(self.listeners):
                 listener({"type": "lesson", "lesson": now[0], "step": now[1]})
 

@@ -55,5 +55,6 @@ class LearnPanel:
     def per_tab_inputs(self) -> list[tuple]:
         return self.lessons.per_tab_inputs(pressed)
 
-    def refresh(self) -> None:
-        self.lessons.refresh()
+    def refresh(self) -> dict | None:
+        """The lessons' state when it changed (:meth:`LessonPanel.refresh`), else None."""
+        return self.lessons.refresh()

@@ -132,11 +132,12 @@ class LessonPanel:
         answers = [(button, pressed, self._answerer(i)) for i, button in enumerate(self.answer_buttons)]
         return [*answers, (self.key, pressed, self._show_key)]
 
-    def refresh(self) -> None:
-        """Drive the lesson's runs, then show its step when it changed."""
+    def refresh(self) -> dict | None:
+        """Drive the lesson's runs, then show its step when it changed; returns the state shown
+        anew (:meth:`app.lessons.runner.LessonRunner.state`), None when nothing changed."""
         self.runner.tick()
         if self.runner.version == self._shown:
-            return
+            return None
         self._shown = self.runner.version
         state = self.runner.state()
         running, led = state["lesson"] is not None, self.runner.led
@@ -151,3 +152,4 @@ class LessonPanel:
             button.visible = asking and i < len(state["choices"])
             if button.visible:
                 button.label = f"{LETTERS[i]}: {state['choices'][i]}"
+        return state
