@@ -83,16 +83,24 @@ def test_resume_goes_on_after_a_worker_is_killed(cluster, first_run):
 
     killer = threading.Thread(target=kill_worker_0)
     killer.start()
-    assert _train(cluster, out, 0.7, "--resume") == 0
+    assert _train(cluster, out, 0.9, "--resume") == 0
     killer.join()
     assert "pid" in killed, "worker 0 never delivered a block"
 
     after, ledger = check_bookkeeping(out)
-    assert after["wall_time"] >= 42.0
+    assert after["wall_time"] >= 54.0
     assert after["learner"]["updates"] > before["learner"]["updates"]
     assert after["env_steps"] > before["env_steps"]
     worker0 = ledger[0]
-    assert worker0["restarts"] == 1 and worker0["pid"] != killed["pid"]
-    assert worker0["began"] == worker0["start"] == old["start"] + 2  # the restarted worker delivered
+    # The new pid comes from a block's placement: the restarted worker delivered.
+    assert worker0["restarts"] == 1 and worker0["pid"] not in (killed["pid"], None)
+    assert worker0["start"] == old["start"] + 2
     log = (out / "log.txt").read_text()
-    assert "worker 0 died" in log and "Ray restarted it (restart 1)" in log
+    assert "Ray restarted it (restart 1)" in log
+    if "worker 0 died while idle" in log:
+        # Killed between calls: Ray restarts it unnoticed, and its first block (still under the
+        # old start number) is what shows the new life; a later call moves it to the bumped one.
+        assert worker0["began"] in (old["start"] + 1, old["start"] + 2)
+    else:
+        # Killed with a call in flight: the failed call bumps the start number before the next block.
+        assert "worker 0 died (" in log and worker0["began"] == old["start"] + 2
