@@ -84,6 +84,12 @@ def _add_train(subparsers) -> None:
     train.add_argument("--minutes", type=_positive(float), required=True, help="total training wall time of the run")
     train.add_argument("--out", required=True, help="run folder, e.g. runs/NAME")
     train.add_argument("--resume", action="store_true", help="continue the run in --out")
+    train.add_argument(
+        "--init-from",
+        default=None,
+        metavar="RUN",
+        help="start a new run from the learner, env-step count and replay of the run folder RUN (a curriculum stage)",
+    )
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--threads", type=_positive(int), default=2, help="torch threads")
     train.add_argument(

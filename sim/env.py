@@ -36,7 +36,7 @@ import numpy as np
 from sim import params as P
 from sim.controller import TrackingController
 from sim.dynamics import clamp_joints, integrate
-from sim.initial_conditions import InitialConditions, sample
+from sim.initial_conditions import InitialConditions, check_slow_spins, sample
 from sim.randomisation import (
     FACTORS,
     LAB_NOISE_STD,
@@ -100,6 +100,9 @@ class CaptureEnv:
         episode returns unshaped.
     tracking_gain: the controller's tracking feedback (:class:`sim.controller.TrackingController`),
         in [0, 1]; 0 (default) is the original feed-forward controller.
+    slow_spin_share, slow_spin_half_range: training curriculum of the reset draws: with probability
+        ``slow_spin_share`` a start's target spin is drawn from +/- ``slow_spin_half_range`` [rad/s]
+        instead of the condition's range (:func:`sim.initial_conditions.sample`; 0 = off).
     """
 
     def __init__(
@@ -118,6 +121,8 @@ class CaptureEnv:
         despin_penalty: float = 0.0,
         despin_penalty_cap: float = float("inf"),
         tracking_gain: float = 0.0,
+        slow_spin_share: float = 0.0,
+        slow_spin_half_range: float = 0.0,
     ):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -144,6 +149,8 @@ class CaptureEnv:
                 f"realism {self.realism.name!r} has lab physics the analytic model does not have "
                 f"({', '.join(self.realism.twin_physics)}); fly it in the pymunk twin (sim.twin.TwinWorld)"
             )
+        check_slow_spins(slow_spin_share, slow_spin_half_range, self.realism.target_spin_half_range)
+        self.slow_spins = (float(slow_spin_share), float(slow_spin_half_range))
         randomisation.check_compatible(self.realism)
         _check_periods(randomisation, self.substeps)
         self.randomisation = randomisation
@@ -205,7 +212,14 @@ class CaptureEnv:
         if k == 0:
             return
         if ic is None:
-            ic = sample(self.rng, k, self.variant, self.reject_zone_starts, self.realism.target_spin_half_range)
+            ic = sample(
+                self.rng,
+                k,
+                self.variant,
+                self.reject_zone_starts,
+                self.realism.target_spin_half_range,
+                *self.slow_spins,
+            )
         idx = np.arange(k) if len(ic) == k else np.zeros(k, dtype=int)
         self.q[mask] = ic.q[idx]
         self.qd[mask] = ic.qd[idx]

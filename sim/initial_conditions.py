@@ -112,23 +112,44 @@ class InitialConditions:
             )
 
 
+def check_slow_spins(share: float, half_range: float, spin_half_range: float) -> None:
+    """Raise ValueError unless ``share`` is in [0, 1] and ``half_range`` in [0, ``spin_half_range``] [rad/s]."""
+    if not 0.0 <= share <= 1.0:
+        raise ValueError(f"slow_spin_share must be in [0, 1], got {share!r}")
+    if not 0.0 <= half_range <= spin_half_range:
+        raise ValueError(
+            f"slow_spin_half_range must be in [0, {spin_half_range:g}] rad/s (the spin range), got {half_range!r}"
+        )
+
+
 def sample(
     rng: np.random.Generator,
     n: int,
     variant: P.TaskVariant,
     reject_zone_starts: bool = True,
     spin_half_range: float = P.RESET_HALF_RANGE["qd_t"],
+    slow_spin_share: float = 0.0,
+    slow_spin_half_range: float = 0.0,
 ) -> InitialConditions:
     """N uniform Table 3 draws (nominal +/- half range), redrawing infeasible starts.
 
     ``spin_half_range`` [rad/s] sets the target spin range (the paper's +/-10 deg/s by default).
+    ``slow_spin_share`` in [0, 1]: each start's spin is drawn instead from +/- ``slow_spin_half_range``
+    [rad/s] with this probability (a training curriculum; 0, the default, draws nothing more, so
+    the starts of a seed are unchanged).
     """
+    check_slow_spins(slow_spin_share, slow_spin_half_range, spin_half_range)
     nominal = dict(x_c=variant.nominal_x_c, y_c=variant.nominal_y, x_t=variant.nominal_x_t, y_t=variant.nominal_y)
     half = dict(P.RESET_HALF_RANGE, qd_t=spin_half_range)
+    spin = FIELDS.index("qd_t")
 
     def draw(k: int) -> InitialConditions:
         u = rng.uniform(-1.0, 1.0, size=(len(FIELDS), k))
-        return InitialConditions.from_fields(**{f: nominal.get(f, 0.0) + half[f] * u[i] for i, f in enumerate(FIELDS)})
+        values = {f: nominal.get(f, 0.0) + half[f] * u[i] for i, f in enumerate(FIELDS)}
+        if slow_spin_share > 0.0:
+            slow = rng.random(k) < slow_spin_share
+            values["qd_t"] = np.where(slow, slow_spin_half_range * u[spin], values["qd_t"])
+        return InitialConditions.from_fields(**values)
 
     ic = draw(n)
     bad = start_is_infeasible(ic.q, ic.target_pose, reject_zone_starts)

@@ -55,6 +55,8 @@ class Preset:
     variant: task variant trained on (:data:`sim.params.TASK_VARIANTS`).
     train_spin_half_range: half range of the training draw of the target spin [rad/s]
         (Table 3's 10 deg/s by default).
+    train_slow_spin_share, train_slow_spin_half_range: a share of the training episodes whose
+        spin is drawn from +/- ``train_slow_spin_half_range`` [rad/s] instead (0 = off).
     randomise_sensor_noise, randomise_action_delay, randomise_target_mass,
     randomise_joint_friction, randomise_table_slope, randomise_bearing_drag,
     randomise_thruster_quantisation, randomise_plume, randomise_com_offset: f_max of each
@@ -93,6 +95,8 @@ class Preset:
     penalty_ramp_steps: int = 0
     variant: str = P.DEFAULT_VARIANT
     train_spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]
+    train_slow_spin_share: float = 0.0
+    train_slow_spin_half_range: float = 0.0
     randomise_sensor_noise: float = 0.0
     randomise_action_delay: float = 0.0
     randomise_target_mass: float = 0.0
@@ -154,6 +158,8 @@ class Preset:
             randomisation=self.randomisation(),
             despin_penalty_cap=self.despin_penalty_cap,
             tracking_gain=self.tracking_gain,
+            slow_spin_share=self.train_slow_spin_share,
+            slow_spin_half_range=self.train_slow_spin_half_range,
         )
 
     def as_dict(self) -> dict:
@@ -215,6 +221,17 @@ PRESETS = {
         despin_penalty_cap=P.MIDWAY_REWARD,
     ),
 }
+# ``v3`` with a share of slow spins (docs/training.md, "v3"): the ``v3`` run learned to wait for
+# the docking port to come round and times out against a target that hardly turns, so 30 % of
+# the episodes draw their spin from +/-3 deg/s (with the uniform +/-15 deg/s draw, 44 % of all
+# spins are within +/-3 deg/s, against 20 %). Meant as a second stage: ``capturelab train
+# --preset v3-slow --init-from RUN`` starts from a ``v3`` run's learner.
+PRESETS["v3-slow"] = replace(
+    PRESETS["v3"],
+    name="v3-slow",
+    train_slow_spin_share=0.3,
+    train_slow_spin_half_range=math.radians(3.0),
+)
 # ``v3`` with every imperfection of the lab randomised, each between none and twice the lab's
 # (docs/training.md, "v3"): besides v3's noise, delay and target mass, the joints' friction, the
 # table's slope, the bearings' drag, the thrusters' minimum impulse bit, their plumes on the

@@ -24,6 +24,12 @@ Run folder layout (``--out runs/NAME``)::
     workers.json       per worker: where it runs, restarts, blocks, env steps, transitions, episodes
     log.txt            evaluations, worker placements and restarts, one line each
 
+``--init-from RUN`` starts a new run from another run's last checkpoint (a second stage of a
+curriculum, e.g. ``v3-slow`` after ``v3``): its learner (networks, averaged actor, optimisers,
+update count), its env-step count (so the phased penalties go on where they were) and its
+replay buffer; the wall time, the evaluations and the best actor start afresh, and
+``config.json`` names the run and counts it came from.
+
 ``--minutes`` is the run's total training wall time; ``--resume`` continues a stopped, killed
 or finished run up to that total. Ctrl-C or SIGTERM stops ``capturelab train`` cleanly: it
 checkpoints where it is and exits (a second Ctrl-C aborts at once, losing what came after
@@ -162,6 +168,7 @@ class Trainer:
         threads: int = 2,
         actors: int = 0,
         progress: bool = True,
+        init_from: str | Path | None = None,
     ):
         self.out = Path(out)
         self.checkpoint_path = self.out / "checkpoint.pt"
@@ -170,10 +177,16 @@ class Trainer:
             raise ValueError(f"cannot resume: {self.checkpoint_path} does not exist")
         if not resume and self.checkpoint_path.exists():
             raise ValueError(f"{self.out} already holds a run; pass --resume to continue it or choose another --out")
+        if resume and init_from is not None:
+            raise ValueError("--init-from starts a new run; a resumed run goes on from its own checkpoint")
+        origin = None
         if resume:
             config = json.loads((self.out / "config.json").read_text())
             preset = Preset(**{**config["preset"], "hidden": tuple(config["preset"]["hidden"])})
             seed = config["seed"]
+            origin = config.get("init_from")
+        elif init_from is not None:
+            origin = _check_origin(Path(init_from), preset)
         if not 0 <= actors <= preset.num_envs:
             raise ValueError(f"--actors must be between 0 and the preset's {preset.num_envs} envs, got {actors}")
         self.out.mkdir(parents=True, exist_ok=True)
@@ -181,7 +194,16 @@ class Trainer:
         torch.set_num_threads(threads)
         self.preset, self.seed, self.actors, self.progress = preset, seed, actors, progress
         (self.out / "config.json").write_text(
-            json.dumps({"preset": preset.as_dict(), "seed": seed, "threads": threads, "actors": actors}, indent=2)
+            json.dumps(
+                {
+                    "preset": preset.as_dict(),
+                    "seed": seed,
+                    "threads": threads,
+                    "actors": actors,
+                    **({"init_from": origin} if origin else {}),
+                },
+                indent=2,
+            )
         )
 
         torch.manual_seed(seed)
@@ -195,6 +217,8 @@ class Trainer:
         self.ledger = [_new_ledger_entry(i) for i in range(max(actors, 1))]
         if resume:
             self._load()
+        elif origin is not None:
+            self._start_from(Path(origin["run"]))
         episodes, updates, wall = self.episodes, self.learner.updates, self.wall_time
         self.episode_log = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS, lambda r: int(r["episode"]) <= episodes)
         self.loss_log = CsvLog(self.out / "critic_loss.csv", LOSS_COLUMNS, lambda r: int(r["updates"]) <= updates)
@@ -220,6 +244,14 @@ class Trainer:
             entry["start"] += 1
         if self.replay_path.is_file():
             self.replay.load(self.replay_path)
+
+    def _start_from(self, run: Path) -> None:
+        """Take another run's learner, counts and replay buffer (see ``--init-from``)."""
+        state = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
+        self.learner.load_state_dict(state["learner"])
+        self.episodes, self.env_steps = state["episodes"], state["env_steps"]
+        if (run / "replay.npz").is_file():
+            self.replay.load(run / "replay.npz")
 
     def checkpoint(self) -> None:
         """Write the replay, then the checkpoint (both atomically), the worker ledger, and flush the logs."""
@@ -458,6 +490,33 @@ class Trainer:
         return last_row
 
 
+ARCHITECTURE_FIELDS = ("hidden", "num_atoms", "v_min", "v_max")
+"""Preset fields that a run started with ``--init-from`` must share with the run it starts from."""
+
+
+def _check_origin(run: Path, preset: Preset) -> dict:
+    """What ``config.json`` records of the run that ``--init-from`` starts from; ValueError when it
+    has no checkpoint or its networks differ from ``preset``'s."""
+    if not (run / "checkpoint.pt").is_file() or not (run / "config.json").is_file():
+        raise ValueError(f"--init-from {run}: no run there (checkpoint.pt and config.json expected)")
+    theirs = json.loads((run / "config.json").read_text())["preset"]
+    for field in ARCHITECTURE_FIELDS:
+        mine = preset.as_dict()[field]
+        if list(np.atleast_1d(theirs[field])) != list(np.atleast_1d(mine)):
+            raise ValueError(
+                f"--init-from {run}: its {field} is {theirs[field]!r}, preset {preset.name!r} has {mine!r}"
+            )
+    if (theirs.get("actor_average_tau", 0.0) > 0) != (preset.actor_average_tau > 0):
+        raise ValueError(f"--init-from {run}: one of the two keeps an averaged actor and the other does not")
+    state = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
+    return {
+        "run": str(run),
+        "preset": theirs["name"],
+        "updates": int(state["learner"]["updates"]),
+        "env_steps": int(state["env_steps"]),
+    }
+
+
 @contextlib.contextmanager
 def _stop_on_signals(trainer: Trainer):
     """While inside: the first SIGINT or SIGTERM asks ``trainer`` to stop with a checkpoint, a
@@ -525,7 +584,15 @@ def main(args) -> int:
     created = not out.exists()
     try:
         try:
-            trainer = Trainer(preset, out, seed=args.seed, resume=args.resume, threads=args.threads, actors=args.actors)
+            trainer = Trainer(
+                preset,
+                out,
+                seed=args.seed,
+                resume=args.resume,
+                threads=args.threads,
+                actors=args.actors,
+                init_from=args.init_from,
+            )
         except ValueError as exc:
             return _error(str(exc))
         if args.resume and args.preset != trainer.preset.name:

@@ -44,6 +44,8 @@ def test_a_preset_dict_without_the_new_fields_loads_as_before():
         "randomise_plume",
         "randomise_com_offset",
         "tracking_gain",
+        "train_slow_spin_share",
+        "train_slow_spin_half_range",
     ):
         old.pop(k)
     preset = Preset(**{**old, "hidden": tuple(old["hidden"])})
@@ -52,6 +54,7 @@ def test_a_preset_dict_without_the_new_fields_loads_as_before():
     assert preset.training_realism().name == "ideal"
     assert preset.despin_penalty_at(10**9) == 0.0
     assert preset.env_kwargs()["tracking_gain"] == 0.0
+    assert preset.env_kwargs()["slow_spin_share"] == 0.0
 
 
 def test_the_new_randomisation_fields_reach_the_randomisation():
@@ -96,3 +99,20 @@ def test_v3_lab_is_v3_with_every_imperfection_randomised():
     worker = RolloutWorker(preset, 0, 1, seed=0)
     worker.collect(1, env_steps=4, start=0)
     assert (worker.env.strengths > 0).all(), "every env draws every strength"
+
+
+def test_v3_slow_is_v3_with_a_share_of_slow_spins():
+    v3, slow = get_preset("v3").as_dict(), get_preset("v3-slow").as_dict()
+    assert {k for k in slow if slow[k] != v3[k]} == {"name", "train_slow_spin_share", "train_slow_spin_half_range"}
+    preset = get_preset("v3-slow").with_changes(num_envs=400)
+    worker = RolloutWorker(preset, 0, 1, seed=0)
+    worker.collect(1, env_steps=0, start=0)
+    spins = np.abs(np.concatenate([(worker.env.reset(), worker.env.target_vel[:, 2].copy())[1] for _ in range(10)]))
+    slow_range = preset.train_slow_spin_half_range
+    # Uniform over +/-15 deg/s puts 20 % within +/-3 deg/s; the share adds 30 % of all draws there.
+    within = (spins <= slow_range).mean()
+    expected = (
+        preset.train_slow_spin_share + (1 - preset.train_slow_spin_share) * slow_range / preset.train_spin_half_range
+    )
+    assert abs(within - expected) < 0.03, (within, expected)
+    assert spins.max() > math.radians(14.0), "the wide draw remains"

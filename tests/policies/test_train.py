@@ -129,3 +129,35 @@ def test_a_signal_stops_the_run_with_a_checkpoint_it_resumes_from(tmp_path, sig)
     resumed = torch.load(out / "checkpoint.pt", weights_only=True)
     assert resumed["learner"]["updates"] > ckpt["learner"]["updates"]
     check_bookkeeping(out)
+
+
+@pytest.mark.slow  # trains
+def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
+    first = tmp_path / "first"
+    common = ["--seed", "3", "--threads", "1", "--eval-episodes", "8"]
+    assert main(["train", "--preset", "paper", "--out", str(first), "--minutes", "0.1", *common]) == 0
+    origin = torch.load(first / "checkpoint.pt", weights_only=True)
+    second = tmp_path / "second"
+    args = ["train", "--preset", "paper", "--out", str(second), "--init-from", str(first), *common]
+    assert main(args + ["--minutes", "0.1"]) == 0
+    config = json.loads((second / "config.json").read_text())
+    assert config["init_from"] == {
+        "run": str(first),
+        "preset": "paper",
+        "updates": origin["learner"]["updates"],
+        "env_steps": origin["env_steps"],
+    }
+    state = torch.load(second / "checkpoint.pt", weights_only=True)
+    assert state["learner"]["updates"] > origin["learner"]["updates"]  # it went on from the first run's count
+    assert state["env_steps"] > origin["env_steps"] and state["wall_time"] < origin["wall_time"] + 7.0
+    # A resume keeps the record; a second --init-from into it, and one with other networks, are refused.
+    assert main(args + ["--minutes", "0.15", "--resume"]) == 2
+    assert "--init-from starts a new run" in capsys.readouterr().err
+    assert main(["train", "--preset", "paper", "--out", str(second), "--minutes", "0.15", "--resume", *common]) == 0
+    assert json.loads((second / "config.json").read_text())["init_from"] == config["init_from"]
+    third = ["train", "--out", str(tmp_path / "third"), "--minutes", "0.1", *common]
+    assert main(third + ["--preset", "v2", "--init-from", str(first)]) == 2
+    assert "keeps an averaged actor and the other does not" in capsys.readouterr().err
+    assert main(third + ["--preset", "paper", "--init-from", str(tmp_path / "nowhere")]) == 2
+    assert "no run there" in capsys.readouterr().err
+    assert not (tmp_path / "third").exists()

@@ -30,7 +30,16 @@ def _rollout(env: CaptureEnv, steps: int = 60, seed: int = 3):
 @pytest.mark.parametrize("realism", ["ideal", "sensor_noise", "delay", "target_mass"])
 def test_randomisation_off_is_bit_identical(realism):
     base = CaptureEnv(16, seed=5, auto_reset=True, realism=realism)
-    off = CaptureEnv(16, seed=5, auto_reset=True, realism=realism, randomisation=Randomisation(), despin_penalty=0.0)
+    off = CaptureEnv(
+        16,
+        seed=5,
+        auto_reset=True,
+        realism=realism,
+        randomisation=Randomisation(),
+        despin_penalty=0.0,
+        slow_spin_share=0.0,
+        slow_spin_half_range=math.radians(3.0),
+    )
     for a, b in zip(_rollout(base), _rollout(off), strict=True):
         assert np.array_equal(a, b)
 
@@ -106,5 +115,22 @@ def test_bad_randomisation_values_are_refused():
         CaptureEnv(1, realism="sensor_noise", randomisation=Randomisation(sensor_noise=1.0))
     with pytest.raises(ValueError, match="despin_penalty"):
         CaptureEnv(1, despin_penalty=-1.0)
+    for share, half in ((1.5, 0.01), (-0.1, 0.01), (math.nan, 0.01), (0.3, -0.01), (0.3, 1.0)):
+        with pytest.raises(ValueError, match="slow_spin"):
+            CaptureEnv(1, slow_spin_share=share, slow_spin_half_range=half)
     assert Randomisation() == NO_RANDOMISATION and not NO_RANDOMISATION.active
     assert REALISM["target_mass"].target_mass_spread == LAB_TARGET_MASS["target_mass_spread"]
+
+
+def test_a_share_of_slow_spins_is_drawn_from_the_slow_range():
+    half = math.radians(2.0)
+    env = CaptureEnv(2000, seed=1, slow_spin_share=0.5, slow_spin_half_range=half)
+    env.reset()
+    spin = np.abs(env.target_vel[:, 2])
+    wide = P.RESET_HALF_RANGE["qd_t"]
+    expected = 0.5 + 0.5 * half / wide  # the slow half, and the uniform draw's own share below 2 deg/s
+    assert abs((spin <= half).mean() - expected) < 0.04
+    assert spin.max() > 0.9 * wide and spin.max() <= wide
+    every = CaptureEnv(500, seed=1, slow_spin_share=1.0, slow_spin_half_range=half)
+    every.reset()
+    assert np.abs(every.target_vel[:, 2]).max() <= half
