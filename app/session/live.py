@@ -364,6 +364,11 @@ class LiveSession:
         with self.lock:
             return self._view.lab_readout()
 
+    def jets(self) -> dict:
+        """The thrusters open now and the plume settings (:meth:`sim.twin.TwinWorld.jets`), for drawing them."""
+        with self.lock:
+            return self._view.jets()
+
     # ----------------------------------------------------------------------------------
     # perturbations (:mod:`app.session.perturbations`; ValueError naming a bad value, world unchanged)
     def set_target_spin(self, rad_s: float) -> None:

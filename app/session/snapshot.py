@@ -106,6 +106,10 @@ class SnapshotBuilder:
             }
         )
 
+    def jets(self) -> dict:
+        """The thrusters open now and the plume settings (:meth:`sim.twin.TwinWorld.jets`)."""
+        return self._control.world.jets()
+
     def lab_readout(self) -> dict:
         """The lab physics now plus the last guidance step's desired and achieved accelerations."""
         control = self._control

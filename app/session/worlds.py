@@ -30,7 +30,7 @@ WORLD_ID_BYTES = 24
 """Random bytes of a world id (192 bits; at least 128 are asked for)."""
 MAX_WORLDS = 10
 """Default cap on private worlds running at once (``--max-worlds``): what one free core holds at 1x, a
-watched world costing about 9 % of a core by ``bench/class_capacity.py``."""
+watched world costing about 8 % of a core by ``bench/class_capacity.py`` (10 flying held every goal, 15 did not)."""
 WORLDS_PER_CLIENT = 3
 """Default cap on the private worlds one client address holds at once."""
 WORLD_IDLE_S = 600.0

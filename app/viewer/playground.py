@@ -237,13 +237,15 @@ class Playground:
                 followed = None if replayed or self.follow is None else self.follow()
                 shown = followed[1] if followed else self.session  # a spotlit world's ghost and jets too
                 frame = replayed or shown.frame()
-                self.handle.update(end_effector(frame.q[None])[0])  # follows the manual guidance's own state
-                if not self.scene.unchanged(frame):  # a paused or finished world is drawn once
-                    self.scene.update(frame)
-                    self.ghost.update(None if replayed else shown.ghost_frame())
-                    self.jets.update(None if self.gui.episodes.replay.scrubber.active else shown.lab_readout())
-                if k % panel_every == 0:
-                    self.ghost.name(self.gui.refresh(followed)["ghost"])
+                # One message batch per frame: each batch wakes viser's event loop once, the GUI's included.
+                with self.server.atomic():
+                    self.handle.update(end_effector(frame.q[None])[0])  # follows the manual guidance's own state
+                    if not self.scene.unchanged(frame):  # a paused or finished world is drawn once
+                        self.scene.update(frame)
+                        self.ghost.update(None if replayed else shown.ghost_frame())
+                        self.jets.update(None if self.gui.episodes.replay.scrubber.active else shown.jets())
+                    if k % panel_every == 0:
+                        self.ghost.name(self.gui.refresh(followed)["ghost"])
             except Exception:  # drawing must never take the server down
                 log.exception("playground redraw failed")
             k += 1

@@ -218,6 +218,16 @@ class TwinWorld:
         self._require_scene()
         return {"realism": self.realism.settings(), **self._lab.telemetry()}
 
+    def jets(self) -> dict:
+        """What a drawing of the thrusters needs, cheaper than :meth:`lab_readout` (drawn every frame):
+        ``thrusters_open`` (8,) tuple of bool, ``plume_efficiency`` and ``plume_half_angle`` [rad]."""
+        self._require_scene()
+        return {
+            "thrusters_open": tuple(self._lab.thrusters_open().tolist()),
+            "plume_efficiency": self.realism.plume_efficiency,
+            "plume_half_angle": self.realism.plume_half_angle,
+        }
+
     def _require_scene(self) -> Scene:
         if self._scene is None:
             raise ValueError("the twin has no world yet: call reset() first")

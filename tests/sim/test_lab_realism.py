@@ -220,7 +220,14 @@ def test_the_discrete_thrusters_make_the_desired_base_motion_in_a_guided_step():
         v0 = linear_momentum(world, CHASER_BODY_NAMES)
         world.act(action)
         if name == "thrusters":
-            assert any(world.lab_readout()["thrusters_open"])
+            readout = world.lab_readout()
+            assert any(readout["thrusters_open"])
+            # the drawing's cheap view says the same as the readout
+            assert world.jets() == {
+                "thrusters_open": tuple(readout["thrusters_open"]),
+                "plume_efficiency": readout["realism"]["plume_efficiency"],
+                "plume_half_angle": readout["realism"]["plume_half_angle"],
+            }
         world.advance(P.CONTROL_DT)
         dv[name] = linear_momentum(world, CHASER_BODY_NAMES) - v0
     # at most one impulse bit per body axis per period, in any world direction

@@ -402,7 +402,8 @@ class PlaygroundScene:
 
     @staticmethod
     def _arrow(handle: viser.ArrowsHandle, start: np.ndarray, vector: np.ndarray, z: float) -> None:
-        if not np.all(np.isfinite(vector)) or np.linalg.norm(vector) < MIN_ARROW_LENGTH:
+        length = math.hypot(float(vector[0]), float(vector[1]))  # not np.linalg.norm: ~20x dearer on a 2-vector
+        if not math.isfinite(length) or length < MIN_ARROW_LENGTH:
             handle.visible = False
             return
         handle.points = np.array([[[start[0], start[1], z], [start[0] + vector[0], start[1] + vector[1], z]]])

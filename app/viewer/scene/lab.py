@@ -2,7 +2,7 @@
 thruster is open, and the plume's cone in front of it when plumes are on (:mod:`sim.twin.lab.thrusters`,
 :mod:`sim.twin.lab.plume`, ``docs/realism.md``).
 
-Drawn from :meth:`app.session.live.LiveSession.lab_readout` (which thrusters are open in the present
+Drawn from :meth:`app.session.live.LiveSession.jets` (which thrusters are open in the present
 physics sub-step, and the condition's plume settings); the nodes hang under the chaser's frame of
 :class:`app.viewer.scene.bodies.PlaygroundScene`, so they move with it. A node is sent to the browsers only
 when it changes. Without the thrusters in use (the ideal twin: a continuous force) nothing shows.
@@ -78,15 +78,14 @@ class ThrusterJets:
         self._half_angle: float | None = None
 
     def update(self, readout: dict | None) -> None:
-        """Show the jets open and their plumes per ``readout`` (:meth:`app.session.live.LiveSession.lab_readout`);
+        """Show the jets open and their plumes per ``readout`` (:meth:`app.session.live.LiveSession.jets`);
         None (a replay is drawn) hides them all."""
         if readout is None:
             jets = plumes = (False,) * len(self.jets)
         else:
             jets = tuple(bool(v) for v in readout["thrusters_open"])
-            realism = readout["realism"]
-            plumes = jets if realism["plume_efficiency"] > 0 else (False,) * len(jets)
-            half_angle = realism["plume_half_angle"]
+            plumes = jets if readout["plume_efficiency"] > 0 else (False,) * len(jets)
+            half_angle = readout["plume_half_angle"]
             if half_angle != self._half_angle:
                 self._half_angle = half_angle
                 for k, cone in enumerate(self.plumes):

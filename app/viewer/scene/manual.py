@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import viser
 
@@ -47,7 +49,7 @@ class ManualHandle:
         if (
             self._drawn is not None
             and self._drawn[0] == visible
-            and np.linalg.norm(point - self._drawn[1]) < HANDLE_MOVE
+            and math.hypot(*(point - self._drawn[1])) < HANDLE_MOVE
         ):
             return
         self._drawn = (visible, point)

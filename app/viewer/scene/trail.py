@@ -67,7 +67,7 @@ class Trail:
                 self.times.pop()
                 self.points.pop()
             self._dirty, self._sent_at = True, -math.inf
-        if not self.points or np.linalg.norm(point - self.points[-1]) >= TRAIL_SPACING:
+        if not self.points or math.hypot(*(point - self.points[-1])) >= TRAIL_SPACING:
             self.points.append(np.array(point, dtype=float))
             self.times.append(float(t))
             self._dirty = True
