@@ -179,14 +179,14 @@ class Trainer:
             raise ValueError(f"{self.out} already holds a run; pass --resume to continue it or choose another --out")
         if resume and init_from is not None:
             raise ValueError("--init-from starts a new run; a resumed run goes on from its own checkpoint")
-        origin = None
+        origin, start_state = None, None
         if resume:
             config = json.loads((self.out / "config.json").read_text())
             preset = Preset(**{**config["preset"], "hidden": tuple(config["preset"]["hidden"])})
             seed = config["seed"]
             origin = config.get("init_from")
         elif init_from is not None:
-            origin = _check_origin(Path(init_from), preset)
+            origin, start_state = _check_origin(Path(init_from), preset)
         if not 0 <= actors <= preset.num_envs:
             raise ValueError(f"--actors must be between 0 and the preset's {preset.num_envs} envs, got {actors}")
         self.out.mkdir(parents=True, exist_ok=True)
@@ -217,8 +217,8 @@ class Trainer:
         self.ledger = [_new_ledger_entry(i) for i in range(max(actors, 1))]
         if resume:
             self._load()
-        elif origin is not None:
-            self._start_from(Path(origin["run"]))
+        elif start_state is not None:
+            self._start_from(start_state, Path(init_from))
         episodes, updates, wall = self.episodes, self.learner.updates, self.wall_time
         self.episode_log = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS, lambda r: int(r["episode"]) <= episodes)
         self.loss_log = CsvLog(self.out / "critic_loss.csv", LOSS_COLUMNS, lambda r: int(r["updates"]) <= updates)
@@ -245,9 +245,8 @@ class Trainer:
         if self.replay_path.is_file():
             self.replay.load(self.replay_path)
 
-    def _start_from(self, run: Path) -> None:
-        """Take another run's learner, counts and replay buffer (see ``--init-from``)."""
-        state = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
+    def _start_from(self, state: dict, run: Path) -> None:
+        """Take another run's learner and counts (its checkpoint ``state``) and its replay buffer (see ``--init-from``)."""
         self.learner.load_state_dict(state["learner"])
         self.episodes, self.env_steps = state["episodes"], state["env_steps"]
         if (run / "replay.npz").is_file():
@@ -494,9 +493,9 @@ ARCHITECTURE_FIELDS = ("hidden", "num_atoms", "v_min", "v_max")
 """Preset fields that a run started with ``--init-from`` must share with the run it starts from."""
 
 
-def _check_origin(run: Path, preset: Preset) -> dict:
-    """What ``config.json`` records of the run that ``--init-from`` starts from; ValueError when it
-    has no checkpoint or its networks differ from ``preset``'s."""
+def _check_origin(run: Path, preset: Preset) -> tuple[dict, dict]:
+    """What ``config.json`` records of the run that ``--init-from`` starts from, and its checkpoint;
+    ValueError when it has no checkpoint or its networks differ from ``preset``'s."""
     if not (run / "checkpoint.pt").is_file() or not (run / "config.json").is_file():
         raise ValueError(f"--init-from {run}: no run there (checkpoint.pt and config.json expected)")
     theirs = json.loads((run / "config.json").read_text())["preset"]
@@ -509,12 +508,13 @@ def _check_origin(run: Path, preset: Preset) -> dict:
     if (theirs.get("actor_average_tau", 0.0) > 0) != (preset.actor_average_tau > 0):
         raise ValueError(f"--init-from {run}: one of the two keeps an averaged actor and the other does not")
     state = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
-    return {
+    record = {
         "run": str(run),
         "preset": theirs["name"],
         "updates": int(state["learner"]["updates"]),
         "env_steps": int(state["env_steps"]),
     }
+    return record, state
 
 
 @contextlib.contextmanager
