@@ -29,11 +29,12 @@ def main() -> None:
     args = parser.parse_args()
     poses = sample(np.random.default_rng(args.seed), args.episodes, P.get_variant(P.DEFAULT_VARIANT))
     signs = np.where(np.arange(args.episodes) % 2 == 0, 1.0, -1.0)
+    policies = {name: load_policy(name) for name in args.policies}
     print(f"{'spin deg/s':>10} | {'policy':>28} | capture | collided | time-outs | time-outs' median return")
     for spin in args.spins:
         starts = dataclasses.replace(poses, target_spin=signs * math.radians(spin))
-        for name in args.policies:
-            res = run_greedy_episodes(load_policy(name), args.episodes, seed=0, initial_conditions=starts)
+        for name, policy in policies.items():
+            res = run_greedy_episodes(policy, args.episodes, seed=0, initial_conditions=starts)
             timeouts = res.outcome == Outcome.TIMEOUT
             median = f"{np.median(res.ret[timeouts]):.1f}" if timeouts.any() else "-"
             print(

@@ -165,6 +165,12 @@ class Preset:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, fields: dict) -> Preset:
+        """The preset an :meth:`as_dict` (e.g. a run's ``config.json``) describes; fields it lacks
+        take their defaults, so a dict written before a field existed loads as it trained."""
+        return cls(**{**fields, "hidden": tuple(fields["hidden"])})
+
     def with_changes(self, **changes) -> Preset:
         return replace(self, **changes)
 

@@ -134,7 +134,7 @@ def run_trial(sweep_dir: str, trial: dict, base: dict, minutes: float, threads: 
     from policies.training.trainer import Trainer
 
     out = Path(sweep_dir) / trial["dir"]
-    preset = Preset(**{**base, "hidden": tuple(base["hidden"])}).with_changes(**trial["point"])
+    preset = Preset.from_dict(base).with_changes(**trial["point"])
     resume = (out / "checkpoint.pt").is_file()
     trainer = Trainer(preset, out, seed=trial["seed"], resume=resume, threads=threads, actors=actors, progress=False)
     trainer.run(minutes)

@@ -182,7 +182,7 @@ class Trainer:
         origin, start_state = None, None
         if resume:
             config = json.loads((self.out / "config.json").read_text())
-            preset = Preset(**{**config["preset"], "hidden": tuple(config["preset"]["hidden"])})
+            preset = Preset.from_dict(config["preset"])
             seed = config["seed"]
             origin = config.get("init_from")
         elif init_from is not None:
@@ -498,19 +498,19 @@ def _check_origin(run: Path, preset: Preset) -> tuple[dict, dict]:
     ValueError when it has no checkpoint or its networks differ from ``preset``'s."""
     if not (run / "checkpoint.pt").is_file() or not (run / "config.json").is_file():
         raise ValueError(f"--init-from {run}: no run there (checkpoint.pt and config.json expected)")
-    theirs = json.loads((run / "config.json").read_text())["preset"]
+    theirs = Preset.from_dict(json.loads((run / "config.json").read_text())["preset"])
     for field in ARCHITECTURE_FIELDS:
-        mine = preset.as_dict()[field]
-        if list(np.atleast_1d(theirs[field])) != list(np.atleast_1d(mine)):
+        if getattr(theirs, field) != getattr(preset, field):
             raise ValueError(
-                f"--init-from {run}: its {field} is {theirs[field]!r}, preset {preset.name!r} has {mine!r}"
+                f"--init-from {run}: its {field} is {getattr(theirs, field)!r}, "
+                f"preset {preset.name!r} has {getattr(preset, field)!r}"
             )
-    if (theirs.get("actor_average_tau", 0.0) > 0) != (preset.actor_average_tau > 0):
+    if (theirs.actor_average_tau > 0) != (preset.actor_average_tau > 0):
         raise ValueError(f"--init-from {run}: one of the two keeps an averaged actor and the other does not")
     state = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=True)
     record = {
         "run": str(run),
-        "preset": theirs["name"],
+        "preset": theirs.name,
         "updates": int(state["learner"]["updates"]),
         "env_steps": int(state["env_steps"]),
     }
