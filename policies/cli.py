@@ -90,6 +90,13 @@ def _add_train(subparsers) -> None:
         metavar="RUN",
         help="start a new run from the learner, env-step count and replay of the run folder RUN (a curriculum stage)",
     )
+    train.add_argument(
+        "--init-actor",
+        default=None,
+        metavar="WEIGHTS",
+        help="start a new run from a trained actor's weights file (fresh critic and replay; "
+        "meant with a preset whose critic warms up first, e.g. v3-tune)",
+    )
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--threads", type=_positive(int), default=2, help="torch threads")
     train.add_argument(

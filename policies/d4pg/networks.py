@@ -110,6 +110,9 @@ class Learner:
     (a Polyak / exponential moving average over about 1 / tau_avg updates). It is never
     trained and never acts during exploration; :attr:`greedy_actor` is the actor to evaluate,
     checkpoint and ship (the average when kept, the online actor otherwise).
+
+    For its first ``preset.critic_warmup_updates`` updates only the critic (and its target)
+    trains. :meth:`start_actor_from` sets the actor, its target and its average to trained weights.
     """
 
     def __init__(self, preset: Preset):
@@ -150,6 +153,11 @@ class Learner:
         loss.backward()
         self.critic_opt.step()
 
+        soft_update(self.target_critic, self.critic, self.preset.tau)
+        self.updates += 1
+        if self.updates <= self.preset.critic_warmup_updates:
+            return float(loss.detach())  # the critic's warm-up: the actor and its averages held
+
         actor_params = list(self.actor.parameters())
         with self._autocast():
             logits = self.critic(batch["obs"], self.actor.normalised(batch["obs"]))
@@ -160,11 +168,16 @@ class Learner:
         self.actor_opt.step()
 
         soft_update(self.target_actor, self.actor, self.preset.tau)
-        soft_update(self.target_critic, self.critic, self.preset.tau)
         if self.averaged_actor is not None:
             soft_update(self.averaged_actor, self.actor, self.preset.actor_average_tau)
-        self.updates += 1
         return float(loss.detach())
+
+    def start_actor_from(self, weights: dict) -> None:
+        """Set the actor, target actor and averaged actor to an actor state dict (e.g. a shipped
+        ``.pt``); the critic and the optimisers stay fresh."""
+        for actor in (self.actor, self.target_actor, self.averaged_actor):
+            if actor is not None:
+                actor.load_state_dict(weights)
 
     @property
     def greedy_actor(self) -> Actor:

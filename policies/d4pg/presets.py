@@ -67,6 +67,10 @@ class Preset:
     despin_penalty: training-only shaping [reward s/rad] subtracted at capture, times
         |post-capture rate| and at most ``despin_penalty_cap`` [reward]; phased in with the
         collision penalty (``penalty_start_steps``, ``penalty_ramp_steps``).
+    critic_warmup_updates: learner updates (counted from the run's first) that train the critic
+        alone, the actor held; meant for a run started from a trained actor and a fresh critic
+        (``capturelab train --init-actor``), so that the first actor steps do not climb an
+        untrained critic (0 = the actor trains from the first update).
     eval_episodes, eval_every_s: greedy evaluation on a fixed seeded set kept out of replay.
     checkpoint_every_s: checkpoint period [s].
     """
@@ -109,6 +113,7 @@ class Preset:
     tracking_gain: float = 0.0
     despin_penalty: float = 0.0
     despin_penalty_cap: float = P.MIDWAY_REWARD
+    critic_warmup_updates: int = 0
     eval_episodes: int = 512
     eval_every_s: float = 180.0
     checkpoint_every_s: float = 240.0
@@ -251,6 +256,18 @@ PRESETS["v3-lab"] = replace(
     randomise_thruster_quantisation=2.0,
     randomise_plume=2.0,
     randomise_com_offset=2.0,
+)
+
+# ``v3-slow`` for a run that starts from a trained actor (``capturelab train --init-actor``, e.g.
+# the shipped ``v2`` actor) with a fresh critic (docs/training.md, "v3"): the critic trains alone for
+# its first 20,000 updates (about 5 min at 63 updates/s), and the penalties are on in full from the
+# start, since their phase-in is meant for a policy that has not yet learned to reach the target.
+PRESETS["v3-tune"] = replace(
+    PRESETS["v3-slow"],
+    name="v3-tune",
+    penalty_start_steps=0,
+    penalty_ramp_steps=0,
+    critic_warmup_updates=20_000,
 )
 
 

@@ -30,6 +30,12 @@ update count), its env-step count (so the phased penalties go on where they were
 replay buffer; the wall time, the evaluations and the best actor start afresh, and
 ``config.json`` names the run and counts it came from.
 
+``--init-actor WEIGHTS`` starts a new run from a trained actor alone (any weights file
+:func:`policies.registry.load_actor` reads, e.g. the shipped ``policies/trained/d4pg.pt``): the
+actor, its target and its average take the weights; the critic, the optimisers, the counts and
+the replay start fresh, and ``config.json`` names the file and its SHA-256. Give it a preset
+with a critic warm-up (``v3-tune``) so the actor waits until the critic has learned its values.
+
 ``--minutes`` is the run's total training wall time; ``--resume`` continues a stopped, killed
 or finished run up to that total. Ctrl-C or SIGTERM stops ``capturelab train`` cleanly: it
 checkpoints where it is and exits (a second Ctrl-C aborts at once, losing what came after
@@ -41,6 +47,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import json
 import math
 import os
@@ -55,11 +62,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from policies.d4pg.networks import Learner
+from policies.d4pg.networks import Actor, Learner
 from policies.d4pg.presets import Preset, get_preset
 from policies.d4pg.replay import ReplayBuffer
 from policies.evaluation.rollout import run_greedy_episodes
-from policies.registry import ActorPolicy
+from policies.registry import ActorPolicy, load_actor
 from policies.training.workers import Block, LocalWorkers, WorkerFailure
 from sim.task import Outcome
 
@@ -169,6 +176,7 @@ class Trainer:
         actors: int = 0,
         progress: bool = True,
         init_from: str | Path | None = None,
+        init_actor: str | Path | None = None,
     ):
         self.out = Path(out)
         self.checkpoint_path = self.out / "checkpoint.pt"
@@ -177,16 +185,21 @@ class Trainer:
             raise ValueError(f"cannot resume: {self.checkpoint_path} does not exist")
         if not resume and self.checkpoint_path.exists():
             raise ValueError(f"{self.out} already holds a run; pass --resume to continue it or choose another --out")
-        if resume and init_from is not None:
-            raise ValueError("--init-from starts a new run; a resumed run goes on from its own checkpoint")
-        origin, start_state = None, None
+        if resume and (init_from is not None or init_actor is not None):
+            which = "--init-from" if init_from is not None else "--init-actor"
+            raise ValueError(f"{which} starts a new run; a resumed run goes on from its own checkpoint")
+        if init_from is not None and init_actor is not None:
+            raise ValueError("--init-from and --init-actor are two ways to start a run; give one")
+        origin, start_state, actor_origin, start_actor = None, None, None, None
         if resume:
             config = json.loads((self.out / "config.json").read_text())
             preset = Preset.from_dict(config["preset"])
             seed = config["seed"]
-            origin = config.get("init_from")
+            origin, actor_origin = config.get("init_from"), config.get("init_actor")
         elif init_from is not None:
             origin, start_state = _check_origin(Path(init_from), preset)
+        elif init_actor is not None:
+            actor_origin, start_actor = _check_actor_origin(Path(init_actor), preset)
         if not 0 <= actors <= preset.num_envs:
             raise ValueError(f"--actors must be between 0 and the preset's {preset.num_envs} envs, got {actors}")
         self.out.mkdir(parents=True, exist_ok=True)
@@ -201,6 +214,7 @@ class Trainer:
                     "threads": threads,
                     "actors": actors,
                     **({"init_from": origin} if origin else {}),
+                    **({"init_actor": actor_origin} if actor_origin else {}),
                 },
                 indent=2,
             )
@@ -219,6 +233,8 @@ class Trainer:
             self._load()
         elif start_state is not None:
             self._start_from(start_state, Path(init_from))
+        elif start_actor is not None:
+            self.learner.start_actor_from(start_actor.state_dict())
         episodes, updates, wall = self.episodes, self.learner.updates, self.wall_time
         self.episode_log = CsvLog(self.out / "episodes.csv", EPISODE_COLUMNS, lambda r: int(r["episode"]) <= episodes)
         self.loss_log = CsvLog(self.out / "critic_loss.csv", LOSS_COLUMNS, lambda r: int(r["updates"]) <= updates)
@@ -517,6 +533,19 @@ def _check_origin(run: Path, preset: Preset) -> tuple[dict, dict]:
     return record, state
 
 
+def _check_actor_origin(weights: Path, preset: Preset) -> tuple[dict, Actor]:
+    """What ``config.json`` records of the weights ``--init-actor`` starts from (path and SHA-256),
+    and the actor; ValueError when the file is no actor or its widths differ from ``preset``'s."""
+    actor = load_actor(weights)
+    hidden = (actor.net[0].out_features, actor.net[2].out_features)
+    if hidden != tuple(preset.hidden):
+        raise ValueError(
+            f"--init-actor {weights}: its hidden widths are {hidden}, preset {preset.name!r} has {preset.hidden}"
+        )
+    record = {"weights": str(weights), "sha256": hashlib.sha256(weights.read_bytes()).hexdigest()}
+    return record, actor
+
+
 @contextlib.contextmanager
 def _stop_on_signals(trainer: Trainer):
     """While inside: the first SIGINT or SIGTERM asks ``trainer`` to stop with a checkpoint, a
@@ -592,6 +621,7 @@ def main(args) -> int:
                 threads=args.threads,
                 actors=args.actors,
                 init_from=args.init_from,
+                init_actor=args.init_actor,
             )
         except ValueError as exc:
             return _error(str(exc))

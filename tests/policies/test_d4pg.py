@@ -94,6 +94,26 @@ def test_learner_soft_updates_targets_each_update():
         torch.testing.assert_close(t, 0.95 * b + 0.05 * s.detach())
 
 
+def test_the_critic_warms_up_alone_from_a_started_actor():
+    """With ``critic_warmup_updates`` = 3 the actor, its target and its average keep the weights
+    they started from for three updates while the critic trains; the fourth moves the actor."""
+    preset = get_preset("v2").with_changes(bf16=False, critic_warmup_updates=3)
+    trained = Learner(preset).actor.state_dict()  # any actor weights other than the learner's own
+    learner = Learner(preset)
+    learner.start_actor_from(trained)
+    critic_before = [p.clone() for p in learner.critic.parameters()]
+    batch = _fixed_batch(32, seed=5)
+    for _ in range(3):
+        learner.update(batch)
+    for actor in (learner.actor, learner.target_actor, learner.averaged_actor):
+        for name, value in actor.state_dict().items():
+            assert torch.equal(value, trained[name]), name
+    assert all(not torch.equal(b, p) for b, p in zip(critic_before, learner.critic.parameters(), strict=True))
+    learner.update(batch)
+    assert learner.updates == 4
+    assert not torch.equal(learner.actor.state_dict()["net.0.weight"], trained["net.0.weight"])
+
+
 def _fixed_batch(size, seed):
     rng = np.random.default_rng(seed)
     buf = ReplayBuffer(size)

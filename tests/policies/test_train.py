@@ -3,6 +3,7 @@ checkpoint and metrics, and ``--resume`` continues it, dropping log rows written
 checkpoint (as a killed run leaves them) so that nothing is counted twice."""
 
 import csv
+import hashlib
 import json
 import signal
 import subprocess
@@ -15,7 +16,8 @@ from support.run_checks import check_bookkeeping
 from support.run_checks import rows as _rows
 
 from app.cli import main
-from policies.registry import load_policy
+from policies.d4pg.presets import get_preset
+from policies.registry import SHIPPED_WEIGHTS, load_policy
 from policies.training.trainer import EPISODE_COLUMNS
 
 
@@ -161,3 +163,33 @@ def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
     assert main(third + ["--preset", "paper", "--init-from", str(tmp_path / "nowhere")]) == 2
     assert "no run there" in capsys.readouterr().err
     assert not (tmp_path / "third").exists()
+
+
+@pytest.mark.slow  # trains
+def test_init_actor_starts_a_run_from_trained_weights_and_warms_the_critic_first(tmp_path, capsys):
+    """``--init-actor`` with ``v3-tune``: the run records the weights' SHA-256, and within its
+    critic warm-up its actor (and the averaged actor it evaluates) are still the shipped ones."""
+    shipped = SHIPPED_WEIGHTS
+    out = tmp_path / "tuned"
+    common = ["--seed", "3", "--threads", "1", "--eval-episodes", "8", "--minutes", "0.15"]
+    assert main(["train", "--preset", "v3-tune", "--out", str(out), "--init-actor", str(shipped), *common]) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["init_actor"] == {"weights": str(shipped), "sha256": hashlib.sha256(shipped.read_bytes()).hexdigest()}
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert 0 < state["learner"]["updates"] <= get_preset("v3-tune").critic_warmup_updates
+    weights = torch.load(shipped, weights_only=True)
+    for key in ("actor", "target_actor", "averaged_actor"):
+        for name, value in weights.items():
+            assert torch.equal(state["learner"][key][name], value), (key, name)
+    # Refused: with --resume, together with --init-from, and a file that holds no actor.
+    assert (
+        main(["train", "--preset", "v3-tune", "--out", str(out), "--init-actor", str(shipped), "--resume", *common])
+        == 2
+    )
+    assert "--init-actor starts a new run" in capsys.readouterr().err
+    other = ["train", "--preset", "v3-tune", "--out", str(tmp_path / "other"), *common]
+    assert main(other + ["--init-actor", str(shipped), "--init-from", str(out)]) == 2
+    assert "give one" in capsys.readouterr().err
+    assert main(other + ["--init-actor", str(out / "config.json")]) == 2
+    assert "config.json is not a readable torch state dict" in capsys.readouterr().err
+    assert not (tmp_path / "other").exists()
