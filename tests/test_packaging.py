@@ -23,7 +23,7 @@ import httpx
 import pytest
 from support.serve_process import ServeProcess, free_port
 
-from app.web.model_card import MODEL_CARDS, figures
+from app.web.model_card import figures, model_card_path
 from app.web.pages import STATIC_DIR
 from policies.registry import SHIPPED_WEIGHTS, TRAINED_DIR
 
@@ -100,7 +100,7 @@ def product_data_files() -> set[str]:
 
 def test_the_wheel_holds_every_file_the_server_and_the_commands_read_from_disk(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
-    card = MODEL_CARDS["d4pg"]
+    card = model_card_path("d4pg")
     served = {
         *(p for p in STATIC_DIR.iterdir() if p.is_file()),  # /static/*
         SHIPPED_WEIGHTS,  # the d4pg policy

@@ -8,20 +8,19 @@ from fastapi import HTTPException
 from markdown_it import MarkdownIt
 
 from app.web.context import WebContext
-from policies.registry import TRAINED_DIR
+from policies.shipping.model_card import NAME_PATTERN, ShippedFiles
 
-MODEL_CARDS = {"d4pg": TRAINED_DIR / "MODEL_CARD.md"}
-"""Model card of each shipped policy; other weights may ship ``policies/trained/<name>.md``."""
 MARKDOWN = MarkdownIt("commonmark", {"html": False}).enable("table")
 """Renders model cards (raw HTML in them is escaped)."""
 
 
 def model_card_path(policy: str) -> Path | None:
-    """The model card file of ``policy``, or None."""
-    for path in (MODEL_CARDS.get(policy), TRAINED_DIR / f"{policy}.md"):
-        if path is not None and path.is_file() and path.parent == TRAINED_DIR:
-            return path
-    return None
+    """The model card file of the shipped policy ``policy`` (:class:`policies.shipping.model_card.ShippedFiles`),
+    or None (a baseline, an operator's weights file, any other name)."""
+    if not isinstance(policy, str) or not NAME_PATTERN.fullmatch(policy):
+        return None
+    path = ShippedFiles(policy).card_markdown
+    return path if path.is_file() else None
 
 
 FIGURE_SUFFIXES = (".png", ".svg", ".jpg", ".jpeg")

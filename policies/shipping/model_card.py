@@ -1,27 +1,74 @@
-"""The shipped policy's model card: ``MODEL_CARD.md`` rendered from ``model_card.json``, nothing else.
+"""A shipped policy's model card: ``MODEL_CARD.md`` rendered from ``model_card.json``, nothing else.
+
+Those are ``d4pg``'s files; another policy shipped beside it under ``NAME`` (``ship --name NAME``)
+has ``NAME.pt``, ``NAME.json``, ``NAME.md`` and ``figures-NAME/`` (:class:`ShippedFiles`).
 
 ``policies.shipping.ship`` writes the JSON (every measured figure) and then the card. Narrative that no
 measurement produces goes into the JSON too, so a rerun of the renderer never loses it:
 
 * ``notes``: a list of ``{"title", "text"}`` (Markdown), rendered as the card's last section;
 * ``learning_curve_figures``: the Fig. 3-style PNGs of the run (``capturelab report RUN``),
-  copied into ``policies/trained/figures/``, paths relative to ``policies/trained/``.
+  copied into the policy's figures folder, paths relative to ``policies/trained/``.
 
 To rewrite the card after editing the JSON (no training, no evaluation)::
 
-    .venv/bin/python -m policies.shipping.model_card
+    .venv/bin/python -m policies.shipping.model_card [--name NAME]
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import re
 import sys
 import textwrap
+from dataclasses import dataclass
+from pathlib import Path
 
-from policies.registry import TRAINED_DIR
+from policies.registry import SHIPPED_WEIGHTS, TRAINED_DIR, available_policies
 
-CARD_JSON = TRAINED_DIR / "model_card.json"
-CARD_MARKDOWN = TRAINED_DIR / "MODEL_CARD.md"
+SHIPPED_NAME = SHIPPED_WEIGHTS.stem
+"""The shipped policy's name (``d4pg``), whose files keep the names they first shipped under."""
+NAME_PATTERN = re.compile(r"[a-z0-9][a-z0-9-]{0,31}")
+"""A name another shipped policy may take: lower case, digits and hyphens, at most 32 characters."""
+
+
+@dataclass(frozen=True)
+class ShippedFiles:
+    """Where the shipped policy ``name`` lives in ``policies/trained/``."""
+
+    name: str
+
+    @classmethod
+    def checked(cls, name: str) -> ShippedFiles:
+        """The files of ``name``; ValueError when it is no name a policy may ship under (a baseline's, or
+        not of :data:`NAME_PATTERN`)."""
+        if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+            raise ValueError(f"policy name {name!r} must be 1 to 32 lower-case letters, digits or hyphens")
+        taken = [n for n in available_policies() if not (TRAINED_DIR / f"{n}.pt").is_file()] + ["manual"]
+        if name in taken:
+            raise ValueError(f"policy name {name!r} is a built-in policy's ({', '.join(taken)})")
+        return cls(name)
+
+    @property
+    def weights(self) -> Path:
+        return TRAINED_DIR / f"{self.name}.pt"
+
+    @property
+    def card_json(self) -> Path:
+        return TRAINED_DIR / ("model_card.json" if self.name == SHIPPED_NAME else f"{self.name}.json")
+
+    @property
+    def card_markdown(self) -> Path:
+        return TRAINED_DIR / ("MODEL_CARD.md" if self.name == SHIPPED_NAME else f"{self.name}.md")
+
+    @property
+    def figures(self) -> Path:
+        return TRAINED_DIR / ("figures" if self.name == SHIPPED_NAME else f"figures-{self.name}")
+
+
+CARD_JSON = ShippedFiles(SHIPPED_NAME).card_json
+CARD_MARKDOWN = ShippedFiles(SHIPPED_NAME).card_markdown
 
 
 WIDTH = 116
@@ -138,7 +185,8 @@ def _experiments(card: dict) -> list[str]:
 
     for name in by_name["analytic"]:
         lines.append(f"| {name} | {cell(by_name['analytic'][name])} | {cell(by_name['pymunk'][name])} |")
-    lines += ["", "Fig. 6-style plots of the pymunk runs: `figures/`."]
+    folder = ShippedFiles(card["policy"]).figures.relative_to(TRAINED_DIR)
+    lines += ["", f"Fig. 6-style plots of the pymunk runs: `{folder}/`."]
     figures = card.get("learning_curve_figures") or []
     if figures:
         listed = ", ".join(f"`{f}`" for f in figures)
@@ -322,12 +370,18 @@ def _notes(card: dict) -> list[str]:
 
 def render(card: dict) -> str:
     """The Markdown model card of ``card`` (the parsed ``model_card.json``)."""
+    name = card["policy"]
+    files = ShippedFiles(name)
+    command = "python -m policies.shipping.model_card" + ("" if name == SHIPPED_NAME else f" --name {name}")
+    hidden = "-".join(str(h) for h in card["preset"]["hidden"])
     lines = [
-        "# Model card: `d4pg` (shipped guidance policy)",
+        f"# Model card: `{name}` ({card.get('role', 'shipped guidance policy')})",
         "",
-        "Generated from `model_card.json` by `python -m policies.shipping.model_card` (all figures are measured; see that",
-        "file for every number). Weights: `d4pg.pt`, an actor state dict (16-400-300-6, tanh scaled to the action",
-        'bounds), loaded with `torch.load(..., weights_only=True)` by `policies.registry.load_policy("d4pg")`.',
+        *_wrapped(
+            f"Generated from `{files.card_json.name}` by `{command}` (all figures are measured; see that file for every "
+            f"number). Weights: `{files.weights.name}`, an actor state dict (16-{hidden}-6, tanh scaled to the action "
+            f'bounds), loaded with `torch.load(..., weights_only=True)` by `policies.registry.load_policy("{name}")`.'
+        ),
         "",
     ]
     sections = (
@@ -348,16 +402,23 @@ def render(card: dict) -> str:
 
 
 def write(card: dict) -> None:
-    """Write ``card`` as ``model_card.json`` and its rendering as ``MODEL_CARD.md``."""
-    CARD_JSON.write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    CARD_MARKDOWN.write_text(render(card), encoding="utf-8")
+    """Write ``card`` as its policy's card JSON and its rendering as the Markdown card (:class:`ShippedFiles`)."""
+    files = ShippedFiles(card["policy"])
+    files.card_json.write_text(json.dumps(card, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    files.card_markdown.write_text(render(card), encoding="utf-8")
 
 
-def main() -> int:
-    """Rewrite ``MODEL_CARD.md`` from the committed ``model_card.json``."""
-    card = json.loads(CARD_JSON.read_text(encoding="utf-8"))
-    CARD_MARKDOWN.write_text(render(card), encoding="utf-8")
-    print(f"wrote {CARD_MARKDOWN}", file=sys.stderr)
+def main(argv: list[str] | None = None) -> int:
+    """Rewrite a shipped policy's Markdown card from its committed card JSON."""
+    parser = argparse.ArgumentParser(description="render a shipped policy's model card from its JSON")
+    parser.add_argument("--name", default=SHIPPED_NAME, help=f"the shipped policy (default {SHIPPED_NAME})")
+    args = parser.parse_args(argv)
+    files = ShippedFiles(args.name)
+    if not files.card_json.is_file():
+        parser.error(f"no card JSON for policy {args.name!r} ({files.card_json.name} is not in {TRAINED_DIR})")
+    card = json.loads(files.card_json.read_text(encoding="utf-8"))
+    files.card_markdown.write_text(render(card), encoding="utf-8")
+    print(f"wrote {files.card_markdown}", file=sys.stderr)
     return 0
 
 

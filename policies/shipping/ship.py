@@ -2,6 +2,11 @@
 
     .venv/bin/python -m policies.shipping.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
         [--lab-episodes 100] [--lever-runs runs/B runs/C runs/ARM/... --lever-updates N] [--refresh-seeds]
+        [--name NAME --role TEXT]
+
+``--name NAME`` ships another policy beside ``d4pg`` (e.g. ``d4pg-lab``, the one trained for the lab):
+``NAME.pt`` with its card ``NAME.json`` / ``NAME.md`` and figures in ``figures-NAME/``
+(:class:`policies.shipping.model_card.ShippedFiles`); ``--role`` is the card title's words on what it is for.
 
 1. Selection: candidates are the ``--candidates`` snapshots with the best greedy
    evaluations in the run's ``eval.csv`` and weight averages of k consecutive snapshots
@@ -31,7 +36,7 @@
    (what ``capturelab report RUNS --out DIR --at-updates N`` prints).
    ``--refresh-seeds`` recomputes only this step into the card already shipped from ``--run``
    (the actor, its other figures and the card's notes stay), for seeds that finished later.
-4. Writes ``d4pg.pt`` (actor state dict only), ``model_card.json`` and ``MODEL_CARD.md``, which
+4. Writes ``d4pg.pt`` (actor state dict only), ``model_card.json`` and ``MODEL_CARD.md`` (or ``NAME``'s files), which
    :mod:`policies.shipping.model_card` renders from the JSON alone. The JSON starts with no ``notes`` and
    no ``learning_curve_figures``: add them to the JSON, then rerun ``python -m policies.shipping.model_card``.
 """
@@ -51,13 +56,13 @@ import torch
 
 from policies.d4pg.networks import Actor
 from policies.evaluation.ablation import averaging_ablation
-from policies.evaluation.comparison import compare
+from policies.evaluation.comparison import POLICIES, compare
 from policies.evaluation.evaluate import evaluate, summarise
 from policies.evaluation.experiments import run_experiments
 from policies.evaluation.rollout import run_greedy_episodes
-from policies.registry import SHIPPED_WEIGHTS, TRAINED_DIR, ActorPolicy, load_actor, load_policy
+from policies.registry import TRAINED_DIR, ActorPolicy, load_actor, load_policy
 from policies.reports.aggregate import aggregate
-from policies.shipping.model_card import CARD_JSON
+from policies.shipping.model_card import SHIPPED_NAME, ShippedFiles
 from policies.shipping.model_card import write as write_model_card
 from sim.realism import LAB_IMPERFECTIONS, REALISM
 
@@ -136,12 +141,12 @@ def select(run: Path, count: int, windows: tuple[int, ...], ends: int) -> tuple[
     return best["candidate"], actors[best["candidate"]], table
 
 
-def lab_robustness(episodes: int) -> dict:
-    """The shipped policy in the twin under each of :data:`LAB_CONDITIONS`: ``episodes`` greedy
+def lab_robustness(policy: str, episodes: int) -> dict:
+    """The shipped ``policy`` in the twin under each of :data:`LAB_CONDITIONS`: ``episodes`` greedy
     episodes each from the seed-0 starts (the cells of ``bench/lab_realism.py table``)."""
     out = {}
     for name in LAB_CONDITIONS:
-        out[name] = evaluate("d4pg", episodes, REPORT_SEED, "pymunk", realism=name)
+        out[name] = evaluate(policy, episodes, REPORT_SEED, "pymunk", realism=name)
         log(f"pymunk {episodes} under {name}: capture {out[name]['capture_rate']:.1%}")
     return out
 
@@ -169,17 +174,22 @@ def seeds_and_ablations(runs: list[Path], lever_runs: list[Path], lever_updates:
     return out
 
 
-def refresh_seeds(run: Path, seed_runs: list[Path], lever_runs: list[Path], lever_updates: int | None) -> int:
+def refresh_seeds(
+    files: ShippedFiles, run: Path, seed_runs: list[Path], lever_runs: list[Path], lever_updates: int | None
+) -> int:
     """Recompute the shipped card's ``seeds``, ``ablations`` and ``levers`` from ``run`` (the one
     the card was shipped from), ``seed_runs`` and ``lever_runs``; everything else in the card
-    stays. Exit status 2 when the card was shipped from another run."""
-    card = json.loads(CARD_JSON.read_text())
+    stays. Exit status 2 when the card was shipped from another run or there is no card."""
+    if not files.card_json.is_file():
+        print(f"ship: error: policy {files.name!r} has no card to refresh ({files.card_json})", file=sys.stderr)
+        return 2
+    card = json.loads(files.card_json.read_text())
     if Path(card["run"]).resolve() != run.resolve():
         print(f"ship: error: --run {run} is not the shipped card's run {card['run']}", file=sys.stderr)
         return 2
     card.update(seeds_and_ablations([run, *seed_runs], lever_runs, lever_updates))
     write_model_card(card)
-    log("refreshed the per-seed table and the ablations of model_card.json and MODEL_CARD.md")
+    log(f"refreshed the per-seed table and the ablations of {files.card_json.name} and {files.card_markdown.name}")
     return 0
 
 
@@ -195,6 +205,10 @@ def parser() -> argparse.ArgumentParser:
     """The command line of ``python -m policies.shipping.ship``."""
     parser = argparse.ArgumentParser(description="choose, evaluate and ship a trained actor")
     parser.add_argument("--run", required=True)
+    parser.add_argument("--name", default=SHIPPED_NAME, help=f"ship under this policy name (default {SHIPPED_NAME})")
+    parser.add_argument(
+        "--role", default="shipped guidance policy", help="what the policy is for, in the card's title (a few words)"
+    )
     parser.add_argument("--candidates", type=int, default=4)
     parser.add_argument("--pymunk-episodes", type=int, default=300)
     parser.add_argument("--lab-episodes", type=int, default=100, help="twin episodes per lab imperfection")
@@ -216,34 +230,36 @@ def parser() -> argparse.ArgumentParser:
     return parser
 
 
-def evaluate_shipped(pymunk_episodes: int, lab_episodes: int) -> tuple[dict, dict]:
-    """Step 2 on the shipped weights: the card's ``evaluation`` section and its learned-vs-classical
-    ``comparison``."""
-    analytic = evaluate("d4pg", 1000, REPORT_SEED, "analytic")
+def evaluate_shipped(files: ShippedFiles, pymunk_episodes: int, lab_episodes: int) -> tuple[dict, dict]:
+    """Step 2 on the shipped weights of ``files.name``: the card's ``evaluation`` section and its
+    learned-vs-classical ``comparison``."""
+    name = files.name
+    analytic = evaluate(name, 1000, REPORT_SEED, "analytic")
     log(f"analytic 1000: capture {analytic['capture_rate']:.1%}")
-    guard = evaluate("d4pg", GUARD_EPISODES, REPORT_SEED, "analytic")
+    guard = evaluate(name, GUARD_EPISODES, REPORT_SEED, "analytic")
     experiments = {}
     for sim in SIMS:
-        figures = TRAINED_DIR / "figures" if sim == "pymunk" else Path("out") / "experiments"
-        experiments[sim] = run_experiments(load_policy("d4pg"), sim, figures, log)
+        figures = files.figures if sim == "pymunk" else Path("out") / "experiments" / name
+        experiments[sim] = run_experiments(load_policy(name), sim, figures, log)
         for e in experiments[sim]:
             if "figure" in e:
                 e["figure"] = str(Path(e["figure"]).relative_to(TRAINED_DIR)) if sim == "pymunk" else e["figure"]
-    pymunk = evaluate("d4pg", pymunk_episodes, REPORT_SEED, "pymunk", log)
+    pymunk = evaluate(name, pymunk_episodes, REPORT_SEED, "pymunk", log)
     log(f"pymunk {pymunk_episodes}: capture {pymunk['capture_rate']:.1%}")
     robustness = {}
-    for name in ROBUSTNESS:
-        robustness[name] = evaluate("d4pg", 1000, REPORT_SEED, "analytic", realism=name)
-        log(f"analytic 1000 under {name}: capture {robustness[name]['capture_rate']:.1%}")
+    for condition in ROBUSTNESS:
+        robustness[condition] = evaluate(name, 1000, REPORT_SEED, "analytic", realism=condition)
+        log(f"analytic 1000 under {condition}: capture {robustness[condition]['capture_rate']:.1%}")
     evaluation = {
         "analytic": analytic,
         "analytic_guard": {"episodes": GUARD_EPISODES, "seed": REPORT_SEED, "capture_rate": guard["capture_rate"]},
         "pymunk": pymunk,
         "experiments": experiments,
         "robustness": robustness,
-        "lab_realism": lab_robustness(lab_episodes),
+        "lab_realism": lab_robustness(name, lab_episodes),
     }
-    return evaluation, compare(log=log)
+    peers = (name, *(p for p in POLICIES if p != name))  # the shipped one first, then d4pg and the baselines
+    return evaluation, compare(peers, log=log)
 
 
 def training_record(run: Path, table: list[dict], chosen: str) -> dict:
@@ -270,22 +286,27 @@ def main() -> int:
     args = cli.parse_args()
     if args.lever_runs and (args.lever_updates is None or args.lever_updates < 1):
         cli.error(f"--lever-runs needs --lever-updates N with N >= 1, got {args.lever_updates}")
+    try:
+        files = ShippedFiles.checked(args.name)
+    except ValueError as exc:
+        cli.error(str(exc))
     run = Path(args.run)
     seed_runs, lever_runs = [Path(r) for r in args.seed_runs], [Path(r) for r in args.lever_runs]
     torch.set_num_threads(1)
     if args.refresh_seeds:
-        return refresh_seeds(run, seed_runs, lever_runs, args.lever_updates)
+        return refresh_seeds(files, run, seed_runs, lever_runs, args.lever_updates)
 
     windows = tuple(int(k) for k in args.windows.split(","))
     chosen, actor, table = select(run, args.candidates, windows, args.ends)
     log(f"chosen {chosen}")
     TRAINED_DIR.mkdir(exist_ok=True)
-    torch.save(actor.state_dict(), SHIPPED_WEIGHTS)
-    evaluation, comparison = evaluate_shipped(args.pymunk_episodes, args.lab_episodes)
+    torch.save(actor.state_dict(), files.weights)
+    evaluation, comparison = evaluate_shipped(files, args.pymunk_episodes, args.lab_episodes)
     config = json.loads((run / "config.json").read_text())
     card = {
-        "policy": "d4pg",
-        "weights": "d4pg.pt",
+        "policy": files.name,
+        "weights": files.weights.name,
+        **({} if args.role == "shipped guidance policy" else {"role": args.role}),
         "preset": config["preset"],
         "seed": config["seed"],
         "run": str(run),
@@ -302,7 +323,7 @@ def main() -> int:
         "notes": [],
     }
     write_model_card(card)
-    log("wrote d4pg.pt, model_card.json and MODEL_CARD.md")
+    log(f"wrote {files.weights.name}, {files.card_json.name} and {files.card_markdown.name}")
     return 0
 
 
