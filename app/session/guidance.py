@@ -26,6 +26,9 @@ log = logging.getLogger(__name__)
 
 DEFAULT_POLICY = "d4pg"
 FALLBACK_POLICY = "zero"
+LAB_POLICY = "d4pg-lab"
+"""The learned policy shipped for the lab's imperfections (``policies/trained/d4pg-lab.md``): where it
+ships, it flies in place of :data:`DEFAULT_POLICY` while the twin runs a lab condition (:meth:`Guidance.follow`)."""
 
 
 def load_weights_file(path: str | Path) -> Policy:
@@ -48,15 +51,20 @@ class Guidance:
     ``initial``: a catalogue name or the operator's weights file. ``"d4pg"`` falls back to
     :data:`FALLBACK_POLICY` with a notice when no trained weights ship; anything else that
     cannot be loaded raises ``ValueError`` naming it.
+
+    ``lab_policy``: the catalogue policy that :meth:`follow` flies in place of :data:`DEFAULT_POLICY`
+    under a lab condition (ignored when it is not in the catalogue, e.g. not shipped; None: never).
     """
 
-    def __init__(self, initial: str = DEFAULT_POLICY):
+    def __init__(self, initial: str = DEFAULT_POLICY, lab_policy: str | None = LAB_POLICY):
         if not isinstance(initial, (str, Path)) or not str(initial):
             raise ValueError(f"policy must be a non-empty name or path, got {initial!r}")
         self._operator_files: dict[str, Path] = {}
         self.notice = ""
         self.manual = ManualGuidance()
         """The manual command state; it flies while :attr:`name` is ``manual``."""
+        self._lab_swapped = False
+        """The lab policy flies because :meth:`follow` put it in for a lab condition."""
         initial = str(initial)
         if initial == MANUAL:
             self.policy, self.name, self.manual.active = self.manual, MANUAL, True
@@ -66,7 +74,7 @@ class Guidance:
             except ValueError as exc:
                 if initial != DEFAULT_POLICY:
                     raise
-                self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
+                self.policy, self.name, self._lab_swapped = load_policy(FALLBACK_POLICY), FALLBACK_POLICY, False
                 self.notice = (
                     f"No trained D4PG policy could be loaded ({exc}); flying the '{FALLBACK_POLICY}' baseline instead."
                 )
@@ -79,6 +87,8 @@ class Guidance:
             self.policy = load_weights_file(path)
             self.name = path.stem if path.stem not in available_policies() else f"{path.stem} ({path})"
             self._operator_files[self.name] = path
+        self.lab_policy = lab_policy if lab_policy in self.names() and lab_policy != MANUAL else None
+        """The policy :meth:`follow` swaps in under a lab condition (None: no swap)."""
 
     def names(self) -> list[str]:
         """The catalogue: what a tab's dropdown offers and what :meth:`select` accepts."""
@@ -102,7 +112,47 @@ class Guidance:
             self.policy = load_weights_file(path) if path is not None else load_policy(name)
         self.manual.active = name == MANUAL
         self.manual.clear()
-        self.name, self.notice = name, ""
+        self.name, self.notice, self._lab_swapped = name, "", False
+
+    def follow(self, previous: str, condition: str) -> bool:
+        """The twin's condition changed from ``previous`` to ``condition`` (:data:`sim.realism.REALISM`
+        names, or ``custom``): going from ``ideal`` to a lab condition (anything else),
+        :data:`DEFAULT_POLICY` gives way to :attr:`lab_policy`, with a notice; back to ``ideal``, a lab
+        policy swapped in that way gives way to :data:`DEFAULT_POLICY` again. A policy chosen by hand
+        (``d4pg`` under a lab condition included) is left alone. Returns whether the policy changed
+        (ValueError, nothing changed, when the new one cannot be loaded)."""
+        if self.lab_policy is None:
+            return False
+        changed = False
+        if previous == "ideal" and condition != "ideal" and self.name == DEFAULT_POLICY:
+            self.select(self.lab_policy)
+            self._lab_swapped = changed = True
+        elif condition == "ideal" and self._lab_swapped:
+            self.select(DEFAULT_POLICY)
+            return True
+        if self._lab_swapped:
+            self.notice = (
+                f"The lab condition '{condition}' is on, so '{self.lab_policy}' flies in place of "
+                f"'{DEFAULT_POLICY}'; choose '{DEFAULT_POLICY}' under Policy to fly it instead."
+            )
+        return changed
+        if condition != "ideal" and self.name == DEFAULT_POLICY:
+            self.select(self.lab_policy)
+            self._lab_swapped = True
+            self.notice = (
+                f"The lab condition '{condition}' is on, so '{self.lab_policy}' flies in place of "
+                f"'{DEFAULT_POLICY}'; choose '{DEFAULT_POLICY}' under Policy to fly it instead."
+            )
+            return True
+        if condition == "ideal" and self._lab_swapped and self.name == self.lab_policy:
+            self.select(DEFAULT_POLICY)
+            return True
+        if self._lab_swapped:
+            self.notice = (
+                f"The lab condition '{condition}' is on, so '{self.lab_policy}' flies in place of "
+                f"'{DEFAULT_POLICY}'; choose '{DEFAULT_POLICY}' under Policy to fly it instead."
+            )
+        return False
 
     def act(self, observation: np.ndarray, apply: Callable[[np.ndarray], None]) -> np.ndarray:
         """The policy's action (6,) [m/s^2, rad/s^2] for one observation (16,), handed to
@@ -137,5 +187,5 @@ class Guidance:
         ``when`` qualifies the failure for the notice (e.g. ``" after the capture"``)."""
         log.warning("policy %r failed%s: %s", self.name, when, exc)
         self.notice = f"Policy {self.name!r} failed{when} ({exc}); switched to '{FALLBACK_POLICY}'."
-        self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
+        self.policy, self.name, self._lab_swapped = load_policy(FALLBACK_POLICY), FALLBACK_POLICY, False
         self.manual.active = False

@@ -31,7 +31,7 @@ from app.session.episodes import EpisodeHistory, Phase
 from app.session.events import EventBus, Listener
 from app.session.frame import SceneFrame
 from app.session.ghost import GhostFrame, check_guidance
-from app.session.guidance import DEFAULT_POLICY, Guidance
+from app.session.guidance import DEFAULT_POLICY, LAB_POLICY, Guidance
 from app.session.limits import DEMO_START, HISTORY_LIMIT
 from app.session.loop import FRAME_PERIOD, RealTimeLoop
 from app.session.manual import ManualGuidance, ManualSpeed
@@ -62,6 +62,8 @@ class LiveSession:
     auto_restart, post_capture_s, restart_delay_s: :class:`app.session.settings.RunSettings`.
     history_limit: finished episodes kept (oldest dropped).
     world_options: keyword arguments for :class:`sim.twin.TwinWorld`.
+    lab_policy: the policy that flies in place of ``d4pg`` under a lab condition, where it is in the
+        catalogue (:data:`app.session.guidance.LAB_POLICY`; None: never swap).
     """
 
     def __init__(
@@ -76,6 +78,7 @@ class LiveSession:
         post_capture_s: float = 10.0,
         restart_delay_s: float = 3.0,
         world_options: Mapping | None = None,
+        lab_policy: str | None = LAB_POLICY,
     ):
         self.lock = threading.RLock()
         """The session lock; hold it to read several values consistently."""
@@ -88,7 +91,9 @@ class LiveSession:
         self._world = TwinWorld(**dict(world_options or {}))
         self._clock = PacingClock(self._world.config.substep, speed)
         self._manual_speed = ManualSpeed()
-        self._control = ControlStep(self._world, Guidance(policy), EpisodeHistory(history_limit), self._events.emit)
+        self._control = ControlStep(
+            self._world, Guidance(policy, lab_policy), EpisodeHistory(history_limit), self._events.emit
+        )
         self._guidance = self._control.guidance
         self._starts = Starts()
         self._perturb = Perturbations(self._control, self._events.emit)
@@ -337,12 +342,17 @@ class LiveSession:
     # the lab's imperfections (sim.realism)
     def set_realism(self, bundle: str | None = None, changes: Mapping | None = None) -> Realism:
         """Switch the twin's evaluation condition live: ``bundle`` (default: the present one) with
-        ``changes`` to its levels (:func:`sim.realism.configured_realism`); returns the condition flown."""
+        ``changes`` to its levels (:func:`sim.realism.configured_realism`); returns the condition flown.
+        Where a lab policy ships, ``d4pg`` gives way to it when a lab condition comes on and back
+        again under ``ideal`` (:meth:`app.session.guidance.Guidance.follow`)."""
 
         def apply():
             condition = configured_realism(self._world.realism, bundle, changes)
+            before = self._guidance.name
+            self._guidance.follow(self._world.realism.name, condition.name)  # first: a failed load changes nothing
             self._world.set_realism(condition)
-            self._changed(realism=condition.name)
+            policy = {} if self._guidance.name == before else {"policy": self._guidance.name}
+            self._changed(realism=condition.name, **policy)
             return condition
 
         return self._mutate(apply)

@@ -1,11 +1,14 @@
-"""The live guidance's fallback: a policy that fails in flight is replaced by the
-``zero`` baseline with a notice, and nothing non-finite reaches the physics."""
+"""The live guidance's fallback (a policy that fails in flight is replaced by the ``zero``
+baseline with a notice, and nothing non-finite reaches the physics) and its swap to the lab
+policy under a lab condition."""
 
 import numpy as np
 import torch
 
-from app.session.guidance import FALLBACK_POLICY, Guidance
+from app.session.guidance import FALLBACK_POLICY, LAB_POLICY, Guidance
+from app.session.live import LiveSession
 from policies.d4pg.networks import Actor
+from policies.registry import available_policies
 from sim.twin import TwinWorld
 
 
@@ -36,3 +39,39 @@ def test_a_refused_post_capture_effort_takes_the_same_fallback():
     assert guidance.name == FALLBACK_POLICY
     assert "'classical' failed after the capture" in guidance.notice
     assert "captured target" in guidance.notice
+
+
+def test_a_lab_condition_swaps_d4pg_for_the_lab_policy_and_ideal_swaps_it_back():
+    """``lab_policy`` (here ``classical``, a policy every checkout has) flies in place of ``d4pg``
+    while a lab condition is on, with a notice naming both; a policy chosen by hand stays."""
+    session = LiveSession("d4pg", initial_condition="ic1", lab_policy="classical")
+    events = []
+    session.subscribe(events.append)
+    assert session.set_realism("spot-lab").name == "spot-lab"
+    snap = session.snapshot()
+    assert snap["policy"] == "classical" and "'spot-lab' is on" in snap["policy_notice"]
+    assert "'classical' flies in place of 'd4pg'" in snap["policy_notice"]
+    assert {"type": "settings", "changes": {"realism": "spot-lab", "policy": "classical"}} in events
+    session.set_realism(changes={"joint_coulomb_friction": [0.0, 0.0, 0.0]})  # still a lab condition: custom
+    assert session.snapshot()["policy"] == "classical" and "'custom' is on" in session.snapshot()["policy_notice"]
+    session.set_realism("ideal")
+    assert session.snapshot()["policy"] == "d4pg" and session.snapshot()["policy_notice"] == ""
+    # Chosen by hand under a lab condition, d4pg stays, and so does zero when ideal comes back.
+    session.set_realism("plume")
+    session.set_policy("d4pg")
+    session.set_realism("spot-lab")
+    assert session.snapshot()["policy"] == "d4pg"
+    session.set_policy("zero")
+    session.set_realism("ideal")
+    assert session.snapshot()["policy"] == "zero"
+    # No lab policy: nothing swaps.
+    plain = LiveSession("d4pg", initial_condition="ic1", lab_policy=None)
+    plain.set_realism("spot-lab")
+    assert plain.snapshot()["policy"] == "d4pg" and plain.snapshot()["policy_notice"] == ""
+
+
+def test_the_shipped_lab_policy_is_the_default_swap_exactly_when_it_ships():
+    session = LiveSession("d4pg", initial_condition="ic1")
+    shipped = LAB_POLICY in available_policies()
+    session.set_realism("spot-lab")
+    assert session.snapshot()["policy"] == (LAB_POLICY if shipped else "d4pg")
