@@ -260,14 +260,18 @@ PRESETS["v3-lab"] = replace(
 
 # ``v3-slow`` for a run that starts from a trained actor (``capturelab train --init-actor``, e.g.
 # the shipped ``v2`` actor) with a fresh critic (docs/training.md, "v3"): the critic trains alone for
-# its first 20,000 updates (about 5 min at 63 updates/s), and the penalties are on in full from the
-# start, since their phase-in is meant for a policy that has not yet learned to reach the target.
+# its first 60,000 updates (about 16 min at 63 updates/s), the actor then learns at a tenth of the
+# rate, and the penalties are on in full from the start, since their phase-in is meant for a
+# policy that has not yet learned to reach the target. (With 20,000 warm-up updates and the
+# actor's full rate, the averaged actor fell from 96.3 % greedy capture to 45.1 % within 18,000
+# actor updates, collisions up from 3 % to 55 %.)
 PRESETS["v3-tune"] = replace(
     PRESETS["v3-slow"],
     name="v3-tune",
     penalty_start_steps=0,
     penalty_ramp_steps=0,
-    critic_warmup_updates=20_000,
+    critic_warmup_updates=60_000,
+    actor_lr=1e-5,
 )
 
 
