@@ -265,13 +265,16 @@ PRESETS["v3-lab"] = replace(
 # policy that has not yet learned to reach the target. (With 20,000 warm-up updates and the
 # actor's full rate, the averaged actor fell from 96.3 % greedy capture to 45.1 % within 18,000
 # actor updates, collisions up from 3 % to 55 %.)
-PRESETS["v3-tune"] = replace(
-    PRESETS["v3-slow"],
-    name="v3-tune",
-    penalty_start_steps=0,
-    penalty_ramp_steps=0,
-    critic_warmup_updates=60_000,
-    actor_lr=1e-5,
+_TUNE = dict(penalty_start_steps=0, penalty_ramp_steps=0, critic_warmup_updates=60_000, actor_lr=1e-5)
+PRESETS["v3-tune"] = replace(PRESETS["v3-slow"], name="v3-tune", **_TUNE)
+# ``v3-lab`` tuned the same way from a trained actor, with ``v3-slow``'s share of slow spins: every
+# imperfection of the lab randomised, for the policy that flies under a lab condition.
+PRESETS["v3-lab-tune"] = replace(
+    PRESETS["v3-lab"],
+    name="v3-lab-tune",
+    train_slow_spin_share=PRESETS["v3-slow"].train_slow_spin_share,
+    train_slow_spin_half_range=PRESETS["v3-slow"].train_slow_spin_half_range,
+    **_TUNE,
 )
 
 
