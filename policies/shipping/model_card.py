@@ -250,6 +250,45 @@ def _lab_realism(card: dict) -> list[str]:
     return lines
 
 
+def _strength(card: dict) -> list[str]:
+    tables = card["evaluation"].get("strength")
+    if not tables:
+        return []
+    names = list(tables)
+    first = tables[names[0]]
+    strengths = first["strengths"]
+    lines = [
+        "## Capture against each imperfection's strength",
+        "",
+        *_wrapped(
+            f"Analytic model, {first['episodes']} seeded Table 3 starts (seed {first['seed']}), the same in every cell: "
+            "each imperfection alone at f times the lab's value in every episode, then all at once "
+            "(`policies/evaluation/strength.py`; `bench/imperfection_strength.py` prints it). Capture in %, "
+            + " / ".join(f"`{n}`" for n in names)
+            + "; '-' where an imperfection does not go so far (plumes stop at an efficiency of 1)."
+        ),
+        "",
+        "| imperfection | " + " | ".join(f"f = {f:g}" for f in strengths) + " |",
+        "|---|" + "---|" * len(strengths),
+    ]
+    for row in first["capture"]:
+        cells = []
+        for k in range(len(strengths)):
+            values = [tables[n]["capture"][row][k] for n in names]
+            cells.append("-" if values[0] is None else " / ".join(f"{100 * v:.1f}" for v in values))
+        lines.append(f"| {row.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    spins = [
+        f"`{n}` " + ", ".join("-" if v is None else f"{v:.2f}" for v in tables[n]["all_post_capture_abs_deg_s"])
+        for n in names
+    ]
+    lines += [
+        "",
+        *_wrapped("Mean |post-capture spin| of the all-at-once row per f [°/s]: " + "; ".join(spins) + "."),
+        "",
+    ]
+    return lines
+
+
 def _comparison(card: dict) -> list[str]:
     comparison = card.get("comparison")
     if not comparison:
@@ -389,6 +428,7 @@ def render(card: dict) -> str:
         _evaluation,
         _robustness,
         _lab_realism,
+        _strength,
         _comparison,
         _seeds,
         _ablations,

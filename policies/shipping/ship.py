@@ -23,7 +23,9 @@
    ``policies/trained/figures/`` for the pymunk twin, ``out/experiments/`` for both).
    Robustness: the analytic evaluation conditions of :mod:`sim.realism` (sensor noise, delay,
    target mass, wide spin), 1000 episodes each, seed 0; and in the twin each of the lab's
-   imperfections alone and ``spot-lab``, ``--lab-episodes`` each, seed 0. Comparison with the
+   imperfections alone and ``spot-lab``, ``--lab-episodes`` each, seed 0. Capture against each
+   imperfection's strength (0 to 3x the lab's, analytic, :mod:`policies.evaluation.strength`, 300
+   episodes a cell, seed 0) for the policy, ``d4pg`` and ``classical`` on the same starts. Comparison with the
    classical baseline and ``zero`` (:func:`policies.evaluation.comparison.compare`, seed 0).
 3. Seeds and ablation: ``--seed-runs`` names the other runs of the same preset (different
    seeds); with the shipped run they give the per-seed table and the IQM with its 95 %
@@ -60,6 +62,7 @@ from policies.evaluation.comparison import POLICIES, compare
 from policies.evaluation.evaluate import evaluate, summarise
 from policies.evaluation.experiments import run_experiments
 from policies.evaluation.rollout import run_greedy_episodes
+from policies.evaluation.strength import strength_table
 from policies.registry import TRAINED_DIR, ActorPolicy, load_actor, load_policy
 from policies.reports.aggregate import aggregate
 from policies.shipping.model_card import SHIPPED_NAME, ShippedFiles
@@ -69,6 +72,8 @@ from sim.realism import LAB_IMPERFECTIONS, REALISM
 SELECTION_SEED = 777
 REPORT_SEED = 0
 GUARD_EPISODES = 200
+STRENGTH_EPISODES = 300
+"""Episodes per cell of the capture-against-strength tables (:mod:`policies.evaluation.strength`)."""
 SIMS = ("analytic", "pymunk")
 ROBUSTNESS = tuple(name for name, r in REALISM.items() if name != "ideal" and not r.twin_physics)
 """The evaluation conditions the analytic model can run (the lab physics ones need the twin)."""
@@ -259,6 +264,9 @@ def evaluate_shipped(files: ShippedFiles, pymunk_episodes: int, lab_episodes: in
         "lab_realism": lab_robustness(name, lab_episodes),
     }
     peers = (name, *(p for p in POLICIES if p != name))  # the shipped one first, then d4pg and the baselines
+    evaluation["strength"] = {
+        p: strength_table(load_policy(p), STRENGTH_EPISODES, REPORT_SEED, log=log) for p in peers if p != "zero"
+    }
     return evaluation, compare(peers, log=log)
 
 
