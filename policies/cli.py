@@ -98,6 +98,13 @@ def _add_train(subparsers) -> None:
         "meant with a preset whose critic warms up first, e.g. v3-tune)",
     )
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change one preset field for this run (e.g. anchor_alpha=1.0; the fields capturelab sweep --set takes)",
+    )
     train.add_argument("--threads", type=_positive(int), default=2, help="torch threads")
     train.add_argument(
         "--collision-penalty",

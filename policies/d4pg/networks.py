@@ -112,7 +112,11 @@ class Learner:
     checkpoint and ship (the average when kept, the online actor otherwise).
 
     For its first ``preset.critic_warmup_updates`` updates only the critic (and its target)
-    trains. :meth:`start_actor_from` sets the actor, its target and its average to trained weights.
+    trains. :meth:`start_actor_from` sets the actor, its target and its average to trained weights
+    and keeps them as ``anchor_actor``; with ``preset.anchor_alpha`` = alpha > 0 the actor then
+    descends -alpha * Q / mean|Q| + mean ||pi(s) - pi_anchor(s)||^2 over the normalised actions
+    (TD3+BC's normalisation, Fujimoto & Gu 2021, with the starting actor in place of the data's
+    actions), so it improves on its start where the critic agrees and stays near it elsewhere.
     """
 
     def __init__(self, preset: Preset):
@@ -122,6 +126,8 @@ class Learner:
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.averaged_actor = copy.deepcopy(self.actor).requires_grad_(False) if preset.actor_average_tau > 0 else None
+        self.anchor_actor: Actor | None = None
+        """The weights the actor started from (:meth:`start_actor_from`), pulled towards with ``anchor_alpha``."""
         self.support = torch.linspace(preset.v_min, preset.v_max, preset.num_atoms)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=preset.actor_lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=preset.critic_lr, fused=True)
@@ -160,9 +166,15 @@ class Learner:
 
         actor_params = list(self.actor.parameters())
         with self._autocast():
-            logits = self.critic(batch["obs"], self.actor.normalised(batch["obs"]))
+            action = self.actor.normalised(batch["obs"])
+            logits = self.critic(batch["obs"], action)
         value = (torch.softmax(logits.float(), dim=-1) * self.support).sum(-1)
         actor_loss = -value.mean()
+        if self.anchor_actor is not None and self.preset.anchor_alpha > 0:
+            with torch.no_grad():
+                anchor = self.anchor_actor.normalised(batch["obs"])
+                scale = self.preset.anchor_alpha / value.abs().mean().clamp(min=1e-6)
+            actor_loss = scale * actor_loss + (action.float() - anchor).pow(2).sum(-1).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward(inputs=actor_params)
         self.actor_opt.step()
@@ -178,6 +190,7 @@ class Learner:
         for actor in (self.actor, self.target_actor, self.averaged_actor):
             if actor is not None:
                 actor.load_state_dict(weights)
+        self.anchor_actor = copy.deepcopy(self.actor).requires_grad_(False)
 
     @property
     def greedy_actor(self) -> Actor:
@@ -196,6 +209,8 @@ class Learner:
         }
         if self.averaged_actor is not None:
             state["averaged_actor"] = self.averaged_actor.state_dict()
+        if self.anchor_actor is not None:
+            state["anchor_actor"] = self.anchor_actor.state_dict()
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -205,4 +220,7 @@ class Learner:
             if "averaged_actor" not in state:
                 raise ValueError("the checkpoint holds no averaged actor, but the preset keeps one")
             self.averaged_actor.load_state_dict(state["averaged_actor"])
+        if "anchor_actor" in state:
+            self.anchor_actor = copy.deepcopy(self.actor).requires_grad_(False)
+            self.anchor_actor.load_state_dict(state["anchor_actor"])
         self.updates = int(state["updates"])

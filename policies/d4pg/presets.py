@@ -71,6 +71,8 @@ class Preset:
         alone, the actor held; meant for a run started from a trained actor and a fresh critic
         (``capturelab train --init-actor``), so that the first actor steps do not climb an
         untrained critic (0 = the actor trains from the first update).
+    anchor_alpha: for a run started from a trained actor, the weight alpha of the critic's value
+        against staying near that actor (:class:`policies.d4pg.networks.Learner`; 0 = no anchor).
     eval_episodes, eval_every_s: greedy evaluation on a fixed seeded set kept out of replay.
     checkpoint_every_s: checkpoint period [s].
     """
@@ -114,6 +116,7 @@ class Preset:
     despin_penalty: float = 0.0
     despin_penalty_cap: float = P.MIDWAY_REWARD
     critic_warmup_updates: int = 0
+    anchor_alpha: float = 0.0
     eval_episodes: int = 512
     eval_every_s: float = 180.0
     checkpoint_every_s: float = 240.0
@@ -259,13 +262,14 @@ PRESETS["v3-lab"] = replace(
 )
 
 # ``v3-slow`` for a run that starts from a trained actor (``capturelab train --init-actor``, e.g.
-# the shipped ``v2`` actor) with a fresh critic (docs/training.md, "v3"): the critic trains alone for
-# its first 60,000 updates (about 16 min at 63 updates/s), the actor then learns at a tenth of the
-# rate, and the penalties are on in full from the start, since their phase-in is meant for a
-# policy that has not yet learned to reach the target. (With 20,000 warm-up updates and the
-# actor's full rate, the averaged actor fell from 96.3 % greedy capture to 45.1 % within 18,000
-# actor updates, collisions up from 3 % to 55 %.)
-_TUNE = dict(penalty_start_steps=0, penalty_ramp_steps=0, critic_warmup_updates=60_000, actor_lr=1e-5)
+# the shipped ``v2`` actor) with a fresh critic (docs/training.md, "From a trained actor"): the critic
+# trains alone for its first 60,000 updates (about 10 min here: no actor steps), the actor then
+# learns at a tenth of the rate, anchored to its start (TD3+BC's alpha of 2.5), and the penalties are
+# on in full from the start, since their phase-in is meant for a policy that has not yet learned to
+# reach the target. Without the anchor the averaged actor fell from 96.3 % greedy capture to 54 %
+# (and, with every imperfection randomised, 34 %) within 35,000 actor updates, collisions up from
+# 3 % to 44 % (65 %).
+_TUNE = dict(penalty_start_steps=0, penalty_ramp_steps=0, critic_warmup_updates=60_000, actor_lr=1e-5, anchor_alpha=2.5)
 PRESETS["v3-tune"] = replace(PRESETS["v3-slow"], name="v3-tune", **_TUNE)
 # ``v3-lab`` tuned the same way from a trained actor, with ``v3-slow``'s share of slow spins: every
 # imperfection of the lab randomised, for the policy that flies under a lab condition.

@@ -67,6 +67,7 @@ from policies.d4pg.presets import Preset, get_preset
 from policies.d4pg.replay import ReplayBuffer
 from policies.evaluation.rollout import run_greedy_episodes
 from policies.registry import ActorPolicy, load_actor
+from policies.training.sweep import SweepError, parse_grid
 from policies.training.workers import Block, LocalWorkers, WorkerFailure
 from sim.task import Outcome
 
@@ -575,6 +576,17 @@ def _error(message: str) -> int:
 
 def main(args) -> int:
     preset = get_preset(args.preset)
+    if args.set:
+        if args.resume:
+            return _error(f"--set {args.set[0]}: a resumed run keeps its own preset")
+        try:
+            grid = parse_grid(args.set, preset)
+        except SweepError as exc:
+            return _error(str(exc))
+        several = [key for key, values in grid.items() if len(values) != 1]
+        if several:
+            return _error(f"--set {several[0]}: one value per field for a run (capturelab sweep takes several)")
+        preset = preset.with_changes(**{key: values[0] for key, values in grid.items()})
     if args.eval_episodes:
         preset = preset.with_changes(eval_episodes=args.eval_episodes)
     if args.collision_penalty is not None:

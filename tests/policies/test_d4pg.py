@@ -114,6 +114,32 @@ def test_the_critic_warms_up_alone_from_a_started_actor():
     assert not torch.equal(learner.actor.state_dict()["net.0.weight"], trained["net.0.weight"])
 
 
+def test_the_anchor_holds_a_started_actor_near_its_start_and_survives_a_checkpoint():
+    """From the same start and batch, an actor anchored with a small alpha ends nearer its start than
+    one without the anchor; the anchor's weights go through ``state_dict`` / ``load_state_dict``."""
+    batch = _fixed_batch(64, seed=6)
+
+    def drift(alpha):
+        torch.manual_seed(1)
+        preset = get_preset("v2").with_changes(bf16=False, actor_lr=1e-3, anchor_alpha=alpha)
+        start = Learner(preset).actor.state_dict()
+        learner = Learner(preset)
+        learner.start_actor_from(start)
+        for _ in range(60):
+            learner.update(batch)
+        with torch.no_grad():
+            moved = (learner.actor.normalised(batch["obs"]) - learner.anchor_actor.normalised(batch["obs"])).abs()
+        return float(moved.mean()), learner
+
+    free, _ = drift(0.0)
+    anchored, learner = drift(0.05)
+    assert anchored < free / 3, (anchored, free)
+    again = Learner(learner.preset)
+    again.load_state_dict(learner.state_dict())
+    for name, value in learner.anchor_actor.state_dict().items():
+        assert torch.equal(again.anchor_actor.state_dict()[name], value)
+
+
 def _fixed_batch(size, seed):
     rng = np.random.default_rng(seed)
     buf = ReplayBuffer(size)

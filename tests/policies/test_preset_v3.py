@@ -121,7 +121,14 @@ def test_v3_slow_is_v3_with_a_share_of_slow_spins():
 def test_the_tune_presets_change_only_the_start_from_a_trained_actor():
     """``v3-tune`` and ``v3-lab-tune`` are ``v3-slow`` and ``v3-lab`` (with the slow spins) plus a
     critic warm-up, a slower actor and the penalties on from the first step."""
-    tune_fields = {"name", "critic_warmup_updates", "actor_lr", "penalty_start_steps", "penalty_ramp_steps"}
+    tune_fields = {
+        "name",
+        "critic_warmup_updates",
+        "actor_lr",
+        "anchor_alpha",
+        "penalty_start_steps",
+        "penalty_ramp_steps",
+    }
     for tuned, base, extra in (
         ("v3-tune", "v3-slow", set()),
         ("v3-lab-tune", "v3-lab", {"train_slow_spin_share", "train_slow_spin_half_range"}),

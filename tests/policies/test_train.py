@@ -192,4 +192,17 @@ def test_init_actor_starts_a_run_from_trained_weights_and_warms_the_critic_first
     assert "give one" in capsys.readouterr().err
     assert main(other + ["--init-actor", str(out / "config.json")]) == 2
     assert "config.json is not a readable torch state dict" in capsys.readouterr().err
+    # --set changes one preset field for the run; several values, unknown fields and a resume are refused.
+    for bad, says in (
+        (["--set", "anchor_alpha=1,2"], "one value per field"),
+        (["--set", "nope=1"], "unknown preset field 'nope'"),
+        (["--set", "anchor_alpha=nan"], "is not finite"),
+    ):
+        assert main(other + ["--init-actor", str(shipped), *bad]) == 2
+        assert says in capsys.readouterr().err
     assert not (tmp_path / "other").exists()
+    resumed = ["train", "--preset", "v3-tune", "--out", str(out), "--resume", "--set", "anchor_alpha=1", *common]
+    assert main(resumed) == 2 and "a resumed run keeps its own preset" in capsys.readouterr().err
+    changed = ["train", "--preset", "v3-tune", "--out", str(tmp_path / "changed"), "--set", "anchor_alpha=1.5"]
+    assert main([*changed, "--init-actor", str(shipped), *common[:-2], "--minutes", "0.05"]) == 0
+    assert json.loads((tmp_path / "changed" / "config.json").read_text())["preset"]["anchor_alpha"] == 1.5
