@@ -266,9 +266,9 @@ PRESETS["v3-lab"] = replace(
 # trains alone for its first 60,000 updates (about 10 min here: no actor steps), the actor then
 # learns at a tenth of the rate, anchored to its start (TD3+BC's alpha of 2.5), and the penalties are
 # on in full from the start, since their phase-in is meant for a policy that has not yet learned to
-# reach the target. Without the anchor the averaged actor fell from 96.3 % greedy capture to 54 %
-# (and, with every imperfection randomised, 34 %) within 35,000 actor updates, collisions up from
-# 3 % to 44 % (65 %).
+# reach the target. Without the anchor the averaged actor fell from 96.3 % greedy capture to 56 %
+# (and, with every imperfection randomised, 34 %) within about 19,000 actor updates, collisions up
+# from 3 % to 44 % (65 %).
 _TUNE = dict(penalty_start_steps=0, penalty_ramp_steps=0, critic_warmup_updates=60_000, actor_lr=1e-5, anchor_alpha=2.5)
 PRESETS["v3-tune"] = replace(PRESETS["v3-slow"], name="v3-tune", **_TUNE)
 # ``v3-lab`` tuned the same way from a trained actor, with ``v3-slow``'s share of slow spins: every
