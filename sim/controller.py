@@ -91,10 +91,13 @@ class TrackingController:
     integrating it would push the joint into the limit and hold it there. ``gain`` = 0 is
     :func:`control_effort` bit for bit.
 
-    Only the arm's joints are integrated (:data:`TRACKED_AXES`): the base's measured rates carry the
-    motion capture's noise, 5 mm/s per step, i.e. 0.025 m/s^2 in an acceleration differenced over
-    0.2 s, more than the base's whole 0.02 m/s^2 action bound, and integrating it cost captures under
-    ``spot-lab`` (docs/realism.md); the joints' encoders give 0.0175 rad/s^2 against 0.1.
+    Only the arm's joints are integrated (:data:`TRACKED_AXES`), and only from the joints' own
+    shortfall (the base's is zeroed before M(q) maps it): the base's measured rates carry the motion
+    capture's noise, 5 mm/s per step, i.e. 0.025 m/s^2 in an acceleration differenced over 0.2 s,
+    more than the base's whole 0.02 m/s^2 action bound. Integrating the base cost captures under
+    ``spot-lab``, and so did letting its shortfall into the joints' torques through the arm's
+    coupling to the base in M(q): one sample of that noise gave joint 1 a third of its 0.02 N m
+    limit (docs/realism.md). The joints' encoders give 0.0175 rad/s^2 against 0.1.
 
     ``reset(mask)`` forgets the state of the environments in ``mask`` (a new episode).
     """
@@ -117,7 +120,7 @@ class TrackingController:
         """Effort u (N, 6) for the measured q, qd (N, 6) and the (already delayed) action (N, 6)."""
         if self.gain == 0.0:
             return control_effort(q, qd, action, self.dt)
-        shortfall = self._target - (qd - self._qd) / self.dt
+        shortfall = np.where(TRACKED_AXES, self._target - (qd - self._qd) / self.dt, 0.0)  # the joints' alone
         self.correction += np.where(self._free & TRACKED_AXES, self.gain * mass_times(q, shortfall), 0.0)
         np.clip(self.correction, -P.EFFORT_LIMITS, P.EFFORT_LIMITS, out=self.correction)
         self.correction[:, 3:][np.abs(q[:, 3:]) >= P.JOINT_LIMIT - P.TRACKING_LIMIT_MARGIN] = 0.0

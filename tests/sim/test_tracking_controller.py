@@ -142,3 +142,19 @@ def test_only_the_joints_are_integrated():
     c(q, qd, a)
     c(q, qd, a)
     assert (c.correction[0, :3] == 0).all() and (c.correction[0, 3:5] != 0).all()
+
+
+def test_the_bases_measurement_noise_does_not_reach_the_joints_correction():
+    """The joints achieve exactly what was asked while the base's measured rates jump (the motion
+    capture's noise): no joint correction. Mapped through M(q) whole, the base's shortfall would leak
+    into the joints' torques by the arm's coupling to the base (docs/realism.md)."""
+    c = TrackingController(1, 1.0)
+    q = np.array([[0.0, 0.0, 0.3, 0.4, -0.5, 0.6]])
+    a = 0.5 * P.ACTION_BOUNDS[None]
+    qd = np.zeros((1, 6))
+    c(q, qd, a)
+    target = c._target.copy()
+    qd = qd + target * P.CONTROL_DT  # every axis achieved its target ...
+    qd[0, :3] += np.array([0.005, -0.005, 0.0087])  # ... and the base's rates carry one sample of noise
+    c(q, qd, a)
+    assert np.abs(c.correction).max() < 1e-12, c.correction
