@@ -16,7 +16,7 @@ it trained.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 
 from sim import params as P
 from sim.randomisation import Randomisation
@@ -280,6 +280,73 @@ PRESETS["v3-lab-tune"] = replace(
     train_slow_spin_half_range=PRESETS["v3-slow"].train_slow_spin_half_range,
     **_TUNE,
 )
+
+
+POSITIVE_FIELDS = {
+    "num_envs",
+    "batch_size",
+    "actor_lr",
+    "critic_lr",
+    "tau",
+    "n_step",
+    "gamma",
+    "num_atoms",
+    "replay_capacity",
+    "updates_per_step",
+    "noise_max",
+    "noise_min",
+    "eval_episodes",
+    "eval_every_s",
+    "checkpoint_every_s",
+}
+"""Preset fields a grid value must be > 0 for (the other numeric ones: finite)."""
+
+
+def _sweepable(base: Preset) -> dict[str, type]:
+    return {
+        f.name: type(getattr(base, f.name))
+        for f in fields(Preset)
+        if isinstance(getattr(base, f.name), int | float | str) and f.name != "name"
+    }
+
+
+def _parse_value(key: str, kind: type, text: str):
+    text = text.strip()
+    try:
+        if kind is bool:
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return text.lower() in ("true", "1")
+        value = kind(text)
+    except ValueError:
+        raise ValueError(f"--set {key}: {text!r} is not a valid {kind.__name__}") from None
+    if kind is str:
+        if key == "variant" and value not in P.TASK_VARIANTS:
+            raise ValueError(f"--set variant: {value!r} is not one of {sorted(P.TASK_VARIANTS)}")
+        return value
+    if not math.isfinite(value):
+        raise ValueError(f"--set {key}: {text!r} is not finite")
+    if key in POSITIVE_FIELDS and value <= 0:
+        raise ValueError(f"--set {key}: {text!r} must be > 0")
+    return value
+
+
+def parse_settings(settings: list[str], base: Preset) -> dict[str, list]:
+    """``--set`` values of ``capturelab train`` and ``capturelab sweep``: ``["critic_lr=1e-4,3e-4", ...]`` ->
+    {"critic_lr": [1e-4, 3e-4], ...}, typed like ``base``'s fields; ValueError naming a bad one."""
+    sweepable = _sweepable(base)
+    grid: dict[str, list] = {}
+    for setting in settings:
+        key, sep, values = setting.partition("=")
+        key = key.strip()
+        if not sep or not values.strip():
+            raise ValueError(f"--set {setting!r}: expected KEY=V1,V2,...")
+        if key not in sweepable:
+            raise ValueError(f"--set {setting!r}: unknown preset field {key!r}; sweepable: {', '.join(sweepable)}")
+        if key in grid:
+            raise ValueError(f"--set {key} is given twice")
+        grid[key] = [_parse_value(key, sweepable[key], v) for v in values.split(",")]
+    return grid
 
 
 def get_preset(name: str) -> Preset:

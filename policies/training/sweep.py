@@ -22,35 +22,14 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 import os
 import sys
-from dataclasses import fields
 from pathlib import Path
 
-from policies.d4pg.presets import Preset, get_preset
-from sim import params as P
+from policies.d4pg.presets import Preset, get_preset, parse_settings
 
 DEFAULTS = {"preset": "fast", "threads": 1, "actors": 0}
 """Settings of a new sweep when their flags are not given."""
-POSITIVE_FIELDS = {
-    "num_envs",
-    "batch_size",
-    "actor_lr",
-    "critic_lr",
-    "tau",
-    "n_step",
-    "gamma",
-    "num_atoms",
-    "replay_capacity",
-    "updates_per_step",
-    "noise_max",
-    "noise_min",
-    "eval_episodes",
-    "eval_every_s",
-    "checkpoint_every_s",
-}
-"""Preset fields a grid value must be > 0 for (the other numeric ones: finite)."""
 TASK_RETRIES = 2
 """Ray retries of a trial task whose process died (each resumes from the trial's checkpoint)."""
 
@@ -73,50 +52,13 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def _sweepable(base: Preset) -> dict[str, type]:
-    return {
-        f.name: type(getattr(base, f.name))
-        for f in fields(Preset)
-        if isinstance(getattr(base, f.name), int | float | str) and f.name != "name"
-    }
-
-
-def _parse_value(key: str, kind: type, text: str):
-    text = text.strip()
-    try:
-        if kind is bool:
-            if text.lower() not in ("true", "false", "1", "0"):
-                raise ValueError
-            return text.lower() in ("true", "1")
-        value = kind(text)
-    except ValueError:
-        raise SweepError(f"--set {key}: {text!r} is not a valid {kind.__name__}") from None
-    if kind is str:
-        if key == "variant" and value not in P.TASK_VARIANTS:
-            raise SweepError(f"--set variant: {value!r} is not one of {sorted(P.TASK_VARIANTS)}")
-        return value
-    if not math.isfinite(value):
-        raise SweepError(f"--set {key}: {text!r} is not finite")
-    if key in POSITIVE_FIELDS and value <= 0:
-        raise SweepError(f"--set {key}: {text!r} must be > 0")
-    return value
-
-
 def parse_grid(settings: list[str], base: Preset) -> dict[str, list]:
-    """``["critic_lr=1e-4,3e-4", ...]`` -> {"critic_lr": [1e-4, 3e-4], ...}, typed like the preset."""
-    sweepable = _sweepable(base)
-    grid: dict[str, list] = {}
-    for setting in settings:
-        key, sep, values = setting.partition("=")
-        key = key.strip()
-        if not sep or not values.strip():
-            raise SweepError(f"--set {setting!r}: expected KEY=V1,V2,...")
-        if key not in sweepable:
-            raise SweepError(f"--set {setting!r}: unknown preset field {key!r}; sweepable: {', '.join(sweepable)}")
-        if key in grid:
-            raise SweepError(f"--set {key} is given twice")
-        grid[key] = [_parse_value(key, sweepable[key], v) for v in values.split(",")]
-    return grid
+    """``["critic_lr=1e-4,3e-4", ...]`` -> {"critic_lr": [1e-4, 3e-4], ...} (:func:`policies.d4pg.presets.parse_settings`);
+    a bad one raises :class:`SweepError` naming it."""
+    try:
+        return parse_settings(settings, base)
+    except ValueError as exc:
+        raise SweepError(str(exc)) from None
 
 
 def plan_trials(grid: dict[str, list], seeds: list[int]) -> list[dict]:

@@ -63,11 +63,10 @@ import torch
 from tqdm import tqdm
 
 from policies.d4pg.networks import Actor, Learner
-from policies.d4pg.presets import Preset, get_preset
+from policies.d4pg.presets import Preset, get_preset, parse_settings
 from policies.d4pg.replay import ReplayBuffer
 from policies.evaluation.rollout import run_greedy_episodes
 from policies.registry import ActorPolicy, load_actor
-from policies.training.sweep import SweepError, parse_grid
 from policies.training.workers import Block, LocalWorkers, WorkerFailure
 from sim.task import Outcome
 
@@ -580,8 +579,8 @@ def main(args) -> int:
         if args.resume:
             return _error(f"--set {args.set[0]}: a resumed run keeps its own preset")
         try:
-            grid = parse_grid(args.set, preset)
-        except SweepError as exc:
+            grid = parse_settings(args.set, preset)
+        except ValueError as exc:
             return _error(str(exc))
         several = [key for key, values in grid.items() if len(values) != 1]
         if several:
