@@ -357,9 +357,27 @@ class LiveSession:
 
         return self._mutate(apply)
 
+    def set_tracking_gain(self, gain) -> float:
+        """Fly the controller's tracking feedback ``gain`` (k in [0, 1]; 0 is the paper's controller;
+        ``docs/realism.md``) from the next guidance step; ValueError naming ``tracking_gain``, nothing
+        changed, for a bad value. Returns the gain flown."""
+
+        def apply():
+            self._world.set_tracking_gain(gain)
+            self._changed(tracking_gain=self._world.tracking_gain)
+            return self._world.tracking_gain
+
+        return self._mutate(apply)
+
+    @property
+    def tracking_gain(self) -> float:
+        """The controller's tracking feedback k flown now."""
+        with self.lock:
+            return self._world.tracking_gain
+
     @property
     def config(self) -> TwinConfig:
-        """The live twin's physics settings (fixed for the session)."""
+        """The live twin's physics settings (fixed for the session, but for ``tracking_gain``: :meth:`set_tracking_gain`)."""
         return self._world.config
 
     @property

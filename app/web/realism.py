@@ -2,7 +2,8 @@
 condition flown now and its accepted levels, or switch it (the control token in classroom mode).
 
 A switch names a bundle (``ideal``, each imperfection alone, ``spot-lab``), changes some of the
-levels, or both; :func:`sim.realism.configured_realism` checks it, the rule the viewer's "Lab"
+levels, or both, and may set the controller's tracking feedback ``tracking_gain`` (k in [0, 1], 0 the
+paper's controller; ``docs/realism.md``); :func:`sim.realism.configured_realism` checks it, the rule the viewer's "Lab"
 panel uses too, so a negative level, NaN, infinity or an unknown name or setting gets a 422 naming
 the value, and nothing reaches the physics. Levels are in SI units and radians, as listed by GET.
 """
@@ -18,6 +19,7 @@ from pydantic import Field
 from app.session.limits import excerpt
 from app.session.schemas import Request
 from app.web.context import WebContext, context, require_control
+from sim.controller import check_tracking_gain
 from sim.realism import LEVELS, REALISM
 
 router = APIRouter()
@@ -34,6 +36,11 @@ class RealismRequest(Request):
     )
     settings: dict[str, Any] = Field(
         default_factory=dict, description="setting name -> value, as GET /api/realism lists them"
+    )
+    tracking_gain: float | None = Field(
+        default=None,
+        description="the controller's tracking feedback k in [0, 1] (0: the paper's feed-forward controller); "
+        "omitted: unchanged",
     )
 
 
@@ -65,6 +72,7 @@ def current(ctx: WebContext) -> dict:
     """The condition flown now, the bundles, the accepted levels and the lab readout."""
     return {
         "realism": ctx.session.realism.settings(),
+        "tracking_gain": ctx.session.tracking_gain,
         "bundles": {name: r.description for name, r in REALISM.items()},
         "levels": levels(),
         "readout": ctx.session.lab_readout(),
@@ -82,11 +90,16 @@ def get_realism(ctx: WebContext = Depends(context)):
 @router.post("/api/realism", tags=["realism"], dependencies=[Depends(require_control)])
 def set_realism(body: RealismRequest = Body(...), ctx: WebContext = Depends(context)):
     """Switch the twin's imperfections live: ``{"bundle": "slope"}``, ``{"settings":
-    {"table_slope": 2e-4}}`` or both (the bundle, then the changes). 422 naming a bad value.
-    Returns what GET returns."""
+    {"table_slope": 2e-4}}`` or both (the bundle, then the changes), and/or the controller's
+    ``{"tracking_gain": 0.5}``. 422 naming a bad value, with nothing changed. Returns what GET returns."""
     try:
         check_counts(body.settings)
-        ctx.session.set_realism(body.bundle, body.settings)
+        if body.tracking_gain is not None:
+            check_tracking_gain(body.tracking_gain)  # before anything changes
+        if body.bundle is not None or body.settings:
+            ctx.session.set_realism(body.bundle, body.settings)
+        if body.tracking_gain is not None:
+            ctx.session.set_tracking_gain(body.tracking_gain)
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from None
     return current(ctx)

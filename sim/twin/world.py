@@ -59,6 +59,7 @@ Units are SI and radians throughout (angles in degrees appear only in error mess
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -191,6 +192,19 @@ class TwinWorld:
         self._step_contacts_from = 0
         self._docking = Docking(scene, c)
         self._perturbations = Perturbations(scene, c, self._docking)
+
+    @property
+    def tracking_gain(self) -> float:
+        """The controller's tracking feedback k flown now (:class:`sim.controller.TrackingController`; 0: the original)."""
+        return self._controller.gain
+
+    def set_tracking_gain(self, gain) -> None:
+        """Fly the controller with tracking feedback ``gain`` (k in [0, 1], validated before anything
+        changes; ValueError naming ``tracking_gain``) from the next guidance step, its integral
+        starting at zero; ``config.tracking_gain`` follows."""
+        controller = TrackingController(1, gain)
+        self.config = dataclasses.replace(self.config, tracking_gain=controller.gain)
+        self._controller = controller
 
     def set_realism(self, realism: str | Realism) -> None:
         """Switch the evaluation condition live (a name or a :class:`~sim.realism.Realism`, validated

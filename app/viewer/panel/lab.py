@@ -21,9 +21,13 @@ import viser
 from app.session.limits import excerpt
 from app.session.live import LiveSession
 from sim import params as P
+from sim.controller import MAX_TRACKING_GAIN, check_tracking_gain
 from sim.realism import LAB_SENSOR_NOISE, LEVELS, REALISM, Realism, configured_realism
 
 IDEAL = REALISM["ideal"]
+TRACKING_LABEL = "Tracking feedback k"
+TRACKING_STEP = 0.1
+"""Step of the Lab tab's tracking-feedback slider (docs/realism.md measured k = 0.2, 0.3, 0.5 and 0.8)."""
 RELATIVE_LEVEL_MAX = 20.0
 """Largest multiple of the lab's values a "× the lab's" level offers (below every setting's own bound)."""
 
@@ -325,6 +329,15 @@ class LabPanel:
                 self.dials[dial.label] = gui.add_slider(
                     dial.label, dial.start, dial.high, dial.step, dial.initial, hint=dial.hint
                 )
+        self.tracking = gui.add_slider(
+            TRACKING_LABEL,
+            0.0,
+            MAX_TRACKING_GAIN,
+            TRACKING_STEP,
+            self.session.tracking_gain,
+            hint="The controller's integral of the joints' acceleration shortfall, the loop a lab controller closes "
+            "against joint friction (docs/realism.md); 0 is the paper's feed-forward controller.",
+        )
         self._wire()
 
     @staticmethod
@@ -365,7 +378,10 @@ class LabPanel:
 
     def inputs(self) -> list[tuple[viser.GuiInputHandle, Callable[[object], object]]]:
         """Every control of the tab with its rule (:func:`sim.realism.configured_realism`, the API's)."""
-        out = [(self.bundle, lambda v: configured_realism(self.session.realism, v))]
+        out = [
+            (self.bundle, lambda v: configured_realism(self.session.realism, v)),
+            (self.tracking, check_tracking_gain),
+        ]
         for imperfection in IMPERFECTIONS:
             out.append(
                 (self.toggles[imperfection.bundle], lambda v, i=imperfection: self._check(self._toggle_changes(i, v)))
@@ -394,6 +410,10 @@ class LabPanel:
         @self.bundle.on_update
         def _(event):
             self._run(event, lambda: s.set_realism(self.bundle.value))
+
+        @self.tracking.on_update
+        def _(event):
+            self._run(event, lambda: s.set_tracking_gain(self.tracking.value))
 
         for imperfection in IMPERFECTIONS:
             toggle = self.toggles[imperfection.bundle]
@@ -424,6 +444,7 @@ class LabPanel:
         """The controls and the readouts from the session's condition now."""
         readout = self.session.lab_readout()
         realism = self.session.realism
+        self._sync("tracking", self.session.tracking_gain, lambda v: setattr(self.tracking, "value", v))
         self.readouts.content = tracking_markdown(readout)
         self._sync("description", self._describe(realism), lambda v: setattr(self.description, "content", v))
         if realism.name in REALISM:

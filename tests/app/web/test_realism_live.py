@@ -46,6 +46,7 @@ def physics(server) -> dict:
     with session.lock:
         world = session._world
         return {
+            "tracking_gain": world.tracking_gain,
             "realism": world.realism.settings(),
             "lab": world.lab.realism.settings(),
             "gravity": tuple(world.scene.space.gravity),
@@ -130,6 +131,9 @@ BAD = {
     "a period not dividing the step": ({"settings": {"modulation_period": 0.03}}, "modulation_period", "0.03"),
     "a bundle that is not text": ({"bundle": 3}, "bundle", "string"),
     "an unknown key": ({"bundle": "slope", "slope": 1}, "slope", "Extra inputs"),
+    "a tracking gain above 1": ({"bundle": "ideal", "tracking_gain": 1.5}, "tracking_gain", "1.5"),
+    "a negative tracking gain": ({"tracking_gain": -0.1}, "tracking_gain", "-0.1"),
+    "a tracking gain as text": ({"tracking_gain": "0.5"}, "tracking_gain", "valid number"),
 }
 
 
@@ -282,3 +286,50 @@ def test_switching_while_the_loop_runs_never_breaks_the_world():
         q, qd, tp, tv = session.generalised_state()
         assert all(np.isfinite(x).all() for x in (q, qd, tp, tv))
         assert session.realism.name == "ideal"
+
+
+# ------------------------------------------------------------------------ the controller's tracking feedback
+def test_the_tracking_feedback_is_set_live_over_the_api_and_from_the_lab_tab(world):
+    """``tracking_gain`` in ``POST /api/realism`` and the Lab tab's slider set the controller's
+    feedback for the next guidance step; GET reports it; the world keeps stepping."""
+    assert httpx.get(f"{world.url}/api/realism", timeout=30).json()["tracking_gain"] == 0.0
+    reply = httpx.post(f"{world.url}/api/realism", json={"tracking_gain": 0.5}, timeout=30)
+    assert reply.status_code == 401  # classroom mode: the token
+    reply = httpx.post(
+        f"{world.url}/api/realism", json={"bundle": "joint_friction", "tracking_gain": 0.5}, headers=GOOD, timeout=30
+    )
+    assert reply.status_code == 200 and reply.json()["tracking_gain"] == 0.5
+    assert reply.json()["realism"]["name"] == "joint_friction" and world.session.config.tracking_gain == 0.5
+    assert_still_stepping(world)
+    lab = world.viewer.gui.lab
+    assert wait_until(lambda: lab.tracking.value == 0.5, timeout=10)  # the tab follows the API
+    with viewer_tab(world, TOKEN) as ws:
+        ws.send(gui_update(lab.tracking, value=2.0))  # beyond the range: refused in the API's words
+        assert any("tracking_gain" in text for text in refusals(ws, 1))
+        assert world.session.tracking_gain == 0.5
+        ws.send(gui_update(lab.tracking, value=0.0))
+        assert wait_until(lambda: world.session.tracking_gain == 0.0, timeout=10)
+    assert httpx.get(f"{world.url}/api/realism", timeout=30).json()["tracking_gain"] == 0.0
+    assert_still_stepping(world)
+
+
+def test_the_live_tracking_feedback_reaches_the_twins_controller():
+    """Set live under joint friction, the feedback integrates a correction on the joints at once (the
+    learned guidance flying); set back to 0 it flies the feed-forward controller again, no correction."""
+
+    def correction_after(session, steps: int) -> np.ndarray:
+        for _ in range(steps):
+            session.step_once()
+        with session.lock:
+            return session._world._controller.correction.copy()
+
+    session = LiveSession("d4pg", initial_condition="ic1", lab_policy=None)
+    session.set_realism("joint_friction")
+    assert (correction_after(session, 10) == 0).all()
+    assert session.set_tracking_gain(0.5) == 0.5
+    assert np.abs(correction_after(session, 10)[0, 3:5]).max() > 1e-4
+    session.set_tracking_gain(0.0)
+    assert (correction_after(session, 3) == 0).all() and session.config.tracking_gain == 0.0
+    with pytest.raises(ValueError, match="tracking_gain"):
+        session.set_tracking_gain(float("nan"))
+    assert session.tracking_gain == 0.0
