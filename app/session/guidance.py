@@ -74,7 +74,7 @@ class Guidance:
             except ValueError as exc:
                 if initial != DEFAULT_POLICY:
                     raise
-                self.policy, self.name, self._lab_swapped = load_policy(FALLBACK_POLICY), FALLBACK_POLICY, False
+                self.policy, self.name = load_policy(FALLBACK_POLICY), FALLBACK_POLICY
                 self.notice = (
                     f"No trained D4PG policy could be loaded ({exc}); flying the '{FALLBACK_POLICY}' baseline instead."
                 )

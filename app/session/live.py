@@ -348,11 +348,11 @@ class LiveSession:
 
         def apply():
             condition = configured_realism(self._world.realism, bundle, changes)
-            before = self._guidance.name
-            self._guidance.follow(self._world.realism.name, condition.name)  # first: a failed load changes nothing
+            swapped = self._guidance.follow(
+                self._world.realism.name, condition.name
+            )  # first: a failed load changes nothing
             self._world.set_realism(condition)
-            policy = {} if self._guidance.name == before else {"policy": self._guidance.name}
-            self._changed(realism=condition.name, **policy)
+            self._changed(realism=condition.name, **({"policy": self._guidance.name} if swapped else {}))
             return condition
 
         return self._mutate(apply)
