@@ -26,13 +26,15 @@ def test_baselines_map_observations_to_bounded_actions():
 
 
 def test_actor_file_roundtrip_and_bad_files(tmp_path):
+    torch.manual_seed(0)
     actor = Actor()
     torch.save(actor.state_dict(), tmp_path / "a.pt")
     policy = load_policy(tmp_path / "a.pt")
     obs = np.random.default_rng(0).uniform(-1, 1, (4, 16)).astype(np.float32)
     with torch.no_grad():
         want = actor(torch.from_numpy(obs)).numpy()
-    np.testing.assert_allclose(policy(obs), want, rtol=1e-5, atol=1e-9)
+    # float64 (the policy) against float32 (the actor): a few float32 ulps of the ~1 hidden sums
+    np.testing.assert_allclose(policy(obs), want, rtol=1e-5, atol=1e-7)
     assert np.all(np.abs(policy(obs)) <= P.ACTION_BOUNDS + 1e-9)
 
     with pytest.raises(ValueError, match="missing.pt"):
