@@ -136,23 +136,6 @@ class Guidance:
                 f"'{DEFAULT_POLICY}'; choose '{DEFAULT_POLICY}' under Policy to fly it instead."
             )
         return changed
-        if condition != "ideal" and self.name == DEFAULT_POLICY:
-            self.select(self.lab_policy)
-            self._lab_swapped = True
-            self.notice = (
-                f"The lab condition '{condition}' is on, so '{self.lab_policy}' flies in place of "
-                f"'{DEFAULT_POLICY}'; choose '{DEFAULT_POLICY}' under Policy to fly it instead."
-            )
-            return True
-        if condition == "ideal" and self._lab_swapped and self.name == self.lab_policy:
-            self.select(DEFAULT_POLICY)
-            return True
-        if self._lab_swapped:
-            self.notice = (
-                f"The lab condition '{condition}' is on, so '{self.lab_policy}' flies in place of "
-                f"'{DEFAULT_POLICY}'; choose '{DEFAULT_POLICY}' under Policy to fly it instead."
-            )
-        return False
 
     def act(self, observation: np.ndarray, apply: Callable[[np.ndarray], None]) -> np.ndarray:
         """The policy's action (6,) [m/s^2, rad/s^2] for one observation (16,), handed to

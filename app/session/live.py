@@ -348,9 +348,8 @@ class LiveSession:
 
         def apply():
             condition = configured_realism(self._world.realism, bundle, changes)
-            swapped = self._guidance.follow(
-                self._world.realism.name, condition.name
-            )  # first: a failed load changes nothing
+            # the policy first: one that cannot load changes nothing
+            swapped = self._guidance.follow(self._world.realism.name, condition.name)
             self._world.set_realism(condition)
             self._changed(realism=condition.name, **({"policy": self._guidance.name} if swapped else {}))
             return condition

@@ -29,6 +29,8 @@ from policies.registry import SHIPPED_WEIGHTS, TRAINED_DIR, available_policies
 
 SHIPPED_NAME = SHIPPED_WEIGHTS.stem
 """The shipped policy's name (``d4pg``), whose files keep the names they first shipped under."""
+DEFAULT_ROLE = "shipped guidance policy"
+"""The card title's words on what a policy is for when its card names no ``role``."""
 NAME_PATTERN = re.compile(r"[a-z0-9][a-z0-9-]{0,31}")
 """A name another shipped policy may take: lower case, digits and hyphens, at most 32 characters."""
 
@@ -414,7 +416,7 @@ def render(card: dict) -> str:
     command = "python -m policies.shipping.model_card" + ("" if name == SHIPPED_NAME else f" --name {name}")
     hidden = "-".join(str(h) for h in card["preset"]["hidden"])
     lines = [
-        f"# Model card: `{name}` ({card.get('role', 'shipped guidance policy')})",
+        f"# Model card: `{name}` ({card.get('role', DEFAULT_ROLE)})",
         "",
         *_wrapped(
             f"Generated from `{files.card_json.name}` by `{command}` (all figures are measured; see that file for every "

@@ -65,7 +65,7 @@ from policies.evaluation.rollout import run_greedy_episodes
 from policies.evaluation.strength import strength_table
 from policies.registry import TRAINED_DIR, ActorPolicy, load_actor, load_policy
 from policies.reports.aggregate import aggregate
-from policies.shipping.model_card import SHIPPED_NAME, ShippedFiles
+from policies.shipping.model_card import DEFAULT_ROLE, SHIPPED_NAME, ShippedFiles
 from policies.shipping.model_card import write as write_model_card
 from sim.realism import LAB_IMPERFECTIONS, REALISM
 
@@ -212,7 +212,7 @@ def parser() -> argparse.ArgumentParser:
     parser.add_argument("--run", required=True)
     parser.add_argument("--name", default=SHIPPED_NAME, help=f"ship under this policy name (default {SHIPPED_NAME})")
     parser.add_argument(
-        "--role", default="shipped guidance policy", help="what the policy is for, in the card's title (a few words)"
+        "--role", default=DEFAULT_ROLE, help="what the policy is for, in the card's title (a few words)"
     )
     parser.add_argument("--candidates", type=int, default=4)
     parser.add_argument("--pymunk-episodes", type=int, default=300)
@@ -314,7 +314,7 @@ def main() -> int:
     card = {
         "policy": files.name,
         "weights": files.weights.name,
-        **({} if args.role == "shipped guidance policy" else {"role": args.role}),
+        **({} if args.role == DEFAULT_ROLE else {"role": args.role}),
         "preset": config["preset"],
         "seed": config["seed"],
         "run": str(run),
