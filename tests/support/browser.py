@@ -22,6 +22,16 @@ CHROMIUM_ARGS = [
 """No sandbox (containers), software WebGL, no background traffic (so the no-external-request
 check sees only the page's own requests)."""
 VIEWPORT = {"width": 1100, "height": 720}
+FRAME_RATE = 20
+"""Animation frames per second a test page draws [1/s]. Headless Chromium draws WebGL in software,
+and at its own rate (60/s) two tabs of the playground keep a core busy; capped like this a tab
+costs about a third as much CPU (0.26 against 0.79 of a core on a 2-core x86 VM) and the suite
+runs faster, while every frame still shows what the server last sent."""
+JS_FRAME_CAP = f"""(() => {{
+  const gap = 1000 / {FRAME_RATE};
+  window.requestAnimationFrame = (callback) => window.setTimeout(() => callback(performance.now()), gap);
+  window.cancelAnimationFrame = (id) => window.clearTimeout(id);
+}})();"""
 
 JS_NODE_SCREEN_POINT = """([name, offset]) => {
   const m = window.__viserMutable, node = m?.nodeRefFromName?.[name];
@@ -81,6 +91,14 @@ def drag_mouse(page, start, end, steps: int = 20, pause: float = 0.03, modifier:
         page.keyboard.up(modifier)
 
 
+def new_context(browser, **options):
+    """A fresh browser context (Playwright's ``new_context(**options)``) whose pages, frames
+    included, draw at most :data:`FRAME_RATE` animation frames per second."""
+    context = browser.new_context(**options)
+    context.add_init_script(JS_FRAME_CAP)
+    return context
+
+
 def page_opener(browser, contexts: list):
     """``open(url, viewport=VIEWPORT, ready_node="/chaser/body", zoom=1.0)`` -> a connected page, in
     a fresh context appended to ``contexts`` (close them after). ``zoom``: device pixels per CSS
@@ -88,7 +106,7 @@ def page_opener(browser, contexts: list):
     ``page.requests`` lists every URL the page asked for (HTTP and websocket)."""
 
     def open_(url: str, viewport: dict = VIEWPORT, ready_node: str | None = "/chaser/body", zoom: float = 1.0):
-        context = browser.new_context(viewport=viewport, device_scale_factor=zoom)
+        context = new_context(browser, viewport=viewport, device_scale_factor=zoom)
         contexts.append(context)
         page = context.new_page()
         page.requests = []
@@ -133,6 +151,11 @@ def number_box(page, label: str):
         .locator("input:not([type='hidden'])")
         .first
     )
+
+
+def shows(page, text: str) -> bool:
+    """Some element of ``page`` (a page or a frame) shows ``text`` (a substring)."""
+    return page.get_by_text(text, exact=False).count() > 0
 
 
 def choose(page, label: str, option: str) -> None:

@@ -16,7 +16,7 @@ import av
 import httpx
 import numpy as np
 import pytest
-from support.browser import choose, number_box
+from support.browser import choose, new_context, number_box
 from support.sessions import NEAR_THE_EDGE, TEST_SESSION, finish_an_episode
 from support.waiting import wait_until
 
@@ -58,7 +58,7 @@ def test_the_replay_is_one_page_with_the_recording_embedded(replay_file):
 
 @pytest.mark.browser
 def test_replay_opens_offline_and_seeking_shows_the_recorded_state(chromium, replay_file, recorded):
-    context = chromium.new_context(viewport={"width": 1000, "height": 700}, offline=True)
+    context = new_context(chromium, viewport={"width": 1000, "height": 700}, offline=True)
     remote = []
     context.route("http*://**", lambda route: (remote.append(route.request.url), route.abort()))
     try:

@@ -14,7 +14,14 @@ import numpy as np
 import pytest
 import websockets.exceptions
 import websockets.sync.client
-from support.browser import JS_CAMERA_POSITION, drag_mouse, node_screen_point, number_box, wait_for_still_camera
+from support.browser import (
+    JS_CAMERA_POSITION,
+    drag_mouse,
+    new_context,
+    node_screen_point,
+    number_box,
+    wait_for_still_camera,
+)
 from support.sessions import TEST_SESSION, fresh_episode
 from support.viewer_client import drag_message, gui_update, received, viewer
 from support.waiting import wait_until
@@ -242,7 +249,7 @@ def page_point(page, frame, name: str, offset=(0.0, 0.0)):
 
 @pytest.fixture(scope="module")
 def landing(server, chromium):
-    context = chromium.new_context(viewport=VIEWPORT)
+    context = new_context(chromium, viewport=VIEWPORT)
     page = context.new_page()
     page.set_default_timeout(120_000)  # software WebGL on a shared machine
     page.goto(f"{server.url}/")

@@ -8,6 +8,7 @@ import math
 
 import httpx
 import pytest
+from support.browser import new_context
 from support.sessions import TEST_SESSION
 from support.waiting import wait_until
 
@@ -20,7 +21,7 @@ TOKEN = "board-browser-token"
 def test_the_board_shows_every_world_and_a_click_spotlights_it(chromium):
     with PlaygroundServer(ServerOptions(token=TOKEN), **TEST_SESSION) as server:
         ids = [httpx.post(f"{server.url}/api/worlds", timeout=30).json()["id"] for _ in range(2)]
-        context = chromium.new_context(viewport={"width": 900, "height": 600})
+        context = new_context(chromium, viewport={"width": 900, "height": 600})
         try:
             page = context.new_page()
             page.set_default_timeout(60_000)
@@ -57,7 +58,7 @@ def test_show_results_plots_each_worlds_measured_spin_against_the_predicted_and_
                 assert api.post(f"/api/worlds/{world}{path}", json=body).status_code == 200
         captured = lambda w: [e for e in api.get(f"/api/worlds/{w}/episodes").json() if e["outcome"] == "captured"]  # noqa: E731
         assert wait_until(lambda: all(captured(w) for w in ids[:2]), timeout=60)
-        context = chromium.new_context(viewport={"width": 1100, "height": 800})
+        context = new_context(chromium, viewport={"width": 1100, "height": 800})
         try:
             page = context.new_page()
             page.set_default_timeout(60_000)

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from support.browser import new_context
 from support.sessions import TEST_SESSION
 from support.waiting import wait_until
 
@@ -39,7 +40,7 @@ def server():
 
 def own_world_tab(chromium, url: str, contexts: list, scene: bool):
     """A landing-page tab that pressed "My own world" (``scene``: it loads its world's viewer)."""
-    context = chromium.new_context(viewport=SMALL)
+    context = new_context(chromium, viewport=SMALL)
     contexts.append(context)
     page = context.new_page()
     page.set_default_timeout(120_000)  # software WebGL on a shared machine
