@@ -7,7 +7,7 @@ import math
 
 from policies.d4pg.presets import PRESETS
 from sim.controller import check_tracking_gain
-from sim.realism import REALISM
+from sim.realism import MAX_PLUME_AVOIDANCE, REALISM, Realism
 
 
 def _positive(kind):
@@ -40,6 +40,18 @@ def _tracking_gain(text):
         return check_tracking_gain(value)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"{exc} (from {text!r})") from None
+
+
+def _plume_avoidance(text):
+    """The allocation's plume-avoidance weight from the command line (the rule of ``Realism``)."""
+    try:
+        value = float(text)
+        Realism("check", "", plume_avoidance=value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"plume avoidance must be a number in [0, {MAX_PLUME_AVOIDANCE:g}], got {text!r}"
+        ) from None
+    return value
 
 
 TRACKING_GAIN_HELP = (
@@ -173,6 +185,13 @@ def _add_evaluate(subparsers) -> None:
     )
     ev.add_argument(
         "--tracking-gain", type=_tracking_gain, default=0.0, help=TRACKING_GAIN_HELP + ", in either sim (default 0)"
+    )
+    ev.add_argument(
+        "--plume-avoidance",
+        type=_plume_avoidance,
+        default=0.0,
+        help=f"the twin's thruster allocation weighs against the jets whose cone can meet the target, with this "
+        f"weight lambda in [0, {MAX_PLUME_AVOIDANCE:g}] (docs/realism.md, 'Plume avoidance'; default 0: off)",
     )
     ev.add_argument("--json", action="store_true", help="print one JSON object alone on stdout")
     ev.add_argument("--experiments", action="store_true", help="also run Table 4 ICs and the perturbation runs")

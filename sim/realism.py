@@ -54,6 +54,8 @@ MAX_ACTION_DELAY_STEPS = 10
 """Longest actuation delay accepted [guidance steps] (2 s)."""
 MAX_TARGET_SPIN_HALF_RANGE = math.radians(30.0)
 """Widest target-spin draw accepted [rad/s]."""
+MAX_PLUME_AVOIDANCE = 10.0
+"""Largest plume-avoidance weight accepted [-] (at 10 the chaser can hardly brake toward the target)."""
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,7 @@ LEVELS = {
     "pressure_drop": Level("number", 0.0, 1.0, "-"),
     "plume_efficiency": Level("number", 0.0, 1.0, "-"),
     "plume_half_angle": Level("number", 0.0, math.radians(45.0), "rad", positive=True),
+    "plume_avoidance": Level("number", 0.0, MAX_PLUME_AVOIDANCE, "-"),
     "table_slope": Level("number", 0.0, 0.01, "m/s^2"),
     "table_slope_direction": Level("number", -math.pi, math.pi, "rad"),
     "bearing_drag_rate": Level("number", 0.0, 1.0, "1/s"),
@@ -103,6 +106,7 @@ TWIN_PHYSICS = (
     "discrete_thrusters",
     "pressure_drop",
     "plume_efficiency",
+    "plume_avoidance",
     "table_slope",
     "bearing_drag_rate",
     "joint_coulomb_friction",
@@ -144,6 +148,9 @@ class Realism:
         (0: no plume). The jets are the allocated thrusters' (continuous duties without
         discrete_thrusters).
     plume_half_angle: half angle of a jet's cone [rad].
+    plume_avoidance: lambda, the allocation's weight against the duties of the jets whose cone
+        can meet the target [-] (0: off; a controller setting, not an imperfection; the twin's
+        allocation, :class:`sim.twin.lab.thrusters.Allocator`; docs/realism.md, "Plume avoidance").
     table_slope: g sin(slope), the acceleration of every body down the table [m/s^2].
     table_slope_direction: direction of that acceleration in the table frame, from +x [rad].
     bearing_drag_rate: k, every body's linear and angular velocity decays as exp(-k t) [1/s].
@@ -171,6 +178,7 @@ class Realism:
     pressure_drop: float = 0.0
     plume_efficiency: float = 0.0
     plume_half_angle: float = P.PLUME_HALF_ANGLE
+    plume_avoidance: float = 0.0
     table_slope: float = 0.0
     table_slope_direction: float = 0.0
     bearing_drag_rate: float = 0.0

@@ -231,13 +231,23 @@ def _table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def with_plume_avoidance(condition: Realism, weight: float) -> Realism:
+    """``condition`` flown with the twin allocation's plume avoidance ``weight`` (docs/realism.md,
+    "Plume avoidance"), named after both; ``condition`` itself for 0."""
+    if not weight:
+        return condition
+    return condition.with_changes(name=f"{condition.name}, plume avoidance {weight:g}", plume_avoidance=weight)
+
+
 def main(args) -> int:
     def log(msg):
         return print(msg, file=sys.stderr, flush=True)
 
     try:
         gain = getattr(args, "tracking_gain", 0.0)
-        summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log, args.realism, tracking_gain=gain)
+        condition = with_plume_avoidance(get_realism(args.realism), getattr(args, "plume_avoidance", 0.0))
+        summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log, condition, tracking_gain=gain)
+        summary["plume_avoidance"] = condition.plume_avoidance
         if args.experiments:
             figures = Path(args.figures) if args.figures else Path("out") / "experiments"
             summary["experiments"] = run_experiments(
@@ -245,7 +255,7 @@ def main(args) -> int:
                 args.sim,
                 figures,
                 log,
-                realism=args.realism,
+                realism=condition,
                 tracking_gain=gain,
             )
     except ValueError as exc:

@@ -5,6 +5,7 @@ refused before anything reaches the physics. Real pymunk and SciPy throughout.""
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
 
@@ -280,6 +281,41 @@ def test_a_plume_pushes_the_target_only_inside_its_cone():
     assert 0 < linear_momentum(world, target)[0] < 0.5 * want
 
 
+def test_plume_avoidance_makes_the_wrench_from_the_other_jets_and_else_trades_it_against_the_push():
+    plain, avoiding = Allocator(), Allocator(avoidance=2.0)
+    wrench = np.array([-0.1, 0.0, 0.0])  # a pure -x force: thrusters 0 and 6 at 0.2 each
+    duties = plain.duties(wrench)
+    np.testing.assert_allclose(duties, [0.2, 0, 0, 0, 0, 0, 0.2, 0], atol=1e-6)
+    np.testing.assert_array_equal(avoiding.duties(wrench), duties)  # nothing to avoid: the plain allocation
+    one = np.zeros(len(LAYOUT.names), dtype=bool)
+    one[0] = True
+    d = avoiding.duties(wrench, one)
+    assert d[0] < 1e-5, "thruster 6 at twice the duty, its torque taken out by side jets (the fuel row: ~4e-7)"
+    np.testing.assert_allclose(plain.wrench_per_duty @ d, wrench, atol=1e-6)
+    assert d.sum() > duties.sum() + 0.1, "at more fuel"
+    both = one.copy()
+    both[6] = True
+    d = avoiding.duties(wrench, both)  # no other jet pushes -x: the force shrinks to 2 / (2 + lambda^2)
+    np.testing.assert_allclose(plain.wrench_per_duty @ d, wrench * 2 / (2 + 2.0**2), atol=1e-6)
+    np.testing.assert_array_equal(Allocator(avoidance=0.0).duties(wrench, both), duties)  # off: no effect
+
+
+def test_plume_avoidance_spares_the_target_in_the_twin_and_changes_nothing_out_of_the_cones():
+    def pushed(target_offset, avoidance):
+        world = TwinWorld(realism=custom(plume_efficiency=0.5, discrete_thrusters=True, plume_avoidance=avoidance))
+        nozzle = np.array(CHASER_AT) + LAYOUT.positions[0]
+        world.reset(start(tuple(nozzle + target_offset)))
+        world.hold_effort(thruster_effort(0))
+        world.advance(0.2)
+        return linear_momentum(world, ["target"]), linear_momentum(world, list(CHASER_BODY_NAMES))
+
+    (target_plain, chaser_plain), (target_avoiding, chaser_avoiding) = pushed((0.6, 0.0), 0.0), pushed((0.6, 0.0), 3.0)
+    assert target_plain[0] > 0 and 0 <= target_avoiding[0] < 0.25 * target_plain[0]
+    assert chaser_plain[0] < chaser_avoiding[0] < 0.0, "the base still pushed the way asked, less hard"
+    for a, b in zip(pushed((0.6, 0.6), 0.0), pushed((0.6, 0.6), 3.0), strict=True):
+        np.testing.assert_array_equal(a, b)  # no jet's cone can meet the target: the same allocation
+
+
 # ---------------------------------------------------------------------------------------------- table and mechanics
 def test_the_slope_accelerates_a_free_platform_at_the_stated_rate():
     a, direction, duration = 2e-3, math.radians(30.0), 2.0
@@ -476,6 +512,9 @@ def test_set_realism_switches_the_lab_physics_live_and_back():
         ({"minimum_impulse_bit": 0.04}, "minimum_impulse_bit"),
         ({"pressure_drop": 2.0}, "pressure_drop"),
         ({"plume_half_angle": True}, "plume_half_angle"),
+        ({"plume_avoidance": -1.0}, "plume_avoidance"),
+        ({"plume_avoidance": 11.0}, "plume_avoidance"),
+        ({"plume_avoidance": float("inf")}, "plume_avoidance"),
     ],
 )
 def test_a_bad_lab_level_is_a_clear_error_and_nothing_reaches_the_physics(changes, field):
@@ -504,6 +543,8 @@ def test_unknown_names_and_settings_are_refused_by_name():
         TwinWorld(config=TwinConfig(substep=0.004), realism=custom(modulation_period=0.2 / 35))
     with pytest.raises(ValueError, match="'spot-lab'.*twin.*discrete_thrusters.*pymunk"):
         evaluate("zero", 2, 0, "analytic", realism="spot-lab")
+    with pytest.raises(ValueError, match="twin.*plume_avoidance.*pymunk"):  # the twin's allocation only
+        evaluate("zero", 2, 0, "analytic", realism=custom(plume_avoidance=1.0))
 
 
 def test_the_cli_names_a_bad_condition(capsys):
@@ -515,13 +556,27 @@ def test_the_cli_names_a_bad_condition(capsys):
     args = parser.parse_args(["evaluate", "--policy", "zero", "--episodes", "2", "--realism", "spot-lab"])
     assert args.func(args) == 2
     assert "'spot-lab'" in capsys.readouterr().err
+    for bad in ("-1", "11", "nan", "some"):
+        with pytest.raises(SystemExit) as exit_:
+            parser.parse_args(["evaluate", "--sim", "pymunk", "--plume-avoidance", bad])
+        assert (
+            exit_.value.code == 2
+            and f"plume avoidance must be a number in [0, 10], got '{bad}'" in capsys.readouterr().err
+        )
 
 
 @pytest.mark.slow
-def test_evaluate_flies_a_condition_in_the_twin():
+def test_evaluate_flies_a_condition_in_the_twin(capsys):
     summary = evaluate("zero", 2, 0, "pymunk", realism="spot-lab")
     assert (
         summary["realism"] == "spot-lab"
         and summary["episodes"] == 2
         and summary["approach_fuel_n_s"]["all"]["mean"] > 0
     )
+    parser = argparse.ArgumentParser(prog="capturelab")
+    cli.register(parser.add_subparsers())
+    command = "evaluate --policy zero --episodes 1 --sim pymunk --realism plume --plume-avoidance 1.5 --json"
+    args = parser.parse_args(command.split())
+    assert args.func(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert (summary["realism"], summary["plume_avoidance"]) == ("plume, plume avoidance 1.5", 1.5)

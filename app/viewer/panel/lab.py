@@ -181,6 +181,14 @@ IMPERFECTIONS = (
         (
             Dial("Plume efficiency η", ("plume_efficiency",), "plume", low=0.05),
             Dial("Plume half angle (°)", ("plume_half_angle",), "plume", unit=P.DEG, low=1.0, step=1.0),
+            Dial(
+                "Plume avoidance λ",
+                ("plume_avoidance",),
+                "plume",
+                low=0.0,
+                step=0.5,
+                hint="The thruster allocation's weight against jets whose cone can meet the target (0: off)",
+            ),
         ),
     ),
     Imperfection(

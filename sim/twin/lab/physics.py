@@ -93,7 +93,12 @@ class LabPhysics:
                 self.constraints.append(pymunk.DampedRotarySpring(parent, child, 0.0, 0.0, viscous))
         space.add(*self.constraints)
         self.allocator = (
-            Allocator(realism.thruster_force, realism.minimum_impulse_bit, realism.modulation_period)
+            Allocator(
+                realism.thruster_force,
+                realism.minimum_impulse_bit,
+                realism.modulation_period,
+                avoidance=realism.plume_avoidance,
+            )
             if realism.thrusters_used
             else None
         )
@@ -176,8 +181,9 @@ class LabPhysics:
         fx, fy, torque = self._effort[:3]
         self.desired_wrench = np.array([c * fx + s * fy, -s * fx + c * fy, torque])
         n = self.period_substeps
+        avoid = self._reaching_jets(range(len(LAYOUT.names))) if r.plume_avoidance else None
         if r.discrete_thrusters:
-            self.on_times = self.allocator.on_times(self.desired_wrench)
+            self.on_times = self.allocator.on_times(self.desired_wrench, avoid)
             thrust = thrust_profile(self.on_times, self.dt, n, r.thruster_force, r.pressure_drop)  # (S, K)
             rows = thrust @ self._thrust_wrench.T  # (S, 3) body frame, about the true COM
             self._rows = rows.tolist()
@@ -185,7 +191,7 @@ class LabPhysics:
             self.achieved_wrench = rows.mean(axis=0)
         else:
             self.achieved_wrench = self.desired_wrench  # the base force stays the controller's
-            self.on_times = self.allocator.duties(self.desired_wrench) * r.modulation_period
+            self.on_times = self.allocator.duties(self.desired_wrench, avoid) * r.modulation_period
             thrust = np.broadcast_to(self.on_times / r.modulation_period * r.thruster_force, (n, len(self.on_times)))
         self._thrust = thrust
 
@@ -231,25 +237,36 @@ class LabPhysics:
                 imp[5] += moment
         self._k += 1
 
+    def _base_in_target_frame(self) -> tuple[float, float, float, float]:
+        """``(cos, sin)`` of the base's attitude in the target's frame and the base's origin there [m]."""
+        base, target = self._base, self._target
+        turn = base.angle - target.angle  # base frame -> target frame
+        ct, st = math.cos(target.angle), math.sin(target.angle)
+        dx, dy = base.position - target.position
+        return math.cos(turn), math.sin(turn), ct * dx + st * dy, -st * dx + ct * dy
+
+    def _reaching_jets(self, candidates) -> np.ndarray:
+        """(K,) bool: which of the thrusters ``candidates`` (indices) have a cone that can meet the
+        target's square now (:func:`sim.twin.lab.plume.may_reach`)."""
+        c, s, ox, oy = self._base_in_target_frame()
+        out = np.zeros(len(LAYOUT.names), dtype=bool)
+        for j in candidates:
+            (px, py), (ex, ey) = LAYOUT.positions[j], -LAYOUT.directions[j]
+            nozzle = (ox + c * px - s * py, oy + s * px + c * py)
+            out[j] = may_reach(nozzle, (c * ex - s * ey, s * ex + c * ey), self.realism.plume_half_angle)
+        return out
+
     def _plume_block(self, k: int) -> None:
         """The plume's push for sub-steps k .. k + PLUME_UPDATE_SUBSTEPS of this period, at the present geometry."""
         thrust = self._thrust[k : k + PLUME_UPDATE_SUBSTEPS]
         none = [(0.0, 0.0, 0.0, 0.0)] * len(thrust)
-        base, target = self._base, self._target
-        turn = base.angle - target.angle  # base frame -> target frame
-        c, s = math.cos(turn), math.sin(turn)
-        ct, st = math.cos(target.angle), math.sin(target.angle)
-        dx, dy = base.position - target.position
-        ox, oy = ct * dx + st * dy, -st * dx + ct * dy  # the base's origin in the target frame
-        jets = []
-        for j in np.flatnonzero(thrust.any(axis=0)).tolist():
-            (px, py), (ex, ey) = LAYOUT.positions[j], -LAYOUT.directions[j]
-            nozzle = (ox + c * px - s * py, oy + s * px + c * py)
-            if may_reach(nozzle, (c * ex - s * ey, s * ex + c * ey), self.realism.plume_half_angle):
-                jets.append(j)
-        if not jets:
+        jets = np.flatnonzero(self._reaching_jets(np.flatnonzero(thrust.any(axis=0)).tolist()))
+        if not len(jets):
             self._plume_rows = none
             return
+        target = self._target
+        c, s, ox, oy = self._base_in_target_frame()
+        ct, st = math.cos(target.angle), math.sin(target.angle)
         to_target = np.array([[c, -s], [s, c]])
         per_thrust = np.zeros((len(LAYOUT.names), 3))
         per_thrust[jets] = plume_wrenches(

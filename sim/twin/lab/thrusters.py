@@ -17,7 +17,11 @@ thrust, the duty cycles ``d`` in [0, 1] solve the bounded non-negative least-squ
     minimise |W (B d - w)|^2 + (epsilon F sum(d))^2,   0 <= d <= 1,
 
 with ``W`` weighting the torque row by 1 / (half side), so force and torque errors count alike, and a
-small fuel row that picks the least-fuel solution among the exact ones. SciPy's ``nnls`` solves it,
+small fuel row that picks the least-fuel solution among the exact ones. With plume avoidance
+(``Realism.plume_avoidance`` = lambda > 0) each jet whose cone can meet the target adds a row
+``lambda F d_j``: the allocation then makes the wrench from the other jets where it can (one front
+jet at twice the duty, its torque taken out by a couple from the side jets, at more fuel) and
+otherwise trades a shortfall of the wrench against the jet's push on the target. SciPy's ``nnls`` solves it,
 with an active set on the upper bound (:func:`bounded_nnls`) when a duty comes out above 1 (a request
 beyond the thrusters' reach then gets the least-squares best fit); ``lsq_linear`` (BVLS) is the
 fallback. On-times are ``d T`` over the modulation
@@ -59,7 +63,8 @@ ROUNDINGS = tuple(_roundings(m) for m in range(P.THRUSTERS_PER_PLATFORM + 1))
 class Allocator:
     """Desired body-frame wrench -> thruster on-times over one modulation period (see the module docstring).
 
-    Parameters: ``thrust`` F [N], ``minimum_impulse_bit`` [N s], ``period`` T [s], ``layout``.
+    Parameters: ``thrust`` F [N], ``minimum_impulse_bit`` [N s], ``period`` T [s], ``layout``,
+    ``avoidance`` lambda [-] (the weight against the jets :meth:`duties` is told to avoid).
     The allocation assumes the nominal centre of mass (the geometric centre).
     """
 
@@ -69,8 +74,10 @@ class Allocator:
         minimum_impulse_bit: float = P.MINIMUM_IMPULSE_BIT,
         period: float = P.THRUSTER_MODULATION_PERIOD,
         layout: ThrusterLayout = LAYOUT,
+        avoidance: float = 0.0,
     ):
         self.thrust, self.minimum_impulse_bit, self.period, self.layout = thrust, minimum_impulse_bit, period, layout
+        self.avoidance = float(avoidance)
         self.lever_arm = float(np.abs(layout.positions).max())
         """Half side: the torque row's scale [m]."""
         self.minimum_on_time = minimum_impulse_bit / thrust
@@ -82,14 +89,21 @@ class Allocator:
         self.matrix = np.vstack([self.wrench_per_duty * self.row_scale[:, None], np.full((1, k), FUEL_WEIGHT * thrust)])
         """(4, K) the bounded least-squares system :meth:`duties` solves: the scaled wrench rows and a fuel row."""
 
-    def duties(self, wrench) -> np.ndarray:
-        """Duty cycles (K,) in [0, 1] for the body-frame wrench (3,) [N, N, N m] (no impulse-bit rounding)."""
-        rhs = np.append(np.asarray(wrench, dtype=float) * self.row_scale, 0.0)
-        return bounded_nnls(self.matrix, rhs)
+    def duties(self, wrench, avoid=None) -> np.ndarray:
+        """Duty cycles (K,) in [0, 1] for the body-frame wrench (3,) [N, N, N m] (no impulse-bit
+        rounding); ``avoid`` (K,) bool: the jets weighed against by :attr:`avoidance`."""
+        matrix, rhs = self.matrix, np.append(np.asarray(wrench, dtype=float) * self.row_scale, 0.0)
+        if self.avoidance and avoid is not None and np.any(avoid):
+            jets = np.flatnonzero(avoid)
+            rows = np.zeros((len(jets), matrix.shape[1]))
+            rows[np.arange(len(jets)), jets] = self.avoidance * self.thrust
+            matrix, rhs = np.vstack([matrix, rows]), np.append(rhs, np.zeros(len(jets)))
+        return bounded_nnls(matrix, rhs)
 
-    def on_times(self, wrench) -> np.ndarray:
-        """On-times (K,) [s] in {0} U [MIB / F, T] for the body-frame wrench (3,) over one period."""
-        t = self.duties(wrench) * self.period
+    def on_times(self, wrench, avoid=None) -> np.ndarray:
+        """On-times (K,) [s] in {0} U [MIB / F, T] for the body-frame wrench (3,) over one period
+        (``avoid``: as :meth:`duties`)."""
+        t = self.duties(wrench, avoid) * self.period
         short = np.flatnonzero((t > 0.0) & (t < self.minimum_on_time))
         if len(short):
             options = ROUNDINGS[len(short)] * self.minimum_on_time  # (R, m)

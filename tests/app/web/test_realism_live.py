@@ -105,6 +105,18 @@ def test_post_needs_the_token_and_switches_bundle_and_levels(world):
     assert_still_stepping(world)
 
 
+def test_plume_avoidance_is_set_live_and_reaches_the_allocation(world):
+    url = f"{world.url}/api/realism"
+    reply = httpx.post(url, json={"bundle": "plume", "settings": {"plume_avoidance": 1.0}}, headers=GOOD, timeout=30)
+    assert reply.status_code == 200
+    assert (reply.json()["realism"]["name"], reply.json()["realism"]["plume_avoidance"]) == ("custom", 1.0)
+    with world.session.lock:
+        assert world.session._world.lab.allocator.avoidance == 1.0  # the physics allocates with it now
+    assert httpx.get(url, timeout=30).json()["realism"]["plume_avoidance"] == 1.0
+    assert httpx.post(url, json={"bundle": "ideal"}, headers=GOOD, timeout=30).json()["realism"]["name"] == "ideal"
+    assert_still_stepping(world)
+
+
 BAD = {
     "negative level": ({"settings": {"table_slope": -0.001}}, "table_slope", "-0.001"),
     "negative drag": ({"settings": {"bearing_drag_rate": -1}}, "bearing_drag_rate", "-1"),
@@ -121,6 +133,7 @@ BAD = {
         "-inf",
     ),
     "beyond the range": ({"settings": {"plume_efficiency": 1.5}}, "plume_efficiency", "1.5"),
+    "a plume avoidance beyond its range": ({"settings": {"plume_avoidance": 12}}, "plume_avoidance", "12"),
     "unknown bundle": ({"bundle": "moon-base"}, "moon-base", "spot-lab"),
     "unknown setting": ({"settings": {"gravity": 9.81}}, "gravity", "table_slope"),
     "name is not a setting": ({"settings": {"name": "ideal"}}, "'name'", "expected some of"),
