@@ -239,8 +239,9 @@ def test_scrubbing_to_the_capture_shows_the_pin_and_leaving_returns_to_the_live_
         xy = page.evaluate(JS_NODE_XY, "/chaser")
         return page.evaluate(JS_PIN_SHOWN) and np.allclose(xy, (pinned["x_c"], pinned["y_c"]), atol=1e-3)
 
-    assert wait_until(shown, timeout=10.0), "the scene shows the recorded state at the capture, with the pin"
-    assert wait_until(page.get_by_text(f"t = {pinned['time']:.2f} s").is_visible, timeout=10.0), (
+    # the scrub is a round trip through the tab, the server and the tab's next frame: slow on a loaded machine
+    assert wait_until(shown, timeout=30.0), "the scene shows the recorded state at the capture, with the pin"
+    assert wait_until(page.get_by_text(f"t = {pinned['time']:.2f} s").is_visible, timeout=30.0), (
         "the time readout follows"
     )
     plots = playground.viewer.gui.plots.plots

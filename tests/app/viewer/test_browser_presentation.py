@@ -30,6 +30,8 @@ CANVAS_SHARE = 0.85
 """Least share of the window's width the scene's canvas covers in presentation mode."""
 CODE_WORDS = re.compile(r"[A-Za-z_]\w*\(\)|\b[a-z][a-z0-9]*(?:_[a-z0-9]+)+\b")
 """Call syntax or a snake_case name: code words a notification must not contain."""
+JS_HUD_SHOWS_TIME = "() => /t = \\d/.test(document.querySelector('.capturelab-hud')?.innerText ?? '')"
+"""The presentation overlay exists and reads a time (null-safe: it is built a frame after the click)."""
 
 
 @pytest.fixture()
@@ -94,7 +96,7 @@ def test_presentation_mode_fills_the_window_with_large_text_and_a_live_overlay(l
     allowed = server.viewer.guard.allowed
     page.get_by_role("button", name="Presentation mode", exact=True).click()
     page.wait_for_selector(".capturelab-hud", timeout=30_000)
-    page.wait_for_function("() => /t = \\d/.test(document.querySelector('.capturelab-hud').innerText)")
+    page.wait_for_function(JS_HUD_SHOWS_TIME)
     time.sleep(1.0)  # the panel minimises and the canvas widens; the camera refits
     wait_for_still_camera(page)
     assert assert_table_fits_the_free_area(page)  # right of the overlay, notifications at its foot
@@ -316,7 +318,7 @@ def test_serve_present_opens_a_fresh_tab_in_presentation_mode(open_page):
         frame.wait_for_selector(".capturelab-hud", timeout=20_000)
         assert "present" in page.get_attribute("body", "class")
         assert "collapsed" in page.get_attribute("#side", "class")
-        frame.wait_for_function("() => /t = \\d/.test(document.querySelector('.capturelab-hud').innerText)")
+        frame.wait_for_function(JS_HUD_SHOWS_TIME)
         time.sleep(1.0)
         wait_for_still_camera(frame)
         assert layout(frame)["canvas_width"] >= CANVAS_SHARE * 1280
@@ -348,7 +350,7 @@ def test_the_overlay_fits_names_the_condition_and_its_controls_steer(live, viewp
     page.set_default_timeout(90_000)  # software WebGL on a busy machine answers clicks slowly
     page.set_viewport_size({"width": viewport[0], "height": viewport[1]})
     page.get_by_role("button", name="Presentation mode", exact=True).click()
-    page.wait_for_function("() => /t = \\d/.test(document.querySelector('.capturelab-hud').innerText)")
+    page.wait_for_function(JS_HUD_SHOWS_TIME)
     overlay = page.locator(".mantine-Paper-root", has=page.locator(".capturelab-hud"))
     for name in OVERLAY_BUTTONS[1:]:
         overlay.get_by_role("button", name=name, exact=True).wait_for(timeout=20_000)
