@@ -78,11 +78,16 @@ class TrackingController:
 
     At guidance step k, with the measured rates qd_k, the acceleration achieved over the last
     step, (qd_k - qd_{k-1}) / dt, is compared with the gated action a_{k-1} it was to achieve, and
-    the shortfall, mapped to generalised force by M(q), is integrated into a correction
-    ``tau (N, 6) [N, N m] <- clip(tau + gain M(q_k) (a_{k-1} - achieved), +/-EFFORT_LIMITS)``; the
+    the shortfall s_k = a_{k-1} - achieved is low-passed, s_f <- s_f + beta (s_k - s_f) with
+    beta = :data:`sim.params.TRACKING_SMOOTHING`, and, mapped to generalised force by M(q), integrated
+    into a correction ``tau (N, 6) [N, N m] <- clip(tau + gain M(q_k) s_f, +/-EFFORT_LIMITS)``; the
     controller flies ``clip(M a_k + C (qd + a_k dt) + tau)``. An unmodelled generalised force
-    (joint friction, a slope, drag) is thus learnt and cancelled, its error shrinking by
-    (1 - gain) per step; it is integrated in force rather than acceleration because friction
+    (joint friction, a slope, drag) is thus learnt and cancelled: for a constant one, the error e
+    and the average obey s_f' = (1 - beta) s_f + beta e, e' = e - gain s_f', whose roots have modulus
+    sqrt(1 - beta) when complex (0.84 per step at gain 0.5, overshooting by about a quarter before
+    it settles); without the low-pass (beta = 1) the error would shrink by 1 - gain per step, but
+    the encoders' noise, differenced, would reach the correction unaveraged (docs/realism.md). It
+    is integrated in force rather than acceleration because friction
     acts at one joint while its acceleration spreads over the whole chain (through M^-1). Axes
     whose effort was saturated over the last step are not integrated (anti-windup), nor is the
     first step of an episode (no previous rate); a joint measured within
@@ -111,9 +116,12 @@ class TrackingController:
         self._target = np.zeros((n, 6))
         self._free = np.zeros((n, 6), dtype=bool)
         """Per axis: the last step had a previous rate and an unsaturated effort."""
+        self.shortfall = np.zeros((n, 6))
+        """The low-passed acceleration shortfall s_f (N, 6) [m/s^2, rad/s^2] (zero on the base)."""
 
     def reset(self, mask=slice(None)) -> None:
         self.correction[mask] = 0.0
+        self.shortfall[mask] = 0.0
         self._free[mask] = False
 
     def __call__(self, q: np.ndarray, qd: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -121,7 +129,11 @@ class TrackingController:
         if self.gain == 0.0:
             return control_effort(q, qd, action, self.dt)
         shortfall = np.where(TRACKED_AXES, self._target - (qd - self._qd) / self.dt, 0.0)  # the joints' alone
-        self.correction += np.where(self._free & TRACKED_AXES, self.gain * mass_times(q, shortfall), 0.0)
+        free = self._free & TRACKED_AXES
+        self.shortfall = np.where(
+            free, self.shortfall + P.TRACKING_SMOOTHING * (shortfall - self.shortfall), self.shortfall
+        )
+        self.correction += np.where(free, self.gain * mass_times(q, self.shortfall), 0.0)
         np.clip(self.correction, -P.EFFORT_LIMITS, P.EFFORT_LIMITS, out=self.correction)
         self.correction[:, 3:][np.abs(q[:, 3:]) >= P.JOINT_LIMIT - P.TRACKING_LIMIT_MARGIN] = 0.0
         target = gate_action(qd, action)

@@ -104,6 +104,9 @@ JOINT_LIMIT = math.pi / 2
 TRACKING_LIMIT_MARGIN = math.radians(5.0)
 """The controller's tracking feedback drops its correction on a joint within this of its limit [rad]
 (sim.controller.TrackingController)."""
+TRACKING_SMOOTHING = 0.3
+"""beta of the tracking feedback's low-pass: the joints' acceleration shortfall s is averaged as
+s_f <- s_f + beta (s - s_f) before it is integrated (sim.controller.TrackingController; docs/realism.md)."""
 COULOMB_SMOOTHING_SPEED = 0.03
 """v_s of the analytic model's joint Coulomb friction c tanh(qd / v_s) [rad/s] (sim.randomisation):
 small against the joints' 0.52 rad/s limit, large enough for RK4 at 0.1 s sub-steps."""

@@ -12,6 +12,7 @@ from support.trajectories import IC, scripted_action
 
 from sim import params as P
 from sim.controller import TrackingController, control_effort
+from sim.dynamics import mass_times
 from sim.env import CaptureEnv
 from sim.twin import TwinConfig, TwinWorld
 
@@ -81,13 +82,14 @@ def tracking_error(states: np.ndarray) -> np.ndarray:
 
 def test_on_flies_in_both_simulators_and_tracks_no_worse_in_the_ideal_model():
     """With nothing unmodelled the feedback corrects only the feed-forward's own zero-order-hold
-    error: in the analytic model the acceleration tracking error grows on no axis by more than
-    0.2 % of its bound (measured: 0.11 % on the base's rotation, whose error the joints pass on) (link 3's
-    stays near one bound: its 0.2 mN m motor saturates, and saturated axes are not integrated)."""
+    error, and its low-pass lags that error: in the analytic model the acceleration tracking error
+    grows on no axis by more than 2 % of its bound (measured: 1.7 % on the base's rotation, whose
+    error the joints pass on, 0.9 % on joint 1; joints 2 and 3 track better) (link 3's stays near one
+    bound: its 0.2 mN m motor saturates, and saturated axes are not integrated)."""
     off = analytic_states(CaptureEnv(1, seed=0))
     on = analytic_states(CaptureEnv(1, seed=0, tracking_gain=0.5))
     assert not np.array_equal(off, on)
-    assert (tracking_error(on) <= tracking_error(off) + 2e-3).all()  # to 0.2 % of a bound
+    assert (tracking_error(on) <= tracking_error(off) + 2e-2).all()  # to 2 % of a bound
     twin_on = twin_states(0.5, steps=10)
     twin_off = twin_states(0.0, steps=10)
     assert np.isfinite(twin_on).all() and not np.array_equal(twin_on, twin_off)
@@ -158,3 +160,29 @@ def test_the_bases_measurement_noise_does_not_reach_the_joints_correction():
     qd[0, :3] += np.array([0.005, -0.005, 0.0087])  # ... and the base's rates carry one sample of noise
     c(q, qd, a)
     assert np.abs(c.correction).max() < 1e-12, c.correction
+
+
+def test_the_encoders_noise_reaches_the_correction_averaged():
+    """The shortfall is low-passed before it is integrated (s_f <- s_f + beta (s - s_f),
+    beta = TRACKING_SMOOTHING): for white noise of sigma on the joints' measured rates, an arm at rest
+    and no action, s = -(n_k - n_{k-1}) / dt, whose average has the variance 2 beta^2 / (2 - beta)
+    sigma^2 / dt^2 (the sum of the squares of the filter's response to a difference). Each step's
+    change of a joint's correction, gain (M s_f)_i, then has the spread
+    gain sigma beta sqrt(2 / (2 - beta)) / dt sqrt(sum_j M_ij^2) over the joints j: 0.23 of the
+    unaveraged one (beta = 1) at beta = 0.3."""
+    n, steps, gain, sigma = 4000, 40, 0.5, 0.0025
+    rng = np.random.default_rng(0)
+    controller = TrackingController(n, gain)
+    q = np.zeros((n, 6))
+    before = None
+    for _ in range(steps):
+        qd = np.zeros((n, 6))
+        qd[:, 3:] = rng.normal(0.0, sigma, (n, 3))
+        controller(q, qd, np.zeros((n, 6)))
+        change, before = (None if before is None else controller.correction - before), controller.correction.copy()
+    mass = mass_times(np.zeros((6, 6)), np.eye(6))  # row j: M(0) e_j, i.e. column j of the symmetric M
+    beta = P.TRACKING_SMOOTHING
+    predicted = gain * sigma * beta * math.sqrt(2 / (2 - beta)) / P.CONTROL_DT * np.sqrt((mass[3:, 3:] ** 2).sum(0))
+    measured = np.sqrt((change[:, 3:] ** 2).mean(0))
+    np.testing.assert_allclose(measured, predicted, rtol=0.08)
+    assert (measured < 0.3 * predicted / (beta / math.sqrt(2 - beta))).all()  # against beta = 1
