@@ -1,18 +1,18 @@
 """What the twin's failed episodes have in common: greedy episodes of a policy in the pymunk twin
 under a condition, each sorted by its outcome and by whether an arm link touched the target before
-the capture (the contact log of :meth:`sim.twin.TwinWorld.telemetry`). A touch moves the target where
-it is a free body (any condition with plumes, ``spot-lab`` among them); in the ideal twin it is
-driven and a touch moves only the arm. For each group: episodes, the closest docking distance
-(median) and the target's speed at the end (median) [cm/s].
+the capture (the contact log of :meth:`sim.twin.TwinWorld.telemetry`). The twin's target is a free
+body, so a touch pushes it. For each group: episodes, the closest docking distance (median) and the
+target's speed at the end (median) [cm/s].
 
     .venv/bin/python -m bench.lab_failures [--policy d4pg] [--realism spot-lab] [--episodes 300]
-        [--tracking-gain 0.5] [--plume-avoidance 1]
+        [--tracking-gain 0.5] [--plume-avoidance 1.5]
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import math
 
 import numpy as np
 
@@ -22,18 +22,7 @@ from policies.registry import load_policy
 from sim import params as P
 from sim.realism import get_realism
 from sim.task import Outcome
-
-ARM_LINKS = ("link1", "link2", "link3")
-
-
-def touched_before_capture(telemetry: dict) -> bool:
-    """Whether a link of the arm began a contact with the target before the capture (or at all, uncaptured)."""
-    capture = telemetry["capture"]
-    until = capture["time"] if capture else float("inf")
-    return any(
-        c["event"] == "begin" and c["time"] < until and "target" in c["bodies"] and set(c["bodies"]) & set(ARM_LINKS)
-        for c in telemetry["contacts"]
-    )
+from sim.twin.measures import arm_touches
 
 
 def main() -> None:
@@ -43,7 +32,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tracking-gain", type=float, default=0.5)
-    parser.add_argument("--plume-avoidance", type=float, default=1.0)
+    parser.add_argument("--plume-avoidance", type=float, default=1.5)
     args = parser.parse_args()
     policy = load_policy(args.policy)
     condition = with_plume_avoidance(get_realism(args.realism), args.plume_avoidance)
@@ -60,7 +49,9 @@ def main() -> None:
                 break
         speed = float(np.hypot(*episode.world.generalised_state()[3][:2]))
         outcome = Outcome(int(info["outcome"])).label
-        groups[(outcome, touched_before_capture(telemetry))].append((closest, speed))
+        capture = telemetry["capture"]
+        touched = arm_touches(telemetry["contacts"], capture["time"] if capture else math.inf) > 0
+        groups[(outcome, touched)].append((closest, speed))
     print(
         f"{args.policy} in the twin, {condition.name}, tracking gain {args.tracking_gain:g}, "
         f"{args.episodes} episodes from seed {args.seed}"

@@ -9,8 +9,9 @@ end, the episode's records, the perturbations it was given and the lab condition
   square on the table, its base turned at most :data:`sim.params.MAX_BASE_TURNS`), and the last
   push, drag, move or plume impulse before it;
 * **timeout**: the closest approach of the end-effector to the docking port, and what held it
-  back: a target spin beyond the trained range, the plumes' impulse on the target, the arm's
-  tracking error under joint friction, or a guidance that does not fly.
+  back: a target spin beyond the trained range, the plumes' impulse on the target, the arm's links
+  touching the target (a free body, which they push) with the speed it drifts at, the arm's tracking
+  error under joint friction, or a guidance that does not fly.
 
 :func:`why_it_failed` gives the line (None for a capture). Plain data in, so it can be checked
 on a twin flown by hand, without threads.
@@ -26,6 +27,7 @@ from app.session.telemetry import ACTION_NAMES, CHASER_COORDINATES, CHASER_RATES
 from sim import params as P
 from sim.kinematics import POINT_LEVERS, arm_points, point_velocity
 from sim.task import Collision
+from sim.twin.measures import arm_touches
 
 TOUCHES = {
     Collision.END_EFFECTOR_IN_TARGET: ("the end-effector", "link3", "the target's body"),
@@ -46,6 +48,9 @@ PERTURBATION_WORDS = {
 }
 PLUME_NOTICED = 1e-3
 """A plume impulse on the target above this [N s] counts as a cause."""
+DRIFT_NOTICED = 0.002
+"""A target drifting faster than this at the end [m/s] after an arm link touched it counts as a cause
+(in the minute of an episode it moves three docking radii)."""
 TRACKING_NOTICED = 0.25
 """A mean joint tracking error above this share of the mean joint command counts as a cause."""
 IDLE_POLICIES = {"zero": "the `zero` policy never thrusts", "random": "the `random` policy flies at random"}
@@ -157,6 +162,13 @@ def _timeout(summary: dict, telemetry: dict, records: list[dict]) -> str:
     plume = _plume_impulse(telemetry)
     if realism.get("plume_efficiency", 0.0) > 0 and plume > PLUME_NOTICED:
         causes.append(f"the thruster plumes pushed the target with {1000 * plume:.1f}\u00a0mN·s")
+    touches = arm_touches(telemetry["contacts"])
+    drift = float(np.hypot(*telemetry["state"]["target_velocity"][:2]))
+    if touches and drift > DRIFT_NOTICED:
+        times = "once" if touches == 1 else f"{touches} times"
+        causes.append(
+            f"the arm's links touched the target {times}, and it was drifting at {100 * drift:.1f}\u00a0cm/s at the end"
+        )
     friction = realism.get("joint_coulomb_friction", (0.0,)) or (0.0,)
     share = _tracking_share(records)
     if any(f > 0 for f in np.ravel(friction)) and share > TRACKING_NOTICED:
@@ -166,7 +178,11 @@ def _timeout(summary: dict, telemetry: dict, records: list[dict]) -> str:
         )
     if summary["policy"] in IDLE_POLICIES:
         causes.append(IDLE_POLICIES[summary["policy"]])
-    held = "; ".join(causes) if causes else "no spin beyond training, plume or friction: the guidance did not close in"
+    held = (
+        "; ".join(causes)
+        if causes
+        else "no spin beyond training, plume, touch or friction: the guidance did not close in"
+    )
     return f"{head}; held back by: {held}."
 
 

@@ -1,4 +1,5 @@
-"""Measures of a twin world's episode: the thruster impulse it has spent and the verdict of a detumble.
+"""Measures of a twin world's episode: the thruster impulse it has spent, the verdict of a detumble and
+the arm's touches of the target.
 
 Shared by evaluation (:mod:`policies.evaluation.evaluate`) and the live playground: both judge a
 :class:`sim.twin.TwinWorld` the same way.
@@ -13,6 +14,10 @@ import numpy as np
 from sim import params as P
 from sim.controller import thruster_impulse
 from sim.momentum import SYSTEM_MASSES
+from sim.twin.scene import CHASER_BODY_NAMES
+
+ARM_LINKS = frozenset(CHASER_BODY_NAMES[1:])
+"""The arm's three links (the pymunk bodies after the chaser's base)."""
 
 
 def fuel_spent(world) -> float:
@@ -39,3 +44,14 @@ def detumble_verdict(world, steps: int) -> float | None:
     if steps * P.CONTROL_DT >= P.DETUMBLE_DURATION or not world.captured:
         return math.nan
     return None
+
+
+def arm_touches(contacts: list[dict], before: float = math.inf) -> int:
+    """How many contacts between an arm link and the target began before ``before`` [s], from a twin's
+    contact log (:meth:`sim.twin.TwinWorld.telemetry`'s ``contacts``: events {time, event, bodies, point}).
+    The twin's target is a free body: a touch pushes it."""
+    return sum(
+        1
+        for c in contacts
+        if c["event"] == "begin" and c["time"] < before and "target" in c["bodies"] and ARM_LINKS & set(c["bodies"])
+    )

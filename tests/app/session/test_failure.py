@@ -108,6 +108,7 @@ def test_a_timeout_gives_the_closest_approach_and_what_held_it_back():
     assert f"the target spun at {math.degrees(spin):+.1f}\xa0°/s, beyond the" in why
     assert "the `zero` policy never thrusts" in why
     assert "plume" not in why and "friction" not in why, "the ideal twin has neither"
+    assert "touched" not in why, "the arm never reached the target"
 
 
 def test_a_timeout_under_plumes_names_their_impulse_on_the_target():
@@ -139,6 +140,25 @@ def test_a_timeout_under_joint_friction_names_the_arms_tracking_error():
     assert share > 0.25, "friction held the joints well short of their command"
     assert f"the arm's joints missed their commanded accelerations by {100 * share:.0f} %" in summary["why"]
     assert "plume" not in summary["why"]
+
+
+def test_a_timeout_after_the_arm_touched_the_target_says_so_and_how_fast_it_drifts():
+    """The arm held out level beside a spinning target: its corners strike link 3 and the pushed
+    target drifts; the line counts the touches from the twin's contact log and gives the drift."""
+    start = fields(x_c=1.6, y_c=1.05, q1=-1.45, x_t=2.48, qd_t=math.radians(10.0))
+    control = fly("zero", start)
+    summary, telemetry = control.episode.summary, control.world.telemetry()
+    assert summary["outcome"] == "timeout", summary
+    touches = [
+        c for c in telemetry["contacts"] if c["event"] == "begin" and set(c["bodies"]) & {"link1", "link2", "link3"}
+    ]
+    drift = float(np.hypot(*telemetry["state"]["target_velocity"][:2]))
+    assert len(touches) >= 2 and drift > 0.002, (touches, drift)
+    assert all("target" in c["bodies"] for c in touches)
+    assert (
+        f"the arm's links touched the target {len(touches)} times, and it was drifting at {100 * drift:.1f}\xa0cm/s "
+        "at the end" in summary["why"]
+    ), summary["why"]
 
 
 def test_the_line_reaches_the_api_the_notice_the_overlay_and_the_episode_list():
