@@ -405,7 +405,7 @@ def test_the_guard_forgets_the_controls_viser_removed(world):
         assert len(added) == len(world.viewer.gui.control.overlay(tab)) + 1 == 8  # start, policy, five buttons, leave
         ws.send(encode(_messages.GuiUpdateMessage(leave, {"value": True})))
         assert wait_until(lambda: not presentation.active(tab), timeout=10)
-        assert guard.allowed == before
+        assert wait_until(lambda: guard.allowed == before, timeout=10)  # the overlay's removal lands after the flag
         ws.send(encode(_messages.GuiUpdateMessage(leave, {"value": True})))  # the removed button: dropped
         ws.send(gui_update(present, value=True))
         assert wait_until(lambda: presentation.active(tab), timeout=10)
