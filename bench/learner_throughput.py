@@ -54,7 +54,13 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     replay = random_replay(100_000)
     variants = [(name, p) for name, p in PRESETS.items()]
-    variants.append(("fast, fp32", PRESETS["fast"].with_changes(bf16=False)))
+    fp32 = PRESETS["v2"].with_changes(bf16=False)
+    variants += [
+        ("fast, fp32", PRESETS["fast"].with_changes(bf16=False)),
+        ("v2, fp32", fp32),  # the learning-speed arms (docs/training.md, "Learning-speed arms")
+        ("LayerNorm", fp32.with_changes(critic_norm="layer")),
+        ("CrossQ", fp32.with_changes(critic_norm="batch_renorm", target_networks=False)),
+    ]
     print(f"torch {torch.__version__}, {args.threads} thread(s), median of {args.repeats} x {args.updates} updates")
     print(f"{'preset':<12} {'batch':>5} {'bf16':>5} {'updates/s':>10} {'samples/s':>10}")
     for name, preset in variants:

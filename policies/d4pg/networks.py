@@ -3,11 +3,15 @@
 * :class:`Actor`: obs (B, 16) -> action (B, 6) in SI units, ``tanh`` scaled to
   :data:`sim.params.ACTION_BOUNDS`.
 * :class:`Critic`: the original's split form; obs (B, 16) and *normalised* action
-  (B, 6) in [-1, 1] (action / bound) -> logits (B, atoms) over a fixed return support.
+  (B, 6) in [-1, 1] (action / bound) -> logits (B, atoms) over a fixed return support;
+  optionally with LayerNorm or batch renormalisation (:class:`BatchRenorm`) on its hidden
+  layers (``Preset.critic_norm``).
 * :func:`categorical_projection`: the C51 / trfl ``l2_project`` of a shifted distribution.
 * :class:`Learner`: one critic step (cross-entropy to the projected N-step target), one
   actor step (ascend the freshly updated critic's mean), soft target updates by tau and,
   when the preset asks for it, a Polyak average of the actor (:attr:`Learner.averaged_actor`).
+  Without target networks (``Preset.target_networks`` off, CrossQ's form, Bhatt et al. 2024)
+  the critic evaluates (s, a) and (s', pi(s')) in one forward pass and bootstraps on itself.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import copy
 import torch
 from torch import nn
 
-from policies.d4pg.presets import Preset
+from policies.d4pg.presets import CRITIC_NORMS, Preset
 from sim import params as P
 
 ACTION_BOUNDS = torch.tensor(P.ACTION_BOUNDS, dtype=torch.float32)
@@ -55,22 +59,85 @@ class Actor(nn.Module):
         return self.net(obs)
 
 
+class BatchRenorm(nn.Module):
+    """Batch renormalisation (Ioffe 2017) over the batch dimension of (B, n) features, as CrossQ uses it.
+
+    In training mode the features are normalised with the batch's mean and standard deviation,
+    corrected towards the running statistics by r = clip(sigma_B / sigma, 1/r_max, r_max) and
+    d = clip((mu_B - mu) / sigma, -d_max, d_max) (both without gradient); for its first
+    ``warmup`` training batches r = 1 and d = 0 (plain batch normalisation). In eval mode the
+    running statistics alone normalise. The running statistics move by ``momentum`` per
+    training batch."""
+
+    def __init__(
+        self,
+        n: int,
+        momentum: float = 0.01,
+        eps: float = 1e-3,
+        r_max: float = 3.0,
+        d_max: float = 5.0,
+        warmup: int = 10_000,
+    ):
+        super().__init__()
+        self.momentum, self.eps, self.r_max, self.d_max, self.warmup = momentum, eps, r_max, d_max, warmup
+        self.weight = nn.Parameter(torch.ones(n))
+        self.bias = nn.Parameter(torch.zeros(n))
+        self.register_buffer("running_mean", torch.zeros(n))
+        self.register_buffer("running_var", torch.ones(n))
+        self.register_buffer("batches", torch.zeros((), dtype=torch.long))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        running_std = (self.running_var + self.eps).sqrt()
+        if not self.training:
+            return (x - self.running_mean) / running_std * self.weight + self.bias
+        mean = x.mean(0)
+        var = x.var(0, unbiased=False)
+        std = (var + self.eps).sqrt()
+        with torch.no_grad():
+            if int(self.batches) < self.warmup:
+                r, d = torch.ones_like(std), torch.zeros_like(mean)
+            else:
+                r = (std / running_std).clamp(1 / self.r_max, self.r_max)
+                d = ((mean - self.running_mean) / running_std).clamp(-self.d_max, self.d_max)
+            self.running_mean.lerp_(mean.detach().float(), self.momentum)
+            self.running_var.lerp_(var.detach().float(), self.momentum)
+            self.batches += 1
+        return ((x - mean) / std * r + d) * self.weight + self.bias
+
+
+def _norm(kind: str, n: int) -> nn.Module:
+    if kind == "layer":
+        return nn.LayerNorm(n)
+    if kind == "batch_renorm":
+        return BatchRenorm(n)
+    if kind == "none":
+        return nn.Identity()
+    raise ValueError(f"critic_norm {kind!r} is not one of {CRITIC_NORMS}")
+
+
 class Critic(nn.Module):
     """Distributional critic: state 16 -> h1 ReLU -> h2 (linear); action 6 -> h2 (linear);
-    sum, ReLU, -> ``num_atoms`` logits."""
+    sum, ReLU, -> ``num_atoms`` logits. With ``norm`` = ``"layer"`` or ``"batch_renorm"`` the
+    first state layer and the sum are normalised before their ReLU (and, with batch
+    renormalisation, the observation and the action too, as CrossQ does); ``"none"`` is the
+    original's."""
 
-    def __init__(self, hidden: tuple[int, int] = (400, 300), num_atoms: int = 51):
+    def __init__(self, hidden: tuple[int, int] = (400, 300), num_atoms: int = 51, norm: str = "none"):
         super().__init__()
         h1, h2 = hidden
-        self.state = nn.Sequential(
-            _glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1)), nn.ReLU(), _glorot(nn.Linear(h1, h2))
-        )
+        inputs = norm == "batch_renorm"
+        self.obs_norm = _norm(norm if inputs else "none", len(P.OBSERVATION_NAMES))
+        self.action_norm = _norm(norm if inputs else "none", len(P.ACTION_BOUNDS))
+        first = [_glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1))] + ([_norm(norm, h1)] if norm != "none" else [])
+        self.state = nn.Sequential(*first, nn.ReLU(), _glorot(nn.Linear(h1, h2)))  # "none": the original's keys
         self.action = _glorot(nn.Linear(len(P.ACTION_BOUNDS), h2))
+        self.joint_norm = _norm(norm, h2)
         self.head = _glorot(nn.Linear(h2, num_atoms))
 
     def forward(self, obs: torch.Tensor, action_normalised: torch.Tensor) -> torch.Tensor:
         """Logits (B, atoms)."""
-        return self.head(torch.relu(self.state(obs) + self.action(action_normalised)))
+        joint = self.state(self.obs_norm(obs)) + self.action(self.action_norm(action_normalised))
+        return self.head(torch.relu(self.joint_norm(joint)))
 
 
 def categorical_projection(probs: torch.Tensor, atoms: torch.Tensor, support: torch.Tensor) -> torch.Tensor:
@@ -122,9 +189,10 @@ class Learner:
     def __init__(self, preset: Preset):
         self.preset = preset
         self.actor = Actor(preset.hidden)
-        self.critic = Critic(preset.hidden, preset.num_atoms)
-        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
-        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        self.critic = Critic(preset.hidden, preset.num_atoms, preset.critic_norm)
+        targets = preset.target_networks
+        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False) if targets else None
+        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False) if targets else None
         self.averaged_actor = copy.deepcopy(self.actor).requires_grad_(False) if preset.actor_average_tau > 0 else None
         self.anchor_actor: Actor | None = None
         """The weights the actor started from (:meth:`start_actor_from`), pulled towards with ``anchor_alpha``."""
@@ -136,35 +204,59 @@ class Learner:
     def _autocast(self):
         return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.preset.bf16)
 
+    def _project(self, batch: dict, next_logits: torch.Tensor) -> torch.Tensor:
+        probs = torch.softmax(next_logits.detach().float(), dim=-1)
+        bootstrap = (1.0 - batch["done"]) * batch["discount"]
+        atoms = batch["ret"][:, None] + bootstrap[:, None] * self.support[None, :]
+        return categorical_projection(probs, atoms, self.support)
+
     def critic_target(self, batch: dict) -> torch.Tensor:
-        """Projected N-step target distribution (B, atoms), no gradient."""
+        """Projected N-step target distribution (B, atoms) from the target networks, no gradient."""
         with torch.no_grad():
             with self._autocast():
                 logits = self.target_critic(batch["next_obs"], self.target_actor.normalised(batch["next_obs"]))
-            probs = torch.softmax(logits.float(), dim=-1)
-            bootstrap = (1.0 - batch["done"]) * batch["discount"]
-            atoms = batch["ret"][:, None] + bootstrap[:, None] * self.support[None, :]
-            return categorical_projection(probs, atoms, self.support)
+            return self._project(batch, logits)
 
     def critic_loss(self, batch: dict, target: torch.Tensor) -> torch.Tensor:
         with self._autocast():
             logits = self.critic(batch["obs"], batch["action"])
+        return self._cross_entropy(target, logits)
+
+    @staticmethod
+    def _cross_entropy(target: torch.Tensor, logits: torch.Tensor) -> torch.Tensor:
         return -(target * torch.log_softmax(logits.float(), dim=-1)).sum(-1).mean()
+
+    def _joint_critic_loss(self, batch: dict) -> torch.Tensor:
+        """CrossQ's step: (s, a) and (s', pi(s')) through the critic in one batch of 2B, so that
+        batch renormalisation sees both; the second half, detached, is the bootstrap."""
+        with torch.no_grad():
+            next_action = self.actor.normalised(batch["next_obs"])
+        with self._autocast():
+            logits = self.critic(
+                torch.cat([batch["obs"], batch["next_obs"]]), torch.cat([batch["action"], next_action])
+            )
+        now, later = logits.chunk(2)
+        return self._cross_entropy(self._project(batch, later), now)
 
     def update(self, batch: dict) -> float:
         """One learner iteration; returns the critic loss (cross-entropy, nats)."""
-        target = self.critic_target(batch)
-        loss = self.critic_loss(batch, target)
+        self.critic.train()
+        if self.preset.target_networks:
+            loss = self.critic_loss(batch, self.critic_target(batch))
+        else:
+            loss = self._joint_critic_loss(batch)
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
         self.critic_opt.step()
 
-        soft_update(self.target_critic, self.critic, self.preset.tau)
+        if self.target_critic is not None:
+            soft_update(self.target_critic, self.critic, self.preset.tau)
         self.updates += 1
         if self.updates <= self.preset.critic_warmup_updates:
             return float(loss.detach())  # the critic's warm-up: the actor and its averages held
 
         actor_params = list(self.actor.parameters())
+        self.critic.eval()  # batch renormalisation: the actor climbs the critic of the running statistics
         with self._autocast():
             action = self.actor.normalised(batch["obs"])
             logits = self.critic(batch["obs"], action)
@@ -179,7 +271,8 @@ class Learner:
         actor_loss.backward(inputs=actor_params)
         self.actor_opt.step()
 
-        soft_update(self.target_actor, self.actor, self.preset.tau)
+        if self.target_actor is not None:
+            soft_update(self.target_actor, self.actor, self.preset.tau)
         if self.averaged_actor is not None:
             soft_update(self.averaged_actor, self.actor, self.preset.actor_average_tau)
         return float(loss.detach())
@@ -198,23 +291,23 @@ class Learner:
         return self.averaged_actor if self.averaged_actor is not None else self.actor
 
     def state_dict(self) -> dict:
-        state = {
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "target_actor": self.target_actor.state_dict(),
-            "target_critic": self.target_critic.state_dict(),
-            "actor_opt": self.actor_opt.state_dict(),
-            "critic_opt": self.critic_opt.state_dict(),
-            "updates": self.updates,
-        }
+        state = {key: getattr(self, key).state_dict() for key in self._parts()}
+        state["updates"] = self.updates
         if self.averaged_actor is not None:
             state["averaged_actor"] = self.averaged_actor.state_dict()
         if self.anchor_actor is not None:
             state["anchor_actor"] = self.anchor_actor.state_dict()
         return state
 
+    def _parts(self) -> list[str]:
+        parts = ["actor", "critic", "target_actor", "target_critic", "actor_opt", "critic_opt"]
+        return [key for key in parts if getattr(self, key) is not None]
+
     def load_state_dict(self, state: dict) -> None:
-        for key in ("actor", "critic", "target_actor", "target_critic", "actor_opt", "critic_opt"):
+        missing = [key for key in self._parts() if key not in state]
+        if missing:  # refused before anything is loaded
+            raise ValueError(f"the checkpoint holds no {', '.join(missing)}, but the preset's learner has them")
+        for key in self._parts():
             getattr(self, key).load_state_dict(state[key])
         if self.averaged_actor is not None:
             if "averaged_actor" not in state:

@@ -22,6 +22,9 @@ from sim import params as P
 from sim.randomisation import Randomisation
 from sim.realism import REALISM, Realism
 
+CRITIC_NORMS = ("none", "layer", "batch_renorm")
+"""What the critic's hidden layers may be normalised with (``Preset.critic_norm``)."""
+
 
 @dataclass(frozen=True)
 class Preset:
@@ -73,6 +76,11 @@ class Preset:
         untrained critic (0 = the actor trains from the first update).
     anchor_alpha: for a run started from a trained actor, the weight alpha of the critic's value
         against staying near that actor (:class:`policies.d4pg.networks.Learner`; 0 = no anchor).
+    critic_norm: the critic's normalisation, one of :data:`CRITIC_NORMS` ("none" = the original's;
+        :class:`policies.d4pg.networks.Critic`).
+    target_networks: bootstrap on slowly following target networks (the original); off, the
+        critic bootstraps on itself through one joint forward pass over s and s' (CrossQ's form,
+        meant with ``critic_norm="batch_renorm"``), and ``tau`` is unused.
     eval_episodes, eval_every_s: greedy evaluation on a fixed seeded set kept out of replay.
     checkpoint_every_s: checkpoint period [s].
     """
@@ -117,6 +125,8 @@ class Preset:
     despin_penalty_cap: float = P.MIDWAY_REWARD
     critic_warmup_updates: int = 0
     anchor_alpha: float = 0.0
+    critic_norm: str = "none"
+    target_networks: bool = True
     eval_episodes: int = 512
     eval_every_s: float = 180.0
     checkpoint_every_s: float = 240.0
@@ -323,6 +333,8 @@ def _parse_value(key: str, kind: type, text: str):
     if kind is str:
         if key == "variant" and value not in P.TASK_VARIANTS:
             raise ValueError(f"--set variant: {value!r} is not one of {sorted(P.TASK_VARIANTS)}")
+        if key == "critic_norm" and value not in CRITIC_NORMS:
+            raise ValueError(f"--set critic_norm: {value!r} is not one of {list(CRITIC_NORMS)}")
         return value
     if not math.isfinite(value):
         raise ValueError(f"--set {key}: {text!r} is not finite")

@@ -505,7 +505,7 @@ class Trainer:
         return last_row
 
 
-ARCHITECTURE_FIELDS = ("hidden", "num_atoms", "v_min", "v_max")
+ARCHITECTURE_FIELDS = ("hidden", "num_atoms", "v_min", "v_max", "critic_norm", "target_networks")
 """Preset fields that a run started with ``--init-from`` must share with the run it starts from."""
 
 
