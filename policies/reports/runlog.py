@@ -37,6 +37,10 @@ def minutes_to(evals: dict, capture_rate: float) -> float | None:
 
 BUDGETS = {"minutes": ("wall_time", 60.0), "updates": ("updates", 1.0)}
 """Budget kinds: the eval.csv column each cuts and the column's units per budget unit."""
+END_SLACK = {"minutes": 1.0, "updates": 1e-6}
+"""How far past a budget [the column's units] an evaluation still counts as within it: a run trained
+for ``--minutes M`` stops at the first training iteration past M (a fraction of a second) and makes its
+last evaluation there, which belongs to the M minutes."""
 
 
 def within_budget(evals: dict, budget: tuple[str, float] | None, where: str) -> dict:
@@ -46,7 +50,7 @@ def within_budget(evals: dict, budget: tuple[str, float] | None, where: str) -> 
         return evals
     kind, amount = budget
     column, scale = BUDGETS[kind]
-    keep = evals[column] <= amount * scale + 1e-6
+    keep = evals[column] <= amount * scale + END_SLACK[kind]
     if not keep.any():
         raise ValueError(f"{where} has no evaluation within {amount:g} {kind}")
     return {key: values[keep] for key, values in evals.items()}

@@ -373,6 +373,28 @@ def _levers(card: dict) -> list[str]:
     ]
 
 
+def _learning_speed(card: dict) -> list[str]:
+    speed = card.get("learning_speed")
+    if not speed:
+        return []
+    runs = " ".join(speed["runs"])
+    minutes = speed["budget"]["amount"]
+    short = speed["short_of_budget"]
+    return [
+        "## Learning speed: the learner's arms at equal wall time",
+        "",
+        *_wrapped(
+            f"Runs from scratch of the arms, each on one core of its own, every run cut at {minutes:g} minutes of "
+            "wall time (its final capture is its last greedy evaluation within them), "
+            f"as `capturelab report {runs} --out DIR --at-minutes {minutes:g}` prints it"
+            + (f"; short of the budget: {', '.join(short)}" if short else "")
+            + "."
+        ),
+        "",
+        *_seed_rows(speed),
+    ]
+
+
 def _ablations(card: dict) -> list[str]:
     rows = card.get("ablations")
     if not rows:
@@ -435,6 +457,7 @@ def render(card: dict) -> str:
         _seeds,
         _ablations,
         _levers,
+        _learning_speed,
         _experiments,
         _notes,
     )

@@ -2,7 +2,7 @@
 
     .venv/bin/python -m policies.shipping.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
         [--lab-episodes 100] [--lever-runs runs/B runs/C runs/ARM/... --lever-updates N] [--refresh-seeds]
-        [--name NAME --role TEXT]
+        [--speed-runs runs/ARM_S1 ... --speed-minutes M [--refresh-speed]] [--name NAME --role TEXT]
 
 ``--name NAME`` ships another policy beside ``d4pg`` (e.g. ``d4pg-lab``, the one trained for the lab):
 ``NAME.pt`` with its card ``NAME.json`` / ``NAME.md`` and figures in ``figures-NAME/``
@@ -38,6 +38,9 @@
    (what ``capturelab report RUNS --out DIR --at-updates N`` prints).
    ``--refresh-seeds`` recomputes only this step into the card already shipped from ``--run``
    (the actor, its other figures and the card's notes stay), for seeds that finished later.
+   ``--speed-runs`` with ``--speed-minutes M``: the learner's arms trained from scratch, every run
+   cut at M minutes of wall time (the card's ``learning_speed``); ``--refresh-speed`` recomputes only
+   that table into the card already shipped from ``--run``.
 4. Writes ``d4pg.pt`` (actor state dict only), ``model_card.json`` and ``MODEL_CARD.md`` (or ``NAME``'s files), which
    :mod:`policies.shipping.model_card` renders from the JSON alone. The JSON starts with no ``notes`` and
    no ``learning_curve_figures``: add them to the JSON, then rerun ``python -m policies.shipping.model_card``.
@@ -48,10 +51,12 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import os
 import platform
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -179,22 +184,34 @@ def seeds_and_ablations(runs: list[Path], lever_runs: list[Path], lever_updates:
     return out
 
 
-def refresh_seeds(
-    files: ShippedFiles, run: Path, seed_runs: list[Path], lever_runs: list[Path], lever_updates: int | None
-) -> int:
-    """Recompute the shipped card's ``seeds``, ``ablations`` and ``levers`` from ``run`` (the one
-    the card was shipped from), ``seed_runs`` and ``lever_runs``; everything else in the card
-    stays. Exit status 2 when the card was shipped from another run or there is no card."""
+def learning_speed(speed_runs: list[Path], minutes: float | None) -> dict:
+    """The card's ``learning_speed``: ``speed_runs`` cut at ``minutes`` of wall time (empty without runs)."""
+    return {"learning_speed": seed_table(speed_runs, ("minutes", minutes))} if speed_runs else {}
+
+
+def _shipped_card(files: ShippedFiles, run: Path) -> dict | None:
+    """The card shipped from ``run``; None (after saying why) when there is none or it came from another run."""
     if not files.card_json.is_file():
         print(f"ship: error: policy {files.name!r} has no card to refresh ({files.card_json})", file=sys.stderr)
-        return 2
+        return None
     card = json.loads(files.card_json.read_text())
     if Path(card["run"]).resolve() != run.resolve():
         print(f"ship: error: --run {run} is not the shipped card's run {card['run']}", file=sys.stderr)
+        return None
+    return card
+
+
+def refresh(files: ShippedFiles, run: Path, sections: Callable[[], dict]) -> int:
+    """Replace the card shipped from ``run``'s sections with what ``sections()`` computes (only once
+    the card is found); everything else in the card stays. Exit status 2 when the card was shipped
+    from another run or there is no card."""
+    card = _shipped_card(files, run)
+    if card is None:
         return 2
-    card.update(seeds_and_ablations([run, *seed_runs], lever_runs, lever_updates))
+    sections = sections()
+    card.update(sections)
     write_model_card(card)
-    log(f"refreshed the per-seed table and the ablations of {files.card_json.name} and {files.card_markdown.name}")
+    log(f"refreshed {', '.join(sections)} of {files.card_json.name} and {files.card_markdown.name}")
     return 0
 
 
@@ -225,6 +242,16 @@ def parser() -> argparse.ArgumentParser:
         help="runs of the preset and of its ablation arms (same seeds), compared at --lever-updates",
     )
     parser.add_argument("--lever-updates", type=int, default=None, help="the learner updates the levers are cut at")
+    parser.add_argument(
+        "--speed-runs",
+        nargs="*",
+        default=[],
+        help="runs of the learner's arms from scratch, compared at --speed-minutes",
+    )
+    parser.add_argument("--speed-minutes", type=float, default=None, help="the wall time the speed runs are cut at")
+    parser.add_argument(
+        "--refresh-speed", action="store_true", help="only recompute the shipped card's learning-speed table"
+    )
     parser.add_argument("--windows", default="3,4,5,6,7,8", help="snapshot-average sizes to try")
     parser.add_argument("--ends", type=int, default=3, help="averages end at each of the last N snapshots")
     parser.add_argument(
@@ -294,6 +321,11 @@ def main() -> int:
     args = cli.parse_args()
     if args.lever_runs and (args.lever_updates is None or args.lever_updates < 1):
         cli.error(f"--lever-runs needs --lever-updates N with N >= 1, got {args.lever_updates}")
+    speed_minutes = args.speed_minutes
+    if args.speed_runs and (speed_minutes is None or not math.isfinite(speed_minutes) or speed_minutes <= 0):
+        cli.error(f"--speed-runs needs --speed-minutes M with M > 0, got {speed_minutes}")
+    if args.refresh_speed and not args.speed_runs:
+        cli.error("--refresh-speed needs --speed-runs")
     try:
         files = ShippedFiles.checked(args.name)
     except ValueError as exc:
@@ -301,8 +333,11 @@ def main() -> int:
     run = Path(args.run)
     seed_runs, lever_runs = [Path(r) for r in args.seed_runs], [Path(r) for r in args.lever_runs]
     torch.set_num_threads(1)
+    speed_runs = [Path(r) for r in args.speed_runs]
+    if args.refresh_speed:
+        return refresh(files, run, lambda: learning_speed(speed_runs, speed_minutes))
     if args.refresh_seeds:
-        return refresh_seeds(files, run, seed_runs, lever_runs, args.lever_updates)
+        return refresh(files, run, lambda: seeds_and_ablations([run, *seed_runs], lever_runs, args.lever_updates))
 
     windows = tuple(int(k) for k in args.windows.split(","))
     chosen, actor, table = select(run, args.candidates, windows, args.ends)
@@ -326,6 +361,7 @@ def main() -> int:
         "evaluation": evaluation,
         "comparison": comparison,
         **seeds_and_ablations([run, *seed_runs], lever_runs, args.lever_updates),
+        **learning_speed(speed_runs, speed_minutes),
         "paper": PAPER,
         "learning_curve_figures": [],
         "notes": [],

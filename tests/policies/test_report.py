@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -15,7 +17,7 @@ from policies.evaluation.ablation import ABLATION_SEED
 from policies.evaluation.evaluate import evaluate
 from policies.reports.aggregate import iqm
 from policies.shipping.model_card import CARD_JSON, render
-from policies.shipping.ship import seed_table
+from policies.shipping.ship import learning_speed, seed_table
 from policies.training.trainer import EVAL_COLUMNS, Trainer
 
 
@@ -91,6 +93,15 @@ def test_a_budget_cuts_every_run_before_aggregating(tmp_path, capsys):
     assert {p["label"]: p for p in report["points"]}["preset=v2"]["final_capture_rate"] == {"1": 0.8, "2": 0.8}
 
 
+def test_the_evaluation_a_run_makes_at_the_end_of_its_minutes_is_within_them(tmp_path, capsys):
+    """A run trained for --minutes M stops at its first iteration past M and evaluates there."""
+    v2 = get_preset("v2").as_dict()
+    runs = [_run(tmp_path / f"v2_s{i}", v2, i, [0.1, 0.4, 0.9], minutes_per_eval=3.0005) for i in (1, 2)]
+    assert main(["report", *map(str, runs), "--out", str(tmp_path / "agg"), "--at-minutes", "6"]) == 0
+    points = json.loads((tmp_path / "agg" / "sweep_report.json").read_text())["points"]
+    assert points[0]["final_capture_rate"] == {"1": 0.4, "2": 0.4}
+
+
 def test_a_bad_budget_is_refused_naming_it(tmp_path, capsys):
     runs = [_run(tmp_path / f"r{i}", get_preset("v2").as_dict(), i, [0.5, 0.6]) for i in (1, 2)]
     agg = str(tmp_path / "agg")
@@ -124,6 +135,38 @@ def test_the_model_card_shows_the_levers_cut_at_the_same_updates(tmp_path):
     assert "IQM of the final capture rate, preset=v2, collision_penalty=0.0, 2 seeds: 60.0 %" in text
     card["levers"] = seed_table([*seeds, *arm], ("updates", 1500))
     assert f"short of the budget: {arm[0]}, {arm[1]}." in " ".join(render(card).split())
+
+
+def test_the_model_card_shows_the_learning_speed_arms_at_equal_wall_time(tmp_path):
+    v2 = {**get_preset("v2").as_dict(), "bf16": False}
+    base = [_run(tmp_path / f"base_s{i}", v2, i, [0.1, 0.3, f], 3.0005) for i, f in ((1, 0.2), (2, 0.4))]
+    crossq = {**v2, "critic_norm": "batch_renorm", "target_networks": False}
+    arm = [_run(tmp_path / f"crossq_s{i}", crossq, i, [0.2, 0.5, 0.6], 3.0005) for i in (1, 2)]
+    card = json.loads(CARD_JSON.read_text())
+    card.update(learning_speed([*base, *arm], 6.0))
+
+    text = " ".join(render(card).split())
+    assert "## Learning speed: the learner's arms at equal wall time" in text
+    assert "every run cut at 6 minutes of wall time" in text and "--at-minutes 6` prints it." in text
+    assert "| preset=v2, bf16=False | 2 | 30.0 % |" in text
+    label = "preset=v2, bf16=False, critic_norm=batch_renorm, target_networks=False"
+    assert f"| {label} | 1 | 50.0 % |" in text and f"IQM of the final capture rate, {label}, 2 seeds: 50.0 %" in text
+
+
+@pytest.mark.slow
+def test_learning_speed_runs_need_their_minutes_and_refresh_only_the_shipped_runs_card(tmp_path):
+    card = CARD_JSON.read_bytes()
+    command = [sys.executable, "-m", "policies.shipping.ship", "--run", str(tmp_path), "--refresh-speed"]
+    for budget, says in (([], "got None"), (["--speed-minutes", "0"], "got 0.0"), (["--speed-minutes", "nan"], "nan")):
+        done = subprocess.run([*command, "--speed-runs", str(tmp_path), *budget], capture_output=True, text=True)
+        assert done.returncode == 2 and "--speed-runs needs --speed-minutes" in done.stderr and says in done.stderr
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 2 and "--refresh-speed needs --speed-runs" in done.stderr
+    done = subprocess.run(
+        [*command, "--speed-runs", str(tmp_path), "--speed-minutes", "30"], capture_output=True, text=True
+    )
+    assert done.returncode == 2 and "is not the shipped card's run" in done.stderr
+    assert CARD_JSON.read_bytes() == card
 
 
 def _checkpoint(folder, preset_name, scratch):
