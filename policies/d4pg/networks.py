@@ -125,9 +125,9 @@ class Critic(nn.Module):
     def __init__(self, hidden: tuple[int, int] = (400, 300), num_atoms: int = 51, norm: str = "none"):
         super().__init__()
         h1, h2 = hidden
-        inputs = norm == "batch_renorm"
-        self.obs_norm = _norm(norm if inputs else "none", len(P.OBSERVATION_NAMES))
-        self.action_norm = _norm(norm if inputs else "none", len(P.ACTION_BOUNDS))
+        input_norm = norm if norm == "batch_renorm" else "none"
+        self.obs_norm = _norm(input_norm, len(P.OBSERVATION_NAMES))
+        self.action_norm = _norm(input_norm, len(P.ACTION_BOUNDS))
         first = [_glorot(nn.Linear(len(P.OBSERVATION_NAMES), h1))] + ([_norm(norm, h1)] if norm != "none" else [])
         self.state = nn.Sequential(*first, nn.ReLU(), _glorot(nn.Linear(h1, h2)))  # "none": the original's keys
         self.action = _glorot(nn.Linear(len(P.ACTION_BOUNDS), h2))

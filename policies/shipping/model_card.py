@@ -351,48 +351,52 @@ def _seeds(card: dict) -> list[str]:
     ]
 
 
-def _levers(card: dict) -> list[str]:
-    levers = card.get("levers")
-    if not levers:
+def _budget_table(section: dict | None, title: str, arms: str, flag: str, amount: str, within: str) -> list[str]:
+    """A ``levers`` or ``learning_speed`` section: its runs cut at one budget, as ``capturelab report
+    RUNS --out DIR FLAG AMOUNT`` prints it; ``arms`` says what the runs are, ``within`` what a run's
+    final capture is within."""
+    if not section:
         return []
-    runs = " ".join(levers["runs"])
-    updates = int(levers["budget"]["amount"])
-    short = levers["short_of_budget"]
+    runs = " ".join(section["runs"])
+    short = section["short_of_budget"]
     return [
-        "## Ablation: the preset's levers at equal budget",
+        title,
         "",
         *_wrapped(
-            f"The preset and its ablation arms on the same seeds, every run cut at {updates:,} learner updates "
-            "(its final capture is its last greedy evaluation within that budget; the preset's seeds trained longer), "
-            f"as `capturelab report {runs} --out DIR --at-updates {updates}` prints it"
+            f"{arms}, every run cut at {within} (its final capture is its last greedy evaluation within that budget), "
+            f"as `capturelab report {runs} --out DIR {flag} {amount}` prints it"
             + (f"; short of the budget: {', '.join(short)}" if short else "")
             + "."
         ),
         "",
-        *_seed_rows(levers),
+        *_seed_rows(section),
     ]
+
+
+def _levers(card: dict) -> list[str]:
+    levers = card.get("levers")
+    updates = int(levers["budget"]["amount"]) if levers else 0
+    return _budget_table(
+        levers,
+        "## Ablation: the preset's levers at equal budget",
+        "The preset and its ablation arms on the same seeds (the preset's seeds trained longer)",
+        "--at-updates",
+        str(updates),
+        f"{updates:,} learner updates",
+    )
 
 
 def _learning_speed(card: dict) -> list[str]:
     speed = card.get("learning_speed")
-    if not speed:
-        return []
-    runs = " ".join(speed["runs"])
-    minutes = speed["budget"]["amount"]
-    short = speed["short_of_budget"]
-    return [
+    minutes = speed["budget"]["amount"] if speed else 0.0
+    return _budget_table(
+        speed,
         "## Learning speed: the learner's arms at equal wall time",
-        "",
-        *_wrapped(
-            f"Runs from scratch of the arms, each on one core of its own, every run cut at {minutes:g} minutes of "
-            "wall time (its final capture is its last greedy evaluation within them), "
-            f"as `capturelab report {runs} --out DIR --at-minutes {minutes:g}` prints it"
-            + (f"; short of the budget: {', '.join(short)}" if short else "")
-            + "."
-        ),
-        "",
-        *_seed_rows(speed),
-    ]
+        "Runs from scratch of the arms",
+        "--at-minutes",
+        f"{minutes:g}",
+        f"{minutes:g} minutes of wall time",
+    )
 
 
 def _ablations(card: dict) -> list[str]:

@@ -189,26 +189,18 @@ def learning_speed(speed_runs: list[Path], minutes: float | None) -> dict:
     return {"learning_speed": seed_table(speed_runs, ("minutes", minutes))} if speed_runs else {}
 
 
-def _shipped_card(files: ShippedFiles, run: Path) -> dict | None:
-    """The card shipped from ``run``; None (after saying why) when there is none or it came from another run."""
+def refresh(files: ShippedFiles, run: Path, compute: Callable[[], dict]) -> int:
+    """Replace the card shipped from ``run``'s sections with what ``compute()`` returns (called only
+    once the card is found); everything else in the card stays. Exit status 2 when there is no card
+    or it was shipped from another run."""
     if not files.card_json.is_file():
         print(f"ship: error: policy {files.name!r} has no card to refresh ({files.card_json})", file=sys.stderr)
-        return None
+        return 2
     card = json.loads(files.card_json.read_text())
     if Path(card["run"]).resolve() != run.resolve():
         print(f"ship: error: --run {run} is not the shipped card's run {card['run']}", file=sys.stderr)
-        return None
-    return card
-
-
-def refresh(files: ShippedFiles, run: Path, sections: Callable[[], dict]) -> int:
-    """Replace the card shipped from ``run``'s sections with what ``sections()`` computes (only once
-    the card is found); everything else in the card stays. Exit status 2 when the card was shipped
-    from another run or there is no card."""
-    card = _shipped_card(files, run)
-    if card is None:
         return 2
-    sections = sections()
+    sections = compute()
     card.update(sections)
     write_model_card(card)
     log(f"refreshed {', '.join(sections)} of {files.card_json.name} and {files.card_markdown.name}")
