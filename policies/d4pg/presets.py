@@ -248,8 +248,9 @@ PRESETS = {
 # ``v3`` with a share of slow spins (docs/training.md, "v3"): the ``v3`` run learned to wait for
 # the docking port to come round and times out against a target that hardly turns, so 30 % of
 # the episodes draw their spin from +/-3 deg/s (with the uniform +/-15 deg/s draw, 44 % of all
-# spins are within +/-3 deg/s, against 20 %). Meant as a second stage: ``capturelab train
-# --preset v3-slow --init-from RUN`` starts from a ``v3`` run's learner.
+# spins are within +/-3 deg/s, against 20 %). Either a second stage (``capturelab train --preset
+# v3-slow --init-from RUN`` starts from a ``v3`` run's learner) or a run from scratch, which with
+# ``--set bf16=true`` reached 96 % greedy capture in 108 min on one core (docs/training.md, "v3").
 PRESETS["v3-slow"] = replace(
     PRESETS["v3"],
     name="v3-slow",
