@@ -60,3 +60,17 @@ def point_on_table(points: np.ndarray) -> np.ndarray:
     """The point lies on the table rectangle (boundary included)."""
     x, y = points[:, 0], points[:, 1]
     return (x >= 0) & (x <= P.TABLE_X) & (y >= 0) & (y <= P.TABLE_Y)
+
+
+CONE_AXIS_ANGLE = np.pi / 2
+"""Direction the docking cone opens toward in the target body frame [rad] (+y, ``DOCKING_CONE_CORNERS``)."""
+
+
+def cone_bearing(points: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
+    """Where inertial points (N, 2) lie as seen from the docking port of the target at
+    ``target_pose`` (N, 3): the angle from the cone's axis to the line port -> point, (N,)
+    [rad] in [-pi, pi). 0 is straight in front of the cone's mouth, +/-pi behind the target,
+    positive anticlockwise of the axis (the way a positive spin turns the cone)."""
+    local = to_body_frame(points, target_pose) - P.DOCKING_PORT
+    angle = np.arctan2(local[:, 1], local[:, 0]) - CONE_AXIS_ANGLE
+    return (angle + np.pi) % (2 * np.pi) - np.pi

@@ -22,6 +22,7 @@ from policies.evaluation.experiments import EPISODES, run_experiments
 from policies.evaluation.rollout import EpisodeResults, run_greedy_episodes
 from policies.registry import load_policy
 from sim import params as P
+from sim.geometry import cone_bearing
 from sim.initial_conditions import InitialConditions
 from sim.realism import Realism, get_realism
 from sim.task import Outcome
@@ -29,6 +30,8 @@ from sim.twin.measures import detumble_verdict, fuel_spent
 
 SPIN_BIN_DEG_S = 2.0
 """Width of the target-spin bins of the capture-rate breakdown [deg/s]."""
+BEARING_BIN_DEG = 45.0
+"""Width of the start-bearing bins of the capture-rate breakdown [deg] (:func:`sim.geometry.cone_bearing`)."""
 
 
 def pymunk_episodes(
@@ -53,6 +56,7 @@ def pymunk_episodes(
     res = EpisodeResults(*(np.zeros(num_episodes) for _ in range(5)))
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
     res.approach_fuel = np.zeros(num_episodes)
+    res.start_bearing = np.zeros(num_episodes)
     detumbles = policy.post_capture is not None
     if detumbles:
         res.rest_time = np.full(num_episodes, np.nan)
@@ -62,6 +66,8 @@ def pymunk_episodes(
         ic = None if initial_conditions is None else initial_conditions.subset(i)
         obs = episode.reset(ic, seed=seed if i == 0 else None)
         res.target_spin[i] = episode.rates()[2]
+        q, _, target_pose, _ = world.generalised_state()
+        res.start_bearing[i] = cone_bearing(q[None, :2], target_pose[None])[0]
         for _ in range(P.MAX_EPISODE_STEPS):
             obs, _, done, info = episode.step(policy(obs[None])[0])
             if done:
@@ -97,19 +103,8 @@ def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["
     +/-``spin_half_range`` [rad/s]."""
     captured = res.captured
     post = np.degrees(res.post_capture_rate[captured])
-    spin = np.degrees(res.target_spin)
     half = math.degrees(spin_half_range)
-    edges = np.arange(-half, half + 1e-9, SPIN_BIN_DEG_S)
-    bins = []
-    for lo, hi in itertools.pairwise(edges):
-        inside = (spin >= lo) & ((spin < hi) | (hi == edges[-1]) & (spin <= hi))
-        bins.append(
-            {
-                "spin_deg_s": [round(float(lo), 3), round(float(hi), 3)],
-                "episodes": int(inside.sum()),
-                "capture_rate": float(captured[inside].mean()) if inside.any() else None,
-            }
-        )
+    spin_bins = _capture_by_bin(captured, np.degrees(res.target_spin), "spin_deg_s", half, SPIN_BIN_DEG_S)
 
     def rate(a, f):
         return round(float(f(a)), 4) if len(a) else None
@@ -127,10 +122,35 @@ def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["
             "captures": int(captured.sum()),
         },
         "mean_capture_time_s": float(res.length[captured].mean() * P.CONTROL_DT) if captured.any() else None,
-        "capture_rate_by_spin_bin": bins,
+        "capture_rate_by_spin_bin": spin_bins,
+        **(
+            {}
+            if res.start_bearing is None
+            else {
+                "capture_rate_by_start_bearing": _capture_by_bin(
+                    captured, np.degrees(res.start_bearing), "bearing_deg", 180.0, BEARING_BIN_DEG
+                )
+            }
+        ),
         "outcomes": {o.label: int((res.outcome == o).sum()) for o in Outcome if o != Outcome.RUNNING},
         **fuel_and_rest(res),
     }
+
+
+def _capture_by_bin(captured: np.ndarray, value: np.ndarray, key: str, half: float, width: float) -> list[dict]:
+    """Capture rate in bins of ``width`` over [-half, half] of ``value`` (E,); the last bin is closed."""
+    edges = np.arange(-half, half + 1e-9, width)
+    bins = []
+    for lo, hi in itertools.pairwise(edges):
+        inside = (value >= lo) & ((value < hi) | (hi == edges[-1]) & (value <= hi))
+        bins.append(
+            {
+                key: [round(float(lo), 3), round(float(hi), 3)],
+                "episodes": int(inside.sum()),
+                "capture_rate": float(captured[inside].mean()) if inside.any() else None,
+            }
+        )
+    return bins
 
 
 def fuel_and_rest(res: EpisodeResults) -> dict:
@@ -211,6 +231,16 @@ def _table(summary: dict) -> str:
             for b in summary["capture_rate_by_spin_bin"]
         ),
     ]
+    if "capture_rate_by_start_bearing" in summary:
+        lines.append(
+            "capture by start  "
+            + "  ".join(
+                f"[{b['bearing_deg'][0]:+.0f},{b['bearing_deg'][1]:+.0f}) "
+                + ("-" if b["capture_rate"] is None else f"{b['capture_rate']:.0%}")
+                for b in summary["capture_rate_by_start_bearing"]
+            )
+            + "  (deg from the docking cone's axis, seen from the port)"
+        )
     if "approach_fuel_n_s" in summary and summary["approach_fuel_n_s"]["captured"]:
         lines.append(
             f"approach fuel     {summary['approach_fuel_n_s']['captured']['mean']:.3f} N s (mean over captures)"

@@ -13,6 +13,7 @@ import numpy as np
 from sim import params as P
 from sim.controller import base_impulses, thruster_impulse
 from sim.env import CaptureEnv
+from sim.geometry import cone_bearing
 from sim.initial_conditions import InitialConditions
 from sim.task import Outcome
 
@@ -28,7 +29,9 @@ class EpisodeResults:
     ``approach_fuel``: the thruster impulse spent until the episode's end [N s]
     (:func:`sim.controller.thruster_impulse`); where a detumble phase was flown (pymunk twin),
     ``rest_time`` [s] from capture until the combined body is at rest (NaN: not within
-    :data:`sim.params.DETUMBLE_DURATION`, or not captured) and ``detumble_fuel`` [N s]."""
+    :data:`sim.params.DETUMBLE_DURATION`, or not captured) and ``detumble_fuel`` [N s];
+    ``start_bearing``: where the chaser's centre started as seen from the docking port
+    (:func:`sim.geometry.cone_bearing`) [rad]."""
 
     ret: np.ndarray
     outcome: np.ndarray
@@ -38,6 +41,7 @@ class EpisodeResults:
     approach_fuel: np.ndarray | None = None
     rest_time: np.ndarray | None = None
     detumble_fuel: np.ndarray | None = None
+    start_bearing: np.ndarray | None = None
 
     @property
     def captured(self) -> np.ndarray:
@@ -63,6 +67,7 @@ def run_greedy_episodes(
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
     res.approach_fuel = np.zeros(num_episodes)
     spin = env.target_vel[:, 2].copy()
+    res.start_bearing = cone_bearing(env.q[:, :2], env.target_pose)
     for _ in range(P.MAX_EPISODE_STEPS):
         obs, _, terminated, truncated, info = env.step(policy(obs))
         res.approach_fuel += np.where(finished, 0.0, thruster_impulse(*base_impulses(info["effort"])))

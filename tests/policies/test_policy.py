@@ -10,11 +10,13 @@ import pytest
 import torch
 
 from policies.d4pg.networks import Actor
-from policies.evaluation.evaluate import summarise
+from policies.evaluation.evaluate import pymunk_episodes, summarise
 from policies.evaluation.experiments import AnalyticEpisode, jittered
 from policies.evaluation.rollout import run_greedy_episodes
 from policies.registry import available_policies, load_policy
 from sim import params as P
+from sim.env import CaptureEnv
+from sim.initial_conditions import InitialConditions
 
 
 def test_baselines_map_observations_to_bounded_actions():
@@ -58,6 +60,32 @@ def test_summary_counts_and_spin_bins():
     assert sum(b["episodes"] for b in s["capture_rate_by_spin_bin"]) == 40
     assert len(s["capture_rate_by_spin_bin"]) == 10
     assert s["capture_rate"] == s["outcomes"]["captured"] / 40
+    bearing = s["capture_rate_by_start_bearing"]
+    assert len(bearing) == 8 and sum(b["episodes"] for b in bearing) == 40
+    assert bearing[0]["bearing_deg"] == [-180.0, -135.0] and bearing[-1]["bearing_deg"] == [135.0, 180.0]
+
+
+def test_start_bearing_bins_count_the_captures_from_their_starts():
+    from sim.geometry import cone_bearing
+
+    res = run_greedy_episodes(load_policy("classical"), 60, seed=3)
+    env = CaptureEnv(60, seed=3)
+    env.reset()
+    assert np.array_equal(res.start_bearing, cone_bearing(env.q[:, :2], env.target_pose))
+    deg = np.degrees(res.start_bearing)
+    for b in summarise(res)["capture_rate_by_start_bearing"]:
+        inside = (deg >= b["bearing_deg"][0]) & (deg < b["bearing_deg"][1])
+        assert b["episodes"] == inside.sum()
+        if inside.any():
+            assert b["capture_rate"] == pytest.approx(res.captured[inside].mean())
+
+
+def test_the_twin_reports_the_start_bearing_of_the_analytic_model():
+    ic = InitialConditions.table4("ic3")
+    twin = pymunk_episodes(load_policy("classical"), 1, 0, initial_conditions=ic)
+    analytic = run_greedy_episodes(load_policy("classical"), 1, initial_conditions=ic)
+    assert twin.start_bearing == pytest.approx(analytic.start_bearing, abs=1e-9)
+    assert "capture_rate_by_start_bearing" in summarise(twin)
 
 
 @pytest.mark.slow

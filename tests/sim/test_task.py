@@ -277,3 +277,16 @@ def test_observation_layout_and_normalisation():
     assert obs[P.OBSERVATION_NAMES.index("q_t-q_c")] == pytest.approx(
         ((ic["q_t"] - ic["q_c"]) % (2 * math.pi) - math.pi) / math.pi
     )
+
+
+def test_cone_bearing_measures_from_the_cone_axis_seen_from_the_port():
+    from sim.geometry import cone_bearing
+
+    port = P.DOCKING_PORT
+    body = np.array([port + [0.0, 1.0], port + [1.0, 0.0], port + [-1.0, 0.0], port + [0.0, -1.0]])
+    expected = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi])
+    for angle in (0.0, 0.7, -2.5):
+        pose = np.array([1.2, 0.8, angle])
+        points = pose[:2] + kinematics.rotate(np.full(4, angle), body)
+        got = cone_bearing(points, np.broadcast_to(pose, (4, 3)))
+        assert np.allclose(np.cos(got - expected), 1.0) and np.all((got >= -math.pi) & (got < math.pi))
