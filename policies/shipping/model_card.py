@@ -351,20 +351,28 @@ def _seeds(card: dict) -> list[str]:
     ]
 
 
-def _budget_table(section: dict | None, title: str, arms: str, flag: str, amount: str, within: str) -> list[str]:
+def _budget_words(budget: dict) -> tuple[str, str]:
+    """``capturelab report``'s flag and amount for a budget ``{"kind", "amount"}``, and the budget in words."""
+    amount = budget["amount"]
+    if budget["kind"] == "updates":
+        return f"--at-updates {int(amount)}", f"{int(amount):,} learner updates"
+    return f"--at-minutes {amount:g}", f"{amount:g} minutes of wall time"
+
+
+def _budget_table(section: dict | None, title: str, arms: str) -> list[str]:
     """A ``levers`` or ``learning_speed`` section: its runs cut at one budget, as ``capturelab report
-    RUNS --out DIR FLAG AMOUNT`` prints it; ``arms`` says what the runs are, ``within`` what a run's
-    final capture is within."""
+    RUNS --out DIR --at-updates N`` (or ``--at-minutes M``) prints it; ``arms`` says what the runs are."""
     if not section:
         return []
     runs = " ".join(section["runs"])
     short = section["short_of_budget"]
+    flag, within = _budget_words(section["budget"])
     return [
         title,
         "",
         *_wrapped(
             f"{arms}, every run cut at {within} (its final capture is its last greedy evaluation within that budget), "
-            f"as `capturelab report {runs} --out DIR {flag} {amount}` prints it"
+            f"as `capturelab report {runs} --out DIR {flag}` prints it"
             + (f"; short of the budget: {', '.join(short)}" if short else "")
             + "."
         ),
@@ -374,28 +382,18 @@ def _budget_table(section: dict | None, title: str, arms: str, flag: str, amount
 
 
 def _levers(card: dict) -> list[str]:
-    levers = card.get("levers")
-    updates = int(levers["budget"]["amount"]) if levers else 0
     return _budget_table(
-        levers,
+        card.get("levers"),
         "## Ablation: the preset's levers at equal budget",
         "The preset and its ablation arms on the same seeds (the preset's seeds trained longer)",
-        "--at-updates",
-        str(updates),
-        f"{updates:,} learner updates",
     )
 
 
 def _learning_speed(card: dict) -> list[str]:
-    speed = card.get("learning_speed")
-    minutes = speed["budget"]["amount"] if speed else 0.0
     return _budget_table(
-        speed,
+        card.get("learning_speed"),
         "## Learning speed: the learner's arms at equal wall time",
         "Runs from scratch of the arms",
-        "--at-minutes",
-        f"{minutes:g}",
-        f"{minutes:g} minutes of wall time",
     )
 
 
