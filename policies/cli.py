@@ -7,7 +7,7 @@ import math
 
 from policies.d4pg.presets import PRESETS
 from sim.controller import check_tracking_gain
-from sim.realism import MAX_PLUME_AVOIDANCE, REALISM, Realism
+from sim.realism import MAX_PLUME_AVOIDANCE, MAX_TARGET_SPIN_HALF_RANGE, REALISM, Realism
 
 
 def _positive(kind):
@@ -50,6 +50,18 @@ def _plume_avoidance(text):
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"plume avoidance must be a number in [0, {MAX_PLUME_AVOIDANCE:g}], got {text!r}"
+        ) from None
+    return value
+
+
+def _spin_range(text):
+    """The half range of the target-spin draw from the command line [deg/s] (the rule of ``Realism``)."""
+    try:
+        value = float(text)
+        Realism("check", "", target_spin_half_range=math.radians(value))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"spin range must be a number of deg/s in [0, {math.degrees(MAX_TARGET_SPIN_HALF_RANGE):g}], got {text!r}"
         ) from None
     return value
 
@@ -192,6 +204,15 @@ def _add_evaluate(subparsers) -> None:
         default=0.0,
         help=f"the twin's thruster allocation weighs against the jets whose cone can meet the target, with this "
         f"weight lambda in [0, {MAX_PLUME_AVOIDANCE:g}] (docs/realism.md, 'Plume avoidance'; default 0: off)",
+    )
+    ev.add_argument(
+        "--spin-range",
+        type=_spin_range,
+        default=None,
+        metavar="DEG_S",
+        help="draw the target's spin over +/-DEG_S deg/s in place of the condition's (e.g. 2 for a target that "
+        f"hardly turns; at most {math.degrees(MAX_TARGET_SPIN_HALF_RANGE):g}; default: the condition's, +/-10 "
+        "but for wide_spin)",
     )
     ev.add_argument("--json", action="store_true", help="print one JSON object alone on stdout")
     ev.add_argument("--experiments", action="store_true", help="also run Table 4 ICs and the perturbation runs")

@@ -269,6 +269,16 @@ def with_plume_avoidance(condition: Realism, weight: float) -> Realism:
     return condition.with_changes(name=f"{condition.name}, plume avoidance {weight:g}", plume_avoidance=weight)
 
 
+def with_spin_range(condition: Realism, deg_s: float | None) -> Realism:
+    """``condition`` with its target spin drawn over +/-``deg_s`` [deg/s], named after both;
+    ``condition`` itself for None."""
+    if deg_s is None:
+        return condition
+    return condition.with_changes(
+        name=f"{condition.name}, spin +/-{deg_s:g} deg/s", target_spin_half_range=math.radians(deg_s)
+    )
+
+
 def main(args) -> int:
     def log(msg):
         return print(msg, file=sys.stderr, flush=True)
@@ -276,6 +286,7 @@ def main(args) -> int:
     try:
         gain = getattr(args, "tracking_gain", 0.0)
         condition = with_plume_avoidance(get_realism(args.realism), getattr(args, "plume_avoidance", 0.0))
+        condition = with_spin_range(condition, getattr(args, "spin_range", None))
         summary = evaluate(args.policy, args.episodes, args.seed, args.sim, log, condition, tracking_gain=gain)
         summary["plume_avoidance"] = condition.plume_avoidance
         if args.experiments:

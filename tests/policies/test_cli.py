@@ -1,5 +1,6 @@
 """``--tracking-gain`` on ``capturelab evaluate`` and ``train`` (policies/cli.py): it reaches the
-controller of both simulators and the preset, off is the default, and bad values are refused naming them."""
+controller of both simulators and the preset, off is the default, and bad values are refused naming them;
+``--spin-range`` on ``evaluate``: the target's spin drawn over it in both simulators, bad values refused."""
 
 from __future__ import annotations
 
@@ -96,3 +97,36 @@ def test_train_puts_the_tracking_gain_in_the_preset_and_a_resume_keeps_its_own(t
     assert "--tracking-gain 0.2 differs from the resumed run's tracking_gain 0" in capsys.readouterr().err
     calls = len(seen)
     assert capturelab(train + ["--resume", "--tracking-gain", "0"]) == 2 and len(seen) == calls + 1
+
+
+@pytest.mark.parametrize("sim_name, episodes", [("analytic", 40), ("pymunk", 3)])
+def test_evaluate_draws_the_spin_over_the_spin_range_in_either_sim(sim_name, episodes, capsys):
+    import math
+
+    from policies.evaluation.evaluate import pymunk_episodes, with_spin_range
+    from policies.evaluation.rollout import run_greedy_episodes
+    from policies.registry import load_policy
+    from sim.realism import get_realism
+
+    condition = with_spin_range(get_realism("ideal"), 2.0)
+    assert condition.target_spin_half_range == pytest.approx(math.radians(2.0))
+    if sim_name == "analytic":
+        res = run_greedy_episodes(load_policy("zero"), episodes, seed=4, realism=condition)
+    else:
+        res = pymunk_episodes(load_policy("zero"), episodes, 4, realism=condition)
+    assert res.target_spin.std() > 0 and abs(res.target_spin).max() <= math.radians(2.0)
+    base = ["evaluate", "--policy", "zero", "--episodes", str(episodes), "--sim", sim_name, "--json"]
+    assert capturelab(base + ["--spin-range", "2"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["realism"] == "ideal, spin +/-2 deg/s"
+    assert [b["spin_deg_s"] for b in summary["capture_rate_by_spin_bin"]] == [[-2.0, 0.0], [0.0, 2.0]]
+    assert sum(b["episodes"] for b in summary["capture_rate_by_spin_bin"]) == episodes
+
+
+@pytest.mark.parametrize("bad", ["-1", "31", "nan", "inf", "slow"])
+def test_bad_spin_ranges_are_refused_naming_the_value(bad, capsys):
+    with pytest.raises(SystemExit) as stop:
+        build_parser().parse_args(["evaluate", "--spin-range", bad])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "--spin-range" in err and repr(bad) in err
