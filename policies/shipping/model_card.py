@@ -130,10 +130,10 @@ def _summary_cells(s: dict) -> str:
     )
 
 
-def _spin_bin_table(bins: list[dict]) -> list[str]:
-    """The capture rate per spin bin of an evaluation summary, as a one-row table."""
+def _bin_table(bins: list[dict], key: str = "spin_deg_s", label: str = "spin [deg/s]") -> list[str]:
+    """The capture rate per bin of an evaluation summary (bins of ``key``), as a one-row table."""
     return [
-        "| spin [deg/s] | " + " | ".join(f"{b['spin_deg_s'][0]:+.0f}..{b['spin_deg_s'][1]:+.0f}" for b in bins) + " |",
+        f"| {label} | " + " | ".join(f"{b[key][0]:+.0f}..{b[key][1]:+.0f}" for b in bins) + " |",
         "|---|" + "---|" * len(bins),
         "| capture | " + " | ".join(_pct(b["capture_rate"]) for b in bins) + " |",
     ]
@@ -161,9 +161,21 @@ def _evaluation(card: dict) -> list[str]:
         "",
         "Capture rate per 2 deg/s target-spin bin (analytic, 1000 episodes):",
         "",
-        *_spin_bin_table(bins),
+        *_bin_table(bins),
         "",
     ]
+    bearing = ev["analytic"].get("capture_rate_by_start_bearing")
+    if bearing:
+        lines += [
+            *_wrapped(
+                "Capture rate per 45 deg bin of the start bearing (analytic, 1000 episodes): where the chaser's centre "
+                "starts as seen from the docking port, from the cone's axis, anticlockwise positive "
+                "(`sim.geometry.cone_bearing`):"
+            ),
+            "",
+            *_bin_table(bearing, "bearing_deg", "start bearing [deg]"),
+            "",
+        ]
     return lines
 
 
@@ -217,7 +229,7 @@ def _robustness(card: dict) -> list[str]:
             "",
             "Capture rate per 2 deg/s spin bin under `wide_spin` (training covered -10..+10 deg/s):",
             "",
-            *_spin_bin_table(wide["capture_rate_by_spin_bin"]),
+            *_bin_table(wide["capture_rate_by_spin_bin"]),
         ]
     lines.append("")
     return lines

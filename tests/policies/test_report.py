@@ -200,3 +200,18 @@ def test_the_averaging_ablation_flies_both_actors_of_each_final_checkpoint(tmp_p
 
     assert main(["report", *map(str, runs), "--out", str(agg), "--averaging-ablation", "0"]) == 2
     assert "at least 1 episode, got 0" in capsys.readouterr().err
+
+
+def test_the_model_card_shows_the_start_bearing_bins_of_an_evaluation_that_has_them():
+    card = json.loads(CARD_JSON.read_text())
+    card["evaluation"]["analytic"].pop("capture_rate_by_start_bearing", None)
+    assert "start bearing [deg]" not in render(card)
+    summary = evaluate("classical", 40, 0, "analytic")
+    card["evaluation"]["analytic"]["capture_rate_by_start_bearing"] = summary["capture_rate_by_start_bearing"]
+    lines = render(card).splitlines()
+    row = next(i for i, line in enumerate(lines) if line.startswith("| start bearing [deg] |"))
+    assert lines[row].count("|") == 10 and "-180..-135" in lines[row] and "+135..+180" in lines[row]
+    rates = lines[row + 2]
+    assert rates.startswith("| capture |") and rates.count("%") == sum(
+        b["capture_rate"] is not None for b in summary["capture_rate_by_start_bearing"]
+    )
