@@ -30,6 +30,8 @@ from sim.twin.measures import detumble_verdict, fuel_spent
 
 SPIN_BIN_DEG_S = 2.0
 """Width of the target-spin bins of the capture-rate breakdown [deg/s]."""
+NEAR_MISS_DISTANCE = 2 * P.DOCKING_RADIUS
+"""A time-out is a near miss where its end-effector came this close to the docking port [m]."""
 BEARING_BIN_DEG = 45.0
 """Width of the start-bearing bins of the capture-rate breakdown [deg] (:func:`sim.geometry.cone_bearing`)."""
 
@@ -57,6 +59,7 @@ def pymunk_episodes(
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
     res.approach_fuel = np.zeros(num_episodes)
     res.start_bearing = np.zeros(num_episodes)
+    res.closest_approach = np.full(num_episodes, np.inf)
     detumbles = policy.post_capture is not None
     if detumbles:
         res.rest_time = np.full(num_episodes, np.nan)
@@ -70,6 +73,7 @@ def pymunk_episodes(
         res.start_bearing[i] = cone_bearing(q[None, :2], target_pose[None])[0]
         for _ in range(P.MAX_EPISODE_STEPS):
             obs, _, done, info = episode.step(policy(obs[None])[0])
+            res.closest_approach[i] = min(res.closest_approach[i], info["docking_distance"])
             if done:
                 break
         res.ret[i], res.outcome[i] = info["episode_return"], info["outcome"]
@@ -133,7 +137,21 @@ def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["
             }
         ),
         "outcomes": {o.label: int((res.outcome == o).sum()) for o in Outcome if o != Outcome.RUNNING},
+        **({} if res.closest_approach is None else {"timeouts": _timeouts(res)}),
         **fuel_and_rest(res),
+    }
+
+
+def _timeouts(res: EpisodeResults) -> dict:
+    """How close the timed-out episodes came (collisions end at the target, so they are left out):
+    their count, how many came within :data:`NEAR_MISS_DISTANCE` of the docking port, and their
+    median closest approach [m]."""
+    closest = res.closest_approach[res.outcome == Outcome.TIMEOUT]
+    return {
+        "episodes": len(closest),
+        "near_miss_distance_m": NEAR_MISS_DISTANCE,
+        "near_misses": int((closest < NEAR_MISS_DISTANCE).sum()),
+        "median_closest_approach_m": round(float(np.median(closest)), 4) if len(closest) else None,
     }
 
 
@@ -240,6 +258,13 @@ def _table(summary: dict) -> str:
                 for b in summary["capture_rate_by_start_bearing"]
             )
             + "  (deg from the docking cone's axis, seen from the port)"
+        )
+    timeouts = summary.get("timeouts")
+    if timeouts and timeouts["episodes"]:
+        lines.append(
+            f"time-outs         {timeouts['near_misses']} of {timeouts['episodes']} came within "
+            f"{100 * timeouts['near_miss_distance_m']:.0f} cm of the docking port (median closest approach "
+            f"{100 * timeouts['median_closest_approach_m']:.1f} cm)"
         )
     if "approach_fuel_n_s" in summary and summary["approach_fuel_n_s"]["captured"]:
         lines.append(

@@ -31,7 +31,8 @@ class EpisodeResults:
     ``rest_time`` [s] from capture until the combined body is at rest (NaN: not within
     :data:`sim.params.DETUMBLE_DURATION`, or not captured) and ``detumble_fuel`` [N s];
     ``start_bearing``: where the chaser's centre started as seen from the docking port
-    (:func:`sim.geometry.cone_bearing`) [rad]."""
+    (:func:`sim.geometry.cone_bearing`) [rad]; ``closest_approach``: the least distance from the
+    end-effector to the docking port after any step of the episode [m]."""
 
     ret: np.ndarray
     outcome: np.ndarray
@@ -42,6 +43,7 @@ class EpisodeResults:
     rest_time: np.ndarray | None = None
     detumble_fuel: np.ndarray | None = None
     start_bearing: np.ndarray | None = None
+    closest_approach: np.ndarray | None = None
 
     @property
     def captured(self) -> np.ndarray:
@@ -66,11 +68,15 @@ def run_greedy_episodes(
     res = EpisodeResults(*(np.zeros(num_episodes) for _ in range(5)))
     res.outcome = np.zeros(num_episodes, dtype=np.int8)
     res.approach_fuel = np.zeros(num_episodes)
+    res.closest_approach = np.full(num_episodes, np.inf)
     spin = env.target_vel[:, 2].copy()
     res.start_bearing = cone_bearing(env.q[:, :2], env.target_pose)
     for _ in range(P.MAX_EPISODE_STEPS):
         obs, _, terminated, truncated, info = env.step(policy(obs))
         res.approach_fuel += np.where(finished, 0.0, thruster_impulse(*base_impulses(info["effort"])))
+        res.closest_approach = np.where(
+            finished, res.closest_approach, np.minimum(res.closest_approach, info["docking_distance"])
+        )
         new = (terminated | truncated) & ~finished
         res.ret[new] = info["episode_return"][new]
         res.outcome[new] = info["outcome"][new]

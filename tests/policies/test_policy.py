@@ -17,6 +17,7 @@ from policies.registry import available_policies, load_policy
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.initial_conditions import InitialConditions
+from sim.task import Outcome
 
 
 def test_baselines_map_observations_to_bounded_actions():
@@ -85,6 +86,7 @@ def test_the_twin_reports_the_start_bearing_of_the_analytic_model():
     twin = pymunk_episodes(load_policy("classical"), 1, 0, initial_conditions=ic)
     analytic = run_greedy_episodes(load_policy("classical"), 1, initial_conditions=ic)
     assert twin.start_bearing == pytest.approx(analytic.start_bearing, abs=1e-9)
+    assert twin.captured[0] and twin.closest_approach[0] < P.DOCKING_RADIUS
     assert "capture_rate_by_start_bearing" in summarise(twin)
 
 
@@ -144,3 +146,25 @@ def test_jittered_trials_stay_valid_and_differ():
         ic.validate()
         assert 0 < np.abs(ic.q - exact.q).max() <= math.radians(2) + 1e-12
     assert not np.allclose(others[0].q, others[1].q)
+
+
+def test_the_closest_approach_is_the_least_docking_distance_of_each_episode():
+    from policies.evaluation.evaluate import NEAR_MISS_DISTANCE
+
+    policy = load_policy("classical")
+    res = run_greedy_episodes(policy, 30, seed=6)
+    env = CaptureEnv(30, seed=6, auto_reset=True)
+    obs, closest, done = env.reset(), np.full(30, np.inf), np.zeros(30, dtype=bool)
+    while not done.all():
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        closest = np.where(done, closest, np.minimum(closest, info["docking_distance"]))
+        done |= terminated | truncated
+    assert np.array_equal(res.closest_approach, closest)
+    assert np.all(res.closest_approach[res.captured] < P.DOCKING_RADIUS)
+    timeouts = summarise(res)["timeouts"]
+    timed_out = closest[res.outcome == Outcome.TIMEOUT]
+    assert timeouts["episodes"] == len(timed_out) and timeouts["near_misses"] == (timed_out < NEAR_MISS_DISTANCE).sum()
+    still = summarise(run_greedy_episodes(load_policy("zero"), 20, seed=6))["timeouts"]
+    assert (
+        still["episodes"] > 0 and still["median_closest_approach_m"] > NEAR_MISS_DISTANCE
+    )  # a chaser that never moves
