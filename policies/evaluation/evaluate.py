@@ -107,8 +107,6 @@ def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["
     +/-``spin_half_range`` [rad/s]."""
     captured = res.captured
     post = np.degrees(res.post_capture_rate[captured])
-    half = math.degrees(spin_half_range)
-    spin_bins = _capture_by_bin(captured, np.degrees(res.target_spin), "spin_deg_s", half, SPIN_BIN_DEG_S)
 
     def rate(a, f):
         return round(float(f(a)), 4) if len(a) else None
@@ -126,18 +124,14 @@ def summarise(res: EpisodeResults, spin_half_range: float = P.RESET_HALF_RANGE["
             "captures": int(captured.sum()),
         },
         "mean_capture_time_s": float(res.length[captured].mean() * P.CONTROL_DT) if captured.any() else None,
-        "capture_rate_by_spin_bin": spin_bins,
-        **(
-            {}
-            if res.start_bearing is None
-            else {
-                "capture_rate_by_start_bearing": _capture_by_bin(
-                    captured, np.degrees(res.start_bearing), "bearing_deg", 180.0, BEARING_BIN_DEG
-                )
-            }
+        "capture_rate_by_spin_bin": _capture_by_bin(
+            captured, np.degrees(res.target_spin), "spin_deg_s", math.degrees(spin_half_range), SPIN_BIN_DEG_S
+        ),
+        "capture_rate_by_start_bearing": _capture_by_bin(
+            captured, np.degrees(res.start_bearing), "bearing_deg", 180.0, BEARING_BIN_DEG
         ),
         "outcomes": {o.label: int((res.outcome == o).sum()) for o in Outcome if o != Outcome.RUNNING},
-        **({} if res.closest_approach is None else {"timeouts": _timeouts(res)}),
+        "timeouts": _timeouts(res),
         **fuel_and_rest(res),
     }
 
@@ -234,6 +228,13 @@ def evaluate(
     return out
 
 
+def _bin_line(bins: list[dict], key: str) -> str:
+    return "  ".join(
+        f"[{b[key][0]:+.0f},{b[key][1]:+.0f}) " + ("-" if b["capture_rate"] is None else f"{b['capture_rate']:.0%}")
+        for b in bins
+    )
+
+
 def _table(summary: dict) -> str:
     lines = [
         f"policy {summary['policy']}  sim {summary['sim']}  realism {summary['realism']}  "
@@ -242,25 +243,13 @@ def _table(summary: dict) -> str:
         f"mean return       {summary['mean_return']:.1f}  (std {summary['return_std']:.1f})",
         f"post-capture rate {summary['post_capture_rate_deg_s']['mean']} +/- {summary['post_capture_rate_deg_s']['std']} deg/s",
         "outcomes          " + ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items()),
-        "capture by spin   "
-        + "  ".join(
-            f"[{b['spin_deg_s'][0]:+.0f},{b['spin_deg_s'][1]:+.0f}) "
-            + ("-" if b["capture_rate"] is None else f"{b['capture_rate']:.0%}")
-            for b in summary["capture_rate_by_spin_bin"]
-        ),
+        "capture by spin   " + _bin_line(summary["capture_rate_by_spin_bin"], "spin_deg_s"),
+        "capture by start  "
+        + _bin_line(summary["capture_rate_by_start_bearing"], "bearing_deg")
+        + "  (deg from the docking cone's axis, seen from the port)",
     ]
-    if "capture_rate_by_start_bearing" in summary:
-        lines.append(
-            "capture by start  "
-            + "  ".join(
-                f"[{b['bearing_deg'][0]:+.0f},{b['bearing_deg'][1]:+.0f}) "
-                + ("-" if b["capture_rate"] is None else f"{b['capture_rate']:.0%}")
-                for b in summary["capture_rate_by_start_bearing"]
-            )
-            + "  (deg from the docking cone's axis, seen from the port)"
-        )
-    timeouts = summary.get("timeouts")
-    if timeouts and timeouts["episodes"]:
+    timeouts = summary["timeouts"]
+    if timeouts["episodes"]:
         lines.append(
             f"time-outs         {timeouts['near_misses']} of {timeouts['episodes']} came within "
             f"{100 * timeouts['near_miss_distance_m']:.0f} cm of the docking port (median closest approach "
