@@ -1,4 +1,4 @@
-"""Batched planar geometry predicates for the collision and zone tests of the task.
+"""Batched planar geometry for the task: collision and zone predicates, and bearings seen from the docking port.
 
 All predicates take inertial points/poses with a leading N axis and return (N,) booleans.
 Squares are the 0.3 m chaser and target platforms, given by pose (x, y, angle).
