@@ -60,17 +60,13 @@ import numpy as np
 
 from policies.base import Policy
 from sim import params as P
+from sim.geometry import CONE_AXIS, CONE_AXIS_ANGLE, wrap_angle
 from sim.kinematics import POINT_LEVERS, end_effector, end_effector_angle, link_jacobians, rotate
 from sim.momentum import angular_momentum, combined_centre_of_mass, linear_momentum, true_masses
-from sim.task import state_from_observation, wrap_angle
+from sim.task import state_from_observation
 
 # ----------------------------------------------------------------------------- geometry
-_MOUTH = P.DOCKING_CONE_CORNERS.mean(axis=0) - P.DOCKING_PORT
-PORT_AXIS = _MOUTH / np.linalg.norm(_MOUTH)
-"""The docking cone's axis in the target frame, pointing out of the cone (unit)."""
-AXIS_ANGLE = math.atan2(PORT_AXIS[1], PORT_AXIS[0])
-"""Angle of :data:`PORT_AXIS` in the target frame [rad]; the end-effector docks pointing the other way."""
-AXIS_NORMAL = np.array([-PORT_AXIS[1], PORT_AXIS[0]])
+AXIS_NORMAL = np.array([-CONE_AXIS[1], CONE_AXIS[0]])
 
 STATION_RADIUS = 0.875
 """Stand-off radius of the base about the target's centre [m]: the circle stays on the table."""
@@ -202,8 +198,8 @@ def arm_ik(base_xy, q_c, ee, ee_angle, elbow):
 
 def _approach_pose(target_pose: np.ndarray, standoff: float) -> tuple[np.ndarray, np.ndarray]:
     """End-effector position (N, 2) and heading (N,) ``standoff`` [m] out along the cone's axis."""
-    position = target_pose[:, :2] + rotate(target_pose[:, 2], P.DOCKING_PORT + standoff * PORT_AXIS)
-    return position, target_pose[:, 2] + AXIS_ANGLE + math.pi
+    position = target_pose[:, :2] + rotate(target_pose[:, 2], P.DOCKING_PORT + standoff * CONE_AXIS)
+    return position, target_pose[:, 2] + CONE_AXIS_ANGLE + math.pi
 
 
 def capture_windows(
@@ -216,7 +212,7 @@ def capture_windows(
     deltas = np.arange(-math.pi, math.pi, step)
     attitudes = np.arange(-math.pi, math.pi, step)
     target = np.zeros((1, 3))
-    target[0, 2] = -AXIS_ANGLE  # the axis points along +x
+    target[0, 2] = -CONE_AXIS_ANGLE  # the axis points along +x
     base = radius * np.stack([np.cos(deltas), np.sin(deltas)], -1)[:, None, :]
     windows = {}
     for elbow in (1.0, -1.0):
@@ -243,7 +239,7 @@ WINDOWS = capture_windows()
 def _corridor_coordinates(ee: np.ndarray, target_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The end-effector's offsets (N,) from the port along and across the cone's axis [m]."""
     rel = rotate(-target_pose[:, 2], ee - target_pose[:, :2]) - P.DOCKING_PORT
-    return rel @ PORT_AXIS, rel @ AXIS_NORMAL
+    return rel @ CONE_AXIS, rel @ AXIS_NORMAL
 
 
 def _in_corridor(axial: np.ndarray, lateral: np.ndarray) -> np.ndarray:
@@ -317,7 +313,7 @@ def _geometry(q, qd, target_pose, target_vel) -> dict:
     e_r = offset / rho[:, None]
     beta = np.arctan2(offset[:, 1], offset[:, 0])
     beta_rate = _cross(offset, qd[:, :2]) / rho**2
-    delta = wrap_angle(beta - (target_pose[:, 2] + AXIS_ANGLE))
+    delta = wrap_angle(beta - (target_pose[:, 2] + CONE_AXIS_ANGLE))
     p_e = end_effector(q)
     return {
         "spin": spin,
@@ -371,7 +367,7 @@ def _end_effector_goal(geo, frame) -> dict:
     q_tv = virtual[:, 2]
     p_body = rotate(-q_tv, p_e - r_t)
     axial, lateral = _corridor_coordinates(p_e, virtual)
-    heading_error = wrap_angle(q_tv + AXIS_ANGLE + math.pi - geo["phi_e"])
+    heading_error = wrap_angle(q_tv + CONE_AXIS_ANGLE + math.pi - geo["phi_e"])
     in_corridor = _in_corridor(axial, lateral)
     tolerance = LATERAL_TOLERANCE + LATERAL_SLOPE * np.maximum(axial, 0.0)
     misalignment = np.maximum(np.abs(lateral) / tolerance, np.abs(heading_error) / HEADING_TOLERANCE)
@@ -379,8 +375,8 @@ def _end_effector_goal(geo, frame) -> dict:
     advance = CARROT * np.clip(2.0 - misalignment, 0.0, 1.0)
     floor = READY_STANDOFF * np.clip(misalignment - 3.0, 0.0, 1.0)
     s_goal = np.clip(axial - advance, floor, READY_STANDOFF)
-    corridor_goal = P.DOCKING_PORT + s_goal[:, None] * PORT_AXIS
-    ready = P.DOCKING_PORT + READY_STANDOFF * PORT_AXIS
+    corridor_goal = P.DOCKING_PORT + s_goal[:, None] * CONE_AXIS
+    ready = P.DOCKING_PORT + READY_STANDOFF * CONE_AXIS
     theta = np.arctan2(p_body[:, 1], p_body[:, 0])
     turn = wrap_angle(math.atan2(ready[1], ready[0]) - theta)
     arc_radius = max(SAFE_RADIUS, float(np.linalg.norm(ready)))

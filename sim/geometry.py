@@ -1,4 +1,4 @@
-"""Batched planar geometry for the task: collision and zone predicates, and bearings seen from the docking port.
+"""Batched planar geometry for the task: collision and zone predicates, angle wrapping, bearings seen from the docking port.
 
 All predicates take inertial points/poses with a leading N axis and return (N,) booleans.
 Squares are the 0.3 m chaser and target platforms, given by pose (x, y, angle).
@@ -6,10 +6,18 @@ Squares are the 0.3 m chaser and target platforms, given by pose (x, y, angle).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim import params as P
 from sim.kinematics import rotate
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi) (an angle a rounding error below -pi would come out as +pi: it is -pi)."""
+    wrapped = (angle + math.pi) % (2 * math.pi) - math.pi
+    return np.where(wrapped >= math.pi, wrapped - 2 * math.pi, wrapped)
 
 
 def to_body_frame(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -62,8 +70,11 @@ def point_on_table(points: np.ndarray) -> np.ndarray:
     return (x >= 0) & (x <= P.TABLE_X) & (y >= 0) & (y <= P.TABLE_Y)
 
 
-CONE_AXIS_ANGLE = np.pi / 2
-"""Direction the docking cone opens toward in the target body frame [rad] (+y, ``DOCKING_CONE_CORNERS``)."""
+_MOUTH = P.DOCKING_CONE_CORNERS.mean(axis=0) - P.DOCKING_PORT
+CONE_AXIS = _MOUTH / np.linalg.norm(_MOUTH)
+"""The docking cone's axis in the target body frame, from the port out of the cone's mouth (unit; +y)."""
+CONE_AXIS_ANGLE = math.atan2(CONE_AXIS[1], CONE_AXIS[0])
+"""Angle of :data:`CONE_AXIS` in the target body frame [rad]; the end-effector docks pointing the other way."""
 
 
 def cone_bearing(points: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
@@ -72,5 +83,4 @@ def cone_bearing(points: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
     [rad] in [-pi, pi). 0 is straight in front of the cone's mouth, +/-pi behind the target,
     positive anticlockwise of the axis (the way a positive spin turns the cone)."""
     local = to_body_frame(points, target_pose) - P.DOCKING_PORT
-    angle = np.arctan2(local[:, 1], local[:, 0]) - CONE_AXIS_ANGLE
-    return (angle + np.pi) % (2 * np.pi) - np.pi
+    return wrap_angle(np.arctan2(local[:, 1], local[:, 0]) - CONE_AXIS_ANGLE)

@@ -18,7 +18,7 @@ from enum import IntEnum
 import numpy as np
 
 from sim import params as P
-from sim.geometry import point_in_polygon, point_in_square, square_within_table, squares_intersect
+from sim.geometry import point_in_polygon, point_in_square, square_within_table, squares_intersect, wrap_angle
 from sim.kinematics import (
     arm_points,
     docking_port,
@@ -51,11 +51,6 @@ class Collision(IntEnum):
     END_EFFECTOR_IN_CONE_WALL = 2
     CHASER_HITS_TARGET = 3
     ELBOW_IN_TARGET = 4
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap to [-pi, pi)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def observe(q: np.ndarray, qd: np.ndarray, target_pose: np.ndarray, target_vel: np.ndarray) -> np.ndarray:

@@ -32,8 +32,9 @@ import numpy as np
 from app.session.limits import excerpt
 from policies.base import Policy
 from sim import params as P
+from sim.geometry import wrap_angle
 from sim.kinematics import POINT_LEVERS, end_effector, end_effector_angle, link_jacobians
-from sim.task import state_from_observation, wrap_angle
+from sim.task import state_from_observation
 from sim.validation import finite_scalar
 
 MANUAL = "manual"

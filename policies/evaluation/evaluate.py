@@ -68,8 +68,8 @@ def pymunk_episodes(
     for i in range(num_episodes):
         ic = None if initial_conditions is None else initial_conditions.subset(i)
         obs = episode.reset(ic, seed=seed if i == 0 else None)
-        res.target_spin[i] = episode.rates()[2]
-        q, _, target_pose, _ = world.generalised_state()
+        q, _, target_pose, target_vel = world.generalised_state()
+        res.target_spin[i] = target_vel[2]
         res.start_bearing[i] = cone_bearing(q[None, :2], target_pose[None])[0]
         for _ in range(P.MAX_EPISODE_STEPS):
             obs, _, done, info = episode.step(policy(obs[None])[0])

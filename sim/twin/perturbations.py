@@ -11,8 +11,7 @@ import numpy as np
 import pymunk
 
 from sim import params as P
-from sim.geometry import point_on_table, square_within_table
-from sim.task import wrap_angle
+from sim.geometry import point_on_table, square_within_table, wrap_angle
 from sim.twin.capture import Docking, Grab, make_grab, move_grab
 from sim.twin.config import TwinConfig
 from sim.twin.scene import BODY_NAMES, CHASER_BODY_NAMES, Scene, centre_of_gravity

@@ -14,10 +14,11 @@ from policies.registry import available_policies, load_policy
 from sim import params as P
 from sim.controller import base_impulses, thruster_impulse
 from sim.env import CaptureEnv
+from sim.geometry import wrap_angle
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import end_effector, end_effector_angle
 from sim.momentum import SYSTEM_MASSES
-from sim.task import Outcome, observe, state_from_observation, wrap_angle
+from sim.task import Outcome, observe, state_from_observation
 from sim.twin import TwinWorld
 
 STEPS_TO_REST = round(P.DETUMBLE_DURATION / P.CONTROL_DT)

@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim import params as P
+from sim.geometry import wrap_angle
 from sim.initial_conditions import InitialConditions
 from sim.kinematics import end_effector, rotate
-from sim.task import state_from_observation, wrap_angle
+from sim.task import state_from_observation
 
 DEFAULT_KP = np.array([0.1, 0.1, 0.2, 0.25, 0.25, 0.25])
 """Proportional gains [1/s^2] on (x_c, y_c, q_c, q1, q2, q3)."""
