@@ -23,6 +23,7 @@ from app.viewer.panel.gui import RELEASE_NOTICE, episode_notice, plain_language
 from app.viewer.presentation import MIN_TEXT_PX
 from app.viewer.scene.bodies import GRAB_MARGIN, IMPULSE_FADE_S
 from sim import params as P
+from sim.geometry import wrap_angle
 
 pytestmark = pytest.mark.browser
 
@@ -197,10 +198,11 @@ def test_keep_my_settings_starts_the_next_episode_at_the_sliders_spin(live):
     page.get_by_role("button", name="Reset").click()
     assert wait_until(lambda: session.snapshot()["episode_id"] == episode + 1)
     assert session.generalised_state()[3][2] == pytest.approx(math.radians(8.0), abs=1e-9)
-    a0, t0 = session.snapshot()["target"]["angle"], session.snapshot()["time"]
+    before = session.snapshot()  # one snapshot per sample: the angle and the time of the same step
     time.sleep(0.5)
-    a1, t1 = session.snapshot()["target"]["angle"], session.snapshot()["time"]
-    assert (a1 - a0) / (t1 - t0) == pytest.approx(math.radians(8.0), rel=0.02)
+    after = session.snapshot()
+    turned = wrap_angle(after["target"]["angle"] - before["target"]["angle"])
+    assert turned / (after["time"] - before["time"]) == pytest.approx(math.radians(8.0), rel=0.02)
     page.get_by_text("Keep my settings on Reset").click()  # off again: Reset restores the start's spin
     page.get_by_role("button", name="Reset").click()
     assert wait_until(lambda: session.snapshot()["episode_id"] == episode + 2)
