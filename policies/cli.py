@@ -30,7 +30,7 @@ def _non_negative_int(text):
     return value
 
 
-def _tracking_gain(text):
+def tracking_gain_arg(text):
     """The controller's tracking gain from the command line: a number in [0, 1]."""
     try:
         value = float(text)
@@ -42,7 +42,7 @@ def _tracking_gain(text):
         raise argparse.ArgumentTypeError(f"{exc} (from {text!r})") from None
 
 
-def _plume_avoidance(text):
+def plume_avoidance_arg(text):
     """The allocation's plume-avoidance weight from the command line (the rule of ``Realism``)."""
     try:
         value = float(text)
@@ -141,7 +141,7 @@ def _add_train(subparsers) -> None:
     )
     train.add_argument(
         "--tracking-gain",
-        type=_tracking_gain,
+        type=tracking_gain_arg,
         default=None,
         help=TRACKING_GAIN_HELP + " (default: the preset's tracking_gain; training and its evaluations fly it)",
     )
@@ -196,11 +196,11 @@ def _add_evaluate(subparsers) -> None:
         "offsets and spot-lab (all of the lab's) in the pymunk twin",
     )
     ev.add_argument(
-        "--tracking-gain", type=_tracking_gain, default=0.0, help=TRACKING_GAIN_HELP + ", in either sim (default 0)"
+        "--tracking-gain", type=tracking_gain_arg, default=0.0, help=TRACKING_GAIN_HELP + ", in either sim (default 0)"
     )
     ev.add_argument(
         "--plume-avoidance",
-        type=_plume_avoidance,
+        type=plume_avoidance_arg,
         default=0.0,
         help=f"the twin's thruster allocation weighs against the jets whose cone can meet the target, with this "
         f"weight lambda in [0, {MAX_PLUME_AVOIDANCE:g}] (docs/realism.md, 'Plume avoidance'; default 0: off)",

@@ -12,12 +12,17 @@ effort (N, 3)`` [N, N m] (see :meth:`sim.twin.TwinWorld.act_post_capture`); for 
 * ``"random"``: the original's exploration noise around zero, N(0, (2/3)|bound|) clipped;
 * the stem of another weights file in ``policies/trained/`` (``"NAME"`` for ``NAME.pt``);
 * a path to an actor state dict (``.pt``) or a training checkpoint (its ``actor`` entry).
+
+A shipped policy's card may say how it is meant to fly (:func:`flight`): the controller's tracking
+feedback and the twin allocation's plume avoidance that its figures were measured with.
 """
 
 from __future__ import annotations
 
 import copy
+import json
 import pickle
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +32,13 @@ from policies.base import Policy
 from policies.classical import ClassicalGuidance
 from policies.d4pg.networks import Actor
 from sim import params as P
+from sim.controller import check_tracking_gain
+from sim.realism import Realism
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
 SHIPPED_WEIGHTS = TRAINED_DIR / "d4pg.pt"
+SHIPPED_NAME = SHIPPED_WEIGHTS.stem
+"""The shipped policy's name (``d4pg``), whose files keep the names they first shipped under."""
 NOISE_SIGMA = (2.0 / 3.0) * P.ACTION_BOUNDS
 """The original's exploration noise std per action [m/s^2, rad/s^2]."""
 
@@ -130,3 +139,53 @@ def load_policy(name_or_path: str | Path, seed: int | None = None) -> Policy:
     if path.suffix != ".pt" and not path.exists():
         raise ValueError(f"unknown policy {key!r}; expected one of {available_policies()} or a .pt weights file")
     return ActorPolicy(load_actor(path), path.stem)
+
+
+def card_path(name: str) -> Path:
+    """The model card JSON of shipped policy ``name`` (``model_card.json`` for ``d4pg``, else ``NAME.json``)."""
+    return TRAINED_DIR / ("model_card.json" if name == SHIPPED_NAME else f"{name}.json")
+
+
+@dataclass(frozen=True)
+class Flight:
+    """How a policy flies: the controller's tracking feedback ``tracking_gain`` k in [0, 1]
+    (:class:`sim.controller.TrackingController`) and the twin allocation's ``plume_avoidance``
+    weight lambda (``docs/realism.md``, "Plume avoidance"); both 0 is the paper's controller.
+    Bad values raise ValueError naming them."""
+
+    tracking_gain: float = 0.0
+    plume_avoidance: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "tracking_gain", check_tracking_gain(self.tracking_gain))
+        Realism("check", "", plume_avoidance=self.plume_avoidance)  # the one rule of the plume-avoidance level
+
+    @classmethod
+    def of_card(cls, card: dict, where: str) -> Flight:
+        """The ``flight`` entry of a model card (parsed JSON), the paper's controller without one;
+        ValueError naming ``where`` and the bad entry otherwise."""
+        entry = card.get("flight") if isinstance(card, dict) else None
+        if entry is None:
+            return cls()
+        try:
+            if not isinstance(entry, dict) or set(entry) - {"tracking_gain", "plume_avoidance"}:
+                raise ValueError("expected {'tracking_gain': k, 'plume_avoidance': lambda}")
+            return cls(**{k: float(v) for k, v in entry.items()})
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"model card {where} has a bad flight entry {entry!r}: {exc}") from None
+
+    def realism(self, condition: Realism) -> Realism:
+        """``condition`` as this flight flies it: with its plume avoidance where the twin's thruster
+        allocation runs (:attr:`sim.realism.Realism.thrusters_used`), else unchanged. The condition keeps
+        its name: plume avoidance is the chaser's setting, not one of the lab's imperfections."""
+        if not condition.thrusters_used or condition.plume_avoidance == self.plume_avoidance:
+            return condition
+        return condition.with_changes(name=condition.name, plume_avoidance=self.plume_avoidance)
+
+
+def flight(name: str) -> Flight:
+    """How shipped policy ``name`` is meant to fly: its card's ``flight`` entry, or the paper's
+    controller (``Flight()``) for a policy without a card or a card without one. A card with bad
+    values raises ValueError naming the card."""
+    path = card_path(name)
+    return Flight.of_card(json.loads(path.read_text(encoding="utf-8")), path.name) if path.is_file() else Flight()

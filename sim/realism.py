@@ -457,8 +457,9 @@ def configured_realism(current: Realism, bundle: str | None = None, changes: Map
     with ``changes`` to its levels (names of :data:`LEVELS`, values in their units), validated.
 
     The one rule of every live way in (the web API, the viewer's panel): ValueError naming the bad
-    bundle, setting or value, and nothing is built. A result equal to a named condition carries
-    that name (switching everything off is ``ideal`` again), any other is ``custom``."""
+    bundle, setting or value, and nothing is built. A result whose imperfections equal a named
+    condition's carries that name (switching everything off is ``ideal`` again; the plume avoidance, a
+    controller setting, may differ), any other is ``custom``."""
     base = current if bundle is None else get_realism(bundle)
     if not isinstance(base, Realism):
         raise ValueError(f"expected a realism condition, got {base!r}")
@@ -471,8 +472,13 @@ def configured_realism(current: Realism, bundle: str | None = None, changes: Map
     if not changes:
         return base
     condition = base.with_changes(**changes)
-    levels = {k: v for k, v in condition.settings().items() if k in LEVELS}
+
+    def imperfections(r: Realism) -> dict:
+        return {k: v for k, v in r.settings().items() if k in LEVELS and k != "plume_avoidance"}
+
     for named in REALISM.values():
-        if {k: v for k, v in named.settings().items() if k in LEVELS} == levels:
-            return named
+        if imperfections(named) == imperfections(condition):
+            if named.plume_avoidance == condition.plume_avoidance:
+                return named
+            return named.with_changes(name=named.name, plume_avoidance=condition.plume_avoidance)
     return condition

@@ -19,7 +19,7 @@ import numpy as np
 from app.session.limits import excerpt
 from app.session.manual import MANUAL, ManualGuidance
 from policies.base import Policy
-from policies.registry import available_policies, load_policy
+from policies.registry import Flight, available_policies, flight, load_policy
 from sim import params as P
 
 log = logging.getLogger(__name__)
@@ -53,7 +53,8 @@ class Guidance:
     cannot be loaded raises ``ValueError`` naming it.
 
     ``lab_policy``: the catalogue policy that :meth:`follow` flies in place of :data:`DEFAULT_POLICY`
-    under a lab condition (ignored when it is not in the catalogue, e.g. not shipped; None: never).
+    under a lab condition (ignored when it is not in the catalogue, e.g. not shipped; None: never),
+    as its card says it flies (:attr:`lab_flight`, :func:`policies.registry.flight`).
     """
 
     def __init__(self, initial: str = DEFAULT_POLICY, lab_policy: str | None = LAB_POLICY):
@@ -89,6 +90,10 @@ class Guidance:
             self._operator_files[self.name] = path
         self.lab_policy = lab_policy if lab_policy in self.names() and lab_policy != MANUAL else None
         """The policy :meth:`follow` swaps in under a lab condition (None: no swap)."""
+        how = flight(self.lab_policy) if self.lab_policy else Flight()
+        self.lab_flight = None if how == Flight() else how
+        """How :attr:`lab_policy` flies, where its card names a controller other than the paper's:
+        the tracking feedback and the plume avoidance (None: it flies the controller as it is set)."""
 
     def names(self) -> list[str]:
         """The catalogue: what a tab's dropdown offers and what :meth:`select` accepts."""
@@ -131,11 +136,23 @@ class Guidance:
             self.select(DEFAULT_POLICY)
             return True
         if self._lab_swapped:
+            how = self.lab_flight
+            flown = (
+                ""
+                if how is None
+                else f", with the tracking feedback k = {how.tracking_gain:g} and the plume avoidance "
+                f"λ = {how.plume_avoidance:g} its model card was measured with"
+            )
             self.notice = (
                 f"The lab condition '{condition}' is on, so '{self.lab_policy}' flies in place of "
-                f"'{DEFAULT_POLICY}'; choose '{DEFAULT_POLICY}' under Policy to fly it instead."
+                f"'{DEFAULT_POLICY}'{flown}; choose '{DEFAULT_POLICY}' under Policy to fly it instead."
             )
         return changed
+
+    @property
+    def lab_swapped(self) -> bool:
+        """:attr:`lab_policy` flies because :meth:`follow` put it in for a lab condition."""
+        return self._lab_swapped
 
     def act(self, observation: np.ndarray, apply: Callable[[np.ndarray], None]) -> np.ndarray:
         """The policy's action (6,) [m/s^2, rad/s^2] for one observation (16,), handed to

@@ -95,6 +95,8 @@ class LiveSession:
             self._world, Guidance(policy, lab_policy), EpisodeHistory(history_limit), self._events.emit
         )
         self._guidance = self._control.guidance
+        self._gain_before_lab: float | None = None
+        """The tracking gain flown before the lab policy swapped in with its own (None: not swapped in)."""
         self._starts = Starts()
         self._perturb = Perturbations(self._control, self._events.emit)
         self._view = SnapshotBuilder(self._control, self._clock, self._settings, self._starts, self._perturb.drag)
@@ -344,17 +346,40 @@ class LiveSession:
         """Switch the twin's evaluation condition live: ``bundle`` (default: the present one) with
         ``changes`` to its levels (:func:`sim.realism.configured_realism`); returns the condition flown.
         Where a lab policy ships, ``d4pg`` gives way to it when a lab condition comes on and back
-        again under ``ideal`` (:meth:`app.session.guidance.Guidance.follow`)."""
+        again under ``ideal`` (:meth:`app.session.guidance.Guidance.follow`). While it flies so, the
+        controller flies as its card says, where it does (:attr:`~app.session.guidance.Guidance.lab_flight`): its
+        tracking feedback from the swap on (the gain before comes back with ``ideal`` unless someone
+        changed it meanwhile), and its plume avoidance in every bundle chosen (unless ``changes`` set one)."""
 
         def apply():
+            guidance = self._guidance
             condition = configured_realism(self._world.realism, bundle, changes)
             # the policy first: one that cannot load changes nothing
-            swapped = self._guidance.follow(self._world.realism.name, condition.name)
+            swapped = guidance.follow(self._world.realism.name, condition.name)
+            flight = guidance.lab_flight if guidance.lab_swapped else None
+            if flight is not None and bundle is not None and "plume_avoidance" not in (changes or {}):
+                condition = flight.realism(condition)
             self._world.set_realism(condition)
-            self._changed(realism=condition.name, **({"policy": self._guidance.name} if swapped else {}))
+            gain = self._follow_lab_gain() if swapped else {}
+            self._changed(realism=condition.name, **({"policy": guidance.name} if swapped else {}), **gain)
             return condition
 
         return self._mutate(apply)
+
+    def _follow_lab_gain(self) -> dict:
+        """The tracking gain as the lab policy just swapped in (or out) wants it; the change event's entries."""
+        flight, world = self._guidance.lab_flight, self._world
+        if flight is None:
+            return {}
+        before = world.tracking_gain
+        if self._guidance.lab_swapped:
+            self._gain_before_lab = world.tracking_gain
+            world.set_tracking_gain(flight.tracking_gain)
+        elif self._gain_before_lab is not None:
+            if world.tracking_gain == flight.tracking_gain:  # nobody changed it meanwhile
+                world.set_tracking_gain(self._gain_before_lab)
+            self._gain_before_lab = None
+        return {} if world.tracking_gain == before else {"tracking_gain": world.tracking_gain}
 
     def set_tracking_gain(self, gain) -> float:
         """Fly the controller's tracking feedback ``gain`` (k in [0, 1]; 0 is the paper's controller;

@@ -90,20 +90,24 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def compare(names=POLICIES, analytic: int = 1000, twin: int = 200, seed: int = 0, log=None) -> dict:
-    """The comparison: ``{"seed", "analytic", "twin", "twin_refused", "rows"}`` with two rows per
-    policy in ``names`` (analytic, then twin)."""
+def compare(
+    names=POLICIES, analytic: int = 1000, twin: int = 200, seed: int = 0, log=None, tracking_gain: float = 0.0
+) -> dict:
+    """The comparison: ``{"seed", "analytic", "twin", "twin_refused", "rows"}`` (and ``"tracking_gain"``
+    when it is not 0) with two rows per policy in ``names`` (analytic, then twin), every policy flown by
+    the controller with tracking feedback ``tracking_gain`` (0: the original controller)."""
     starts = sample(np.random.default_rng(seed), analytic, P.get_variant(P.DEFAULT_VARIANT))
     twin_set, refused = twin_starts(starts, twin)
     rows = []
     for name in names:
         policy = load_policy(name, seed=seed)
         t0 = time.perf_counter()
-        res = run_greedy_episodes(policy, analytic, initial_conditions=starts)
+        res = run_greedy_episodes(policy, analytic, initial_conditions=starts, tracking_gain=tracking_gain)
         rows.append(row(name, "analytic", res, time.perf_counter() - t0))
         t0 = time.perf_counter()
-        res = pymunk_episodes(policy, len(twin_set), seed, initial_conditions=twin_set)
+        res = pymunk_episodes(policy, len(twin_set), seed, initial_conditions=twin_set, tracking_gain=tracking_gain)
         rows.append(row(name, "pymunk twin", res, time.perf_counter() - t0))
         if log:
             log(f"comparison {name}: done ({rows[-2]['wall_s']:.0f} s analytic, {rows[-1]['wall_s']:.0f} s twin)")
-    return {"seed": seed, "analytic": analytic, "twin": len(twin_set), "twin_refused": refused, "rows": rows}
+    gain = {"tracking_gain": tracking_gain} if tracking_gain else {}
+    return {"seed": seed, "analytic": analytic, "twin": len(twin_set), "twin_refused": refused, **gain, "rows": rows}

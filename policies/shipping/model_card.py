@@ -25,10 +25,8 @@ import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
-from policies.registry import SHIPPED_WEIGHTS, TRAINED_DIR, available_policies
+from policies.registry import SHIPPED_NAME, TRAINED_DIR, available_policies, card_path
 
-SHIPPED_NAME = SHIPPED_WEIGHTS.stem
-"""The shipped policy's name (``d4pg``), whose files keep the names they first shipped under."""
 DEFAULT_ROLE = "shipped guidance policy"
 """The card title's words on what a policy is for when its card names no ``role``."""
 NAME_PATTERN = re.compile(r"[a-z0-9][a-z0-9-]{0,31}")
@@ -58,7 +56,7 @@ class ShippedFiles:
 
     @property
     def card_json(self) -> Path:
-        return TRAINED_DIR / ("model_card.json" if self.name == SHIPPED_NAME else f"{self.name}.json")
+        return card_path(self.name)
 
     @property
     def card_markdown(self) -> Path:
@@ -303,6 +301,60 @@ def _strength(card: dict) -> list[str]:
     return lines
 
 
+def _flight(card: dict) -> list[str]:
+    """How the policy flies, where its card says (``flight``), and what its candidates were selected under."""
+    flight = card.get("flight")
+    if not flight:
+        return []
+    selection = card["selection"]
+    return [
+        *_wrapped(
+            f"Flies with the controller's tracking feedback k = {flight['tracking_gain']:g} "
+            f"(`sim.controller.TrackingController`) and the thruster allocation's plume avoidance "
+            f'λ = {flight["plume_avoidance"]:g} (`docs/realism.md`, "Plume avoidance"): every figure below is flown '
+            "that way, plume avoidance wherever the twin's thruster allocation runs, and the playground flies it so "
+            f"(`policies.registry.flight`). Its candidates were selected on {selection['episodes']} starts of seed "
+            f"{selection['seed']} under `{selection.get('realism', 'ideal')}`."
+        ),
+        "",
+    ]
+
+
+def _lab_programme(card: dict) -> list[str]:
+    """The programme and the peers under the lab condition the policy was selected under, where the card has them."""
+    ev = card["evaluation"]
+    programme, peers = ev.get("lab_experiments"), ev.get("lab_peers")
+    if not programme:
+        return []
+
+    def cell(e):
+        if e["captured"]:
+            return f"captured at {e['capture_time_s']:.1f} s, {e['post_capture_rate_deg_s']:+.2f} deg/s"
+        return f"{e['outcome']} (return {e['return']:.0f})"
+
+    condition = programme["realism"]
+    lines = [
+        f"## Under `{condition}` (pymunk twin)",
+        "",
+        f"The laboratory programme (Table 4 x 5 trials, both perturbations) under `{condition}`:",
+        "",
+        "| run | pymunk twin |",
+        "|---|---|",
+        *(f"| {e['name']} | {cell(e)} |" for e in programme["runs"]),
+        "",
+        *_wrapped(
+            f"Each policy under `{condition}` on the same seed-0 starts, flown the same way (`capturelab evaluate "
+            f"--sim pymunk --realism {condition}` with the flight's flags):"
+        ),
+        "",
+        "| policy | episodes | capture | mean return | post-capture rate mean ± std [deg/s] | outcomes |",
+        "|---|---|---|---|---|---|",
+        *(f"| `{name}` | {s['episodes']} | " + _summary_cells(s) for name, s in peers["rows"].items()),
+        "",
+    ]
+    return lines
+
+
 def _comparison(card: dict) -> list[str]:
     comparison = card.get("comparison")
     if not comparison:
@@ -462,10 +514,12 @@ def render(card: dict) -> str:
         "",
     ]
     sections = (
+        _flight,
         _training,
         _evaluation,
         _robustness,
         _lab_realism,
+        _lab_programme,
         _strength,
         _comparison,
         _seeds,

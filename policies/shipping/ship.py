@@ -3,17 +3,25 @@
     .venv/bin/python -m policies.shipping.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
         [--lab-episodes 100] [--lever-runs runs/B runs/C runs/ARM/... --lever-updates N] [--refresh-seeds]
         [--speed-runs runs/ARM_S1 ... --speed-minutes M [--refresh-speed]] [--name NAME --role TEXT]
+        [--tracking-gain K --plume-avoidance LAMBDA --select-under CONDITION --selection-episodes N]
 
 ``--name NAME`` ships another policy beside ``d4pg`` (e.g. ``d4pg-lab``, the one trained for the lab):
 ``NAME.pt`` with its card ``NAME.json`` / ``NAME.md`` and figures in ``figures-NAME/``
 (:class:`policies.shipping.model_card.ShippedFiles`); ``--role`` is the card title's words on what it is for.
 
+``--tracking-gain K`` and ``--plume-avoidance LAMBDA`` ship a policy that flies with the controller's tracking
+feedback and the twin allocation's plume avoidance (:class:`policies.registry.Flight`; the policy trained for
+the lab flies with both): every figure below is flown that way (plume avoidance where the allocation runs),
+the card's ``flight`` says so, and the playground flies the policy that way. ``--select-under CONDITION``
+(e.g. ``spot-lab``) selects on ``--selection-episodes`` seeded starts under that condition (in the twin when
+it has lab physics) in place of 1000 analytic ideal ones, and adds the twin's programme under it.
+
 1. Selection: candidates are the ``--candidates`` snapshots with the best greedy
    evaluations in the run's ``eval.csv`` and weight averages of k consecutive snapshots
    (``--windows``, ending at each of the last ``--ends`` snapshots; a snapshot is taken at
    every evaluation, i.e. every 3 min). Each is
-   evaluated on 1000 analytic episodes with :data:`SELECTION_SEED` and on the laboratory
-   programme (Table 4 x 5 trials and both perturbations) in both simulators. Candidates that
+   evaluated on 1000 analytic episodes with :data:`SELECTION_SEED` (or as ``--select-under`` says) and
+   on the laboratory programme (Table 4 x 5 trials and both perturbations) in both simulators. Candidates that
    capture every run of the programme come first, then the best capture rate, then mean return.
    The reported seeded figures use another seed, so they are not inflated by this choice (the
    programme's own results are, and the card says so).
@@ -50,6 +58,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
+import functools
 import json
 import math
 import os
@@ -61,18 +71,19 @@ from pathlib import Path
 
 import torch
 
+from policies.cli import plume_avoidance_arg, tracking_gain_arg
 from policies.d4pg.networks import Actor
 from policies.evaluation.ablation import averaging_ablation
 from policies.evaluation.comparison import POLICIES, compare
-from policies.evaluation.evaluate import evaluate, summarise
+from policies.evaluation.evaluate import evaluate, pymunk_episodes, summarise
 from policies.evaluation.experiments import run_experiments
 from policies.evaluation.rollout import run_greedy_episodes
 from policies.evaluation.strength import strength_table
-from policies.registry import TRAINED_DIR, ActorPolicy, load_actor, load_policy
+from policies.registry import TRAINED_DIR, ActorPolicy, Flight, load_actor, load_policy
 from policies.reports.aggregate import aggregate
 from policies.shipping.model_card import DEFAULT_ROLE, SHIPPED_NAME, ShippedFiles
 from policies.shipping.model_card import write as write_model_card
-from sim.realism import LAB_IMPERFECTIONS, REALISM
+from sim.realism import LAB_IMPERFECTIONS, REALISM, Realism, get_realism
 
 SELECTION_SEED = 777
 REPORT_SEED = 0
@@ -90,6 +101,11 @@ PAPER = {
     "post_capture_rate_deg_s": {"mean": -1.47, "std": 2.85},
     "source": "the 35 greedy test videos shipped with the original code, the last of its training",
 }
+
+
+def flown(condition: str, flight: Flight) -> Realism:
+    """Named condition ``condition`` as ``flight`` flies it (:meth:`policies.registry.Flight.realism`)."""
+    return flight.realism(get_realism(condition))
 
 
 def log(msg: str) -> None:
@@ -110,14 +126,19 @@ def average_actor(paths: list[Path]) -> Actor:
     return out
 
 
-def candidates(run: Path, count: int, windows: tuple[int, ...], ends: int) -> dict[str, list[Path]]:
+def candidates(
+    run: Path, count: int, windows: tuple[int, ...], ends: int, rank: Callable[[Path], tuple] | None = None
+) -> dict[str, list[Path]]:
     """Candidates as lists of snapshots to average: the ``count`` best single snapshots by the
-    run's own greedy evaluations, and the means of k consecutive snapshots for k in
-    ``windows``, ending at each of the last ``ends`` snapshots."""
-    with open(run / "eval.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    rows.sort(key=lambda r: (float(r["capture_rate"]), float(r["mean_return"])), reverse=True)
-    singles = [run / "actors" / f"actor_{int(r['updates']):08d}.pt" for r in rows[:count]]
+    run's own greedy evaluations (or by ``rank(snapshot)``, higher first, over every snapshot), and
+    the means of k consecutive snapshots for k in ``windows``, ending at each of the last ``ends`` snapshots."""
+    if rank is None:
+        with open(run / "eval.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        rows.sort(key=lambda r: (float(r["capture_rate"]), float(r["mean_return"])), reverse=True)
+        singles = [run / "actors" / f"actor_{int(r['updates']):08d}.pt" for r in rows[:count]]
+    else:
+        singles = sorted(snapshots(run), key=rank, reverse=True)[:count]
     out = {p.stem: [p] for p in singles if p.is_file()}
     snaps = snapshots(run)
     for end in range(len(snaps), max(len(snaps) - ends, 0), -1):
@@ -127,16 +148,49 @@ def candidates(run: Path, count: int, windows: tuple[int, ...], ends: int) -> di
     return out
 
 
-def select(run: Path, count: int, windows: tuple[int, ...], ends: int) -> tuple[str, Actor, list[dict]]:
-    """Evaluate every candidate on the selection set and on the laboratory programme (Table 4 x 5
-    trials and both perturbations, in both simulators); return the best (name, actor, table):
-    candidates that capture every run of the programme first, then capture rate, then return."""
+def select(
+    run: Path,
+    count: int,
+    windows: tuple[int, ...],
+    ends: int,
+    flight: Flight = Flight(),
+    under: str = "ideal",
+    episodes: int = 1000,
+    screen: int = 0,
+) -> tuple[str, Actor, list[dict]]:
+    """Evaluate every candidate, flown as ``flight``, on ``episodes`` starts of :data:`SELECTION_SEED`
+    under condition ``under`` (analytic, or in the twin for a condition with lab physics) and on the
+    laboratory programme (Table 4 x 5 trials and both perturbations) in both simulators, and in the
+    twin under ``under`` when it is not ``ideal``; return the best (name, actor, table): candidates
+    that capture every run of the programmes first, then capture rate, then return. With ``screen``
+    > 0 the single snapshots are the ``count`` best of all of them on the first ``screen`` of those
+    starts, not the run's own evaluations."""
+    condition = flown(under, flight)
+    sim = "pymunk" if condition.twin_physics else "analytic"
+    programmes = [(s, "ideal") for s in SIMS] + ([("pymunk", under)] if under != "ideal" else [])
+    k = flight.tracking_gain
+
+    def fly(policy, n: int) -> dict:
+        if sim == "analytic":
+            return summarise(run_greedy_episodes(policy, n, seed=SELECTION_SEED, realism=condition, tracking_gain=k))
+        return summarise(pymunk_episodes(policy, n, SELECTION_SEED, realism=condition, tracking_gain=k))
+
+    def screened(path: Path) -> tuple[float, float]:
+        s = fly(ActorPolicy(load_actor(path), path.stem), screen)
+        log(f"screen {path.stem}: capture {s['capture_rate']:.1%} return {s['mean_return']:.1f}")
+        return s["capture_rate"], s["mean_return"]
+
     table, actors = [], {}
-    for name, paths in candidates(run, count, windows, ends).items():
+    for name, paths in candidates(run, count, windows, ends, functools.cache(screened) if screen else None).items():
         actors[name] = average_actor(paths)
         policy = ActorPolicy(actors[name], name)
-        s = summarise(run_greedy_episodes(policy, 1000, seed=SELECTION_SEED))
-        missed = [f"{sim} {e['name']}" for sim in SIMS for e in run_experiments(policy, sim) if not e["captured"]]
+        s = fly(policy, episodes)
+        missed = [
+            f"{in_sim} {e['name']}" + ("" if programme == "ideal" else f" under {programme}")
+            for in_sim, programme in programmes
+            for e in run_experiments(policy, in_sim, realism=flown(programme, flight), tracking_gain=k)
+            if not e["captured"]
+        ]
         table.append(
             {
                 "candidate": name,
@@ -151,13 +205,15 @@ def select(run: Path, count: int, windows: tuple[int, ...], ends: int) -> tuple[
     return best["candidate"], actors[best["candidate"]], table
 
 
-def lab_robustness(policy: str, episodes: int) -> dict:
-    """The shipped ``policy`` in the twin under each of :data:`LAB_CONDITIONS`: ``episodes`` greedy
-    episodes each from the seed-0 starts (the cells of ``bench/lab_realism.py table``)."""
+def lab_robustness(policy: str, episodes: int, flight: Flight = Flight(), conditions=LAB_CONDITIONS) -> dict:
+    """``policy`` in the twin under each of ``conditions`` (by name), flown as ``flight``: ``episodes``
+    greedy episodes each from the seed-0 starts (the cells of ``bench/lab_realism.py table``)."""
     out = {}
-    for name in LAB_CONDITIONS:
-        out[name] = evaluate(policy, episodes, REPORT_SEED, "pymunk", realism=name)
-        log(f"pymunk {episodes} under {name}: capture {out[name]['capture_rate']:.1%}")
+    for name in conditions:
+        out[name] = evaluate(
+            policy, episodes, REPORT_SEED, "pymunk", realism=flown(name, flight), tracking_gain=flight.tracking_gain
+        )
+        log(f"pymunk {episodes} {policy} under {name}: capture {out[name]['capture_rate']:.1%}")
     return out
 
 
@@ -223,6 +279,34 @@ def parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--role", default=DEFAULT_ROLE, help="what the policy is for, in the card's title (a few words)"
     )
+    parser.add_argument(
+        "--tracking-gain",
+        type=tracking_gain_arg,
+        default=0.0,
+        help="the controller's tracking feedback k in [0, 1] that the policy flies with (default 0: the paper's)",
+    )
+    parser.add_argument(
+        "--plume-avoidance",
+        type=plume_avoidance_arg,
+        default=0.0,
+        help="the twin allocation's plume-avoidance weight lambda the policy flies with (default 0: off)",
+    )
+    parser.add_argument(
+        "--select-under",
+        choices=sorted(REALISM),
+        default="ideal",
+        help="the condition the candidates are selected under (default ideal; e.g. spot-lab for the lab's policy)",
+    )
+    parser.add_argument(
+        "--selection-episodes", type=int, default=1000, help="seeded starts per candidate in the selection"
+    )
+    parser.add_argument(
+        "--screen-episodes",
+        type=int,
+        default=0,
+        help="rank every snapshot on this many of the selection's starts to pick the single candidates "
+        "(default 0: by the run's own evaluations)",
+    )
     parser.add_argument("--candidates", type=int, default=4)
     parser.add_argument("--pymunk-episodes", type=int, default=300)
     parser.add_argument("--lab-episodes", type=int, default=100, help="twin episodes per lab imperfection")
@@ -254,25 +338,29 @@ def parser() -> argparse.ArgumentParser:
     return parser
 
 
-def evaluate_shipped(files: ShippedFiles, pymunk_episodes: int, lab_episodes: int) -> tuple[dict, dict]:
-    """Step 2 on the shipped weights of ``files.name``: the card's ``evaluation`` section and its
-    learned-vs-classical ``comparison``."""
-    name = files.name
-    analytic = evaluate(name, 1000, REPORT_SEED, "analytic")
+def evaluate_shipped(
+    files: ShippedFiles, pymunk_episodes: int, lab_episodes: int, flight: Flight = Flight(), under: str = "ideal"
+) -> tuple[dict, dict]:
+    """Step 2 on the shipped weights of ``files.name``, flown as ``flight``: the card's ``evaluation``
+    section and its learned-vs-classical ``comparison``; for a policy selected under a lab condition
+    ``under``, also the programme in the twin under it (``lab_experiments``) and every peer under it
+    (``lab_peers``)."""
+    name, k = files.name, flight.tracking_gain
+    analytic = evaluate(name, 1000, REPORT_SEED, "analytic", tracking_gain=k)
     log(f"analytic 1000: capture {analytic['capture_rate']:.1%}")
-    guard = evaluate(name, GUARD_EPISODES, REPORT_SEED, "analytic")
+    guard = evaluate(name, GUARD_EPISODES, REPORT_SEED, "analytic", tracking_gain=k)
     experiments = {}
     for sim in SIMS:
         figures = files.figures if sim == "pymunk" else Path("out") / "experiments" / name
-        experiments[sim] = run_experiments(load_policy(name), sim, figures, log)
+        experiments[sim] = run_experiments(load_policy(name), sim, figures, log, tracking_gain=k)
         for e in experiments[sim]:
             if "figure" in e:
                 e["figure"] = str(Path(e["figure"]).relative_to(TRAINED_DIR)) if sim == "pymunk" else e["figure"]
-    pymunk = evaluate(name, pymunk_episodes, REPORT_SEED, "pymunk", log)
+    pymunk = evaluate(name, pymunk_episodes, REPORT_SEED, "pymunk", log, tracking_gain=k)
     log(f"pymunk {pymunk_episodes}: capture {pymunk['capture_rate']:.1%}")
     robustness = {}
     for condition in ROBUSTNESS:
-        robustness[condition] = evaluate(name, 1000, REPORT_SEED, "analytic", realism=condition)
+        robustness[condition] = evaluate(name, 1000, REPORT_SEED, "analytic", realism=condition, tracking_gain=k)
         log(f"analytic 1000 under {condition}: capture {robustness[condition]['capture_rate']:.1%}")
     evaluation = {
         "analytic": analytic,
@@ -280,13 +368,22 @@ def evaluate_shipped(files: ShippedFiles, pymunk_episodes: int, lab_episodes: in
         "pymunk": pymunk,
         "experiments": experiments,
         "robustness": robustness,
-        "lab_realism": lab_robustness(name, lab_episodes),
+        "lab_realism": lab_robustness(name, lab_episodes, flight),
     }
     peers = (name, *(p for p in POLICIES if p != name))  # the shipped one first, then d4pg and the baselines
+    if under != "ideal":
+        runs = run_experiments(load_policy(name), "pymunk", log=log, realism=flown(under, flight), tracking_gain=k)
+        evaluation["lab_experiments"] = {"realism": under, "runs": runs}
+        evaluation["lab_peers"] = {
+            "realism": under,
+            "rows": {p: lab_robustness(p, pymunk_episodes, flight, (under,))[under] for p in peers if p != "zero"},
+        }
     evaluation["strength"] = {
-        p: strength_table(load_policy(p), STRENGTH_EPISODES, REPORT_SEED, log=log) for p in peers if p != "zero"
+        p: strength_table(load_policy(p), STRENGTH_EPISODES, REPORT_SEED, tracking_gain=k, log=log)
+        for p in peers
+        if p != "zero"
     }
-    return evaluation, compare(peers, log=log)
+    return evaluation, compare(peers, log=log, tracking_gain=k)
 
 
 def training_record(run: Path, table: list[dict], chosen: str) -> dict:
@@ -308,9 +405,15 @@ def training_record(run: Path, table: list[dict], chosen: str) -> dict:
     }
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    """``python -m policies.shipping.ship`` with ``argv`` (default: the process's arguments); a bad
+    command line exits with status 2 naming the bad value, nothing written."""
     cli = parser()
-    args = cli.parse_args()
+    args = cli.parse_args(argv)
+    if args.selection_episodes < 1:
+        cli.error(f"--selection-episodes must be >= 1, got {args.selection_episodes}")
+    if args.screen_episodes < 0:
+        cli.error(f"--screen-episodes must be >= 0, got {args.screen_episodes}")
     if args.lever_runs and (args.lever_updates is None or args.lever_updates < 1):
         cli.error(f"--lever-runs needs --lever-updates N with N >= 1, got {args.lever_updates}")
     speed_minutes = args.speed_minutes
@@ -332,11 +435,15 @@ def main() -> int:
         return refresh(files, run, lambda: seeds_and_ablations([run, *seed_runs], lever_runs, args.lever_updates))
 
     windows = tuple(int(k) for k in args.windows.split(","))
-    chosen, actor, table = select(run, args.candidates, windows, args.ends)
+    flight = Flight(args.tracking_gain, args.plume_avoidance)
+    under, episodes = args.select_under, args.selection_episodes
+    chosen, actor, table = select(
+        run, args.candidates, windows, args.ends, flight, under, episodes, args.screen_episodes
+    )
     log(f"chosen {chosen}")
     TRAINED_DIR.mkdir(exist_ok=True)
     torch.save(actor.state_dict(), files.weights)
-    evaluation, comparison = evaluate_shipped(files, args.pymunk_episodes, args.lab_episodes)
+    evaluation, comparison = evaluate_shipped(files, args.pymunk_episodes, args.lab_episodes, flight, under)
     config = json.loads((run / "config.json").read_text())
     card = {
         "policy": files.name,
@@ -349,7 +456,14 @@ def main() -> int:
         "chosen_snapshots": next(r["snapshots"] for r in table if r["candidate"] == chosen),
         "training": training_record(run, table, chosen),
         "machine": machine(),
-        "selection": {"seed": SELECTION_SEED, "episodes": 1000, "candidates": table},
+        **({} if flight == Flight() else {"flight": dataclasses.asdict(flight)}),
+        "selection": {
+            "seed": SELECTION_SEED,
+            "episodes": episodes,
+            "realism": under,
+            **({"screen_episodes": args.screen_episodes} if args.screen_episodes else {}),
+            "candidates": table,
+        },
         "evaluation": evaluation,
         "comparison": comparison,
         **seeds_and_ablations([run, *seed_runs], lever_runs, args.lever_updates),

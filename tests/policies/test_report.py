@@ -5,11 +5,10 @@ from __future__ import annotations
 import csv
 import json
 import shutil
-import subprocess
-import sys
 
 import pytest
 import torch
+from support.shipping import ship_exit
 
 from app.cli import main
 from policies.d4pg.presets import get_preset
@@ -153,19 +152,16 @@ def test_the_model_card_shows_the_learning_speed_arms_at_equal_wall_time(tmp_pat
     assert f"| {label} | 1 | 50.0 % |" in text and f"IQM of the final capture rate, {label}, 2 seeds: 50.0 %" in text
 
 
-@pytest.mark.slow
-def test_learning_speed_runs_need_their_minutes_and_refresh_only_the_shipped_runs_card(tmp_path):
+def test_learning_speed_runs_need_their_minutes_and_refresh_only_the_shipped_runs_card(tmp_path, capsys):
     card = CARD_JSON.read_bytes()
-    command = [sys.executable, "-m", "policies.shipping.ship", "--run", str(tmp_path), "--refresh-speed"]
+    command = ["--run", str(tmp_path), "--refresh-speed"]
     for budget, says in (([], "got None"), (["--speed-minutes", "0"], "got 0.0"), (["--speed-minutes", "nan"], "nan")):
-        done = subprocess.run([*command, "--speed-runs", str(tmp_path), *budget], capture_output=True, text=True)
-        assert done.returncode == 2 and "--speed-runs needs --speed-minutes" in done.stderr and says in done.stderr
-    done = subprocess.run(command, capture_output=True, text=True)
-    assert done.returncode == 2 and "--refresh-speed needs --speed-runs" in done.stderr
-    done = subprocess.run(
-        [*command, "--speed-runs", str(tmp_path), "--speed-minutes", "30"], capture_output=True, text=True
-    )
-    assert done.returncode == 2 and "is not the shipped card's run" in done.stderr
+        assert ship_exit([*command, "--speed-runs", str(tmp_path), *budget], capsys) == 2
+        err = capsys.readouterr().err
+        assert "--speed-runs needs --speed-minutes" in err and says in err
+    assert ship_exit(command, capsys) == 2 and "--refresh-speed needs --speed-runs" in capsys.readouterr().err
+    assert ship_exit([*command, "--speed-runs", str(tmp_path), "--speed-minutes", "30"], capsys) == 2
+    assert "is not the shipped card's run" in capsys.readouterr().err
     assert CARD_JSON.read_bytes() == card
 
 

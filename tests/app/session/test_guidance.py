@@ -8,7 +8,7 @@ import torch
 from app.session.guidance import FALLBACK_POLICY, LAB_POLICY, Guidance
 from app.session.live import LiveSession
 from policies.d4pg.networks import Actor
-from policies.registry import available_policies
+from policies.registry import available_policies, flight
 from sim.twin import TwinWorld
 
 
@@ -47,7 +47,9 @@ def test_a_lab_condition_swaps_d4pg_for_the_lab_policy_and_ideal_swaps_it_back()
     session = LiveSession("d4pg", initial_condition="ic1", lab_policy="classical")
     events = []
     session.subscribe(events.append)
+    session.set_tracking_gain(0.3)
     assert session.set_realism("spot-lab").name == "spot-lab"
+    assert session.tracking_gain == 0.3  # classical's card names no flight: the controller stays as set
     snap = session.snapshot()
     assert snap["policy"] == "classical" and "'spot-lab' is on" in snap["policy_notice"]
     assert "'classical' flies in place of 'd4pg'" in snap["policy_notice"]
@@ -75,3 +77,32 @@ def test_the_shipped_lab_policy_is_the_default_swap_exactly_when_it_ships():
     shipped = LAB_POLICY in available_policies()
     session.set_realism("spot-lab")
     assert session.snapshot()["policy"] == (LAB_POLICY if shipped else "d4pg")
+
+
+def test_the_shipped_lab_policy_flies_as_its_card_says_and_ideal_gives_the_gain_back():
+    how = flight(LAB_POLICY)
+    assert how.tracking_gain > 0 and how.plume_avoidance > 0  # the lab's policy flies with both
+    session = LiveSession("d4pg", initial_condition="ic1")
+    events = []
+    session.subscribe(events.append)
+    session.set_tracking_gain(0.2)
+    session.set_realism("spot-lab")
+    snap = session.snapshot()
+    assert snap["policy"] == LAB_POLICY and f"k = {how.tracking_gain:g}" in snap["policy_notice"]
+    assert f"λ = {how.plume_avoidance:g}" in snap["policy_notice"]
+    assert (session.realism.name, session.realism.plume_avoidance) == ("spot-lab", how.plume_avoidance)
+    assert session.tracking_gain == how.tracking_gain
+    changes = {"realism": "spot-lab", "policy": LAB_POLICY, "tracking_gain": how.tracking_gain}
+    assert {"type": "settings", "changes": changes} in events
+    session.set_realism("plume")  # another bundle while it flies: flown the same way
+    assert (session.realism.name, session.realism.plume_avoidance) == ("plume", how.plume_avoidance)
+    session.set_realism(changes={"plume_avoidance": 0.0})  # set by hand: kept
+    assert session.realism.plume_avoidance == 0.0
+    session.set_realism("ideal")
+    assert session.snapshot()["policy"] == "d4pg" and session.tracking_gain == 0.2
+    assert session.realism.plume_avoidance == 0.0
+    # A gain changed by hand while the lab policy flew stays when ideal comes back.
+    session.set_realism("spot-lab")
+    session.set_tracking_gain(0.8)
+    session.set_realism("ideal")
+    assert session.tracking_gain == 0.8

@@ -109,7 +109,8 @@ def test_plume_avoidance_is_set_live_and_reaches_the_allocation(world):
     url = f"{world.url}/api/realism"
     reply = httpx.post(url, json={"bundle": "plume", "settings": {"plume_avoidance": 1.0}}, headers=GOOD, timeout=30)
     assert reply.status_code == 200
-    assert (reply.json()["realism"]["name"], reply.json()["realism"]["plume_avoidance"]) == ("custom", 1.0)
+    # plume avoidance is the chaser's setting, not an imperfection: the condition keeps its name
+    assert (reply.json()["realism"]["name"], reply.json()["realism"]["plume_avoidance"]) == ("plume", 1.0)
     with world.session.lock:
         assert world.session._world.lab.allocator.avoidance == 1.0  # the physics allocates with it now
     assert httpx.get(url, timeout=30).json()["realism"]["plume_avoidance"] == 1.0
