@@ -3,7 +3,8 @@
     .venv/bin/python -m policies.shipping.ship --run runs/NAME [--seed-runs runs/B runs/C] [--pymunk-episodes 300]
         [--lab-episodes 100] [--lever-runs runs/B runs/C runs/ARM/... --lever-updates N] [--refresh-seeds]
         [--speed-runs runs/ARM_S1 ... --speed-minutes M [--refresh-speed]] [--name NAME --role TEXT]
-        [--tracking-gain K --plume-avoidance LAMBDA --select-under CONDITION --selection-episodes N]
+        [--tracking-gain K --plume-avoidance LAMBDA --select-under CONDITION --selection-episodes N
+         --screen-episodes M]
 
 ``--name NAME`` ships another policy beside ``d4pg`` (e.g. ``d4pg-lab``, the one trained for the lab):
 ``NAME.pt`` with its card ``NAME.json`` / ``NAME.md`` and figures in ``figures-NAME/``
@@ -14,7 +15,9 @@ feedback and the twin allocation's plume avoidance (:class:`policies.registry.Fl
 the lab flies with both): every figure below is flown that way (plume avoidance where the allocation runs),
 the card's ``flight`` says so, and the playground flies the policy that way. ``--select-under CONDITION``
 (e.g. ``spot-lab``) selects on ``--selection-episodes`` seeded starts under that condition (in the twin when
-it has lab physics) in place of 1000 analytic ideal ones, and adds the twin's programme under it.
+it has lab physics) in place of 1000 analytic ideal ones, and adds the twin's programme under it;
+``--screen-episodes M`` ranks every snapshot on the first M of those starts to pick the single candidates
+(the run's own evaluations are of the ideal model).
 
 1. Selection: candidates are the ``--candidates`` snapshots with the best greedy
    evaluations in the run's ``eval.csv`` and weight averages of k consecutive snapshots
