@@ -114,7 +114,8 @@ def sweep_trials(sweep: Path) -> tuple[dict, list[dict]]:
 
 def run_trials(runs: list[Path]) -> tuple[dict, list[dict]]:
     """Separately trained run folders as the trials of one comparison: each run's point is its
-    preset's name and the fields it changed from that named preset (its ``config.json``)."""
+    preset's name, the fields it changed from that named preset and, for a run whose rollout
+    workers were Ray actors, their number ``actors`` (its ``config.json``)."""
     from policies.d4pg.presets import get_preset
 
     trials, names, minutes = [], set(), []
@@ -126,7 +127,9 @@ def run_trials(runs: list[Path]) -> tuple[dict, list[dict]]:
         preset = config["preset"]
         named = get_preset(preset["name"]).as_dict()
         changed = {k: v for k, v in preset.items() if k != "name" and _plain(named.get(k)) != _plain(v)}
-        trials.append({"point": {"preset": preset["name"], **changed}, "seed": config["seed"], "dir": run})
+        workers = {"actors": config["actors"]} if config.get("actors") else {}
+        point = {"preset": preset["name"], **changed, **workers}
+        trials.append({"point": point, "seed": config["seed"], "dir": run})
         names.add(preset["name"])
         if (run / "eval.csv").is_file():
             minutes.append(float(read_csv(run / "eval.csv")["wall_time"][-1]) / 60)

@@ -20,9 +20,9 @@ from policies.shipping.ship import learning_speed, seed_table
 from policies.training.trainer import EVAL_COLUMNS, Trainer
 
 
-def _run(folder, preset, seed, captures, minutes_per_eval=3.0):
+def _run(folder, preset, seed, captures, minutes_per_eval=3.0, actors=0):
     folder.mkdir(parents=True)
-    (folder / "config.json").write_text(json.dumps({"preset": preset, "seed": seed, "threads": 1}))
+    (folder / "config.json").write_text(json.dumps({"preset": preset, "seed": seed, "threads": 1, "actors": actors}))
     with open(folder / "eval.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(EVAL_COLUMNS)
@@ -44,14 +44,16 @@ def test_several_runs_are_grouped_by_preset_and_changed_fields(tmp_path, capsys)
     finals = [0.90, 0.95, 0.80, 0.99]
     runs = [_run(tmp_path / f"v2_s{i}", v2, i, [0.1, 0.5, f]) for i, f in enumerate(finals, 1)]
     ablation = _run(tmp_path / "no_avg", {**v2, "actor_average_tau": 0.0}, 1, [0.2, 0.6, 0.7])
+    on_ray = _run(tmp_path / "ray_s1", v2, 1, [0.3, 0.6, 0.85], actors=1)  # same preset, a Ray worker collecting
 
-    assert main(["report", *map(str, runs), str(ablation), "--out", str(tmp_path / "agg")]) == 0
+    assert main(["report", *map(str, runs), str(ablation), str(on_ray), "--out", str(tmp_path / "agg")]) == 0
     out = capsys.readouterr().out
     assert "preset=v2, actor_average_tau=0.0: seed 1: 70.0%" in out
+    assert "preset=v2, actors=1: seed 1: 85.0%" in out
     assert (tmp_path / "agg" / "sweep_final_capture.png").stat().st_size > 0
     report = json.loads((tmp_path / "agg" / "sweep_report.json").read_text())
     points = {p["label"]: p for p in report["points"]}
-    assert set(points) == {"preset=v2", "preset=v2, actor_average_tau=0.0"}
+    assert set(points) == {"preset=v2", "preset=v2, actor_average_tau=0.0", "preset=v2, actors=1"}
     main_point = points["preset=v2"]
     assert main_point["final_capture_rate"] == {str(i): f for i, f in enumerate(finals, 1)}
     assert main_point["iqm"] == pytest.approx(float(iqm(finals)))
