@@ -26,10 +26,11 @@ import uvicorn
 from app.access.token import ControlToken
 from app.export.recording import EpisodeRecorder
 from app.lessons.classwide import ClassLesson
-from app.session.ladder import class_leaderboard
+from app.session.ladder import SharedLeaderboard
 from app.session.limits import MAX_BODY_BYTES
 from app.session.live import LiveSession
 from app.session.worlds import MAX_WORLDS, WORLD_IDLE_S, WORLDS_PER_CLIENT, World, WorldRegistry
+from app.viewer.panel.school import REFRESH_S as SCHOOL_REFRESH_S
 from app.viewer.playground import Playground
 from app.web import create_app
 from app.web.broadcast import Broadcaster
@@ -46,6 +47,10 @@ GRACEFUL_SHUTDOWN_S = 3.0
 START_TIMEOUT_S = 20.0
 WORLD_RENDER_RATE = 24.0
 """Scene redraws per second of a private world's viewer while a tab shows it [Hz] (none while none does)."""
+WORLD_PANEL_RATE = 2.5
+"""Panel refreshes per second of a private world's viewer [Hz]: one refresh (readouts, controls,
+plots, school) costs its server about as much as two redraws of the scene, and a student reading
+their own numbers needs them less often than the projector's audience needs the scene to move."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +137,8 @@ class PlaygroundServer:
             idle_s=options.world_idle,
         )
         """The private worlds beside the class world (:mod:`app.session.worlds`)."""
+        self._class_ladder = SharedLeaderboard(self.worlds, max_age_s=SCHOOL_REFRESH_S)
+        """The class leaderboard per rung every School tab shows (every private world's best, freed worlds included)."""
         self.lessons = ClassLesson(self.session, self.worlds)
         """The class world's lesson, which leads every private world's (:mod:`app.lessons.classwide`)."""
         self.viewer: Playground | None = None
@@ -213,6 +220,7 @@ class PlaygroundServer:
             world.session,
             relay_key=relay_key,
             render_rate=WORLD_RENDER_RATE,
+            panel_rate=WORLD_PANEL_RATE,
             draw_unwatched=False,
             lessons=self.lessons.runner_of(world),
             class_ladder=self._class_ladder,
@@ -228,10 +236,6 @@ class PlaygroundServer:
         viewer.server.on_client_disconnect(detached)
         viewer.start()
         return WorldView(viewer.port, relay_key, viewer.guard, viewer.lessons, viewer.stop, viewer.gui.listeners)
-
-    def _class_ladder(self) -> dict:
-        """The class leaderboard per rung (every private world's best, freed worlds included)."""
-        return class_leaderboard(self.worlds)
 
     # ----------------------------------------------------------------------------------
     def start(self) -> PlaygroundServer:

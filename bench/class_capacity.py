@@ -26,7 +26,11 @@ Goals (on the machine it runs on): every world's median real-time factor >= 0.98
 0.95, >= 20 scene updates/s per client, key -> command <= 250 ms median. The largest N that
 holds them is printed last.
 
-    .venv/bin/python -m bench.class_capacity [--worlds 1 5 10 20 30] [--seconds 6] [--server-cpu 0]
+On a shared VM one window can land on a busy spell of the host (a whole case then falls to a
+fraction of its scene updates), so ``--repeats R`` measures each N R times, each with a fresh
+server, and prints the median of every figure over them; the goals are judged on those medians.
+
+    .venv/bin/python -m bench.class_capacity [--worlds 1 5 10 20 30] [--seconds 6] [--repeats 3] [--server-cpu 0]
 """
 
 from __future__ import annotations
@@ -203,6 +207,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--worlds", type=int, nargs="+", default=[1, 5, 10, 20, 30])
     parser.add_argument("--seconds", type=float, default=6.0, help="measurement window per case [s]")
+    parser.add_argument("--repeats", type=int, default=1, help="measurements of each N, medians printed")
     parser.add_argument("--keys", type=int, default=3, help="private worlds whose key latency is measured")
     parser.add_argument("--policy", default="d4pg", help="policy every world flies (d4pg: the shipped one)")
     parser.add_argument(
@@ -223,8 +228,11 @@ def main() -> None:
         f"{'MB/world idle':>13} {'watched':>7} | goals"
     )
     best = 0
+    if args.repeats < 1:
+        parser.error(f"--repeats must be at least 1, got {args.repeats}")
     for n in args.worlds:
-        r = measure(n, args.seconds, args.keys, args.policy, client_cpus)
+        runs = [measure(n, args.seconds, args.keys, args.policy, client_cpus) for _ in range(args.repeats)]
+        r = {key: statistics.median(run[key] for run in runs) for key in runs[0]}
         ok = holds(r)
         best = n if ok else best
         print(

@@ -9,6 +9,8 @@ rung's start: a named start by its name, an explicit one by its fields.
 from __future__ import annotations
 
 import math
+import threading
+import time
 from dataclasses import dataclass
 
 from app.session.limits import EASY_START, EASY_START_FIELDS
@@ -159,3 +161,23 @@ def class_leaderboard(registry) -> dict[str, list[dict]]:
         ]
         for name, entries in board.items()
     }
+
+
+class SharedLeaderboard:
+    """:func:`class_leaderboard` of ``registry`` for every world's School tab, computed at most once
+    every ``max_age_s`` [s] whoever asks (one pass over every world's history serves them all,
+    where each tab's own pass made N worlds' refreshes cost N^2 history reads). Readers get the
+    same dict: they must not change it."""
+
+    def __init__(self, registry, max_age_s: float = 1.0):
+        self.registry, self.max_age_s = registry, max_age_s
+        self._lock = threading.Lock()
+        self._board: dict[str, list[dict]] | None = None
+        self._at = 0.0
+
+    def __call__(self) -> dict[str, list[dict]]:
+        with self._lock:
+            now = time.monotonic()
+            if self._board is None or now - self._at >= self.max_age_s:
+                self._board, self._at = class_leaderboard(self.registry), now
+            return self._board

@@ -44,14 +44,15 @@ from app.viewer.scene.camera import canvas_aspect, clamp_platform_to_table, clam
 from app.viewer.scene.ghost import GhostScene
 from app.viewer.scene.lab import ThrusterJets
 from app.viewer.scene.manual import ManualHandle
-from sim.kinematics import body_positions, end_effector
+from sim.kinematics import body_positions
 
 log = logging.getLogger(__name__)
 
 RENDER_RATE = 45.0
 """Scene redraws per second [Hz] (viser sends at most 60 message batches per second)."""
 PANEL_RATE = 5.0
-"""Readout, control and plot refreshes per second [Hz]."""
+"""Readout, control and plot refreshes per second [Hz] (the class world's; a private world's is
+``app.server.WORLD_PANEL_RATE``)."""
 PANEL_WIDTH = 420
 """Width of the docked control panel [px]; the scene's canvas is the rest of the window."""
 ASSEMBLY_OF = {"chaser": "chaser", "link1": "chaser", "link2": "chaser", "link3": "chaser", "target": "target"}
@@ -68,7 +69,7 @@ class Playground:
     ``announce_roles``: tell each tab whether it steers or watches (classroom mode).
     ``present``: every new tab starts in presentation mode (:mod:`app.viewer.presentation`).
     ``first_tab_starts``: the world waits, paused at the first episode's t = 0, until the first tab
-    connects (nobody opens the page on a result already over). ``port`` is the bound port. ``render_rate``: scene redraws per second; ``draw_unwatched``:
+    connects (nobody opens the page on a result already over). ``port`` is the bound port. ``render_rate``: scene redraws per second; ``panel_rate``: panel refreshes per second; ``draw_unwatched``:
     redraw while no tab is connected (a private world's viewer does not: nobody would see it).
     :attr:`follow`, when set, gives the world to show instead of the session's (a spotlight).
     ``lessons``: the lesson runner its Learn tab shows (a class lesson's, see :mod:`app.lessons.classwide`);
@@ -83,12 +84,13 @@ class Playground:
         announce_roles: bool = False,
         present: bool = False,
         render_rate: float = RENDER_RATE,
+        panel_rate: float = PANEL_RATE,
         draw_unwatched: bool = True,
         first_tab_starts: bool = False,
         lessons: LessonRunner | None = None,
         class_ladder: Callable[[], dict] | None = None,
     ):
-        self.render_rate, self.draw_unwatched = render_rate, draw_unwatched
+        self.render_rate, self.panel_rate, self.draw_unwatched = render_rate, panel_rate, draw_unwatched
         self.follow: Callable[[], tuple[str, LiveSession] | None] | None = None
         """A callable giving the world to show instead of the session, as (its label, its session), or
         None: the scene draws its frames, the status line and the overlay its figures, naming it."""
@@ -225,7 +227,7 @@ class Playground:
             )
 
     def _render_loop(self) -> None:
-        period, panel_every = 1.0 / self.render_rate, max(1, round(self.render_rate / PANEL_RATE))
+        period, panel_every = 1.0 / self.render_rate, max(1, round(self.render_rate / self.panel_rate))
         k = 0
         next_time = time.monotonic()
         while not self._stop.is_set():
@@ -239,7 +241,7 @@ class Playground:
                 frame = replayed or shown.frame()
                 # One message batch per frame: each batch wakes viser's event loop once, the GUI's included.
                 with self.server.atomic():
-                    self.handle.update(end_effector(frame.q[None])[0])  # follows the manual guidance's own state
+                    self.handle.update(frame.q)  # follows the manual guidance's own state
                     if not self.scene.unchanged(frame):  # a paused or finished world is drawn once
                         self.scene.update(frame)
                         self.ghost.update(None if replayed else shown.ghost_frame())

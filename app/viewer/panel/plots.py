@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections import deque
 
 import numpy as np
@@ -19,6 +20,10 @@ from app.viewer.scrubber import ScrubberPanel
 
 PLOT_WINDOW = 400
 """Control steps kept in the live plots (80 s of simulated time)."""
+PLOT_REFRESH_S = 0.5
+"""Shortest wall time between two redraws of the live plots [s]: each redraw sends every plot's
+whole window (up to 400 rows of 4 or 5 float64 columns each, about 45 kB), the panel's largest
+message, where a control step adds one row."""
 REPLAY_CURSOR = "replay instant"
 """Legend of the plots' cursor: the instant a replay shows (empty in the live plots)."""
 
@@ -76,6 +81,7 @@ class PlotsPanel:
         self.series = {name: RollingSeries(PLOTS[name]) for name in ("rates", "momentum", "distance")}
         self._episode: int | None = None
         self._dirty = False
+        self._drawn_at = -math.inf
         self.plots = {
             "rates": _plot(
                 gui,
@@ -113,11 +119,14 @@ class PlotsPanel:
         self._dirty = True
 
     def refresh(self, replay: ScrubberPanel) -> None:
-        """Draw the replay ``replay`` shows, or the live series once they changed."""
+        """Draw the replay ``replay`` shows, or the live series once they changed (at most every
+        :data:`PLOT_REFRESH_S`)."""
         if replay.scrubber.active:
             replay.draw_plots(self.plots)
             self._dirty = True  # the live plots come back after the replay
-        elif self._dirty:
-            self._dirty = False
+            return
+        now = time.monotonic()
+        if self._dirty and now - self._drawn_at >= PLOT_REFRESH_S:
+            self._dirty, self._drawn_at = False, now
             for name, handle in self.plots.items():
                 handle.data = self.series[name].data()

@@ -11,6 +11,7 @@ import numpy as np
 import viser
 
 from app.viewer.scene.bodies import MARKER_Z
+from sim.kinematics import end_effector
 
 HANDLE_NAME = "/manual/handle"
 HANDLE_RADIUS = 0.04
@@ -41,11 +42,15 @@ class ManualHandle:
             if event.phase == "start" and event.client is not None:
                 event.client.add_notification("Not applied", str(exc), auto_close_seconds=5.0, color="red")
 
-    def update(self, end_effector: np.ndarray) -> None:
-        """Draw the handle (``end_effector`` (2,) [m]: where it sits without a goal)."""
+    def update(self, q: np.ndarray) -> None:
+        """Draw the handle for the chaser at ``q`` (6,) [m, rad]: at the goal while one is set, else
+        at the end-effector. While ``manual`` does not fly the hidden handle is left where it was
+        (it is placed again when it shows), so a world flown by a policy pays nothing for it."""
         state = self.session.manual.state()
         visible = state["active"]
-        point = np.array(state["goal"]) if state["goal"] is not None else np.asarray(end_effector, dtype=float)
+        if not visible and self._drawn is not None and not self._drawn[0]:
+            return
+        point = np.array(state["goal"]) if state["goal"] is not None else end_effector(q[None])[0]
         if (
             self._drawn is not None
             and self._drawn[0] == visible
