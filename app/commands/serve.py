@@ -4,11 +4,18 @@ The URL is printed once the page is served. Ctrl-C (SIGINT) or SIGTERM stops the
 the servers, and the process exits 0 with every recording complete. A setting that cannot
 work (an unknown policy or a file that is not weights, a busy port, an unusable folder)
 is one line on stderr naming it, and exit status 2.
+
+The server runs on one CPU (``--cpu``; the lowest it may run on unless told): every world is a
+thread of one interpreter, and spread over several cores those threads hand the interpreter's
+lock back and forth between them, which costs more than the other cores give (README, *A class
+of students*). ``--cpu all`` leaves it to the operating system.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import signal
 import socket
 import sys
@@ -61,6 +68,62 @@ def seconds(value: str) -> float:
     if not 0 < t < float("inf"):
         raise argparse.ArgumentTypeError(f"{value!r} is not a time in seconds > 0")
     return t
+
+
+ALL_CPUS = "all"
+"""``--cpu all``: leave the server's threads to the operating system."""
+
+
+def cpu_choice(value: str) -> int | str:
+    """``--cpu``'s argparse type: a CPU number (0, 1, ...) or ``all``."""
+    if value == ALL_CPUS:
+        return ALL_CPUS
+    try:
+        return whole_number(value)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"{value!r} is not a CPU number (0, 1, ...) or {ALL_CPUS!r}") from None
+
+
+def chosen_cpu(choice: int | str | None) -> int | None:
+    """The CPU to run on for ``--cpu choice`` (None: the lowest this process may run on), or None to
+    leave the server to the operating system (``all``, or a platform without CPU affinity);
+    ValueError naming a CPU this process may not run on."""
+    if choice == ALL_CPUS or not hasattr(os, "sched_setaffinity"):
+        return None
+    allowed = sorted(os.sched_getaffinity(0))
+    if choice is None:
+        return allowed[0]
+    if choice not in allowed:
+        raise ValueError(f"--cpu {choice}: this process may run on CPU {', '.join(map(str, allowed))} only")
+    return int(choice)
+
+
+@contextlib.contextmanager
+def pinned_to(cpu: int | None):
+    """Run this process's threads, and those started inside, on ``cpu`` alone (None: no change);
+    each thread still alive gets its CPUs back afterwards."""
+    if cpu is None:
+        yield
+        return
+    before = {}
+    for thread in _thread_ids():
+        with contextlib.suppress(OSError):  # a thread that ended meanwhile
+            before[thread] = os.sched_getaffinity(thread)
+            os.sched_setaffinity(thread, {cpu})
+    try:
+        yield
+    finally:
+        for thread, cpus in before.items():
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(thread, cpus)
+
+
+def _thread_ids() -> list[int]:
+    """The ids of this process's threads (Linux), else the calling thread's (0)."""
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -134,6 +197,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=HISTORY_LIMIT,
         help=f"finished episodes kept for download, oldest dropped (default {HISTORY_LIMIT})",
     )
+    parser.add_argument(
+        "--cpu",
+        metavar="K|all",
+        type=cpu_choice,
+        default=None,
+        help="run the server on CPU K alone (default: the lowest CPU it may run on; all: leave it to the "
+        "operating system): its worlds are threads of one interpreter, which run best on one core",
+    )
     add_world_options(parser)
     parser.set_defaults(func=serve)
 
@@ -187,7 +258,17 @@ def banner(server: PlaygroundServer) -> str:
 
 
 def serve(args: argparse.Namespace) -> int:
-    """Run until Ctrl-C or SIGTERM; returns the exit status."""
+    """Run until Ctrl-C or SIGTERM, on the CPU ``--cpu`` chose; returns the exit status."""
+    try:
+        cpu = chosen_cpu(args.cpu)
+    except ValueError as exc:
+        print(f"capturelab serve: {exc}", file=sys.stderr)
+        return 2
+    with pinned_to(cpu):
+        return _serve(args)
+
+
+def _serve(args: argparse.Namespace) -> int:
     import torch
 
     torch.set_num_threads(1)  # one small actor forward pass per 0.2 s: threads only add contention

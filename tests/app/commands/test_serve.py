@@ -1,12 +1,14 @@
 """``capturelab serve`` as a process, the way a user runs it: it serves the scene in Chromium,
-stops cleanly on SIGTERM and Ctrl-C (exit 0, recording complete), and refuses settings that
-cannot work with one clear line and exit status 2."""
+stops cleanly on SIGTERM and Ctrl-C (exit 0, recording complete), runs on one CPU unless told
+otherwise, and refuses settings that cannot work with one clear line and exit status 2."""
 
 from __future__ import annotations
 
 import csv
+import os
 import signal
 import socket
+from pathlib import Path
 
 import httpx
 import pytest
@@ -73,3 +75,38 @@ def test_a_policy_that_is_not_weights_is_refused_naming_the_file(tmp_path, capsy
         (line,) = err.strip().splitlines()
         assert bad in line and "Traceback" not in err, (bad, err)
         assert "capturelab playground" not in out
+
+
+def cpus_of_every_thread(pid: int) -> set[str]:
+    """The ``Cpus_allowed_list`` of each thread of process ``pid``."""
+    lists = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for line in (task / "status").read_text().splitlines():
+            if line.startswith("Cpus_allowed_list:"):
+                lists.add(line.split(":", 1)[1].strip())
+    return lists
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="no CPU affinity on this platform")
+def test_serve_runs_every_thread_on_the_lowest_cpu_it_may_use():
+    with ServeProcess("--port", str(free_port()), "--policy", "zero") as server:
+        server.wait_for_url()
+        assert cpus_of_every_thread(server.process.pid) == {str(min(os.sched_getaffinity(0)))}
+        assert server.stop(signal.SIGTERM) == 0, server.stderr
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="no CPU affinity on this platform")
+def test_a_cpu_it_may_not_use_is_one_clear_line_and_the_callers_cpus_stay(capsys):
+    before = os.sched_getaffinity(0)
+    beyond = max(before) + 1
+    assert main(["serve", "--port", str(free_port()), "--policy", "zero", "--cpu", str(beyond)]) == 2
+    out, err = capsys.readouterr()
+    (line,) = err.strip().splitlines()
+    assert f"--cpu {beyond}" in line and "capturelab playground" not in out
+    assert main(["serve", "--port", str(free_port()), "--policy", "no-such-policy", "--cpu", str(min(before))]) == 2
+    assert os.sched_getaffinity(0) == before, "a serve that ended gives its caller's CPUs back"
+    for bad in ("-1", "x", "1.5"):
+        with pytest.raises(SystemExit) as usage:
+            main(["serve", "--cpu", bad])
+        assert usage.value.code == 2 and repr(bad) in capsys.readouterr().err
