@@ -12,7 +12,8 @@ over a ``--seconds`` window:
   events): median and worst over the worlds, and the class world's;
 * scene updates per second reaching each client (message batches carrying a scene-node update),
   median and worst over the clients;
-* key -> commanded acceleration: in ``--keys`` private worlds flying ``manual`` at 1x, the wall
+* key -> commanded acceleration: in ``--keys`` private worlds flying ``manual`` at 1x, after the
+  window with every tab still receiving its scene, in a fresh episode, the wall
   time from a ``POST /api/worlds/{id}/manual`` to the guidance step that flies it
   (``LiveSession.commanded``), median and worst (what a key press adds in a browser is the
   page's own fetch, a few ms on loopback);
@@ -58,9 +59,10 @@ GOALS = {"realtime_median": 0.98, "realtime_worst": 0.95, "updates": 20.0, "key_
 TICKS = os.sysconf("SC_CLK_TCK")
 
 
-async def watch(url: str, connected: asyncio.Barrier, seconds: float, warmup: float, rates: list) -> None:
+async def watch(url: str, connected: asyncio.Barrier, seconds: float, warmup: float, done, rates: list) -> None:
     """One viewer client: report the camera (so viser counts it), wait for every client to be
-    connected, let the backlog pass, then count scene batches over the window."""
+    connected, let the backlog pass, count scene batches over the window, then go on receiving
+    (a tab stays open while its pilot presses keys) until ``done`` is set."""
     import websockets
 
     decompressor = zstandard.ZstdDecompressor()
@@ -69,23 +71,27 @@ async def watch(url: str, connected: asyncio.Barrier, seconds: float, warmup: fl
         await asyncio.wait_for(ws.recv(), timeout=60)
         await connected.wait()
         counted, t0 = 0, time.monotonic()
-        while time.monotonic() - t0 < warmup + seconds:
-            messages = decode_batch(await asyncio.wait_for(ws.recv(), timeout=30), decompressor)
-            if time.monotonic() - t0 >= warmup:
+        while not done.is_set():
+            try:
+                batch = await asyncio.wait_for(ws.recv(), timeout=0.5)
+            except TimeoutError:
+                continue
+            messages = decode_batch(batch, decompressor)
+            if warmup <= time.monotonic() - t0 < warmup + seconds:
                 counted += any(m["type"] in SCENE_MESSAGES for m in messages)
         rates.append(counted / seconds)
 
 
-def run_clients(urls: list[str], seconds: float, warmup: float, queue, cpus: set[int] | None = None) -> None:
+def run_clients(urls: list[str], seconds: float, warmup: float, queue, done, cpus: set[int] | None = None) -> None:
     """Child process (on ``cpus`` when given): one client per URL; puts ``"connected"`` once all are,
-    then their update rates."""
+    then, once ``done`` is set, their update rates over the window."""
     if cpus:
         os.sched_setaffinity(0, cpus)
 
     async def main():
         rates: list = []
         connected = asyncio.Barrier(len(urls) + 1)
-        tasks = [asyncio.create_task(watch(u, connected, seconds, warmup, rates)) for u in urls]
+        tasks = [asyncio.create_task(watch(u, connected, seconds, warmup, done, rates)) for u in urls]
         await connected.wait()
         queue.put("connected")
         await asyncio.gather(*tasks)
@@ -133,7 +139,10 @@ def key_latencies(client: httpx.Client, server: PlaygroundServer, worlds: list[s
         base = f"/api/worlds/{world}"
         client.post(f"{base}/policy", json={"name": "manual"})
         client.post(f"{base}/speed", json={"factor": 1.0})
-        client.post(f"{base}/resume")  # its tab has gone: it may have been paused
+        # A fresh episode: a world that had captured would restart within the trials, and a new
+        # episode starts with no key held (the command of the trial then never flies).
+        client.post(f"{base}/reset", json={"preset": "ic1"})
+        client.post(f"{base}/resume")
         session = server.worlds.get(world).session
         for trial in range(trials):
             command = [0.0] * 6
@@ -161,9 +170,9 @@ def measure(n: int, seconds: float, keys: int, policy: str, client_cpus: set[int
             ws = server.url.replace("http://", "ws://")
             urls = [f"{ws}/viser"] + [f"{ws}/worlds/{i}/viser" for i in ids]
             ctx = mp.get_context("spawn")
-            queue = ctx.Queue()
+            queue, done = ctx.Queue(), ctx.Event()
             warmup = 1.0 + 0.05 * n
-            child = ctx.Process(target=run_clients, args=(urls, seconds, warmup, queue, client_cpus))
+            child = ctx.Process(target=run_clients, args=(urls, seconds, warmup, queue, done, client_cpus))
             child.start()
             assert queue.get(timeout=120) == "connected"
             time.sleep(warmup)  # the scene backlog
@@ -171,9 +180,10 @@ def measure(n: int, seconds: float, keys: int, policy: str, client_cpus: set[int
             time.sleep(seconds)
             sim1, cpu1, wall1 = [c.seconds for c in clocks], thread_cpu(), time.monotonic()
             rss_watched = rss_mb()
+            latencies = key_latencies(client, server, ids[: min(keys, n)], 6)  # every tab still open
+            done.set()
             rates = queue.get(timeout=120)
             child.join(30)
-            latencies = key_latencies(client, server, ids[: min(keys, n)], 6)
     finally:
         server.stop()
     wall = wall1 - wall0

@@ -264,6 +264,10 @@ def serve(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"capturelab serve: {exc}", file=sys.stderr)
         return 2
+    if cpu is None and args.cpu not in (None, ALL_CPUS):
+        print(
+            f"capturelab serve: --cpu {args.cpu} ignored: this platform cannot pin a process to a CPU", file=sys.stderr
+        )
     with pinned_to(cpu):
         return _serve(args)
 
