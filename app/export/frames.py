@@ -35,7 +35,7 @@ from policies.evaluation.experiments import POST_CAPTURE_COAST
 from sim import params as P
 from sim.env import CaptureEnv
 from sim.initial_conditions import InitialConditions
-from sim.momentum import angular_momentum, linear_momentum
+from sim.momentum import linear_momentum
 from sim.task import Outcome
 
 FRAME_RATE = 30.0
@@ -291,11 +291,9 @@ def hermite(times: np.ndarray, period: float, x: np.ndarray, xd: np.ndarray) -> 
 
 def _frames(rows: list[tuple]) -> list[SceneFrame]:
     """SceneFrames from rows (time, q, qd, target_pose, target_vel, status, captured, measured_spin),
-    the momenta computed for all rows at once."""
+    the linear momenta computed for all rows at once."""
     q, qd, tp, tv = (np.stack([r[i] for r in rows]) for i in range(1, 5))
     p = linear_momentum(q, qd, tv)
-    h = angular_momentum(q, qd, tp, tv)
-    spin = h["total"] / h["inertia_total"]
     return [
         SceneFrame(
             float(t),
@@ -306,7 +304,6 @@ def _frames(rows: list[tuple]) -> list[SceneFrame]:
             {k: v[j] for k, v in p.items()},
             status,
             bool(captured),
-            float(spin[j]),
             measured,
         )
         for j, (t, _, _, _, _, status, captured, measured) in enumerate(rows)

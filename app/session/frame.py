@@ -4,8 +4,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+
+from sim.momentum import angular_momentum
 
 
 @dataclass(frozen=True, eq=False)
@@ -16,8 +19,7 @@ class SceneFrame:
     ``target_pose`` (3,) and ``target_vel`` (3,) [m, rad, m/s, rad/s]; ``linear_momentum`` maps
     chaser / target / total to (2,) [kg m/s]; ``status`` is approaching, mid_way, captured,
     released, collided, off_table or timeout; ``captured`` says the pin joint holds (the pin is
-    at the end-effector); ``combined_spin`` is h_cmt / I_total, the spin the joined pair has or
-    would have if captured now [rad/s]; ``measured_spin`` is the target's spin while captured in
+    at the end-effector); ``measured_spin`` is the target's spin while captured in
     the physics twin, else None [rad/s]. ``episode_id`` tells the scene when to start its trails
     afresh; ``drag`` is ``(grab point (2,), pointer (2,))`` [m] while a body is being pulled,
     else None.
@@ -31,7 +33,14 @@ class SceneFrame:
     linear_momentum: dict[str, np.ndarray]
     status: str
     captured: bool
-    combined_spin: float
     measured_spin: float | None
     episode_id: int = 0
     drag: tuple[np.ndarray, np.ndarray] | None = None
+
+    @cached_property
+    def combined_spin(self) -> float:
+        """h_cmt / I_total, the spin the joined pair has or would have if captured now [rad/s]
+        (:func:`sim.momentum.angular_momentum`), computed when first read: the live scene, drawn
+        24 times a second, never reads it; the replay's and the class board's captions do."""
+        h = angular_momentum(self.q[None], self.qd[None], self.target_pose[None], self.target_vel[None])
+        return float(h["total"][0] / h["inertia_total"][0])

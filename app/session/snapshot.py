@@ -15,7 +15,7 @@ from app.session.starts import Starts
 from app.session.telemetry import Snapshot, builtin
 from sim import params as P
 from sim.controller import thruster_impulse
-from sim.momentum import angular_momentum, linear_momentum
+from sim.momentum import linear_momentum
 
 RELEASED = "released"
 """The status once a capture was released: two free bodies, drifting on with the velocity they shared."""
@@ -39,7 +39,6 @@ class SnapshotBuilder:
         world = self._control.world
         q, qd, tp, tv = world.generalised_state()
         p = linear_momentum(q[None], qd[None], tv[None])
-        h = angular_momentum(q[None], qd[None], tp[None], tv[None])
         drag = None if self._drag.body is None else self._drag.segment(world.state()["bodies"])
         captured = world.captured
         return SceneFrame(
@@ -51,7 +50,6 @@ class SnapshotBuilder:
             linear_momentum={k: v[0] for k, v in p.items()},
             status=self._status(world.status),
             captured=captured,
-            combined_spin=float(h["total"][0] / h["inertia_total"][0]),
             measured_spin=float(tv[2]) if captured else None,
             episode_id=self._control.episode.id,
             drag=drag,
