@@ -49,7 +49,7 @@ WORLD_RENDER_RATE = 24.0
 """Scene redraws per second of a private world's viewer while a tab shows it [Hz] (none while none does)."""
 WORLD_PANEL_RATE = 2.5
 """Panel refreshes per second of a private world's viewer [Hz]: one refresh (readouts, controls,
-plots, school) costs its server about as much as two redraws of the scene, and a student reading
+plots, school) costs its server about as much as a redraw of the scene, and a student reading
 their own numbers needs them less often than the projector's audience needs the scene to move."""
 
 
