@@ -476,8 +476,9 @@ def configured_realism(current: Realism, bundle: str | None = None, changes: Map
     def imperfections(r: Realism) -> dict:
         return {k: v for k, v in r.settings().items() if k in LEVELS and k != "plume_avoidance"}
 
+    wanted = imperfections(condition)
     for named in REALISM.values():
-        if imperfections(named) == imperfections(condition):
+        if imperfections(named) == wanted:
             if named.plume_avoidance == condition.plume_avoidance:
                 return named
             return named.with_changes(name=named.name, plume_avoidance=condition.plume_avoidance)

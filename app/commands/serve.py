@@ -95,7 +95,7 @@ def chosen_cpu(choice: int | str | None) -> int | None:
         return allowed[0]
     if choice not in allowed:
         raise ValueError(f"--cpu {choice}: this process may run on CPU {', '.join(map(str, allowed))} only")
-    return int(choice)
+    return choice
 
 
 @contextlib.contextmanager

@@ -177,6 +177,13 @@ def _evaluation(card: dict) -> list[str]:
     return lines
 
 
+def _run_cell(e: dict) -> str:
+    """One run of the laboratory programme as a table cell: when it captured and the spin left, or how it ended."""
+    if e["captured"]:
+        return f"captured at {e['capture_time_s']:.1f} s, {e['post_capture_rate_deg_s']:+.2f} deg/s"
+    return f"{e['outcome']} (return {e['return']:.0f})"
+
+
 def _experiments(card: dict) -> list[str]:
     experiments = card["evaluation"]["experiments"]
     lines = [
@@ -190,13 +197,8 @@ def _experiments(card: dict) -> list[str]:
     ]
     by_name = {sim: {e["name"]: e for e in experiments[sim]} for sim in experiments}
 
-    def cell(e):
-        if e["captured"]:
-            return f"captured at {e['capture_time_s']:.1f} s, {e['post_capture_rate_deg_s']:+.2f} deg/s"
-        return f"{e['outcome']} (return {e['return']:.0f})"
-
     for name in by_name["analytic"]:
-        lines.append(f"| {name} | {cell(by_name['analytic'][name])} | {cell(by_name['pymunk'][name])} |")
+        lines.append(f"| {name} | {_run_cell(by_name['analytic'][name])} | {_run_cell(by_name['pymunk'][name])} |")
     folder = ShippedFiles(card["policy"]).figures.relative_to(TRAINED_DIR)
     lines += ["", f"Fig. 6-style plots of the pymunk runs: `{folder}/`."]
     figures = card.get("learning_curve_figures") or []
@@ -327,11 +329,6 @@ def _lab_programme(card: dict) -> list[str]:
     if not programme:
         return []
 
-    def cell(e):
-        if e["captured"]:
-            return f"captured at {e['capture_time_s']:.1f} s, {e['post_capture_rate_deg_s']:+.2f} deg/s"
-        return f"{e['outcome']} (return {e['return']:.0f})"
-
     condition = programme["realism"]
     lines = [
         f"## Under `{condition}` (pymunk twin)",
@@ -340,7 +337,7 @@ def _lab_programme(card: dict) -> list[str]:
         "",
         "| run | pymunk twin |",
         "|---|---|",
-        *(f"| {e['name']} | {cell(e)} |" for e in programme["runs"]),
+        *(f"| {e['name']} | {_run_cell(e)} |" for e in programme["runs"]),
         "",
         *_wrapped(
             f"Each policy under `{condition}` on the same seed-0 starts, flown the same way (`capturelab evaluate "

@@ -135,15 +135,15 @@ def candidates(
     """Candidates as lists of snapshots to average: the ``count`` best single snapshots by the
     run's own greedy evaluations (or by ``rank(snapshot)``, higher first, over every snapshot), and
     the means of k consecutive snapshots for k in ``windows``, ending at each of the last ``ends`` snapshots."""
+    snaps = snapshots(run)
     if rank is None:
         with open(run / "eval.csv", newline="") as f:
             rows = list(csv.DictReader(f))
         rows.sort(key=lambda r: (float(r["capture_rate"]), float(r["mean_return"])), reverse=True)
         singles = [run / "actors" / f"actor_{int(r['updates']):08d}.pt" for r in rows[:count]]
     else:
-        singles = sorted(snapshots(run), key=rank, reverse=True)[:count]
+        singles = sorted(snaps, key=rank, reverse=True)[:count]
     out = {p.stem: [p] for p in singles if p.is_file()}
-    snaps = snapshots(run)
     for end in range(len(snaps), max(len(snaps) - ends, 0), -1):
         for k in windows:
             if 1 < k <= end:
