@@ -18,6 +18,7 @@ import viser
 from app.session.frame import SceneFrame
 from app.viewer.scene.camera import CAMERA_FOV, DEFAULT_ASPECT, TABLE_CENTRE, canvas_aspect, top_view_pose
 from app.viewer.scene.trail import Trail, circle_segments, polyline_segments
+from app.viewer.scene.updates import set_points, set_position, set_wxyz
 from sim import params as P
 from sim.kinematics import body_positions, docking_port, end_effector
 from sim.momentum import combined_centre_of_mass
@@ -155,12 +156,12 @@ class Bodies:
     def pose(self, q: np.ndarray, target_pose: np.ndarray) -> None:
         """Place the bodies: ``q`` (6,) chaser [x, y, theta, q1, q2, q3] [m, rad], ``target_pose``
         (3,) [x, y, theta] [m, rad] (inside the caller's ``server.atomic()``)."""
-        self.chaser.position = (q[0], q[1], 0.0)
-        self.chaser.wxyz = yaw_quaternion(q[2])
+        set_position(self.chaser, (q[0], q[1], 0.0))
+        set_wxyz(self.chaser, yaw_quaternion(q[2]))
         for joint, turn in zip(self.joints, np.asarray(q[3:6]) + JOINT_ZERO_TURNS, strict=True):
-            joint.wxyz = yaw_quaternion(turn)
-        self.target.position = (target_pose[0], target_pose[1], 0.0)
-        self.target.wxyz = yaw_quaternion(target_pose[2])
+            set_wxyz(joint, yaw_quaternion(turn))
+        set_position(self.target, (target_pose[0], target_pose[1], 0.0))
+        set_wxyz(self.target, yaw_quaternion(target_pose[2]))
 
 
 class PlaygroundScene:
@@ -406,7 +407,7 @@ class PlaygroundScene:
         if not math.isfinite(length) or length < MIN_ARROW_LENGTH:
             handle.visible = False
             return
-        handle.points = np.array([[[start[0], start[1], z], [start[0] + vector[0], start[1] + vector[1], z]]])
+        set_points(handle, np.array([[[start[0], start[1], z], [start[0] + vector[0], start[1] + vector[1], z]]]))
         handle.visible = True
 
     def update(self, frame: SceneFrame, now: float | None = None) -> None:
@@ -426,10 +427,10 @@ class PlaygroundScene:
                 self.ee_trail.clear()
                 self.port_trail.clear()
             self.bodies.pose(frame.q, frame.target_pose)
-            self.com.position = (com[0], com[1], MARKER_Z)
+            set_position(self.com, (com[0], com[1], MARKER_Z))
             self.pin.visible = frame.captured
             if frame.captured:
-                self.pin.position = (ee[0], ee[1], MARKER_Z + 0.01)
+                set_position(self.pin, (ee[0], ee[1], MARKER_Z + 0.01))
             starts = {"chaser": chaser_com, "target": frame.target_pose[:2], "total": com}
             for key, handle in self.momentum.items():
                 self._arrow(handle, starts[key], MOMENTUM_ARROW_SCALE * frame.linear_momentum[key], ARROW_Z)

@@ -9,6 +9,8 @@ from collections import deque
 import numpy as np
 import viser
 
+from app.viewer.scene.updates import set_points
+
 TRAIL_POINTS = 600
 """Points kept in each trail."""
 TRAIL_SPACING = 0.004
@@ -57,7 +59,7 @@ class Trail:
     def clear(self) -> None:
         self.points.clear()
         self.times.clear()
-        self.handle.points = polyline_segments(np.zeros((0, 2)), self.z)
+        set_points(self.handle, polyline_segments(np.zeros((0, 2)), self.z))
         self._dirty = False
 
     def add(self, point: np.ndarray, t: float, now: float) -> None:
@@ -72,5 +74,5 @@ class Trail:
             self.times.append(float(t))
             self._dirty = True
         if self._dirty and now - self._sent_at >= 1.0 / TRAIL_RATE:
-            self.handle.points = polyline_segments(np.array(self.points), self.z)
+            set_points(self.handle, polyline_segments(np.array(self.points), self.z))
             self._sent_at, self._dirty = now, False
