@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import time
 
 import numpy as np
 import pytest
@@ -32,7 +33,7 @@ def server():
 
 @contextlib.contextmanager
 def tab(server: viser.ViserServer):
-    """A viewer websocket straight to ``server``, counted as connected."""
+    """A viewer websocket straight to ``server``, counted as connected (and, on leaving, gone)."""
     before = len(server.get_clients())
     ws = websockets.sync.client.connect(
         f"ws://127.0.0.1:{server.get_port()}", subprotocols=[SUBPROTOCOL], max_size=None, open_timeout=10
@@ -43,6 +44,21 @@ def tab(server: viser.ViserServer):
         yield ws
     finally:
         ws.close()
+        assert wait_until(lambda: len(server.get_clients()) == before, timeout=10)
+
+
+def arriving(ws, keep, count: int, timeout: float = 10.0) -> list:
+    """The first ``count`` items ``keep`` makes of the messages ``ws`` receives (a list from a list of
+    messages), waiting up to ``timeout`` [s] for them, so a slow server's late batch is not missed."""
+    got, end = [], time.monotonic() + timeout
+    while len(got) < count and time.monotonic() < end:
+        got += keep(received(ws, 0.1))
+    assert len(got) == count, got
+    return got
+
+
+def updates(messages: list[dict]) -> list[dict]:
+    return [m for m in messages if m["type"] == "SceneNodeUpdateMessage"]
 
 
 def poses(messages: list[dict]) -> list[tuple]:
@@ -64,7 +80,7 @@ def test_the_setters_send_what_visers_own_setters_send(server):
                 set_wxyz(ours, wxyz)
                 theirs.position = position
                 theirs.wxyz = wxyz
-            got += poses(received(ws, 0.3))
+            got += arriving(ws, poses, 4)
     mine = [(kind, value) for kind, name, value in got if name == "/ours"]
     viser_s = [(kind, value) for kind, name, value in got if name == "/theirs"]
     assert len(mine) == 2 * len(moves) and mine == viser_s
@@ -78,7 +94,7 @@ def test_an_unchanged_pose_sends_nothing_and_a_new_tab_gets_the_last_one(server)
         received(ws, 0.5)
         set_position(node, (0.5, 0.25, 0.0))
         set_wxyz(node, yaw_quaternion(math.pi / 3))
-        assert len(poses(received(ws, 0.5))) == 2
+        arriving(ws, poses, 2)
         for _ in range(3):
             set_position(node, np.array([0.5, 0.25, 0.0]))
             set_wxyz(node, yaw_quaternion(math.pi / 3))
@@ -104,13 +120,13 @@ def test_points_are_sent_as_visers_points_setter_sends_them(server):
             set_points(ours, arrow)
             theirs.points = arrow
             set_points(trail, np.repeat(arrow, k + 1, axis=0))  # a trail grows
-            got += [m for m in received(ws, 0.3) if m["type"] == "SceneNodeUpdateMessage"]
+            got += arriving(ws, updates, 3)
             np.testing.assert_array_equal(ours.points, theirs.points)
             assert ours.points.dtype == theirs.points.dtype == np.float32
         set_points(ours, arrow)
-        assert [m for m in received(ws, 0.3) if m["type"] == "SceneNodeUpdateMessage"] == [], "the same points again"
+        assert updates(received(ws, 0.5)) == [], "the same points again"
     # The arrays travel as binary attachments; the messages name the node, the field and its type.
-    updates = [(m["name"], sorted(m["updates"]), m["updates"]["points"]["dtype"]) for m in got]
-    assert updates.count(("/ours", ["points"], "<f4")) == updates.count(("/theirs", ["points"], "<f4")) == 3
-    assert updates.count(("/trail", ["points"], "<f4")) == 3
+    sent = [(m["name"], sorted(m["updates"]), m["updates"]["points"]["dtype"]) for m in got]
+    assert sent.count(("/ours", ["points"], "<f4")) == sent.count(("/theirs", ["points"], "<f4")) == 3
+    assert sent.count(("/trail", ["points"], "<f4")) == 3
     assert trail.points.shape == (4, 2, 3)
