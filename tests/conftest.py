@@ -40,6 +40,12 @@ def pytest_collection_modifyitems(config, items):
     ]
     if missing:
         raise pytest.UsageError("unmarked tests:\n" + "\n".join(missing))
+    # Under pytest-xdist (``make test`` runs ``-n 2 --dist loadgroup``): a module's tests share one
+    # worker, so its module-scoped servers and runs are built once, and every test on real Ray
+    # shares one worker, so one local Ray cluster runs at a time.
+    for item in items:
+        group = "ray" if item.get_closest_marker("ray") else item.module.__name__
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture(scope="session")
