@@ -3,6 +3,10 @@
 sends it), with the scene's own node updates (:mod:`app.viewer.scene.updates`) and, for
 reference, with viser's ``position`` / ``wxyz`` / ``points`` setters in their place.
 
+It also prints what a full trail (:data:`app.viewer.scene.trail.TRAIL_POINTS` points) costs per
+redraw while its point moves a trail spacing or more every redraw, so that every redraw adds a
+point and every third sends the trail (:data:`app.viewer.scene.trail.TRAIL_RATE`).
+
 The frames are those of one episode flown headless (the shipped policy from Table 4 IC 1,
 sampled every 42 ms of simulated time, so each moves every body); the scene is on a bare viser
 server with no tab connected (the messages are queued as for a tab; sending them is the event
@@ -21,12 +25,14 @@ import io
 import statistics
 import time
 
+import numpy as np
 import viser
 
 import app.viewer.scene.bodies as bodies_module
 import app.viewer.scene.trail as trail_module
 from app.session.live import LiveSession
 from app.viewer.scene.bodies import PlaygroundScene
+from app.viewer.scene.trail import TRAIL_POINTS, TRAIL_SPACING, Trail, polyline_segments
 
 
 def viser_set_position(handle, position) -> None:
@@ -75,6 +81,25 @@ def redraw_cost(scene: PlaygroundScene, server: viser.ViserServer, frames: list)
     return (time.thread_time() - start) / len(frames) * 1e6
 
 
+def trail_cost(server: viser.ViserServer, redraws: int) -> float:
+    """Mean thread CPU per :meth:`Trail.add` [µs] of a full trail whose point moves 1.3 trail
+    spacings every redraw at 24 redraws a second."""
+    handle = server.scene.add_line_segments("/bench_trail", polyline_segments(np.zeros((0, 2)), 0.0), (255, 255, 255))
+    trail = Trail(handle, 0.0)
+    step = 1.3 * TRAIL_SPACING
+
+    def point(k: int) -> np.ndarray:
+        return np.array([0.5 + step * k * 0.6, 0.5 + step * k * 0.8])
+
+    for k in range(TRAIL_POINTS + 10):  # fill it
+        trail.add(point(k), k / 24, k / 24)
+    first = TRAIL_POINTS + 10
+    start = time.thread_time()
+    for k in range(first, first + redraws):
+        trail.add(point(k), k / 24, k / 24)
+    return (time.thread_time() - start) / redraws * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=1200)
@@ -91,6 +116,7 @@ def main() -> None:
                 use(setters)
                 costs[way].append(redraw_cost(scene, server, frames))
         use(WAYS["scene's updates"])
+        trails = [trail_cost(server, 600) for _ in range(args.repeats)]
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
@@ -98,6 +124,7 @@ def main() -> None:
         print(f"{way:>16}: {statistics.median(values):6.0f} µs thread CPU per redraw (median of {args.repeats})")
     ratios = [a / b for a, b in zip(costs["scene's updates"], costs["viser's setters"], strict=True)]
     print(f"ratio, paired: {statistics.median(ratios):.2f} (range {min(ratios):.2f} to {max(ratios):.2f})")
+    print(f"a full, moving trail: {statistics.median(trails):.1f} µs thread CPU per redraw (median of {args.repeats})")
 
 
 if __name__ == "__main__":

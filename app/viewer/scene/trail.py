@@ -4,7 +4,6 @@ docking port."""
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 import viser
@@ -40,16 +39,29 @@ class Trail:
     browsers at most TRAIL_RATE times a second (its segments are the scene's largest message).
 
     Each point keeps the simulated time it was passed at, so a replay seeking back in time
-    drops the points after the instant shown (sent at once) instead of keeping the future."""
+    drops the points after the instant shown (sent at once) instead of keeping the future.
+    The points live in one array (the oldest dropped once :data:`TRAIL_POINTS` are kept), so a
+    send builds its segments from it directly (a deque of points cost more to gather than the
+    rest of a redraw)."""
 
     def __init__(self, handle: viser.LineSegmentsHandle, z: float):
         self.handle = handle
         self.z = z
-        self.points: deque[np.ndarray] = deque(maxlen=TRAIL_POINTS)
-        self.times: deque[float] = deque(maxlen=TRAIL_POINTS)
-        """Simulated time of each point [s]."""
+        self._xy = np.empty((TRAIL_POINTS, 2))
+        self._t = np.empty(TRAIL_POINTS)
+        self._n = 0
         self._sent_at = -math.inf
         self._dirty = False
+
+    @property
+    def points(self) -> np.ndarray:
+        """The points kept, oldest first, (K, 2) [m] (a view: read only)."""
+        return self._xy[: self._n]
+
+    @property
+    def times(self) -> np.ndarray:
+        """Simulated time of each point, (K,) [s] (a view: read only)."""
+        return self._t[: self._n]
 
     @property
     def sent(self) -> bool:
@@ -57,22 +69,23 @@ class Trail:
         return not self._dirty
 
     def clear(self) -> None:
-        self.points.clear()
-        self.times.clear()
+        self._n = 0
         set_points(self.handle, polyline_segments(np.zeros((0, 2)), self.z))
         self._dirty = False
 
     def add(self, point: np.ndarray, t: float, now: float) -> None:
         """The tracked point at simulated time ``t`` [s], drawn at clock ``now`` [s]."""
-        if self.times and t < self.times[-1]:  # a seek back: forget the points after t
-            while self.times and self.times[-1] > t:
-                self.times.pop()
-                self.points.pop()
+        n = self._n
+        if n and t < self._t[n - 1]:  # a seek back: forget the points after t
+            self._n = n = int(np.searchsorted(self._t[:n], t, side="right"))
             self._dirty, self._sent_at = True, -math.inf
-        if not self.points or math.hypot(*(point - self.points[-1])) >= TRAIL_SPACING:
-            self.points.append(np.array(point, dtype=float))
-            self.times.append(float(t))
+        if not n or math.hypot(point[0] - self._xy[n - 1, 0], point[1] - self._xy[n - 1, 1]) >= TRAIL_SPACING:
+            if n == TRAIL_POINTS:  # full: drop the oldest
+                self._xy[:-1], self._t[:-1] = self._xy[1:], self._t[1:]
+                n -= 1
+            self._xy[n], self._t[n] = point[:2], t
+            self._n = n + 1
             self._dirty = True
         if self._dirty and now - self._sent_at >= 1.0 / TRAIL_RATE:
-            set_points(self.handle, polyline_segments(np.array(self.points), self.z))
+            set_points(self.handle, polyline_segments(self.points, self.z))
             self._sent_at, self._dirty = now, False
