@@ -58,6 +58,11 @@ END_EFFECTOR_LOCAL = (float(P.LINK_B[2]), 0.0)
 """The end-effector (link 3's distal end) in link 3's frame [m]."""
 DOCKING_PORT_LOCAL = (float(P.DOCKING_PORT[0]), float(P.DOCKING_PORT[1]))
 """The docking port (cone apex) in the target frame [m]."""
+set_force, set_torque = pymunk.Body.force.fset, pymunk.Body.torque.fset
+"""``set_force(body, (fx, fy))`` [N, world frame, at the centre of gravity] and ``set_torque(body, t)``
+[N m]: pymunk routes attribute assignment on bodies through a typing mixin, and its property setters
+called directly cost about a third as much, which counts on the per-sub-step path (pymunk clears
+both after every step, so the held effort is set again before each)."""
 LIMIT_OFFSETS = (math.pi / 2, 0.0, 0.0)
 """Raw relative angle ``child.angle - parent.angle`` at q_i = 0, joints 1..3 [rad]."""
 

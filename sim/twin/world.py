@@ -81,6 +81,8 @@ from sim.twin.scene import (
     docking_port_point,
     end_effector_point,
     generalised_state,
+    set_force,
+    set_torque,
 )
 from sim.twin.telemetry import MID_WAY, ContactLog, EpisodeRecord, state_view, telemetry_view
 from sim.validation import finite_scalar, finite_vector
@@ -542,11 +544,11 @@ class TwinWorld:
             if self._effort_on:
                 fx, fy, t0, t1, t2, t3 = self._applied
                 if not lab.drives_base:
-                    base.force = (fx, fy)
-                    base.torque = t0
-                l1.torque = t1
-                l2.torque = t2
-                l3.torque = t3
+                    set_force(base, (fx, fy))
+                    set_torque(base, t0)
+                set_torque(l1, t1)
+                set_torque(l2, t2)
+                set_torque(l3, t3)
                 self._active_substeps += 1
             if lab.firing:
                 lab.substep()

@@ -42,11 +42,7 @@ from sim import params as P
 from sim.realism import Realism
 from sim.twin.lab.plume import jet_rays, may_reach, plume_wrenches
 from sim.twin.lab.thrusters import LAYOUT, Allocator, thrust_profile
-from sim.twin.scene import CHASER_BODY_NAMES, Scene
-
-_set_force, _set_torque = pymunk.Body.force.fset, pymunk.Body.torque.fset
-"""pymunk routes attribute assignment on bodies through a typing mixin; the property setters called
-directly cost a third as much, which counts on the per-sub-step path."""
+from sim.twin.scene import CHASER_BODY_NAMES, Scene, set_force, set_torque
 
 PLUME_UPDATE_SUBSTEPS = 50
 """How often the plume's geometry is re-evaluated [sub-steps] (50 ms at the default 1 ms: within the
@@ -213,8 +209,8 @@ class LabPhysics:
             angle = base.angle
             c, s = math.cos(angle), math.sin(angle)
             wx, wy = c * fx - s * fy, s * fx + c * fy
-            _set_force(base, (wx, wy))
-            _set_torque(base, torque + self._reaction)
+            set_force(base, (wx, wy))
+            set_torque(base, torque + self._reaction)
             (x, y), (vx, vy) = base.position, base.velocity
             ox, oy = self._offsets[0]
             # the centre of mass after pymunk's position update, where the force's moment acts
@@ -229,8 +225,8 @@ class LabPhysics:
                 self._plume_block(k)
             fx, fy, torque, moment = self._plume_rows[k % PLUME_UPDATE_SUBSTEPS]
             if moment or fx or fy:
-                _set_force(self._target, (fx, fy))
-                _set_torque(self._target, torque)
+                set_force(self._target, (fx, fy))
+                set_torque(self._target, torque)
                 imp = self._impulse
                 imp[3] += fx * dt
                 imp[4] += fy * dt
