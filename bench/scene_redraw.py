@@ -7,8 +7,9 @@ It also prints what a full trail (:data:`app.viewer.scene.trail.TRAIL_POINTS` po
 redraw while its point moves a trail spacing or more every redraw, so that every redraw adds a
 point and every third sends the trail (:data:`app.viewer.scene.trail.TRAIL_RATE`).
 
-The frames are those of one episode flown headless (the shipped policy from Table 4 IC 1,
-sampled every 42 ms of simulated time, so each moves every body); the scene is on a bare viser
+The frames are those of the shipped policy flying headless from Table 4 IC 1, one per 0.2 s
+guidance step up to the capture (then the same start again), so each moves the chaser's base, its
+arm and the target; the scene is on a bare viser
 server with no tab connected (the messages are queued as for a tab; sending them is the event
 loop's part, not measured here). The two ways alternate ``--repeats`` times over the same
 frames, and the medians and the median of the paired ratios are printed (the VM is shared:
@@ -54,13 +55,17 @@ WAYS = {
 
 
 def flown_frames(n: int) -> list:
-    """``n`` scene frames of one episode, 42 ms of simulated time apart."""
-    session = LiveSession("d4pg", initial_condition="ic1", auto_restart=True, restart_delay_s=0.0)
-    world = session._world
+    """``n`` scene frames of flight before a capture, one per guidance step (a new episode from
+    the same start after each capture)."""
+    session = LiveSession("d4pg", initial_condition="ic1")
     frames = []
-    for _ in range(n):
-        world.advance(0.042)
-        frames.append(session.frame())
+    while len(frames) < n:
+        session.step_once()
+        frame = session.frame()
+        if frame.captured:
+            session.reset()
+        else:
+            frames.append(frame)
     return frames
 
 

@@ -5,8 +5,8 @@ one by ``np.allclose``; its ``points`` setter casts through the props' type hint
 ``typing`` generics) and compares by ``np.array_equal``. On a few numbers those checks are most
 of a setter's cost, and the live scene and its ghost make up to twenty such assignments a
 redraw, 24 to 45 redraws a second in every world. These functions queue the same messages
-through the same scene queue (so every tab and a recording see them), comparing plain floats
-to skip an update that changes nothing; one flying world's scene redraw costs about 0.4 of what
+through the same scene queue (so every tab and a recording see them), skipping an update that
+changes nothing by comparing plain floats (a pose) or the float32 array as stored (points); one flying world's scene redraw costs about 0.4 of what
 it did with viser's setters (``bench/scene_redraw.py``; ``docs/architecture.md``, *Worlds*).
 
 They reach into viser's node handle (``_impl``) and its message types; ``viser`` is pinned to
