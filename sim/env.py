@@ -53,6 +53,7 @@ from sim.randomisation import (
     slope_accelerations,
 )
 from sim.realism import LAB_DELAY, LAB_TARGET_MASS, ActionDelay, Realism, get_realism, realism_generator
+from sim.target_stops import TargetStops
 from sim.task import Outcome, evaluate, observe
 from sim.thrust_effects import base_effort, plume_force
 
@@ -103,6 +104,9 @@ class CaptureEnv:
     slow_spin_share, slow_spin_half_range: training curriculum of the reset draws: with probability
         ``slow_spin_share`` a start's target spin is drawn from +/- ``slow_spin_half_range`` [rad/s]
         instead of the condition's range (:func:`sim.initial_conditions.sample`; 0 = off).
+    target_stop_share: training perturbation: with this probability an episode's target is stopped
+        and turned once, at a step drawn within :data:`sim.target_stops.STOP_WINDOW`, the paper's
+        second perturbation experiment drawn per episode (:class:`sim.target_stops.TargetStops`; 0 = off).
     """
 
     def __init__(
@@ -123,6 +127,7 @@ class CaptureEnv:
         tracking_gain: float = 0.0,
         slow_spin_share: float = 0.0,
         slow_spin_half_range: float = 0.0,
+        target_stop_share: float = 0.0,
     ):
         if int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -160,6 +165,8 @@ class CaptureEnv:
         self.realism_rng = realism_generator(seed)
         self.randomisation_rng = randomisation_generator(seed)
         n = self.num_envs
+        self.stops = TargetStops(n, target_stop_share, seed)
+        """The episodes' drawn target stops (none with ``target_stop_share`` 0)."""
         self.controller = TrackingController(n, tracking_gain)
         """The controller, with its per-env tracking state."""
         self.q = np.zeros((n, 6))
@@ -197,6 +204,7 @@ class CaptureEnv:
             self.rng = np.random.default_rng(seed)
             self.realism_rng = realism_generator(seed)
             self.randomisation_rng = randomisation_generator(seed)
+            self.stops.reseed(seed)
         if initial_conditions is not None:
             initial_conditions.validate()
             if len(initial_conditions) not in (1, self.num_envs):
@@ -232,6 +240,7 @@ class CaptureEnv:
         self.needs_reset[mask] = False
         self.target_scale[mask] = self.realism.draw_target_scales(self.realism_rng, k)
         self.controller.reset(mask)
+        self.stops.draw(mask)
         r = self.randomisation
         if not r.active:
             self.delay.clear(mask)
@@ -318,6 +327,8 @@ class CaptureEnv:
                 raise ValueError(f"environments {np.flatnonzero(self.needs_reset)[:8].tolist()} need reset() first")
             self._reset_where(self.needs_reset)
             self._measure()
+        if self.stops.active:  # acted on from the next measurement, as in the experiment
+            self.stops.apply(self.steps, self.midway_armed, self.target_pose, self.target_vel)
         q_measured, qd_measured = self.measured[:2]
         u = self.controller(q_measured, qd_measured, self.delay(a))
         if self.randomisation.in_periods:

@@ -60,6 +60,9 @@ class Preset:
         (Table 3's 10 deg/s by default).
     train_slow_spin_share, train_slow_spin_half_range: a share of the training episodes whose
         spin is drawn from +/- ``train_slow_spin_half_range`` [rad/s] instead (0 = off).
+    train_target_stop_share: a share of the training episodes whose target is stopped and turned
+        once mid-episode, the paper's second perturbation drawn per episode
+        (:class:`sim.target_stops.TargetStops`; 0 = off).
     randomise_sensor_noise, randomise_action_delay, randomise_target_mass,
     randomise_joint_friction, randomise_table_slope, randomise_bearing_drag,
     randomise_thruster_quantisation, randomise_plume, randomise_com_offset: f_max of each
@@ -111,6 +114,7 @@ class Preset:
     train_spin_half_range: float = P.RESET_HALF_RANGE["qd_t"]
     train_slow_spin_share: float = 0.0
     train_slow_spin_half_range: float = 0.0
+    train_target_stop_share: float = 0.0
     randomise_sensor_noise: float = 0.0
     randomise_action_delay: float = 0.0
     randomise_target_mass: float = 0.0
@@ -178,6 +182,7 @@ class Preset:
             tracking_gain=self.tracking_gain,
             slow_spin_share=self.train_slow_spin_share,
             slow_spin_half_range=self.train_slow_spin_half_range,
+            target_stop_share=self.train_target_stop_share,
         )
 
     def as_dict(self) -> dict:
