@@ -27,6 +27,9 @@ controller's effort u held over the step, (N, 6) [N, N m]) and, with ``auto_rese
 With the thrusters, their plumes or the centre-of-mass offsets randomised, a step is flown as two
 0.1 s modulation periods, each with its own effort and plume push (:mod:`sim.thrust_effects`), and
 the target moves as a free body about its centre of mass; ``substeps`` must then be even.
+
+With ``target_stop_share`` a drawn share of the episodes has its target stopped and turned once before a
+step, the paper's second perturbation experiment as a training perturbation (:mod:`sim.target_stops`).
 """
 
 from __future__ import annotations
