@@ -66,14 +66,16 @@ def compiled(learner: Learner) -> Learner:
 
 
 def compare_compile(replay: ReplayBuffer, updates: int, repeats: int) -> None:
+    """Print the eager and the compiled learner's thread CPU per update, ``repeats`` alternating pairs."""
     preset = PRESETS["v3-slow"].with_changes(bf16=True)
-    eager, fused = Learner(preset), compiled(Learner(preset))
+    eager, under_compile = Learner(preset), compiled(Learner(preset))
     start = time.perf_counter()
-    cpu_ms_per_update(fused, replay, 5)
+    cpu_ms_per_update(under_compile, replay, 5)
     print(f"torch.compile: {time.perf_counter() - start:.0f} s to compile (v3-slow, bf16)")
     cpu_ms_per_update(eager, replay, 20)
     pairs = [
-        (cpu_ms_per_update(eager, replay, updates), cpu_ms_per_update(fused, replay, updates)) for _ in range(repeats)
+        (cpu_ms_per_update(eager, replay, updates), cpu_ms_per_update(under_compile, replay, updates))
+        for _ in range(repeats)
     ]
     for e, c in pairs:
         print(f"  eager {e:6.2f} ms   compiled {c:6.2f} ms of thread CPU per update")
@@ -85,7 +87,9 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=300)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--compile", action="store_true", help="also time torch.compile against eager")
+    parser.add_argument(
+        "--compile", action="store_true", help="time torch.compile against eager instead of the presets"
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     replay = random_replay(100_000)
