@@ -25,7 +25,8 @@ it has lab physics) in place of 1000 analytic ideal ones, and adds the twin's pr
    every evaluation, i.e. every 3 min). Each is
    evaluated on 1000 analytic episodes with :data:`SELECTION_SEED` (or as ``--select-under`` says) and
    on the laboratory programme (Table 4 x 5 trials and both perturbations) in both simulators. Candidates that
-   capture every run of the programme come first, then the best capture rate, then mean return.
+   miss the fewest runs of the programmes come first (every run captured first of all), then the best
+   capture rate, then mean return (:func:`selection_rank`).
    The reported seeded figures use another seed, so they are not inflated by this choice (the
    programme's own results are, and the card says so).
 2. Evaluation of the chosen actor (the figures of the model card): analytic, 1000 episodes,
@@ -151,6 +152,13 @@ def candidates(
     return out
 
 
+def selection_rank(row: dict) -> tuple[int, float, float]:
+    """Sort key of a selection table row (higher is better): fewest runs of the programmes missed
+    (``experiments_missed``), then capture rate, then mean return. A candidate that misses one run
+    ranks above one that misses four, whatever their capture rates on the selection's starts."""
+    return -len(row["experiments_missed"]), row["capture_rate"], row["mean_return"]
+
+
 def select(
     run: Path,
     count: int,
@@ -164,8 +172,8 @@ def select(
     """Evaluate every candidate, flown as ``flight``, on ``episodes`` starts of :data:`SELECTION_SEED`
     under condition ``under`` (analytic, or in the twin for a condition with lab physics) and on the
     laboratory programme (Table 4 x 5 trials and both perturbations) in both simulators, and in the
-    twin under ``under`` when it is not ``ideal``; return the best (name, actor, table): candidates
-    that capture every run of the programmes first, then capture rate, then return. With ``screen``
+    twin under ``under`` when it is not ``ideal``; return the best (name, actor, table) by
+    :func:`selection_rank`. With ``screen``
     > 0 the single snapshots are the ``count`` best of all of them on the first ``screen`` of those
     starts, not the run's own evaluations."""
     condition = flown(under, flight)
@@ -204,7 +212,7 @@ def select(
             }
         )
         log(f"selection {name}: capture {s['capture_rate']:.1%} return {s['mean_return']:.1f}, missed {missed}")
-    best = max(table, key=lambda r: (not r["experiments_missed"], r["capture_rate"], r["mean_return"]))
+    best = max(table, key=selection_rank)
     return best["candidate"], actors[best["candidate"]], table
 
 
