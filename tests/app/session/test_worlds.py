@@ -13,6 +13,8 @@ from support.sessions import NEAR_THE_EDGE, TEST_SESSION
 from support.waiting import wait_until
 
 from app.session.live import LiveSession
+from app.session.loop import FRAME_PERIOD
+from app.session.pacing import REALTIME_WINDOW
 from app.session.schemas import ResetRequest
 from app.session.worlds import UNWATCHED_PAUSE_S, WorldRefused, WorldRegistry
 from policies.d4pg.networks import Actor
@@ -109,10 +111,13 @@ def test_a_failing_or_held_up_world_does_not_slow_the_class_world(class_world, t
 
         def hold():
             with held.session.lock:  # that world stands still, its lock held
-                slow.wait(4.0)
+                slow.wait(6.0)
 
         holder = threading.Thread(target=hold)
         holder.start()
+        # The real-time factor is measured over about the last second of the loop (REALTIME_WINDOW):
+        # let that window turn over, so that it covers the hold alone, not the three worlds' start.
+        time.sleep(REALTIME_WINDOW * FRAME_PERIOD * 1.2)
         factors = []
         t_end = time.monotonic() + 3.0
         while time.monotonic() < t_end:
