@@ -173,9 +173,8 @@ def select(
     under condition ``under`` (analytic, or in the twin for a condition with lab physics) and on the
     laboratory programme (Table 4 x 5 trials and both perturbations) in both simulators, and in the
     twin under ``under`` when it is not ``ideal``; return the best (name, actor, table) by
-    :func:`selection_rank`. With ``screen``
-    > 0 the single snapshots are the ``count`` best of all of them on the first ``screen`` of those
-    starts, not the run's own evaluations."""
+    :func:`selection_rank`. With ``screen`` > 0 the single snapshots are the ``count`` best of all of
+    them on the first ``screen`` of those starts, not the run's own evaluations."""
     condition = flown(under, flight)
     sim = "pymunk" if condition.twin_physics else "analytic"
     programmes = [(s, "ideal") for s in SIMS] + ([("pymunk", under)] if under != "ideal" else [])

@@ -116,7 +116,7 @@ def test_a_failing_or_held_up_world_does_not_slow_the_class_world(class_world, t
         holder = threading.Thread(target=hold)
         holder.start()
         # The real-time factor is measured over about the last second of the loop (REALTIME_WINDOW):
-        # let that window turn over, so that it covers the hold alone, not the three worlds' start.
+        # let that window turn over, so that it covers the hold alone, not the moments before it.
         time.sleep(REALTIME_WINDOW * FRAME_PERIOD * 1.2)
         factors = []
         t_end = time.monotonic() + 3.0
